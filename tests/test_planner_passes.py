@@ -243,3 +243,43 @@ def test_operator_corner_overrides_change_the_primary_edges():
     assert d["edges"]["E1"]["length_mm"] == pytest.approx(200, abs=1.0)
     got = np.array(d["corners"]["points"])
     assert np.allclose(np.sort(got[:, 0]), [250, 250, 450, 450], atol=1.0)
+
+
+def _taper_passes(mode: str):
+    from _refine_testkit import trapezoid
+
+    m = trapezoid(length=200.0, wide=160.0, narrow=60.0, h=1.5)
+    return plan_segment(m, PROBE, EdgeFitParams(spacing_mode=mode)).passes
+
+
+def _gaps_at(passes, x: float) -> np.ndarray:
+    """Sorted y of every pass crossing the station x, and their differences."""
+    ys = []
+    for p in passes:
+        xs = p.points[:, 0]
+        if xs.min() <= x <= xs.max():
+            o = np.argsort(xs)
+            ys.append(float(np.interp(x, xs[o], p.points[o, 1])))
+    return np.diff(np.sort(ys))
+
+
+@pytest.mark.parametrize("mode", ["middle", "offset"])
+def test_on_a_taper_the_passes_keep_their_spacing_where_fraction_steps_crowd(mode):
+    kept, crowd = _taper_passes(mode), _taper_passes("fraction")
+    narrow = 170.0                              # near the narrow end (60 mm wide at x = 200)
+    g_kept, g_crowd = _gaps_at(kept, narrow), _gaps_at(crowd, narrow)
+    # fraction steps: every pass still crosses the narrow end, crowded together
+    assert len(g_crowd) == len(crowd) - 1 and g_crowd.max() < 15.0
+    # kept spacing: the passes between the edge passes stay about as far apart as at
+    # the wide end (the outer ones run out over the edge passes instead)
+    wide_gaps = _gaps_at(kept, 30.0)
+    inner = g_kept[g_kept > 3.0]           # (passes running out lie on the edge pass)
+    assert inner.size >= 2 and inner.size < len(g_crowd)
+    assert np.median(inner) > 1.5 * np.median(g_crowd) and inner.max() <= np.max(wide_gaps) + 1.0
+    assert np.median(wide_gaps) == pytest.approx(np.median(_gaps_at(crowd, 30.0)), rel=0.25)
+
+
+def test_unknown_spacing_mode_is_a_user_error():
+    m = panel(rectangle(200, 150, cx=350), h=3.0)
+    with pytest.raises(NdiError, match="spacing_mode"):
+        plan_segment(m, PROBE, EdgeFitParams(spacing_mode="zigzag"))

@@ -88,3 +88,27 @@ def test_converging_passes_skip_where_they_overlap_and_coverage_stays():
     seg = rep.segments[0]
     assert seg["redundancy"]["order"] == [0, 3, 2, 1] or seg["redundancy"]["order"] == [0, 3, 1, 2]
     assert seg["redundancy"]["skip_points"] == sum(int((~p.scan).sum()) for p in new.passes())
+
+
+def test_prune_after_fill_skips_only_what_another_pass_inspects():
+    from ndi_studio.pipeline.redundancy import prune_overlap
+
+    mesh = trapezoid()
+    model = SurfaceModel.from_mesh(mesh)
+    # a long pass, a short one lying on top of its middle (all of it inspected twice)
+    # and one that half overlaps the long pass (it inspects a strip of its own)
+    passes = [line_pass(20.0, 120.0, 0.0), line_pass(50.0, 90.0, 0.0), line_pass(30.0, 110.0, 20.0)]
+    atl = [PassAtlas(model, p, PROBE) for p in passes]
+    before = [p.scan.copy() for p in passes]
+    after, n = prune_overlap(atl, before, order=[1, 2, 0])
+    assert n > 0 and not after[1].any()                    # the duplicate scans nothing
+    assert after[0].all() and after[2].sum() >= 2          # the others keep what is theirs
+
+    def figures(scans):
+        r = judge(model, Plan(PROBE, [SegmentPlan(0, [type(p)(p.points, p.quats, s) for p, s in zip(passes, scans)])]))
+        return r.coverage, r.redundant, r.scan_length_mm
+
+    c0, r0, l0 = figures(before)
+    c1, r1, l1 = figures(after)
+    assert c1 == c0                                         # nothing is lost, exactly
+    assert r1 < r0 and l1 < l0

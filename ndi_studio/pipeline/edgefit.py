@@ -88,6 +88,10 @@ class EdgeFitParams:
       shifted edge turns faster do not guide a pass, and the edge passes' ends bend
       in at most this tightly (:func:`.passes._extended`); None: the scan width w.
     bend_ends: let the edge passes' ends bend in at rounded corners (else straight).
+    spacing_mode: "middle" (passes keep the widest station's spacing, symmetric about
+      the middle curve, and run out over the edge passes where the part narrows),
+      "offset" (the same, parallel to the first edge pass) or "fraction" (the paper's
+      λ steps at every station); see :class:`.passes.PassParams`.
     """
 
     spacing: float | None = None
@@ -115,6 +119,7 @@ class EdgeFitParams:
     pass_min_forward: float = 0.05
     min_turn_radius_mm: float | None = None
     bend_ends: bool = True
+    spacing_mode: str = "middle"
 
     def spacing_for(self, probe: ProbeSpec) -> float:
         """The arc-length step d for this probe, checked against d ≤ b."""
@@ -154,6 +159,9 @@ class EdgeFitParams:
         if self.extend_mm is not None and not (self.extend_mm >= 0 and math.isfinite(self.extend_mm)):
             raise NdiError(f"planner parameter extend_mm must be zero or positive, got {self.extend_mm}",
                            "use the default (None)")
+        if self.spacing_mode not in ("offset", "middle", "fraction"):
+            raise NdiError(f"spacing_mode must be 'offset', 'middle' or 'fraction', got {self.spacing_mode!r}",
+                           "use 'middle' (the default), 'offset' or 'fraction'")
         if not 0 < self.corner_min_turn_deg < 180:
             raise NdiError(f"corner_min_turn_deg must be between 0 and 180, got {self.corner_min_turn_deg}",
                            "use e.g. 30")
@@ -308,7 +316,8 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
                     surface_spacing=params.surface_spacing, extend_mm=params.extend_mm,
                     end_margin_mm=params.end_margin_mm, min_pass_mm=params.min_pass_mm,
                     max_angle_deg=params.edge_max_angle_deg, min_forward=params.pass_min_forward,
-                    min_turn_radius_mm=params.min_turn_radius_mm, bend_ends=params.bend_ends)
+                    min_turn_radius_mm=params.min_turn_radius_mm, bend_ends=params.bend_ends,
+                    spacing_mode=params.spacing_mode)
     # leave out the stretch of each edge next to a corner (its direction turns there);
     # not at the v1 extremes of a fallback split, where the outline is smooth
     smooth = set(int(i) for i in corners.smooth)

@@ -85,7 +85,15 @@ class PassParams:
     min_turn_radius_mm: the tightest turn of a pass (None: the scan width w): edge
     stations whose shifted edge turns faster guide no pass (:func:`pass_curves`),
     and the edge passes' ends bend in no tighter (:func:`_extended`).
-    bend_ends: allow those bends (else every continuation is straight)."""
+    bend_ends: allow those bends (else every continuation is straight).
+    spacing_mode: with ``surface_spacing``, how the passes between the edge passes are
+    spread (:func:`_offset_stations`). "middle" (default) — they keep the spacing of
+    the widest station, symmetric about the middle curve between the edge passes, and
+    where the part narrows the outer ones run out over the edge passes (whose scanning
+    the redundancy step then skips); "offset" — the same spacing, parallel to the first
+    edge pass, running out over the last; "fraction" — pass i sits at the fraction λ of
+    the distance between the edge passes at every station (Algorithm 1 as printed: on
+    a tapered part the passes crowd together at the narrow end)."""
 
     spacing_mm: float
     shift_step_mm: float = 0.5
@@ -100,6 +108,7 @@ class PassParams:
     min_forward: float = 0.05
     min_turn_radius_mm: float | None = None
     bend_ends: bool = True
+    spacing_mode: str = "middle"
 
 
 @dataclass
@@ -357,6 +366,8 @@ def pass_curves(e1_ctrl: np.ndarray, e2_ctrl: np.ndarray, n_pass: int, surface: 
             j = np.clip(np.searchsorted(lam_grid, x, side="right"), 1, len(lam_grid) - 1)
             f = ((x - lam_grid[j - 1]) / (lam_grid[j] - lam_grid[j - 1]))[:, None]
             data[:, k] = pts[k, j - 1] + f * (pts[k, j] - pts[k, j - 1])
+        if params.spacing_mode in ("offset", "middle") and n_pass > 2:
+            data = _offset_stations(pts, cum, n_pass, params.spacing_mode)
         data = _surface_polyline(surface, data)
         if n_pass > 1:
             data[0], data[-1] = a, b     # the edge passes are the shifted edges exactly
@@ -365,6 +376,39 @@ def pass_curves(e1_ctrl: np.ndarray, e2_ctrl: np.ndarray, n_pass: int, surface: 
             ctrl[0], ctrl[-1] = c1, cn
     return PassCurves(ctrl, np.stack([s1, s2]), np.stack([u1, u2]), np.stack([got1, got2]), cross,
                       np.array(fit_err), np.array(guide))
+
+
+def _offset_stations(pts: np.ndarray, cum: np.ndarray, n_pass: int, mode: str = "offset") -> np.ndarray:
+    """Station points (N, K, 3) of passes at fixed surface spacing d = (widest station
+    distance)/(N − 1), so they stay evenly d apart wherever the part is narrower than
+    at its widest. ``mode`` "offset": pass i (0 … N − 1) sits i·d from C1(τ_k) along
+    the surface curve to CN(τ_k) (parallel to C1); "middle": (i − (N − 1)/2)·d from
+    the curve's midpoint (parallel to the middle curve). A station beyond either end
+    of the curve (the part narrows there) continues along the curve's end direction:
+    the pass runs on, parallel, over the edge pass and out of the part, and the end
+    trimming and the redundancy step take it from there. pts (K, M, 3), cum (K, M):
+    the surface curves between C1 and CN and their cumulative lengths (mm)."""
+    K, M, _ = pts.shape
+    tot = cum[:, -1]
+    d = float(tot.max()) / (n_pass - 1.0)
+    out = np.empty((n_pass, K, 3))
+    end_dir = normalize(pts[:, -1] - pts[:, -2])
+    start_dir = normalize(pts[:, 0] - pts[:, 1])
+    for i in range(n_pass):
+        if mode == "middle":
+            s = 0.5 * tot + (i - 0.5 * (n_pass - 1)) * d
+        else:
+            s = np.full(K, i * d)
+        for k in range(K):
+            if s[k] < 0.0:
+                out[i, k] = pts[k, 0] - s[k] * start_dir[k]
+            elif s[k] <= tot[k]:
+                j = int(np.clip(np.searchsorted(cum[k], s[k], side="right"), 1, M - 1))
+                f = (s[k] - cum[k, j - 1]) / max(cum[k, j] - cum[k, j - 1], 1e-12)
+                out[i, k] = pts[k, j - 1] + f * (pts[k, j] - pts[k, j - 1])
+            else:
+                out[i, k] = pts[k, -1] + (s[k] - tot[k]) * end_dir[k]
+    return out
 
 
 # ----------------------------------------------------------------------- pass geometry

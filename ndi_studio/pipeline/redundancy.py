@@ -20,6 +20,9 @@ Units and frames: mm, robot base frame.
    saw inspected before the marking and no longer does is lost; the move that brings
    back the most lost area is made to scan again (ties: earlier in the decomposition
    order), until nothing is lost. Coverage and edge coverage never drop.
+4. **Prune** (:func:`prune_overlap`, after the coverage fill) — with the supplementary
+   passes in, every scanning point whose moves inspect nothing that no other pass
+   inspects becomes skip-ahead (exact, on the atlases), from the pass ends inwards.
 """
 
 from __future__ import annotations
@@ -193,3 +196,53 @@ def drop_isolated(scan: np.ndarray) -> np.ndarray:
     (they inspect nothing; the judge's figures do not change)."""
     s = np.asarray(scan, dtype=bool).copy()
     return s & ScanMap.active_points(s)
+
+
+def prune_overlap(atlases: list[PassAtlas], scans: list[np.ndarray], order: list[int],
+                  max_rounds: int = 3) -> tuple[list[np.ndarray], int]:
+    """Step 4, after the coverage fill: skip every scanning point whose moves inspect
+    nothing that no other pass inspects (exact, on the judge's atlases), so the
+    supplementary passes and the planned ones do not both scan the same strip.
+
+    ``atlases``/``scans``: every pass of the segment(s), planned and supplementary;
+    ``order``: the pass indices in the order their points are tried (the last pass of
+    the redundancy order first, the supplementary passes last). Within a pass the points
+    are tried from both ends of each scanning run inwards (a run shrinks before it is
+    split). A point is skipped when every triangle its pass stops inspecting is still
+    inspected by another pass, so coverage and edge coverage never change and the area
+    inspected by two or more passes only shrinks. Returns (flags, points skipped)."""
+    cur = [np.asarray(s, dtype=bool).copy() for s in scans]
+    T = atlases[0].n_triangles if atlases else 0
+    ids = [a.inspected_ids(s) for a, s in zip(atlases, cur)]
+    count = np.zeros(T, dtype=np.int32)
+    for i in ids:
+        count[i] += 1
+    skipped = 0
+    for _ in range(max_rounds):
+        changed = False
+        for k in order:
+            a = atlases[k]
+            n = len(cur[k])
+            if n < 2:
+                continue
+            # candidate points: scanning ones, from both ends of the pass inwards
+            idx = np.arange(n)
+            seq = np.argsort(np.minimum(idx, n - 1 - idx), kind="stable")
+            for i in seq:
+                if not cur[k][i]:
+                    continue
+                trial = cur[k].copy()
+                trial[i] = False
+                trial = drop_isolated(trial)
+                new_ids = a.inspected_ids(trial)
+                lost = np.setdiff1d(ids[k], new_ids, assume_unique=True)
+                if len(lost) and np.any(count[lost] < 2):
+                    continue
+                count[lost] -= 1
+                skipped += int(cur[k].sum() - trial.sum())
+                cur[k] = trial
+                ids[k] = new_ids
+                changed = True
+        if not changed:
+            break
+    return cur, skipped

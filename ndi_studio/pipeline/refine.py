@@ -19,6 +19,11 @@ switched off (``RefineParams.refine / redundancy / fill``, the CLI's ``--no-refi
    what is still red; supplementary passes are added where a footprint can hold its
    water column over it, and whatever remains is listed with its area, location and
    reason.
+4. **prune** (part of the redundancy step, after a fill) — the supplementary passes
+   and the planned ones must not both scan the same strip: every point whose moves
+   inspect only what another pass also inspects becomes skip-ahead (exact, on the
+   judge's atlases; :func:`.redundancy.prune_overlap`), so coverage does not change
+   and the area inspected twice only shrinks.
 
 The judge runs on all segment meshes together (seam vertices merged), so a footprint
 over a seam between two segments stands on the neighbour, as it does on the part;
@@ -51,7 +56,8 @@ from .edgefit import _mesh_arrays
 from .pass_atlas import PassAtlas, figures
 from .potential_field import FieldParams, apply_potential_field, verify_with_judge
 from .poses import SurfaceQuery
-from .redundancy import RedundancyParams, decomposition_order, drop_isolated, mark_redundant, restore_lost
+from .redundancy import (RedundancyParams, decomposition_order, drop_isolated, mark_redundant, prune_overlap,
+                         restore_lost)
 from .scan_map import ScanMap
 
 
@@ -337,6 +343,31 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
                            for pt in red_patches(ctx, red, prm.fill_params.link_mm)
                            if pt.area >= prm.fill_params.report_min_mm2]
         clock.lap("fill" if prm.fill else "uncovered")
+    # 4. the planned passes and the supplementary ones must not both scan a strip:
+    #    skip, exactly, every point whose moves only inspect what another pass inspects
+    if prm.redundancy and prm.fill and any(g.added for g in segs):
+        added_atl = [[PassAtlas(model, p, probe, constants) for p in g.added] for g in segs]
+        flat_atl, flat_scan, order, where = [], [], [], []
+        for i, g in enumerate(segs):
+            base = len(flat_atl)
+            flat_atl += g.atlases + added_atl[i]
+            flat_scan += [p.scan for p in g.passes] + [p.scan for p in g.added]
+            order += [base + k for k in reversed(g.order or range(len(g.passes)))]
+            order += [base + len(g.passes) + k for k in range(len(g.added))]
+            where.append(base)
+        pruned, n_pruned = prune_overlap(flat_atl, flat_scan, order)
+        for i, g in enumerate(segs):
+            b, n = where[i], len(g.passes)
+            g.passes = [Pass(p.points, p.quats, s) for p, s in zip(g.passes, pruned[b:b + n])]
+            kept = [(Pass(p.points, p.quats, s), a) for p, s, a in
+                    zip(g.added, pruned[b + n:b + n + len(g.added)], added_atl[i])]
+            # a supplementary pass left with nothing to scan is not run at all
+            g.added = [p for p, _ in kept if p.scan.any()]
+            g.added_masks = [a.inspected(p.scan) for p, a in kept if p.scan.any()]
+            g.report.setdefault("redundancy", {})["pruned_after_fill_points"] = int(
+                sum(int(x.sum()) for x in flat_scan[b:b + n + len(added_atl[i])])
+                - sum(int(x.sum()) for x in pruned[b:b + n + len(added_atl[i])]))
+        clock.lap("prune")
     if prm.fill:
         totals_fig["final"] = _all_figures(model, segs, probe, True)
     for g in segs:
