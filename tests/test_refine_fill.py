@@ -132,3 +132,26 @@ def test_bad_parameters_and_missing_meshes_are_user_errors(gap):
         refine_plan(plan, [mesh], ProbeSpec(scan_width=64.0))
     same, _ = refine_plan(plan, {0: mesh}, PROBE, RefineParams(**OFF))     # a mapping id → mesh works too
     assert dumps_plan(same).count('"scan"') == dumps_plan(plan).count('"scan"')
+
+
+def test_pieces_are_not_joined_into_a_pass_that_winds_round():
+    """Supplementary pieces tangent to a circle, joined in order round it, would turn the
+    pose x (and the robot's axis 6) through a full turn: the join stops before that."""
+    from _refine_testkit import polyline_pass
+
+    from ndi_studio.pipeline.coverage_fill import heading_span_deg
+
+    mesh = grid_mesh(-80.0, 80.0, -80.0, 80.0, h=2.0)
+    model = SurfaceModel.from_mesh(mesh)
+    query = SurfaceQuery(model.vertices, model.triangles, np.array([0.0, 0.0, 1.0]))
+    pieces = []
+    for k in range(8):                       # short tangent pieces every 45° round r = 50
+        a = np.radians(45.0 * k)
+        c, t = 50.0 * np.array([np.cos(a), np.sin(a), 0.0]), np.array([-np.sin(a), np.cos(a), 0.0])
+        pieces.append(polyline_pass(np.stack([c - 5.0 * t, c, c + 5.0 * t])))
+    joined = join_passes(pieces, query, 10.0, 200.0)
+    assert 1 < len(joined) < len(pieces)
+    assert all(heading_span_deg(p, query.v3) <= 270.0 for p in joined)
+    assert sum(int(p.scan.sum()) for p in joined) == sum(int(p.scan.sum()) for p in pieces)
+    free = join_passes(pieces, query, 10.0, 200.0, max_turn_deg=1e9)
+    assert len(free) == 1 and heading_span_deg(free[0], query.v3) > 300.0

@@ -59,7 +59,7 @@ from scipy.spatial import cKDTree
 
 from ..coverage import ModelConstants, SurfaceModel, column_holds, point_segment_distance
 from ..errors import NdiError
-from ..geometry import frames_from_x_z, matrix_to_quat, normalize
+from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix
 from ..types import Pass, ProbeSpec
 from .ordering import reverse_pass
 from .pass_atlas import PassAtlas
@@ -655,11 +655,31 @@ def order_supplementary(last_point: np.ndarray | None, passes: list[Pass]) -> li
     return out
 
 
-def join_passes(passes: list[Pass], query: SurfaceQuery, spacing: float, join_max_mm: float) -> list[Pass]:
+def heading_span_deg(p: Pass, up: np.ndarray) -> float:
+    """How far the pose x of a pass turns about ``up`` (unit, e.g. the segment's v3)
+    along the pass, unwrapped: max − min of the heading, degrees. The robot's last
+    axis turns with it, so a pass that winds round (supplementary pieces joined round a
+    hole) can run it out of its ±400°."""
+    if len(p) < 2:
+        return 0.0
+    up = normalize(np.asarray(up, dtype=float))
+    x = quat_to_matrix(p.quats)[:, :, 0]
+    x = x - (x @ up)[:, None] * up[None, :]
+    ref = x[0] if np.linalg.norm(x[0]) > 1e-9 else np.cross(up, [1.0, 0.0, 0.0])
+    e1 = normalize(ref)
+    e2 = np.cross(up, e1)
+    h = np.unwrap(np.arctan2(x @ e2, x @ e1))
+    return float(np.degrees(h.max() - h.min()))
+
+
+def join_passes(passes: list[Pass], query: SurfaceQuery, spacing: float, join_max_mm: float,
+                max_turn_deg: float = 270.0) -> list[Pass]:
     """Join consecutive passes (in run order) whose gap is at most ``join_max_mm`` by
     skip-ahead points (``scan`` false) along the straight line between them, dropped
     onto the surface every ``spacing`` mm; a gap whose line leaves the part is not
-    joined. The inspecting moves, and so the judge's coverage, do not change."""
+    joined, nor one that would make the joined pass's heading turn through more than
+    ``max_turn_deg`` (:func:`heading_span_deg`: the robot's axis 6 follows it). The
+    inspecting moves, and so the judge's coverage, do not change."""
     out: list[Pass] = []
     for p in passes:
         if not out:
@@ -680,6 +700,10 @@ def join_passes(passes: list[Pass], query: SurfaceQuery, spacing: float, join_ma
         pts = np.concatenate([a.points[-1:], hp, p.points[:1]])
         x = travel_directions(pts)[1:-1]
         q = matrix_to_quat(frames_from_x_z(x, nrm))
-        out[-1] = Pass(np.concatenate([a.points, hp, p.points]), np.concatenate([a.quats, q, p.quats]),
-                       np.concatenate([a.scan, np.zeros(len(hp), dtype=bool), p.scan]))
+        joined = Pass(np.concatenate([a.points, hp, p.points]), np.concatenate([a.quats, q, p.quats]),
+                      np.concatenate([a.scan, np.zeros(len(hp), dtype=bool), p.scan]))
+        if heading_span_deg(joined, query.v3) > max_turn_deg:
+            out.append(p.copy())
+            continue
+        out[-1] = joined
     return out
