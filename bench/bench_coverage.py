@@ -40,7 +40,10 @@ sys.path.insert(0, str(ROOT))
 from ndi_studio.atomic import write_text  # noqa: E402
 from ndi_studio.config import default_cell  # noqa: E402
 from ndi_studio.coverage import SurfaceModel, judge  # noqa: E402
+from ndi_studio.pipeline.clean import CleanParams  # noqa: E402
 from ndi_studio.pipeline.importer import scan_from_arrays  # noqa: E402
+from ndi_studio.pipeline.meshing import MeshParams  # noqa: E402
+from ndi_studio.pipeline.plan_job import PlanOptions  # noqa: E402
 from ndi_studio.pipeline.methods import METHODS  # noqa: E402
 from ndi_studio.pipeline.refine import RefineParams, refine_plan  # noqa: E402
 from ndi_studio.pipeline.segmentation import SegmentParams, scan_to_segments  # noqa: E402
@@ -76,7 +79,10 @@ def run_part(name: str, probe: ProbeSpec, table: bool, speeds, pictures: dict) -
     truth = SurfaceModel.from_mesh(part.mesh)
     t = time.perf_counter()
     sim = simulate_scan(part, ScanParams(table=table))
-    res = scan_to_segments(scan_from_arrays(sim.points, source=name), segment=SegmentParams(probe_width=probe.scan_width))
+    # meshed as `ndi-studio plan` meshes a scan (thinned to PlanOptions.mesh_spacing)
+    res = scan_to_segments(scan_from_arrays(sim.points, source=name),
+                           clean=CleanParams(target_spacing=PlanOptions().mesh_spacing), mesh=MeshParams(),
+                           segment=SegmentParams(probe_width=probe.scan_width))
     t_seg = time.perf_counter() - t
     ok = [s for s in res.segments if s.ok]
     meshes = [s.mesh for s in ok]
@@ -215,7 +221,8 @@ def main(argv=None) -> int:
 def report(results, speed, pics, table: bool) -> str:
     L = ["## Coverage on the true surfaces (`bench/bench_coverage.py`)", ""]
     L.append(f"Every sample part scanned by the simulated scanner (`ScanParams()`, seed 0, 0.5 mm grid, 0.05 mm "
-             f"noise, 0.1 % outliers{', on its table and fixture' if table else ''}), then `scan_to_segments`, "
+             f"noise, 0.1 % outliers{', on its table and fixture' if table else ''}), then `scan_to_segments` "
+             "(thinned to 1 mm and meshed as `ndi-studio plan` does), "
              "planned on the scanned segments, **judged on the part's true surface** with the coverage model "
              "(`ndi_studio.coverage.judge`; default cell: probe 32 × 10 mm, scan 50 mm/s, transit 250 mm/s, "
              f"2 s per pass start). Machine: {platform.machine()}, {os.cpu_count()} cores, Python "

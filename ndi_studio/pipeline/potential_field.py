@@ -154,6 +154,15 @@ def _can_reach(p: Pass, tree: cKDTree, red_pts: np.ndarray, scan_map: ScanMap, g
     return out
 
 
+def _pairs(arrays) -> tuple[np.ndarray, np.ndarray]:
+    """List of int arrays → (owner, member) int64 arrays."""
+    lens = np.array([len(a) for a in arrays], dtype=np.int64)
+    if lens.sum() == 0:
+        e = np.zeros(0, np.int64)
+        return e, e
+    return np.repeat(np.arange(len(arrays), dtype=np.int64), lens), np.concatenate(arrays).astype(np.int64)
+
+
 def point_gains(scan_map: ScanMap, k: int, prop) -> np.ndarray:
     """(N,) red area (mm²) each point of a proposed pass would cover minus the area
     only it covered before and no longer would — its own contribution, the rest of the
@@ -166,15 +175,17 @@ def point_gains(scan_map: ScanMap, k: int, prop) -> np.ndarray:
     act = ScanMap.active_points(prop.new_pass.scan)
     lens = np.array([len(m) for m in old], dtype=np.int64)
     mult = np.bincount(np.concatenate(old), minlength=len(counts)) if lens.sum() else np.zeros(len(counts), np.int64)
-    out = np.zeros(n)
-    for i in range(n):
-        if not act[i] or (len(new[i]) == len(old[i]) and np.array_equal(new[i], old[i])):
-            continue
-        gained = new[i][counts[new[i]] == 0]
-        gone = np.setdiff1d(old[i], new[i], assume_unique=True)
-        lost = gone[(counts[gone] == 1) & (mult[gone] == 1)]
-        out[i] = float(areas[gained].sum() - areas[lost].sum())
-    return out
+    if n == 0:
+        return np.zeros(0)
+    # all points at once: (point, vertex) pairs of the old and the new marks
+    V = np.int64(len(counts))
+    o_own, o_mem = _pairs(old)
+    n_own, n_mem = _pairs(new[:n])
+    gained = np.bincount(n_own, weights=np.where(counts[n_mem] == 0, areas[n_mem], 0.0), minlength=n)
+    gone = ~np.isin(o_own * V + o_mem, n_own * V + n_mem)
+    only = gone & (counts[o_mem] == 1) & (mult[o_mem] == 1)
+    lost = np.bincount(o_own, weights=np.where(only, areas[o_mem], 0.0), minlength=n)
+    return np.where(act, gained[:n] - lost[:n], 0.0)
 
 
 def apply_potential_field(scan_map: ScanMap, surface: SurfaceQuery, held: list[bool],

@@ -213,7 +213,15 @@ def prune_overlap(atlases: list[PassAtlas], scans: list[np.ndarray], order: list
     inspected by two or more passes only shrinks. Returns (flags, points skipped)."""
     cur = [np.asarray(s, dtype=bool).copy() for s in scans]
     T = atlases[0].n_triangles if atlases else 0
-    ids = [a.inspected_ids(s) for a, s in zip(atlases, cur)]
+
+    def inspected(a: PassAtlas, s: np.ndarray) -> np.ndarray:
+        # the union of the per-move sets (each computed once, then cached by the atlas)
+        act = np.flatnonzero(PassAtlas.inspecting(s))
+        if len(act) == 0:
+            return np.zeros(0, dtype=np.int64)
+        return np.unique(np.concatenate([a.move_tris[int(j)] for j in act]))
+
+    ids = [inspected(a, s) for a, s in zip(atlases, cur)]
     count = np.zeros(T, dtype=np.int32)
     for i in ids:
         count[i] += 1
@@ -234,7 +242,7 @@ def prune_overlap(atlases: list[PassAtlas], scans: list[np.ndarray], order: list
                 trial = cur[k].copy()
                 trial[i] = False
                 trial = drop_isolated(trial)
-                new_ids = a.inspected_ids(trial)
+                new_ids = inspected(a, trial)
                 lost = np.setdiff1d(ids[k], new_ids, assume_unique=True)
                 if len(lost) and np.any(count[lost] < 2):
                     continue
