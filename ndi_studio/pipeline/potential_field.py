@@ -177,15 +177,23 @@ def point_gains(scan_map: ScanMap, k: int, prop) -> np.ndarray:
     mult = np.bincount(np.concatenate(old), minlength=len(counts)) if lens.sum() else np.zeros(len(counts), np.int64)
     if n == 0:
         return np.zeros(0)
-    # all points at once: (point, vertex) pairs of the old and the new marks
+    # the changed active points, all at once: (point, vertex) pairs of old and new marks
+    sel = np.array([bool(act[i]) and not (len(new[i]) == len(old[i]) and np.array_equal(new[i], old[i]))
+                    for i in range(n)], dtype=bool)
+    out = np.zeros(n)
+    idx = np.flatnonzero(sel)
+    if len(idx) == 0:
+        return out
     V = np.int64(len(counts))
-    o_own, o_mem = _pairs(old)
-    n_own, n_mem = _pairs(new[:n])
-    gained = np.bincount(n_own, weights=np.where(counts[n_mem] == 0, areas[n_mem], 0.0), minlength=n)
+    o_own, o_mem = _pairs([old[i] for i in idx])
+    n_own, n_mem = _pairs([new[i] for i in idx])
+    m = len(idx)
+    gained = np.bincount(n_own, weights=np.where(counts[n_mem] == 0, areas[n_mem], 0.0), minlength=m)
     gone = ~np.isin(o_own * V + o_mem, n_own * V + n_mem)
     only = gone & (counts[o_mem] == 1) & (mult[o_mem] == 1)
-    lost = np.bincount(o_own, weights=np.where(only, areas[o_mem], 0.0), minlength=n)
-    return np.where(act, gained[:n] - lost[:n], 0.0)
+    lost = np.bincount(o_own, weights=np.where(only, areas[o_mem], 0.0), minlength=m)
+    out[idx] = gained - lost
+    return out
 
 
 def apply_potential_field(scan_map: ScanMap, surface: SurfaceQuery, held: list[bool],

@@ -213,18 +213,16 @@ def prune_overlap(atlases: list[PassAtlas], scans: list[np.ndarray], order: list
     inspected by two or more passes only shrinks. Returns (flags, points skipped)."""
     cur = [np.asarray(s, dtype=bool).copy() for s in scans]
     T = atlases[0].n_triangles if atlases else 0
-
-    def inspected(a: PassAtlas, s: np.ndarray) -> np.ndarray:
-        # the union of the per-move sets (each computed once, then cached by the atlas)
-        act = np.flatnonzero(PassAtlas.inspecting(s))
-        if len(act) == 0:
-            return np.zeros(0, dtype=np.int64)
-        return np.unique(np.concatenate([a.move_tris[int(j)] for j in act]))
-
-    ids = [inspected(a, s) for a, s in zip(atlases, cur)]
+    # per pass: how many of its inspecting moves inspect each triangle (the per-move
+    # sets are computed once and cached by the atlas); across passes: how many passes
+    mult: list[np.ndarray] = []
     count = np.zeros(T, dtype=np.int32)
-    for i in ids:
-        count[i] += 1
+    for a, s in zip(atlases, cur):
+        m = np.zeros(T, dtype=np.int32)
+        for j in np.flatnonzero(PassAtlas.inspecting(s)):
+            m[a.move_tris[int(j)]] += 1
+        mult.append(m)
+        count += m > 0
     skipped = 0
     for _ in range(max_rounds):
         changed = False
@@ -233,23 +231,26 @@ def prune_overlap(atlases: list[PassAtlas], scans: list[np.ndarray], order: list
             n = len(cur[k])
             if n < 2:
                 continue
-            # candidate points: scanning ones, from both ends of the pass inwards
             idx = np.arange(n)
             seq = np.argsort(np.minimum(idx, n - 1 - idx), kind="stable")
             for i in seq:
                 if not cur[k][i]:
                     continue
-                trial = cur[k].copy()
+                s = cur[k]
+                killed = [j for j in (i - 1, i) if 0 <= j < n - 1 and s[j] and s[j + 1]]
+                if killed:
+                    tris = np.concatenate([a.move_tris[j] for j in killed])
+                    u, c = np.unique(tris, return_counts=True)
+                    lost = u[mult[k][u] == c]
+                    if len(lost) and np.any(count[lost] < 2):
+                        continue
+                    np.subtract.at(mult[k], tris, 1)
+                    count[lost] -= 1
+                trial = s.copy()
                 trial[i] = False
                 trial = drop_isolated(trial)
-                new_ids = inspected(a, trial)
-                lost = np.setdiff1d(ids[k], new_ids, assume_unique=True)
-                if len(lost) and np.any(count[lost] < 2):
-                    continue
-                count[lost] -= 1
-                skipped += int(cur[k].sum() - trial.sum())
+                skipped += int(s.sum() - trial.sum())
                 cur[k] = trial
-                ids[k] = new_ids
                 changed = True
         if not changed:
             break
