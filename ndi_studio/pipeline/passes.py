@@ -391,23 +391,23 @@ def _offset_stations(pts: np.ndarray, cum: np.ndarray, n_pass: int, mode: str = 
     K, M, _ = pts.shape
     tot = cum[:, -1]
     d = float(tot.max()) / (n_pass - 1.0)
-    out = np.empty((n_pass, K, 3))
+    i = np.arange(n_pass, dtype=float)[:, None]
+    if mode == "middle":
+        s = 0.5 * tot[None, :] + (i - 0.5 * (n_pass - 1)) * d            # (N, K)
+    else:
+        s = np.broadcast_to(i * d, (n_pass, K))
+    rows = np.arange(K)[None, :]
+    # along each station's curve: the polyline segment holding s, and the fraction in it
+    j = np.clip((cum[None, :, :] <= s[:, :, None]).sum(axis=2), 1, M - 1)   # (N, K)
+    c0, c1 = cum[rows, j - 1], cum[rows, j]
+    f = ((s - c0) / np.maximum(c1 - c0, 1e-12))[..., None]
+    out = pts[rows, j - 1] + f * (pts[rows, j] - pts[rows, j - 1])
+    # beyond either end: straight on along the curve's end direction
     end_dir = normalize(pts[:, -1] - pts[:, -2])
     start_dir = normalize(pts[:, 0] - pts[:, 1])
-    for i in range(n_pass):
-        if mode == "middle":
-            s = 0.5 * tot + (i - 0.5 * (n_pass - 1)) * d
-        else:
-            s = np.full(K, i * d)
-        for k in range(K):
-            if s[k] < 0.0:
-                out[i, k] = pts[k, 0] - s[k] * start_dir[k]
-            elif s[k] <= tot[k]:
-                j = int(np.clip(np.searchsorted(cum[k], s[k], side="right"), 1, M - 1))
-                f = (s[k] - cum[k, j - 1]) / max(cum[k, j] - cum[k, j - 1], 1e-12)
-                out[i, k] = pts[k, j - 1] + f * (pts[k, j] - pts[k, j - 1])
-            else:
-                out[i, k] = pts[k, -1] + (s[k] - tot[k]) * end_dir[k]
+    before, after = s < 0.0, s > tot[None, :]
+    out = np.where(before[..., None], pts[None, :, 0] - s[..., None] * start_dir[None], out)
+    out = np.where(after[..., None], pts[None, :, -1] + (s - tot[None, :])[..., None] * end_dir[None], out)
     return out
 
 

@@ -154,15 +154,6 @@ def _can_reach(p: Pass, tree: cKDTree, red_pts: np.ndarray, scan_map: ScanMap, g
     return out
 
 
-def _pairs(arrays) -> tuple[np.ndarray, np.ndarray]:
-    """List of int arrays → (owner, member) int64 arrays."""
-    lens = np.array([len(a) for a in arrays], dtype=np.int64)
-    if lens.sum() == 0:
-        e = np.zeros(0, np.int64)
-        return e, e
-    return np.repeat(np.arange(len(arrays), dtype=np.int64), lens), np.concatenate(arrays).astype(np.int64)
-
-
 def point_gains(scan_map: ScanMap, k: int, prop) -> np.ndarray:
     """(N,) red area (mm²) each point of a proposed pass would cover minus the area
     only it covered before and no longer would — its own contribution, the rest of the
@@ -185,8 +176,8 @@ def point_gains(scan_map: ScanMap, k: int, prop) -> np.ndarray:
     if len(idx) == 0:
         return out
     V = np.int64(len(counts))
-    o_own, o_mem = _pairs([old[i] for i in idx])
-    n_own, n_mem = _pairs([new[i] for i in idx])
+    o_own, o_mem = _flatten([old[i] for i in idx])
+    n_own, n_mem = _flatten([new[i] for i in idx])
     m = len(idx)
     gained = np.bincount(n_own, weights=np.where(counts[n_mem] == 0, areas[n_mem], 0.0), minlength=m)
     gone = ~np.isin(o_own * V + o_mem, n_own * V + n_mem)

@@ -355,18 +355,18 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
             order += [base + k for k in reversed(g.order or range(len(g.passes)))]
             order += [base + len(g.passes) + k for k in range(len(g.added))]
             where.append(base)
-        pruned, n_pruned = prune_overlap(flat_atl, flat_scan, order)
+        pruned, _ = prune_overlap(flat_atl, flat_scan, order)
         for i, g in enumerate(segs):
-            b, n = where[i], len(g.passes)
+            b, n, m = where[i], len(g.passes), len(g.passes) + len(g.added)
+            skipped = sum(int(x.sum()) for x in flat_scan[b:b + m]) - sum(int(x.sum()) for x in pruned[b:b + m])
             g.passes = [Pass(p.points, p.quats, s) for p, s in zip(g.passes, pruned[b:b + n])]
-            kept = [(Pass(p.points, p.quats, s), a) for p, s, a in
-                    zip(g.added, pruned[b + n:b + n + len(g.added)], added_atl[i])]
             # a supplementary pass left with nothing to scan is not run at all
-            g.added = [p for p, _ in kept if p.scan.any()]
-            g.added_masks = [a.inspected(p.scan) for p, a in kept if p.scan.any()]
-            g.report.setdefault("redundancy", {})["pruned_after_fill_points"] = int(
-                sum(int(x.sum()) for x in flat_scan[b:b + n + len(added_atl[i])])
-                - sum(int(x.sum()) for x in pruned[b:b + n + len(added_atl[i])]))
+            kept = [(Pass(p.points, p.quats, s), a) for p, s, a in zip(g.added, pruned[b + n:b + m], added_atl[i])
+                    if s.any()]
+            g.added = [p for p, _ in kept]
+            g.added_masks = [a.inspected(p.scan) for p, a in kept]
+            g.report.setdefault("redundancy", {})["pruned_after_fill_points"] = int(skipped)
+            g.report["fill"]["supplementary_passes"] = len(g.added)
         clock.lap("prune")
     if prm.fill:
         totals_fig["final"] = _all_figures(model, segs, probe, True)

@@ -41,10 +41,13 @@ _EPS = 1e-6
 
 
 def _flatten(lists) -> tuple[np.ndarray, np.ndarray]:
-    """Object array of index lists (a ball query) → (owner, member) int64 arrays."""
+    """Index lists (a ball query's object array) or int arrays → (owner, member) int64 arrays."""
     lens = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
+    owners = np.repeat(np.arange(len(lists), dtype=np.int64), lens)
+    if lens.sum() and isinstance(lists[0], np.ndarray):
+        return owners, np.concatenate(list(lists)).astype(np.int64, copy=False)
     members = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=int(lens.sum()))
-    return np.repeat(np.arange(len(lists), dtype=np.int64), lens), members
+    return owners, members
 
 
 def half_lengths(points: np.ndarray, breadth: float) -> tuple[np.ndarray, np.ndarray]:
