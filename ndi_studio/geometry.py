@@ -98,3 +98,58 @@ def slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
         return normalize(q0 + t * (q1 - q0))
     th = np.arccos(np.clip(d, -1.0, 1.0))
     return (np.sin((1 - t) * th) * q0 + np.sin(t * th) * q1) / np.sin(th)
+
+
+def unique_rows(a: np.ndarray, return_index: bool = False, return_inverse: bool = False,
+                return_counts: bool = False):
+    """``np.unique(a, axis=0, …)`` for a 2-D array, same results (rows in lexicographic
+    order; ``index`` the first occurrence; ``inverse`` 1-D) but several times faster:
+    integer rows are packed into one int64 key when their range allows, other rows are
+    sorted with ``np.lexsort`` (stable). Returns the unique rows alone or a tuple, in
+    np.unique's order (rows, index, inverse, counts)."""
+    a = np.asarray(a)
+    if a.ndim != 2:
+        raise ValueError("unique_rows needs a 2-D array")
+    n, k = a.shape
+    if n == 0:
+        empty = np.zeros(0, dtype=np.intp)
+        return _rows_result(a, empty, empty, empty, return_index, return_inverse, return_counts)
+    if np.issubdtype(a.dtype, np.integer):
+        lo = a.min(axis=0).astype(np.int64)
+        span = a.max(axis=0).astype(np.int64) - lo + 1
+        if float(np.prod(span.astype(float))) < 2.0**62:
+            key = np.zeros(n, dtype=np.int64)
+            for c in range(k):  # column 0 most significant: lexicographic order
+                key = key * span[c] + (a[:, c].astype(np.int64) - lo[c])
+            _, first, inv, counts = np.unique(key, return_index=True, return_inverse=True, return_counts=True)
+            return _rows_result(a[first], first, inv.reshape(-1), counts, return_index, return_inverse,
+                                return_counts)
+    order = np.lexsort(a.T[::-1])
+    s = a[order]
+    new = np.empty(n, dtype=bool)
+    new[0] = True
+    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    first = order[new]
+    inv = np.empty(n, dtype=np.intp)
+    inv[order] = np.cumsum(new) - 1
+    counts = np.diff(np.append(np.flatnonzero(new), n))
+    return _rows_result(a[first], first, inv, counts, return_index, return_inverse, return_counts)
+
+
+def _rows_result(uniq, first, inv, counts, return_index, return_inverse, return_counts):
+    if not (return_index or return_inverse or return_counts):
+        return uniq
+    return tuple([uniq] + [x for x, f in ((first, return_index), (inv, return_inverse),
+                                          (counts, return_counts)) if f])
+
+
+def boundary_edges(triangles: np.ndarray) -> np.ndarray:
+    """(E, 2) vertex-id pairs (smaller id first, lexicographic order) of the edges used
+    by exactly one triangle; degenerate (repeated-vertex) edges are ignored."""
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    e = e[e[:, 0] != e[:, 1]]
+    if len(e) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    uniq, count = unique_rows(e, return_counts=True)
+    return uniq[count == 1]

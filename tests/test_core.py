@@ -11,7 +11,7 @@ import pytest
 
 from ndi_studio.config import default_cell, load_cell
 from ndi_studio.errors import NdiError
-from ndi_studio.geometry import frames_from_x_z, matrix_to_quat, quat_to_matrix
+from ndi_studio.geometry import frames_from_x_z, matrix_to_quat, quat_to_matrix, unique_rows
 from ndi_studio.planio import dumps_plan, plan_from_dict, plan_to_dict, read_plan, write_plan
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
 
@@ -120,3 +120,18 @@ def test_cli_help_and_user_error_exit_code(tmp_path):
     )
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "error" in r.stderr
+
+
+@pytest.mark.parametrize("case", ["small_int", "wide_int", "float", "huge_int", "empty"])
+def test_unique_rows_matches_numpy(case):
+    rng = np.random.default_rng(3)
+    a = {"small_int": rng.integers(-4, 4, (500, 3)),
+         "wide_int": rng.integers(0, 10**6, (2000, 2)),
+         "float": rng.normal(size=(800, 3)).round(1),
+         "huge_int": rng.integers(-2**62, 2**62, (50, 2)),  # too wide to pack: the lexsort path
+         "empty": np.zeros((0, 2), dtype=np.int64)}[case]
+    want = np.unique(a, axis=0, return_index=True, return_inverse=True, return_counts=True)
+    got = unique_rows(a, return_index=True, return_inverse=True, return_counts=True)
+    for w, g in zip(want, got):
+        assert np.array_equal(np.reshape(w, np.shape(g)), g)
+    assert np.array_equal(unique_rows(a), want[0])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 from ..config import load_cell
+from ..errors import NdiError
 from ..pipeline.clean import parse_roi
 from ..pipeline.plan_job import PlanOptions, run_plan
 
@@ -31,6 +32,19 @@ def add_arguments(p) -> None:
     p.add_argument("--no-rapid", action="store_true", help="do not post-process to RAPID")
     p.add_argument("--no-picture", action="store_true", help="do not draw scanmap.png")
     p.add_argument("--name", help="RAPID program name (default: the input file name)")
+    p.add_argument("--mesh-spacing", type=float, metavar="S", default=PlanOptions.mesh_spacing,
+                   help="thin a denser scan to S mm before meshing; 0 keeps every point "
+                        f"(default: {PlanOptions.mesh_spacing:g})")
+
+
+def parse_mesh_spacing(value: float) -> float | None:
+    """``--mesh-spacing`` in mm → PlanOptions.mesh_spacing (0 → None: keep every point)."""
+    if value is None or value == 0:
+        return None
+    if not value > 0 or value > 20:
+        raise NdiError(f"--mesh-spacing {value:g} must be between 0 and 20 mm",
+                       "use 0.5-1 mm for a probe tens of mm wide, 0 to keep every scan point")
+    return float(value)
 
 
 def run(args) -> int:
@@ -39,6 +53,7 @@ def run(args) -> int:
         scan_width=args.scan_width, breadth=args.breadth, spacing=args.spacing,
         refine=not args.no_refine, redundancy=not args.no_redundancy, fill=not args.no_fill,
         rapid=not args.no_rapid, picture=not args.no_picture, name=args.name,
+        mesh_spacing=parse_mesh_spacing(args.mesh_spacing),
     )
     job = run_plan(args.input, args.out, load_cell(args.cell), options)
     for w in job.warnings:

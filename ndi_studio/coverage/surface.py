@@ -26,6 +26,7 @@ import open3d as o3d
 from scipy.spatial import cKDTree
 
 from ..errors import NdiError
+from ..geometry import boundary_edges as _boundary_edges, unique_rows
 
 
 class SurfaceModel:
@@ -51,7 +52,7 @@ class SurfaceModel:
         if not np.isfinite(v).all():
             raise NdiError("the surface mesh has NaN or infinite vertex coordinates", "clean the mesh")
         # merge exactly coincident vertices (deterministic: np.unique sorts)
-        uniq, inverse = np.unique(v, axis=0, return_inverse=True)
+        uniq, inverse = unique_rows(v, return_inverse=True)
         self.vertices = uniq
         self.triangles = inverse.reshape(-1)[t]
         p0, p1, p2 = (self.vertices[self.triangles[:, k]] for k in range(3))
@@ -147,17 +148,6 @@ def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
     t = np.einsum("ij,ij->i", p - a, ab) / np.where(den > 0, den, 1.0)
     t = np.clip(np.where(den > 0, t, 0.0), 0.0, 1.0)
     return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
-
-
-def _boundary_edges(triangles: np.ndarray) -> np.ndarray:
-    """(S, 2) vertex pairs (sorted, lexicographic order) of edges used by exactly one triangle."""
-    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    e = np.sort(e, axis=1)
-    e = e[e[:, 0] != e[:, 1]]
-    if len(e) == 0:
-        return np.zeros((0, 2), dtype=np.int64)
-    uniq, count = np.unique(e, axis=0, return_counts=True)
-    return uniq[count == 1]
 
 
 def _flatten(lists) -> tuple[np.ndarray, np.ndarray]:

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import NdiError
+from ..geometry import boundary_edges, unique_rows  # noqa: F401 (boundary_edges re-exported)
 
 
 @dataclass
@@ -47,29 +48,20 @@ def clean_topology(vertices: np.ndarray, triangles: np.ndarray) -> CleanMesh:
         raise NdiError("the segment mesh has triangle indices outside its vertex list", "repair or re-export the mesh")
     if not np.all(np.isfinite(v)):
         raise NdiError("the segment mesh has non-finite vertex coordinates", "repair or re-export the mesh")
-    uniq, first_idx, inv = np.unique(v, axis=0, return_index=True, return_inverse=True)
+    uniq, first_idx, inv = unique_rows(v, return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
     t2 = inv[t]
     ok = (t2[:, 0] != t2[:, 1]) & (t2[:, 1] != t2[:, 2]) & (t2[:, 0] != t2[:, 2])
     t2 = t2[ok]
     # repeated triangles (same vertex set) are kept once, in first-seen order
     key = np.sort(t2, axis=1)
-    _, first = np.unique(key, axis=0, return_index=True)
+    _, first = unique_rows(key, return_index=True)
     keep = np.sort(first)
     dropped = int((~ok).sum() + len(t2) - len(keep))
     t2 = t2[keep]
     if len(t2) == 0:
         raise NdiError("the segment mesh has only degenerate triangles", "repair or re-export the mesh")
     return CleanMesh(uniq, t2, inv, first_idx, int(len(v) - len(uniq)), dropped)
-
-
-def boundary_edges(triangles: np.ndarray) -> np.ndarray:
-    """(E, 2) vertex-id pairs (smaller id first, sorted) of edges used by one triangle."""
-    t = np.asarray(triangles, dtype=np.int64)
-    e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    e = np.sort(e, axis=1)
-    uniq, count = np.unique(e, axis=0, return_counts=True)
-    return uniq[count == 1]
 
 
 def chain_loops(edges: np.ndarray) -> list[np.ndarray]:

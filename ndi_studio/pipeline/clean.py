@@ -51,6 +51,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..errors import NdiError
+from ..geometry import unique_rows
 from .importer import MIN_POINTS, Scan
 from .meshing import Topology, compact, local_planes, measure_spacing, planes_from_neighbors, triangle_areas
 
@@ -233,7 +234,7 @@ def find_table(points: np.ndarray, params: CleanParams) -> tuple[np.ndarray, flo
 
 def _voxel_average(points: np.ndarray, size: float) -> np.ndarray:
     keys = np.floor(points / size).astype(np.int64)
-    _, inv = np.unique(keys, axis=0, return_inverse=True)
+    _, inv = unique_rows(keys, return_inverse=True)
     inv = inv.ravel()
     cnt = np.bincount(inv)
     return np.column_stack([np.bincount(inv, weights=points[:, a]) / cnt for a in range(3)])
@@ -244,7 +245,7 @@ def cluster_points(points: np.ndarray, gap: float) -> np.ndarray:
     labels (N,) numbered by first point."""
     h = gap / 2.0
     keys = np.floor(points / h).astype(np.int64)
-    _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    _, first, inv = unique_rows(keys, return_index=True, return_inverse=True)
     inv = inv.ravel()
     cnt = np.bincount(inv)
     reps = np.column_stack([np.bincount(inv, weights=points[:, a]) / cnt for a in range(3)])

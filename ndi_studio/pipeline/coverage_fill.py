@@ -59,7 +59,7 @@ from scipy.spatial import cKDTree
 
 from ..coverage import ModelConstants, SurfaceModel, column_holds, point_segment_distance
 from ..errors import NdiError
-from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix
+from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix, unique_rows
 from ..types import Pass, ProbeSpec
 from .ordering import reverse_pass
 from .pass_atlas import PassAtlas
@@ -193,7 +193,7 @@ def red_patches(ctx: FillContext, red: np.ndarray, link_mm: float) -> list[Patch
     # pair count stays small for long link distances; grouping error < a voxel diagonal
     vox = max(link_mm / 4.0, 0.25)
     cell = np.floor(cen / vox).astype(np.int64)
-    _, rep_first, rep_of = np.unique(cell, axis=0, return_index=True, return_inverse=True)
+    _, rep_first, rep_of = unique_rows(cell, return_index=True, return_inverse=True)
     rep_of = rep_of.reshape(-1)
     reps = cen[rep_first]
     pairs = cKDTree(reps).query_pairs(link_mm, output_type="ndarray")

@@ -55,7 +55,8 @@ class PlanOptions:
     refine / redundancy / fill: the three tool-path modifiers; rapid: post-process;
     picture: draw scan map; name: RAPID program name; mesh_spacing: a denser point
     cloud is thinned to this spacing (mm) before meshing (None: keep every point) —
-    1 mm is ample for a probe tens of mm wide and keeps the job fast.
+    0.5 mm keeps the rounded corners and thin edges the edge passes follow (1 mm lost
+    up to 2 % of edge coverage on the samples) and keeps the job under 20 s.
     """
 
     method: str = "edgefit"
@@ -71,7 +72,7 @@ class PlanOptions:
     rapid: bool = True
     picture: bool = True
     name: str | None = None
-    mesh_spacing: float | None = 1.0
+    mesh_spacing: float | None = 0.5
 
 
 @dataclass

@@ -1,0 +1,68 @@
+"""`ndi-studio plan` end to end: a simulated scan in, plan.json + verified RAPID out,
+byte-identical on a second run, judged on the part's true surface; bad flags exit 2
+and write nothing."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ndi_studio.cli.plan import parse_mesh_spacing
+from ndi_studio.errors import NdiError
+from ndi_studio.planio import read_plan
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "ndi_studio", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def plate_scan(tmp_path_factory):
+    d = tmp_path_factory.mktemp("plate")
+    r = _cli("sample", "plate", "--out", d / "scan.ply", "--truth", d / "truth.ply", "--spacing", "2.0")
+    assert r.returncode == 0, r.stderr
+    return d
+
+
+def test_plan_command_writes_a_deterministic_verified_program(plate_scan):
+    d = plate_scan
+    runs = []
+    for name in ("a", "b"):
+        r = _cli("plan", d / "scan.ply", "--out", d / name, "--no-picture", "--mesh-spacing", "1")
+        assert r.returncode == 0, r.stderr
+        runs.append(d / name)
+    a, b = runs
+    for f in ("plan.json", "rapid/scan.mod", "trajectory.csv", "mesh.ply"):
+        assert (a / f).read_bytes() == (b / f).read_bytes(), f"{f} differs between two identical runs"
+    plan = read_plan(a / "plan.json")
+    assert plan.segments and all(s.passes for s in plan.segments)
+    prov = json.loads((a / "plan.json").read_text())["provenance"]
+    assert prov["options"]["mesh_spacing"] == 1.0
+    mod = (a / "rapid" / "scan.mod").read_text()
+    assert "MODULE" in mod and "TriggL" in mod and "ENDMODULE" in mod
+    assert not list(a.rglob("*.tmp*")), "a temporary file was left behind"
+    # judged on the true surface with the project's coverage model
+    r = _cli("evaluate", d / "truth.ply", a / "plan.json")
+    assert r.returncode == 0, r.stderr
+    fig = json.loads(r.stdout.strip().splitlines()[-1])
+    assert fig["coverage"] >= 0.99 and fig["edge_coverage"] >= 0.95
+
+
+@pytest.mark.parametrize("value", ["-1", "25", "nan"])
+def test_bad_mesh_spacing_is_a_user_error_and_writes_nothing(plate_scan, value):
+    out = plate_scan / f"bad{value}"
+    r = _cli("plan", plate_scan / "scan.ply", "--out", out, "--mesh-spacing", value)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "--mesh-spacing" in r.stderr
+    assert not out.exists()
+
+
+def test_mesh_spacing_zero_keeps_every_point():
+    assert parse_mesh_spacing(0) is None
+    assert parse_mesh_spacing(0.5) == 0.5
+    with pytest.raises(NdiError):
+        parse_mesh_spacing(-0.5)
