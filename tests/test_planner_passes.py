@@ -44,7 +44,9 @@ def test_flat_plate_passes_sit_w_over_2_inside_the_long_edges_and_alternate(flat
     assert len(seg.passes) == 7
     ys = [float(np.mean(p.points[:, 1])) for p in seg.passes]
     assert ys[0] == pytest.approx(-100 + 16, abs=0.05) and ys[-1] == pytest.approx(100 - 16, abs=0.05)
-    assert np.allclose(np.diff(ys), (200 - 32) / 6, atol=0.05)          # evenly spaced
+    # the passes between sit w − 1 mm apart about the middle; the slack goes to the
+    # outer gaps (168 mm between the edge passes: 22 + 4 × 31 + 22)
+    assert np.allclose(np.diff(ys), [22, 31, 31, 31, 31, 22], atol=0.05)
     for k, p in enumerate(seg.passes):
         direction = np.sign(p.points[-1, 0] - p.points[0, 0])
         assert direction == (1 if k % 2 == 0 else -1)                   # boustrophedon
@@ -99,7 +101,9 @@ def test_curved_panel_passes_are_shifted_and_spaced_over_the_surface(curved):
     s = R * np.array(phi)                        # arc-length positions across the panel
     assert s[0] == pytest.approx(-arc / 2 + 16, abs=0.3)    # shifted w/2 over the surface
     assert s[-1] == pytest.approx(arc / 2 - 16, abs=0.3)
-    assert np.allclose(np.diff(s), (arc - 32) / 6, atol=0.3)   # evenly spaced over the surface
+    # over the surface: w − 1 mm between the passes inside, the slack at the outer gaps
+    outer = ((arc - 32) - 4 * 31) / 2
+    assert np.allclose(np.diff(s), [outer, 31, 31, 31, 31, outer], atol=0.3)
 
 
 def test_a_noisy_scan_of_a_curved_panel_is_planned_for_the_true_surface():
@@ -157,11 +161,11 @@ def test_narrow_strip_gets_one_middle_pass_and_a_hole_splits_passes():
     thin = plan_segment(panel(rectangle(200, 28, cx=350), h=1.0), PROBE)
     assert thin.passes == [] and thin.diagnostics["dropped_passes"] == [0]
     assert any("water column" in w for w in thin.diagnostics["warnings"])
-    # a square hole across the middle pass's path: that pass is split around it
+    # a hole across the two middle passes' paths: they are split around it
     m2 = panel(rectangle(240, 100, cx=350), h=2.0)
     v, t = np.asarray(m2.vertices), np.asarray(m2.triangles)
     cen = v[t].mean(axis=1)
-    keep = ~((np.abs(cen[:, 0] - 350) < 15) & (np.abs(cen[:, 1]) < 15))
+    keep = ~((np.abs(cen[:, 0] - 350) < 15) & (np.abs(cen[:, 1]) < 24))
     import open3d as o3d
     holed = o3d.geometry.TriangleMesh(m2.vertices, o3d.utility.Vector3iVector(t[keep].astype(np.int32)))
     seg2 = plan_segment(holed, PROBE)
@@ -283,3 +287,12 @@ def test_unknown_spacing_mode_is_a_user_error():
     m = panel(rectangle(200, 150, cx=350), h=3.0)
     with pytest.raises(NdiError, match="spacing_mode"):
         plan_segment(m, PROBE, EdgeFitParams(spacing_mode="zigzag"))
+
+
+def test_pass_overlap_none_splits_the_widest_station_evenly():
+    m = panel(rectangle(240, 200, cx=350), h=2.0)
+    seg = plan_segment(m, PROBE, EdgeFitParams(pass_overlap_mm=None))
+    ys = [float(np.mean(p.points[:, 1])) for p in seg.passes]
+    assert np.allclose(np.diff(ys), (200 - 32) / 6, atol=0.05)          # evenly spaced
+    with pytest.raises(NdiError, match="pass_overlap_mm"):
+        plan_segment(m, PROBE, EdgeFitParams(pass_overlap_mm=20.0))

@@ -13,7 +13,7 @@ from ndi_studio.pipeline.redundancy import (binary_order, decomposition_order, d
                                             restore_lost)
 from ndi_studio.pipeline.refine import RefineParams, refine_plan
 from ndi_studio.pipeline.scan_map import ScanMap
-from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
+from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
 
 PROBE = ProbeSpec()
 
@@ -112,3 +112,29 @@ def test_prune_after_fill_skips_only_what_another_pass_inspects():
     c1, r1, l1 = figures(after)
     assert c1 == c0                                         # nothing is lost, exactly
     assert r1 < r0 and l1 < l0
+
+
+def test_split_pass_ends_give_way_by_part_of_a_move_and_never_toggle():
+    from ndi_studio.pipeline.redundancy import densify_ends, drop_inserted_skips, prune_overlap
+
+    model = SurfaceModel.from_mesh(trapezoid())
+    long_, cross = line_pass(20.0, 120.0, 0.0), line_pass(15.0, 21.0, 0.0)
+    # the split pass inspects exactly what the original does (points on the judge's sweep)
+    dense, ins = densify_ends(long_, 25.0, 4)
+    assert ins.sum() == 3 * 6 and len(dense) == len(long_) + ins.sum()     # 3 moves each end, 3 points each
+    assert np.array_equal(PassAtlas(model, dense, PROBE).inspected(dense.scan),
+                          PassAtlas(model, long_, PROBE).inspected(long_.scan))
+    # a second pass over the start: with split moves the start gives way by a fraction of d
+    passes = [dense, cross]
+    atl = [PassAtlas(model, p, PROBE) for p in passes]
+    ends_only = [ins | np.r_[False, ins[:-1]] | np.r_[ins[1:], False], np.zeros(len(cross), bool)]
+    after, n = prune_overlap(atl, [p.scan for p in passes], order=[0, 1], ends_only=ends_only)
+    runs = np.flatnonzero(np.diff(np.r_[0, after[0].astype(int), 0]) == 1)
+    assert n > 0 and len(runs) == 1                       # shortened at its start, not split
+    covered = lambda ps: judge(model, Plan(PROBE, [SegmentPlan(0, ps)])).coverage  # noqa: E731
+    pruned = Pass(dense.points, dense.quats, after[0])
+    assert covered([pruned, cross]) == covered([long_, cross])
+    # the inserted points that only skip are dropped again; the originals all stay
+    out = drop_inserted_skips(pruned, ins)
+    assert len(out) < len(pruned) and covered([out, cross]) == covered([long_, cross])
+    assert all((np.linalg.norm(out.points - q, axis=1) < 1e-9).any() for q in long_.points)

@@ -97,7 +97,7 @@ class FillParams:
     min_gain_mm2: float = 2.0
     exact_candidates: int = 2
     pass_cost_mm: float = 20.0
-    min_yield: float = 0.3
+    min_yield: float = 0.8
     join_max_mm: float = 200.0
 
     def to_dict(self) -> dict:

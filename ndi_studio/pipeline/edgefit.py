@@ -92,6 +92,11 @@ class EdgeFitParams:
       the middle curve, and run out over the edge passes where the part narrows),
       "offset" (the same, parallel to the first edge pass) or "fraction" (the paper's
       λ steps at every station); see :class:`.passes.PassParams`.
+    pass_overlap_mm: with "middle"/"offset", neighbouring passes overlap by this much
+      (mm) where the widest station leaves room — their spacing is w − overlap, not
+      the widest station split evenly, so the part's slack goes to the outer passes
+      (which run over the edge passes there) rather than into a strip of double
+      coverage between every pair; None: split evenly (the spacing of issue 4).
     """
 
     spacing: float | None = None
@@ -120,6 +125,7 @@ class EdgeFitParams:
     min_turn_radius_mm: float | None = None
     bend_ends: bool = True
     spacing_mode: str = "middle"
+    pass_overlap_mm: float | None = 1.0
 
     def spacing_for(self, probe: ProbeSpec) -> float:
         """The arc-length step d for this probe, checked against d ≤ b."""
@@ -159,7 +165,11 @@ class EdgeFitParams:
         if self.extend_mm is not None and not (self.extend_mm >= 0 and math.isfinite(self.extend_mm)):
             raise NdiError(f"planner parameter extend_mm must be zero or positive, got {self.extend_mm}",
                            "use the default (None)")
-        if self.spacing_mode not in ("offset", "middle", "fraction"):
+        v = self.pass_overlap_mm
+        if v is not None and not (0 <= v < 16 and math.isfinite(v)):
+            raise NdiError(f"planner parameter pass_overlap_mm must be in [0, 16) mm, got {v}",
+                           "use the default (1 mm) or None for evenly split spacing")
+        if self.spacing_mode not in ("offset", "middle", "edges", "fraction"):
             raise NdiError(f"spacing_mode must be 'offset', 'middle' or 'fraction', got {self.spacing_mode!r}",
                            "use 'middle' (the default), 'offset' or 'fraction'")
         if not 0 < self.corner_min_turn_deg < 180:
@@ -317,7 +327,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
                     end_margin_mm=params.end_margin_mm, min_pass_mm=params.min_pass_mm,
                     max_angle_deg=params.edge_max_angle_deg, min_forward=params.pass_min_forward,
                     min_turn_radius_mm=params.min_turn_radius_mm, bend_ends=params.bend_ends,
-                    spacing_mode=params.spacing_mode)
+                    spacing_mode=params.spacing_mode, pass_overlap_mm=params.pass_overlap_mm)
     # leave out the stretch of each edge next to a corner (its direction turns there);
     # not at the v1 extremes of a fallback split, where the outline is smooth
     smooth = set(int(i) for i in corners.smooth)

@@ -93,7 +93,9 @@ class PassParams:
     the redundancy step then skips); "offset" — the same spacing, parallel to the first
     edge pass, running out over the last; "fraction" — pass i sits at the fraction λ of
     the distance between the edge passes at every station (Algorithm 1 as printed: on
-    a tapered part the passes crowd together at the narrow end)."""
+    a tapered part the passes crowd together at the narrow end).
+    pass_overlap_mm: with "middle"/"offset", the passes are w − this apart where the
+    widest station allows it (else evenly split); None: always evenly split."""
 
     spacing_mm: float
     shift_step_mm: float = 0.5
@@ -109,6 +111,7 @@ class PassParams:
     min_turn_radius_mm: float | None = None
     bend_ends: bool = True
     spacing_mode: str = "middle"
+    pass_overlap_mm: float | None = None
 
 
 @dataclass
@@ -366,8 +369,9 @@ def pass_curves(e1_ctrl: np.ndarray, e2_ctrl: np.ndarray, n_pass: int, surface: 
             j = np.clip(np.searchsorted(lam_grid, x, side="right"), 1, len(lam_grid) - 1)
             f = ((x - lam_grid[j - 1]) / (lam_grid[j] - lam_grid[j - 1]))[:, None]
             data[:, k] = pts[k, j - 1] + f * (pts[k, j] - pts[k, j - 1])
-        if params.spacing_mode in ("offset", "middle") and n_pass > 2:
-            data = _offset_stations(pts, cum, n_pass, params.spacing_mode)
+        if params.spacing_mode in ("offset", "middle", "edges") and n_pass > 2:
+            spacing = None if params.pass_overlap_mm is None else probe.scan_width - params.pass_overlap_mm
+            data = _offset_stations(pts, cum, n_pass, params.spacing_mode, spacing)
         data = _surface_polyline(surface, data)
         if n_pass > 1:
             data[0], data[-1] = a, b     # the edge passes are the shifted edges exactly
@@ -378,10 +382,12 @@ def pass_curves(e1_ctrl: np.ndarray, e2_ctrl: np.ndarray, n_pass: int, surface: 
                       np.array(fit_err), np.array(guide))
 
 
-def _offset_stations(pts: np.ndarray, cum: np.ndarray, n_pass: int, mode: str = "offset") -> np.ndarray:
+def _offset_stations(pts: np.ndarray, cum: np.ndarray, n_pass: int, mode: str = "offset",
+                     spacing: float | None = None) -> np.ndarray:
     """Station points (N, K, 3) of passes at fixed surface spacing d = (widest station
-    distance)/(N − 1), so they stay evenly d apart wherever the part is narrower than
-    at its widest. ``mode`` "offset": pass i (0 … N − 1) sits i·d from C1(τ_k) along
+    distance)/(N − 1), or ``spacing`` where that is wider (the widest station then has
+    room to spare at the outer passes), so they stay d apart wherever the part is
+    narrower than at its widest. ``mode`` "offset": pass i (0 … N − 1) sits i·d from C1(τ_k) along
     the surface curve to CN(τ_k) (parallel to C1); "middle": (i − (N − 1)/2)·d from
     the curve's midpoint (parallel to the middle curve). A station beyond either end
     of the curve (the part narrows there) continues along the curve's end direction:
@@ -391,9 +397,14 @@ def _offset_stations(pts: np.ndarray, cum: np.ndarray, n_pass: int, mode: str = 
     K, M, _ = pts.shape
     tot = cum[:, -1]
     d = float(tot.max()) / (n_pass - 1.0)
+    if spacing is not None:
+        d = max(d, float(spacing))
     i = np.arange(n_pass, dtype=float)[:, None]
     if mode == "middle":
         s = 0.5 * tot[None, :] + (i - 0.5 * (n_pass - 1)) * d            # (N, K)
+    elif mode == "edges":
+        low = i <= (n_pass - 1) // 2                                      # (N, 1)
+        s = np.where(low, i * d, tot[None, :] - (n_pass - 1 - i) * d)
     else:
         s = np.broadcast_to(i * d, (n_pass, K))
     rows = np.arange(K)[None, :]

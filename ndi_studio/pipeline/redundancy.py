@@ -32,6 +32,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..coverage import slerp_pairs
 from ..types import Pass
 from .pass_atlas import PassAtlas
 from .scan_map import ScanMap
@@ -40,9 +41,13 @@ from .scan_map import ScanMap
 @dataclass(frozen=True)
 class RedundancyParams:
     """tolerance_mm2: uncovered footprint area (mm², vertex-weighted) up to which a
-    point still counts as covered (0: completely covered, as in the paper)."""
+    point still counts as covered (0: completely covered, as in the paper).
+    prune_parts: before the prune after a fill, the moves within w + b of a scanning
+    run's ends are split into this many (so a pass end can give way to a
+    supplementary pass by d/prune_parts, not a whole move; 1: no split)."""
 
     tolerance_mm2: float = 0.0
+    prune_parts: int = 1
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -53,6 +58,11 @@ class RedundancyParams:
 
             raise NdiError(f"redundancy tolerance must be zero or positive, got {self.tolerance_mm2}",
                            "use 0 (a point is redundant only if completely covered)")
+        if not (isinstance(self.prune_parts, int) and 1 <= self.prune_parts <= 20):
+            from ..errors import NdiError
+
+            raise NdiError(f"redundancy prune_parts must be an integer from 1 to 20, got {self.prune_parts!r}",
+                           "use the default (4)")
 
 
 def binary_order(n: int) -> list[int]:
@@ -199,7 +209,7 @@ def drop_isolated(scan: np.ndarray) -> np.ndarray:
 
 
 def prune_overlap(atlases: list[PassAtlas], scans: list[np.ndarray], order: list[int],
-                  max_rounds: int = 3) -> tuple[list[np.ndarray], int]:
+                  max_rounds: int = 3, ends_only: list[np.ndarray] | None = None) -> tuple[list[np.ndarray], int]:
     """Step 4, after the coverage fill: skip every scanning point whose moves inspect
     nothing that no other pass inspects (exact, on the judge's atlases), so the
     supplementary passes and the planned ones do not both scan the same strip.
@@ -210,7 +220,11 @@ def prune_overlap(atlases: list[PassAtlas], scans: list[np.ndarray], order: list
     are tried from both ends of each scanning run inwards (a run shrinks before it is
     split). A point is skipped when every triangle its pass stops inspecting is still
     inspected by another pass, so coverage and edge coverage never change and the area
-    inspected by two or more passes only shrinks. Returns (flags, points skipped)."""
+    inspected by two or more passes only shrinks. ``ends_only`` (per pass, a mask): those
+    points are only skipped at the end of a scanning run, never to split one (the
+    points :func:`densify_ends` put in: splitting runs between them would leave a row
+    of short runs whose footprints just touch — the probe toggling every few mm).
+    Returns (flags, points skipped)."""
     cur = [np.asarray(s, dtype=bool).copy() for s in scans]
     T = atlases[0].n_triangles if atlases else 0
     # per pass: how many of its inspecting moves inspect each triangle (the per-move
@@ -237,6 +251,8 @@ def prune_overlap(atlases: list[PassAtlas], scans: list[np.ndarray], order: list
                 if not cur[k][i]:
                     continue
                 s = cur[k]
+                if ends_only is not None and ends_only[k][i] and 0 < i < n - 1 and s[i - 1] and s[i + 1]:
+                    continue
                 killed = [j for j in (i - 1, i) if 0 <= j < n - 1 and s[j] and s[j + 1]]
                 if killed:
                     tris = np.concatenate([a.move_tris[j] for j in killed])
@@ -255,3 +271,60 @@ def prune_overlap(atlases: list[PassAtlas], scans: list[np.ndarray], order: list
         if not changed:
             break
     return cur, skipped
+
+
+def densify_ends(p: Pass, reach_mm: float, parts: int) -> tuple[Pass, np.ndarray]:
+    """Split every inspecting move that starts within ``reach_mm`` of either end of its
+    scanning run into ``parts`` equal moves — points placed on the move as the judge
+    sweeps it (positions linear, orientations slerped), so the pass inspects the same
+    — and the prune can then shorten a pass end by a fraction of the spacing d instead
+    of a whole move. Returns the new pass and a mask of the inserted points. mm."""
+    n = len(p)
+    if n < 2 or parts < 2:
+        return p.copy(), np.zeros(n, dtype=bool)
+    insp = PassAtlas.inspecting(p.scan)
+    L = np.linalg.norm(np.diff(p.points, axis=0), axis=1)
+    split = np.zeros(n - 1, dtype=bool)
+    for a, b in _move_runs(insp):
+        c = np.cumsum(L[a:b + 1])
+        from_start = c - L[a:b + 1]          # arc length before the move starts
+        to_end = c[-1] - c                   # arc length after the move ends
+        split[a:b + 1] = (from_start < reach_mm) | (to_end < reach_mm)
+    if not split.any():
+        return p.copy(), np.zeros(n, dtype=bool)
+    j = np.flatnonzero(split)
+    t = np.tile(np.arange(1, parts) / parts, len(j))
+    jj = np.repeat(j, parts - 1)
+    pts = p.points[jj] + t[:, None] * (p.points[jj + 1] - p.points[jj])
+    qs = slerp_pairs(p.quats[jj], p.quats[jj + 1], t)
+    # merged in order: original point k, then the points inserted on move k
+    key = np.concatenate([np.arange(n, dtype=float), jj + t])
+    order = np.argsort(key, kind="stable")
+    points = np.concatenate([p.points, pts])[order]
+    quats = np.concatenate([p.quats, qs])[order]
+    scan = np.concatenate([p.scan, np.ones(len(jj), dtype=bool)])[order]
+    inserted = np.concatenate([np.zeros(n, dtype=bool), np.ones(len(jj), dtype=bool)])[order]
+    return Pass(points, quats, scan), inserted
+
+
+def _move_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) indices of the runs of True in ``mask``."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    d = np.diff(m.astype(np.int8))
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1))
+
+
+def drop_inserted_skips(p: Pass, inserted: np.ndarray) -> Pass:
+    """Remove the inserted points (:func:`densify_ends`) that ended up skip-ahead,
+    where that changes no inspecting move (a point is kept if its two neighbours both
+    scan: removing it would join them into a move that inspects). The pass inspects
+    exactly what it did; its original points all stay."""
+    keep = np.ones(len(p), dtype=bool)
+    prev = -1  # index of the last kept point
+    for i in range(len(p)):
+        if inserted[i] and not p.scan[i] and 0 <= prev and i + 1 < len(p) \
+                and not (p.scan[prev] and p.scan[i + 1]):
+            keep[i] = False
+            continue
+        prev = i
+    return Pass(p.points[keep], p.quats[keep], p.scan[keep])

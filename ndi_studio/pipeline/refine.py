@@ -56,8 +56,8 @@ from .edgefit import _mesh_arrays
 from .pass_atlas import PassAtlas, figures
 from .potential_field import FieldParams, apply_potential_field, verify_with_judge
 from .poses import SurfaceQuery
-from .redundancy import (RedundancyParams, decomposition_order, drop_isolated, mark_redundant, prune_overlap,
-                         restore_lost)
+from .redundancy import (RedundancyParams, decomposition_order, densify_ends, drop_inserted_skips, drop_isolated,
+                         mark_redundant, prune_overlap, restore_lost)
 from .scan_map import ScanMap
 
 
@@ -171,6 +171,8 @@ class _Seg:
     order: list[int] | None = None
     added: list[Pass] = field(default_factory=list)
     added_masks: list[np.ndarray] = field(default_factory=list)
+    inserted: list[np.ndarray] = field(default_factory=list)        # per pass: points split in for the prune
+    added_inserted: list[np.ndarray] = field(default_factory=list)
     uncovered: list[dict[str, Any]] = field(default_factory=list)
 
 
@@ -215,6 +217,21 @@ def _scan_len(p: Pass) -> float:
         return 0.0
     L = np.linalg.norm(np.diff(p.points, axis=0), axis=1)
     return float(L[p.scan[:-1] & p.scan[1:]].sum())
+
+
+def _ends_meet(atlas: PassAtlas, p: Pass, mask: np.ndarray, reach_mm: float) -> bool:
+    """Whether a move of ``p`` within ``reach_mm`` of an end of a scanning run inspects
+    a triangle in ``mask``."""
+    insp = np.flatnonzero(PassAtlas.inspecting(p.scan))
+    if len(insp) == 0:
+        return False
+    L = np.linalg.norm(np.diff(p.points, axis=0), axis=1)
+    c = np.cumsum(L)
+    start = c - L
+    # distance of each inspecting move from the nearest end of the pass's scanning span
+    near = (start[insp] - start[insp[0]] < reach_mm) | (c[insp[-1]] - c[insp] < reach_mm)
+    near |= ~np.r_[True, np.diff(insp) == 1] | ~np.r_[np.diff(insp) == 1, True]
+    return any(mask[atlas.move_tris[int(j)]].any() for j in insp[near])
 
 
 def _own_coverage(model: SurfaceModel, inspected: np.ndarray, own: np.ndarray) -> float:
@@ -346,6 +363,24 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
     # 4. the planned passes and the supplementary ones must not both scan a strip:
     #    skip, exactly, every point whose moves only inspect what another pass inspects
     if prm.redundancy and prm.fill and any(g.added for g in segs):
+        # pass ends split into finer moves first, so the prune can shorten an end by
+        # part of a move (the split changes nothing the judge sees)
+        reach, parts = probe.scan_width + probe.breadth, prm.redundancy_params.prune_parts
+        sup = np.zeros(model.n_triangles, dtype=bool)   # what the supplementary passes inspect
+        for g in segs:
+            for m in g.added_masks:
+                sup |= m
+        for g in segs:
+            # only the passes whose end moves meet a supplementary pass can give way
+            dense = [densify_ends(p, reach, parts) if _ends_meet(a, p, sup, reach) else (p, np.zeros(len(p), bool))
+                     for p, a in zip(g.passes, g.atlases)]
+            g.inserted = [m for _, m in dense]
+            g.atlases = [a if not m.any() else PassAtlas(model, p, probe, constants)
+                         for a, (p, m) in zip(g.atlases, dense)]
+            g.passes = [p for p, _ in dense]
+            dense = [densify_ends(p, reach, parts) for p in g.added]
+            g.added = [p for p, _ in dense]
+            g.added_inserted = [m for _, m in dense]
         added_atl = [[PassAtlas(model, p, probe, constants) for p in g.added] for g in segs]
         flat_atl, flat_scan, order, where = [], [], [], []
         for i, g in enumerate(segs):
@@ -355,16 +390,20 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
             order += [base + k for k in reversed(g.order or range(len(g.passes)))]
             order += [base + len(g.passes) + k for k in range(len(g.added))]
             where.append(base)
-        pruned, _ = prune_overlap(flat_atl, flat_scan, order)
+        # a point on a split move may only shorten a run, not split it
+        ends_only = [m | np.r_[False, m[:-1]] | np.r_[m[1:], False]
+                     for g in segs for m in g.inserted + g.added_inserted]
+        pruned, _ = prune_overlap(flat_atl, flat_scan, order, ends_only=ends_only)
         for i, g in enumerate(segs):
             b, n, m = where[i], len(g.passes), len(g.passes) + len(g.added)
             skipped = sum(int(x.sum()) for x in flat_scan[b:b + m]) - sum(int(x.sum()) for x in pruned[b:b + m])
             g.passes = [Pass(p.points, p.quats, s) for p, s in zip(g.passes, pruned[b:b + n])]
             # a supplementary pass left with nothing to scan is not run at all
-            kept = [(Pass(p.points, p.quats, s), a) for p, s, a in zip(g.added, pruned[b + n:b + m], added_atl[i])
-                    if s.any()]
-            g.added = [p for p, _ in kept]
-            g.added_masks = [a.inspected(p.scan) for p, a in kept]
+            kept = [(Pass(p.points, p.quats, s), a, ins) for p, s, a, ins
+                    in zip(g.added, pruned[b + n:b + m], added_atl[i], g.added_inserted) if s.any()]
+            g.added = [p for p, _, _ in kept]
+            g.added_masks = [a.inspected(p.scan) for p, a, _ in kept]
+            g.added_inserted = [ins for _, _, ins in kept]
             g.report.setdefault("redundancy", {})["pruned_after_fill_points"] = int(skipped)
             g.report["fill"]["supplementary_passes"] = len(g.added)
         clock.lap("prune")
@@ -379,7 +418,9 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
         diag = dict(g.seg.diagnostics)
         diag["uncovered"] = g.uncovered
         diag["refinement"] = g.report
-        out.append(SegmentPlan(g.seg.id, g.passes + g.added, diag))
+        passes = [drop_inserted_skips(p, m) for p, m in zip(g.passes + g.added, g.inserted + g.added_inserted)] \
+            if g.inserted else g.passes + g.added
+        out.append(SegmentPlan(g.seg.id, passes, diag))
         rep.segments.append({"id": int(g.seg.id), **g.report, "uncovered": g.uncovered})
     extras = dict(plan.extras)
     extras["refinement"] = {"params": rep.params, "totals": rep.totals(), "figures_on_segments": totals_fig}
