@@ -222,7 +222,7 @@ def report(results, speed, pics, table: bool) -> str:
     L = ["## Coverage on the true surfaces (`bench/bench_coverage.py`)", ""]
     L.append(f"Every sample part scanned by the simulated scanner (`ScanParams()`, seed 0, 0.5 mm grid, 0.05 mm "
              f"noise, 0.1 % outliers{', on its table and fixture' if table else ''}), then `scan_to_segments` "
-             "(thinned to 1 mm and meshed as `ndi-studio plan` does), "
+             f"(thinned to {PlanOptions().mesh_spacing:g} mm and meshed as `ndi-studio plan` does), "
              "planned on the scanned segments, **judged on the part's true surface** with the coverage model "
              "(`ndi_studio.coverage.judge`; default cell: probe 32 × 10 mm, scan 50 mm/s, transit 250 mm/s, "
              f"2 s per pass start). Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
