@@ -296,3 +296,23 @@ def test_pass_overlap_none_splits_the_widest_station_evenly():
     assert np.allclose(np.diff(ys), (200 - 32) / 6, atol=0.05)          # evenly spaced
     with pytest.raises(NdiError, match="pass_overlap_mm"):
         plan_segment(m, PROBE, EdgeFitParams(pass_overlap_mm=20.0))
+
+
+def test_edges_mode_keeps_each_half_parallel_to_its_own_edge_pass():
+    from scipy.spatial import cKDTree
+
+    passes = sorted(_taper_passes("edges"), key=lambda p: float(np.mean(p.points[:, 1])))
+    t = np.linspace(0.0, 1.0, 50)[:, None]
+    for edge in (passes[0], passes[-1]):
+        # the edge pass as a dense polyline; its neighbour stays w − 1 mm from it
+        dense = cKDTree(np.concatenate([a + t * (b - a) for a, b in zip(edge.points[:-1], edge.points[1:])]))
+        lo, hi = edge.points[:, 0].min() + 20, edge.points[:, 0].max() - 20
+        dists = []
+        for p in passes:
+            inside = (p.points[:, 0] > lo) & (p.points[:, 0] < hi)
+            if p is not edge and inside.sum() >= 3:
+                dists.append(dense.query(p.points[inside])[0])
+        parallel = sorted(float(np.median(x)) for x in dists if np.ptp(x) < 1.5)
+        # its own half runs parallel to it, w − 1 mm apart (the 2nd twice as far)
+        assert parallel[0] == pytest.approx(31.0, abs=1.5)
+        assert len(parallel) < len(dists)          # the other half crosses it

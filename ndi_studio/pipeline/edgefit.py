@@ -90,7 +90,8 @@ class EdgeFitParams:
     bend_ends: let the edge passes' ends bend in at rounded corners (else straight).
     spacing_mode: "middle" (passes keep the widest station's spacing, symmetric about
       the middle curve, and run out over the edge passes where the part narrows),
-      "offset" (the same, parallel to the first edge pass) or "fraction" (the paper's
+      "offset" (the same, parallel to the first edge pass), "edges" (each half parallel
+      to its own edge pass) or "fraction" (the paper's
       λ steps at every station); see :class:`.passes.PassParams`.
     pass_overlap_mm: with "middle"/"offset", neighbouring passes overlap by this much
       (mm) where the widest station leaves room — their spacing is w − overlap, not
@@ -170,8 +171,8 @@ class EdgeFitParams:
             raise NdiError(f"planner parameter pass_overlap_mm must be in [0, 16) mm, got {v}",
                            "use the default (1 mm) or None for evenly split spacing")
         if self.spacing_mode not in ("offset", "middle", "edges", "fraction"):
-            raise NdiError(f"spacing_mode must be 'offset', 'middle' or 'fraction', got {self.spacing_mode!r}",
-                           "use 'middle' (the default), 'offset' or 'fraction'")
+            raise NdiError(f"spacing_mode must be 'offset', 'middle', 'edges' or 'fraction', got {self.spacing_mode!r}",
+                           "use 'middle' (the default), 'offset', 'edges' or 'fraction'")
         if not 0 < self.corner_min_turn_deg < 180:
             raise NdiError(f"corner_min_turn_deg must be between 0 and 180, got {self.corner_min_turn_deg}",
                            "use e.g. 30")

@@ -91,7 +91,9 @@ class PassParams:
     the widest station, symmetric about the middle curve between the edge passes, and
     where the part narrows the outer ones run out over the edge passes (whose scanning
     the redundancy step then skips); "offset" — the same spacing, parallel to the first
-    edge pass, running out over the last; "fraction" — pass i sits at the fraction λ of
+    edge pass, running out over the last; "edges" — the first half parallel to the first
+    edge pass, the rest parallel to the last (on a taper they cross each other at twice
+    the edge angle instead of the edge passes at the edge angle); "fraction" — pass i sits at the fraction λ of
     the distance between the edge passes at every station (Algorithm 1 as printed: on
     a tapered part the passes crowd together at the narrow end).
     pass_overlap_mm: with "middle"/"offset", the passes are w − this apart where the
