@@ -17,16 +17,24 @@ from ndi_studio.types import Plan, ProbeSpec
 PROBE = ProbeSpec()
 _CACHE: dict[str, tuple] = {}
 _PIECES: dict[str, list] = {}
+_HEADS: dict[str, list] = {}
 
 
 def planned(name: str):
     """(part, segment plan, coverage result), built once per test session."""
     if name not in _CACHE:
         part = make_part(name)
-        seg, pieces = _plan_segment(part.mesh, PROBE, EdgeFitParams(), 0, None)
+        seg, pieces, heads = _plan_segment(part.mesh, PROBE, EdgeFitParams(), 0, None)
         _CACHE[name] = (part, seg, judge(part.mesh, Plan(PROBE, [seg])))
         _PIECES[name] = pieces
+        _HEADS[name] = heads
     return _CACHE[name]
+
+
+def planned_heads(name: str) -> list:
+    """The headlands of :func:`planned` (as planned, before the run order)."""
+    planned(name)
+    return _HEADS[name]
 
 
 def planned_pieces(name: str) -> list:
@@ -41,7 +49,7 @@ def test_coverage_on_the_truth_meshes_before_refinement(name):
     assert res.coverage >= 0.97, (name, res.coverage)
     assert res.edge_coverage >= 0.95, (name, res.edge_coverage)
     d = seg.diagnostics
-    assert d["n_passes"] == len(seg.passes) or d["split_passes"]
+    assert d["n_passes"] + len(d["headlands"]) == len(seg.passes) or d["split_passes"]
     assert d["edges"]["E1"]["max_mm"] < 1.0 and d["edges"]["E2"]["max_mm"] < 1.0
 
 

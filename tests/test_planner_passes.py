@@ -18,19 +18,22 @@ from ndi_studio.planio import dumps_plan
 from ndi_studio.types import Pass, ProbeSpec
 
 PROBE = ProbeSpec()
+# Algorithm 1 alone: these tests count and space the passes between the edges
+# (the headlands along the end edges are tested in test_planner_headlands.py)
+LAYOUT = EdgeFitParams(headlands=False)
 
 
 @pytest.fixture(scope="module")
 def flat_plan():
     m = panel(rectangle(240, 200, cx=350), h=2.0)
-    return m, plan_segment(m, PROBE)
+    return m, plan_segment(m, PROBE, LAYOUT)
 
 
 @pytest.fixture(scope="module")
 def curved():
     R, half = 150.0, 95.0
     m = panel(rectangle(200, 2 * half, cx=350), height=cylinder_height(R, 60.0), h=1.5)
-    return m, R, plan_segment(m, PROBE)
+    return m, R, plan_segment(m, PROBE, LAYOUT)
 
 
 def _frames(p: Pass) -> np.ndarray:
@@ -122,7 +125,7 @@ def test_a_noisy_scan_of_a_curved_panel_is_planned_for_the_true_surface():
     rim = np.unique(u[c == 1])
     v[rim, :2] += rng.normal(scale=0.3, size=(len(rim), 2))  # a jagged outline
     scan = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v), true.triangles)
-    seg = plan_segment(scan, PROBE)
+    seg = plan_segment(scan, PROBE, LAYOUT)
     d = seg.diagnostics
     assert d["corners"]["source"] == "detected" and len(d["corners"]["points"]) == 4   # noise fires no corner
     assert d["n_passes"] == 5 and len(seg.passes) == 5
@@ -132,8 +135,8 @@ def test_a_noisy_scan_of_a_curved_panel_is_planned_for_the_true_surface():
 
 def test_plain_lambda_steps_are_the_papers_convex_combination():
     m = panel(rectangle(200, 150, cx=350), height=cylinder_height(120.0, 60.0), h=2.0)
-    surf = plan_segment(m, PROBE)
-    plain = plan_segment(m, PROBE, EdgeFitParams(surface_spacing=False))
+    surf = plan_segment(m, PROBE, LAYOUT)
+    plain = plan_segment(m, PROBE, EdgeFitParams(headlands=False, surface_spacing=False))
     ys_s = sorted(float(np.mean(p.points[:, 1])) for p in surf.passes)
     ys_p = sorted(float(np.mean(p.points[:, 1])) for p in plain.passes)
     assert ys_s[0] == pytest.approx(ys_p[0], abs=0.1) and ys_s[-1] == pytest.approx(ys_p[-1], abs=0.1)
@@ -144,7 +147,7 @@ def test_plain_lambda_steps_are_the_papers_convex_combination():
 
 def test_ellipse_falls_back_to_the_v1_extremes_and_still_covers_its_middle():
     m = panel(ellipse(150, 70, n=500, cx=350), h=2.0)
-    seg = plan_segment(m, PROBE)
+    seg = plan_segment(m, PROBE, LAYOUT)
     d = seg.diagnostics
     assert d["fallback"] and d["corners"]["source"] == "extremes"
     assert any("extremes" in w for w in d["warnings"])
@@ -154,11 +157,11 @@ def test_ellipse_falls_back_to_the_v1_extremes_and_still_covers_its_middle():
 
 def test_narrow_strip_gets_one_middle_pass_and_a_hole_splits_passes():
     m = panel(rectangle(200, 32, cx=350), h=1.0)
-    seg = plan_segment(m, PROBE)
+    seg = plan_segment(m, PROBE, LAYOUT)
     assert seg.diagnostics["n_passes"] == 1 and len(seg.passes) == 1
     assert np.allclose(seg.passes[0].points[:, 1], 0.0, atol=0.05)
     # narrower than the probe: no footprint can hold the water column; said, not hidden
-    thin = plan_segment(panel(rectangle(200, 28, cx=350), h=1.0), PROBE)
+    thin = plan_segment(panel(rectangle(200, 28, cx=350), h=1.0), PROBE, LAYOUT)
     assert thin.passes == [] and thin.diagnostics["dropped_passes"] == [0]
     assert any("water column" in w for w in thin.diagnostics["warnings"])
     # a hole across the two middle passes' paths: they are split around it
@@ -168,7 +171,7 @@ def test_narrow_strip_gets_one_middle_pass_and_a_hole_splits_passes():
     keep = ~((np.abs(cen[:, 0] - 350) < 15) & (np.abs(cen[:, 1]) < 24))
     import open3d as o3d
     holed = o3d.geometry.TriangleMesh(m2.vertices, o3d.utility.Vector3iVector(t[keep].astype(np.int32)))
-    seg2 = plan_segment(holed, PROBE)
+    seg2 = plan_segment(holed, PROBE, LAYOUT)
     assert seg2.diagnostics["split_passes"] and seg2.diagnostics["boundary"]["n_loops"] == 2
     sm = SurfaceModel(v, t[keep])
     for p in seg2.passes:
@@ -226,22 +229,22 @@ def test_segment_order_shortens_transit_and_is_deterministic():
 def test_bad_input_is_a_user_error():
     m = panel(rectangle(100, 60), h=2.0)
     with pytest.raises(NdiError):
-        plan_segment(m, PROBE, EdgeFitParams(spacing=12.0))          # d > b
+        plan_segment(m, PROBE, EdgeFitParams(headlands=False, spacing=12.0))          # d > b
     with pytest.raises(NdiError):
         plan_segment("not a mesh", PROBE)
     with pytest.raises(NdiError):
-        plan_segment(m, PROBE, EdgeFitParams(bezier_orders=(1,)))
+        plan_segment(m, PROBE, EdgeFitParams(headlands=False, bezier_orders=(1,)))
     with pytest.raises(NdiError):
         plan_segments([], PROBE)
     with pytest.raises(NdiError):
-        plan_segments([m, m], PROBE, EdgeFitParams(corner_overrides=(3, 4)))
+        plan_segments([m, m], PROBE, EdgeFitParams(headlands=False, corner_overrides=(3, 4)))
 
 
 def test_operator_corner_overrides_change_the_primary_edges():
     m = panel(rectangle(200, 120, cx=350), h=2.0)
     # corners named as points: the plate is planned as if the short sides were the long ones
     pts = ((250.0, -60.0, 0.0), (450.0, -60.0, 0.0), (450.0, 60.0, 0.0), (250.0, 60.0, 0.0))
-    seg = plan_segment(m, PROBE, EdgeFitParams(corner_overrides=pts))
+    seg = plan_segment(m, PROBE, EdgeFitParams(headlands=False, corner_overrides=pts))
     d = seg.diagnostics
     assert d["corners"]["source"] == "override"
     assert d["edges"]["E1"]["length_mm"] == pytest.approx(200, abs=1.0)
@@ -253,7 +256,7 @@ def _taper_passes(mode: str):
     from _refine_testkit import trapezoid
 
     m = trapezoid(length=200.0, wide=160.0, narrow=60.0, h=1.5)
-    return plan_segment(m, PROBE, EdgeFitParams(spacing_mode=mode)).passes
+    return plan_segment(m, PROBE, EdgeFitParams(headlands=False, spacing_mode=mode)).passes
 
 
 def _gaps_at(passes, x: float) -> np.ndarray:
@@ -286,16 +289,16 @@ def test_on_a_taper_the_passes_keep_their_spacing_where_fraction_steps_crowd(mod
 def test_unknown_spacing_mode_is_a_user_error():
     m = panel(rectangle(200, 150, cx=350), h=3.0)
     with pytest.raises(NdiError, match="spacing_mode"):
-        plan_segment(m, PROBE, EdgeFitParams(spacing_mode="zigzag"))
+        plan_segment(m, PROBE, EdgeFitParams(headlands=False, spacing_mode="zigzag"))
 
 
 def test_pass_overlap_none_splits_the_widest_station_evenly():
     m = panel(rectangle(240, 200, cx=350), h=2.0)
-    seg = plan_segment(m, PROBE, EdgeFitParams(pass_overlap_mm=None))
+    seg = plan_segment(m, PROBE, EdgeFitParams(headlands=False, pass_overlap_mm=None))
     ys = [float(np.mean(p.points[:, 1])) for p in seg.passes]
     assert np.allclose(np.diff(ys), (200 - 32) / 6, atol=0.05)          # evenly spaced
     with pytest.raises(NdiError, match="pass_overlap_mm"):
-        plan_segment(m, PROBE, EdgeFitParams(pass_overlap_mm=20.0))
+        plan_segment(m, PROBE, EdgeFitParams(headlands=False, pass_overlap_mm=20.0))
 
 
 def test_edges_mode_keeps_each_half_parallel_to_its_own_edge_pass():

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 import pytest
-from test_planner_acceptance import planned, planned_pieces
+from test_planner_acceptance import planned, planned_heads, planned_pieces
 from test_planner_meshes import panel, rounded_rectangle
 
 from ndi_studio.coverage import judge
@@ -41,8 +41,9 @@ def _angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
 
 
-def pass_defects(p: Pass, v1: np.ndarray, d: float = D) -> list[str]:
-    """What is wrong with one pass (run order), as readable messages; [] if nothing."""
+def pass_defects(p: Pass, v1: np.ndarray | None, d: float = D) -> list[str]:
+    """What is wrong with one pass (run order), as readable messages; [] if nothing.
+    ``v1`` None: a headland (it runs along an end edge, across v1)."""
     out = []
     P = p.points
     if len(P) < 2:
@@ -53,8 +54,8 @@ def pass_defects(p: Pass, v1: np.ndarray, d: float = D) -> list[str]:
     overall = overall / np.linalg.norm(overall)
     if np.any(moves @ overall <= 0):
         out.append(f"moves {np.flatnonzero(moves @ overall <= 0).tolist()} run against the pass")
-    way = np.sign(overall @ v1)
-    if way == 0 or np.any(way * (moves @ v1) <= 0):
+    way = np.sign(overall @ v1) if v1 is not None else 1.0
+    if v1 is not None and (way == 0 or np.any(way * (moves @ v1) <= 0)):
         out.append("moves run backwards along v1")
     if step.max() > d + 0.01:
         out.append(f"a step of {step.max():.3f} mm > d = {d}")
@@ -76,9 +77,15 @@ def pass_defects(p: Pass, v1: np.ndarray, d: float = D) -> list[str]:
     return out
 
 
-def segment_defects(seg) -> list[str]:
+def _is_headland(p: Pass, heads: list[Pass]) -> bool:
+    return any(len(h) == len(p) and (np.array_equal(h.points, p.points) or np.array_equal(h.points[::-1], p.points))
+               for h in heads)
+
+
+def segment_defects(seg, heads: list[Pass] = ()) -> list[str]:
     v1 = np.asarray(seg.diagnostics["axes"]["v1"], dtype=float)
-    return [f"pass {k}: {m}" for k, p in enumerate(seg.passes) for m in pass_defects(p, v1)]
+    return [f"pass {k}: {m}" for k, p in enumerate(seg.passes)
+            for m in pass_defects(p, None if _is_headland(p, heads) else v1)]
 
 
 def piece_defects(pieces: list[list[Pass]], v1: np.ndarray) -> list[str]:
@@ -100,16 +107,19 @@ def test_sample_part_passes_never_double_back_jump_or_swing(name):
     part, seg, res = planned(name)
     pieces = planned_pieces(name)
     v1 = np.asarray(seg.diagnostics["axes"]["v1"], dtype=float)
+    heads = planned_heads(name)
     assert seg.passes
-    assert segment_defects(seg) == [], name
+    assert segment_defects(seg, heads) == [], name
     assert piece_defects(pieces, v1) == [], name
     if seg.diagnostics["boundary"]["n_loops"] == 1:          # no hole: no pass is split
         assert seg.diagnostics["split_passes"] == [] and all(len(pc) == 1 for pc in pieces if pc)
-    # the run order is the boustrophedon of those pieces, the first along +v1
+    # the run order is the boustrophedon of those pieces, the first along +v1, with
+    # each headland before or after it
     run = boustrophedon(pieces)
-    assert len(run) == len(seg.passes)
-    assert all(np.array_equal(a.points, b.points) for a, b in zip(run, seg.passes))
-    assert (seg.passes[0].points[-1] - seg.passes[0].points[0]) @ v1 > 0
+    body = [p for p in seg.passes if not _is_headland(p, heads)]
+    assert len(run) == len(body) and len(seg.passes) == len(run) + len(heads)
+    assert all(np.array_equal(a.points, b.points) for a, b in zip(run, body))
+    assert (body[0].points[-1] - body[0].points[0]) @ v1 > 0
 
 
 def test_square_ends_do_not_bend_and_rounded_corners_bend_the_edge_passes_in():
@@ -119,9 +129,10 @@ def test_square_ends_do_not_bend_and_rounded_corners_bend_the_edge_passes_in():
     ends) and the taper (sharp corners) get no bend."""
     plate = planned("plate")[1]
     assert plate.diagnostics["end_turns"] == 4
-    ys = [float(np.mean(p.points[:, 1])) for p in plate.passes]
+    body = [p for p in plate.passes if not _is_headland(p, planned_heads("plate"))]
+    ys = [float(np.mean(p.points[:, 1])) for p in body]
     edge = {int(np.argmin(ys)), int(np.argmax(ys))}
-    for k, p in enumerate(plate.passes):
+    for k, p in enumerate(body):
         moves = np.diff(p.points, axis=0)
         heading = np.degrees(np.abs(np.arctan2(moves[:, 1], np.abs(moves[:, 0]))))
         if k in edge:

@@ -93,13 +93,17 @@ def test_each_switch_changes_the_figures_as_the_table_says():
                       ("+redundancy", dict(refine=True, redundancy=True, fill=False)), ("full", {})):
         new, _ = refine_plan(plan, [mesh], PROBE, RefineParams(**prm))
         figs[name] = judge(mesh, new)
+        unc = new.segments[0].diagnostics["uncovered"]
     assert figs["none"].coverage == judge(mesh, plan).coverage          # all off: the plan as it was
     assert figs["refine"].coverage >= figs["none"].coverage             # the field only helps
     assert figs["+redundancy"].coverage >= figs["refine"].coverage - 1e-12
     assert figs["+redundancy"].scan_length_mm <= figs["refine"].scan_length_mm
     assert figs["full"].coverage > figs["+redundancy"].coverage         # the raster lost its edges
-    assert figs["full"].coverage >= 0.99
+    assert figs["full"].coverage >= 0.985
     assert figs["full"].passes >= figs["none"].passes
+    # what the fill leaves is listed: slivers a pass would re-scan too much for
+    assert unc and {u["reason"] for u in unc} <= {"small", "low_yield", "edge", "no_gain"}
+    assert any(u["reason"] == "low_yield" and "per mm of scan" in u["detail"] for u in unc)
 
 
 def test_joining_supplementary_passes_keeps_what_they_inspect():

@@ -80,7 +80,10 @@ class FillParams:
     sweeps the footprint's width along a thin strip beats a long pass down it;
     min_yield: a supplementary pass must inspect at least this many mm² of red area
     per mm of (scan length + pass_cost_mm), or it costs more than it brings (the
-    patch is then listed as ``low_yield``);
+    patch is then listed as ``low_yield``); edge_weight: in that test, red area in the
+    edge band (within w/2 of the boundary, where the flaws a missed edge hides sit)
+    counts 1 + edge_weight times, so a pass closing an edge sliver is taken at a
+    lower yield than one in the middle of the part;
     join_max_mm:
     consecutive supplementary passes whose gap is at most this, over the part, are
     joined into one pass by skip-ahead points (one water-on/settle instead of two)."""
@@ -97,7 +100,8 @@ class FillParams:
     min_gain_mm2: float = 2.0
     exact_candidates: int = 2
     pass_cost_mm: float = 20.0
-    min_yield: float = 0.8
+    min_yield: float = 1.5
+    edge_weight: float = 0.0
     join_max_mm: float = 200.0
 
     def to_dict(self) -> dict:
@@ -107,7 +111,8 @@ class FillParams:
         for name in ("link_mm", "group_mm"):
             if not getattr(self, name) > 0:
                 raise NdiError(f"fill parameter {name} must be positive, got {getattr(self, name)}", "use the default")
-        for name in ("min_patch_mm2", "report_min_mm2", "min_gain_mm2", "pass_cost_mm", "min_yield", "join_max_mm"):
+        for name in ("min_patch_mm2", "report_min_mm2", "min_gain_mm2", "pass_cost_mm", "min_yield", "join_max_mm",
+                     "edge_weight"):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
                 raise NdiError(f"fill parameter {name} must be zero or positive, got {v}", "use the default")
@@ -415,7 +420,8 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 # ----------------------------------------------------------------------------- the fill
-def _reason(ctx: FillContext, patch: Patch, info: dict | None, params: FillParams, budget_hit: bool) -> tuple[str, str]:
+def _reason(ctx: FillContext, patch: Patch, info: dict | None, params: FillParams, budget_hit: bool,
+            low_yield: bool = False) -> tuple[str, str]:
     w = ctx.probe.scan_width
     dist = float(ctx.edge_distance(ctx.model.centroids[patch.tris]).min())
     if patch.area < params.min_patch_mm2:
@@ -438,6 +444,10 @@ def _reason(ctx: FillContext, patch: Patch, info: dict | None, params: FillParam
                              "wherever the water column holds (strong curvature)")
     if budget_hit:
         return "budget", "the supplementary pass limit was reached"
+    if low_yield:
+        return "low_yield", (f"a supplementary pass would inspect it, but less than {params.min_yield:g} mm² of red "
+                             "area per mm of scan (edge-band area weighted "
+                             f"{1 + params.edge_weight:g}×): it would re-scan far more than it adds")
     return "no_gain", (f"no supplementary pass inspects {params.min_gain_mm2:g} mm² of it: the footprints that hold "
                        "their water column there reach only its margin (tried short passes along both of its axes)")
 
@@ -520,6 +530,7 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
     added: list[Pass] = []
     masks: list[np.ndarray] = []
     budget_hit = False
+    low_yield = np.zeros(m.n_triangles, dtype=bool)   # red where a pass gained, but too little per mm
     for rnd in range(prm.rounds):
         red = ~insp & (m.areas > 0) & own
         if rnd == 0:
@@ -529,6 +540,9 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
             break
         red_model = SurfaceModel(m.vertices, m.triangles[red_ids])    # triangle order kept
         sub_area = m.areas[red_ids]
+        # the yield test's weights: edge-band red area counts 1 + edge_weight times
+        band = ctx.edge_distance(m.centroids[red_ids]) <= 0.5 * ctx.probe.scan_width
+        yield_area = sub_area * np.where(band, 1.0 + prm.edge_weight, 1.0)
         progress = False
         # candidates are made for groups of nearby patches, so that one pass can take
         # several (each pass start costs time); covered stretches become skip-ahead
@@ -583,11 +597,15 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
                     best = None
                     if res is not None:
                         p, got, length = res
-                        g = float(sub_area[got & ~insp_sub].sum())
+                        new = got & ~insp_sub
+                        g = float(sub_area[new].sum())
                         score = g / (length + prm.pass_cost_mm)
-                        if g >= prm.min_gain_mm2 and score >= prm.min_yield:
+                        weighted = float(yield_area[new].sum()) / (length + prm.pass_cost_mm)
+                        if g >= prm.min_gain_mm2 and weighted >= prm.min_yield:
                             full = PassAtlas(m, p, ctx.probe, ctx.constants, lazy_below=np.inf).inspected(p.scan)
                             best = (score, p, full, fam, g, length)
+                        elif g >= prm.min_gain_mm2:
+                            low_yield[red_ids[new]] = True
                 if best is None:
                     # no candidate around this piece: try its parts (a crescent or an
                     # L-shaped piece has its centre off the red area)
@@ -618,7 +636,7 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
         if patch.area >= prm.min_patch_mm2:
             cands = candidates(ctx, patch, d, prm.offsets)
             _, info = _screen(ctx, cands, cKDTree(m.centroids[patch.tris]), patch.tris)
-        code, why = _reason(ctx, patch, info, prm, budget_hit)
+        code, why = _reason(ctx, patch, info, prm, budget_hit, bool(low_yield[patch.tris].any()))
         lo = m.vertices[m.triangles[patch.tris]].reshape(-1, 3).min(axis=0)
         hi = m.vertices[m.triangles[patch.tris]].reshape(-1, 3).max(axis=0)
         rep.uncovered.append({

@@ -37,13 +37,14 @@ import numpy as np
 import open3d as o3d
 
 from ..errors import NdiError
-from ..types import Plan, ProbeSpec, SegmentPlan
+from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from . import bezier as bz
 from .boundary import BoundaryLoop, clean_topology, outer_loop
 from .corners import (Corners, corners_from_overrides, detect_corners, extreme_split, loop_arclength,
                       turning_angles)
 from .directions import ScanAxes, scan_axes
-from .ordering import boustrophedon, ordered_plan
+from .headlands import HeadlandParams, StripCover, boundary_points, end_edges, headland_pass, off_seams, trim_to_cover
+from .ordering import boustrophedon, ordered_plan, with_headlands
 from .pass_count import pass_count, slice_widths
 from .passes import ColumnTest, PassParams, edge_range, pass_curves, sample_passes
 from .poses import SurfaceQuery
@@ -88,16 +89,21 @@ class EdgeFitParams:
       shifted edge turns faster do not guide a pass, and the edge passes' ends bend
       in at most this tightly (:func:`.passes._extended`); None: the scan width w.
     bend_ends: let the edge passes' ends bend in at rounded corners (else straight).
-    spacing_mode: "middle" (passes keep the widest station's spacing, symmetric about
-      the middle curve, and run out over the edge passes where the part narrows),
+    spacing_mode: "auto" (default: "edges" where the edge passes converge by more than
+      w, else "middle"), "middle" (passes keep the widest station's spacing, symmetric
+      about the middle curve, and run out over the edge passes where the part narrows),
       "offset" (the same, parallel to the first edge pass), "edges" (each half parallel
       to its own edge pass) or "fraction" (the paper's
       λ steps at every station); see :class:`.passes.PassParams`.
-    pass_overlap_mm: with "middle"/"offset", neighbouring passes overlap by this much
+    pass_overlap_mm: with "middle"/"offset"/"edges", neighbouring passes overlap by this much
       (mm) where the widest station leaves room — their spacing is w − overlap, not
       the widest station split evenly, so the part's slack goes to the outer passes
       (which run over the edge passes there) rather than into a strip of double
       coverage between every pair; None: split evenly (the spacing of issue 4).
+    headlands: plan a pass along each end edge (the outline between E1 and E2 at
+      either end) and shorten the passes that run into it (:mod:`.headlands`);
+      headland_overhang_mm: its footprint's side reaches this far past the scanned
+      edge; headland_overlap_mm: passes overlap its footprint by this much.
     """
 
     spacing: float | None = None
@@ -125,8 +131,15 @@ class EdgeFitParams:
     pass_min_forward: float = 0.05
     min_turn_radius_mm: float | None = None
     bend_ends: bool = True
-    spacing_mode: str = "middle"
+    spacing_mode: str = "auto"
     pass_overlap_mm: float | None = 1.0
+    headlands: bool = True
+    headland_overhang_mm: float = 0.5
+    headland_overlap_mm: float = 1.0
+
+    def headland_params(self) -> HeadlandParams:
+        return HeadlandParams(enabled=self.headlands, overhang_mm=self.headland_overhang_mm,
+                              overlap_mm=self.headland_overlap_mm)
 
     def spacing_for(self, probe: ProbeSpec) -> float:
         """The arc-length step d for this probe, checked against d ≤ b."""
@@ -166,13 +179,14 @@ class EdgeFitParams:
         if self.extend_mm is not None and not (self.extend_mm >= 0 and math.isfinite(self.extend_mm)):
             raise NdiError(f"planner parameter extend_mm must be zero or positive, got {self.extend_mm}",
                            "use the default (None)")
+        self.headland_params().check(probe)
         v = self.pass_overlap_mm
         if v is not None and not (0 <= v < 16 and math.isfinite(v)):
             raise NdiError(f"planner parameter pass_overlap_mm must be in [0, 16) mm, got {v}",
                            "use the default (1 mm) or None for evenly split spacing")
-        if self.spacing_mode not in ("offset", "middle", "edges", "fraction"):
-            raise NdiError(f"spacing_mode must be 'offset', 'middle', 'edges' or 'fraction', got {self.spacing_mode!r}",
-                           "use 'middle' (the default), 'offset', 'edges' or 'fraction'")
+        if self.spacing_mode not in ("auto", "offset", "middle", "edges", "fraction"):
+            raise NdiError(f"spacing_mode must be 'auto', 'offset', 'middle', 'edges' or 'fraction', got {self.spacing_mode!r}",
+                           "use 'auto' (the default), 'middle', 'offset', 'edges' or 'fraction'")
         if not 0 < self.corner_min_turn_deg < 180:
             raise NdiError(f"corner_min_turn_deg must be between 0 and 180, got {self.corner_min_turn_deg}",
                            "use e.g. 30")
@@ -280,8 +294,10 @@ def plan_segment(mesh, probe: ProbeSpec | None = None, params: EdgeFitParams | N
 
 
 def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, segment_id: int,
-                  timings: dict[str, float] | None) -> tuple[SegmentPlan, list]:
-    """:func:`plan_segment`, also returning the per-pass pieces (all along +v1)."""
+                  timings: dict[str, float] | None, seams: np.ndarray | None = None) -> tuple[SegmentPlan, list, list]:
+    """:func:`plan_segment`, also returning the per-pass pieces (all along +v1) and
+    the headlands. ``seams``: boundary points of the neighbouring segments (mm); an
+    end edge along them is a seam, not the part's edge, and gets no headland."""
     probe = probe or ProbeSpec()
     params = params or EdgeFitParams()
     params.check(probe)
@@ -341,7 +357,25 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     lap("passes_interpolate")
     pieces, stats = sample_passes(curves.ctrl, surface, column, probe, pp, np.stack([axes.v1, axes.v2, axes.v3]))
     lap("passes_sample_trim")
-    passes = boustrophedon(pieces)
+    hp = params.headland_params()
+    heads: list[Pass] = []
+    if hp.enabled:
+        ends = [part for e in end_edges(loop.points, edges.e1, edges.e2) for part in off_seams(e, seams)]
+        heads = [h for h in (headland_pass(e, surface, column, probe, d, hp) for e in ends) if h is not None]
+        if heads:
+            # the headlands give way to the edge passes, the passes between to both
+            rows = [k for k, row in enumerate(pieces) if row]
+            edge_rows = {rows[0], rows[-1]} if len(rows) > 1 else set()
+            edge_passes = [pc for k in sorted(edge_rows) for pc in pieces[k]]
+            ov = hp.overlap_mm
+            cover = StripCover(edge_passes, probe, ov)
+            heads = [q for q in (trim_to_cover(h, cover, surface, column, probe) for h in heads) if q is not None]
+            cover = StripCover(edge_passes + heads, probe, ov)
+            pieces = [row if k in edge_rows else
+                      [q for q in (trim_to_cover(pc, cover, surface, column, probe) for pc in row) if q is not None]
+                      for k, row in enumerate(pieces)]
+    lap("headlands")
+    passes = with_headlands(boustrophedon(pieces), heads)
     lap("ordering")
     if stats.dropped_passes:
         warnings.append(f"passes {[i + 1 for i in stats.dropped_passes]} have no position where the water column "
@@ -376,17 +410,21 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
         "shift_mm": {"min": float(curves.shift_mm.min()), "max": float(curves.shift_mm.max())},
         "shifted_fit_max_mm": curves.shifted_fit_max_mm.tolist(),
         "edge_guide_mm": curves.guide_mm.tolist(),
+        "spacing_mode": curves.spacing_mode,
         "end_turns": stats.end_turns,
         "pieces": int(stats.pieces),
         "dropped_passes": [int(i) for i in stats.dropped_passes],
         "split_passes": [int(i) for i in stats.split_passes],
         "end_shrinks": int(stats.end_shrinks),
+        "headlands": [{"points": int(len(h)), "length_mm": round(float(np.linalg.norm(np.diff(h.points, axis=0),
+                                                                                    axis=1).sum()), 3)}
+                      for h in heads],
         "fallback": bool(fallback),
         "warnings": warnings,
         "mesh": {"vertices": int(len(V)), "triangles": int(len(T)), "welded": int(clean.welded),
                  "dropped_triangles": int(clean.dropped_triangles)},
     }
-    return SegmentPlan(int(segment_id), passes, diag), pieces
+    return SegmentPlan(int(segment_id), passes, diag), pieces, heads
 
 
 def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None,
@@ -422,11 +460,15 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
                     raise NdiError(f"corner override point {p.tolist()} is {dist[k]:.1f} mm from every segment boundary",
                                    "click closer to an edge, or check the frame")
                 per_seg.setdefault(k, []).append(tuple(p))
-    segs, pieces = [], []
+    segs, pieces, heads = [], [], []
+    rims = [boundary_points(m) for m in meshes] if len(meshes) > 1 else [np.zeros((0, 3))]
     for i, m in enumerate(meshes):
         pi = EdgeFitParams(**{**asdict(params), "corner_overrides": tuple(per_seg.get(i, ()))})
-        seg, pc = _plan_segment(m, probe, pi, i, timings)
+        others = [r for k, r in enumerate(rims) if k != i]
+        seams = np.concatenate(others) if others else None
+        seg, pc, hd = _plan_segment(m, probe, pi, i, timings, seams)
         segs.append(seg)
         pieces.append(pc)
-    return ordered_plan(segs, pieces, probe, "edgefit", params.to_dict())
+        heads.append(hd)
+    return ordered_plan(segs, pieces, probe, "edgefit", params.to_dict(), heads)
 

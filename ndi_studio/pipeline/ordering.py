@@ -100,7 +100,25 @@ def order_segments(runs: list[list[list[Pass]]]) -> tuple[list[int], list[int], 
     return list(order), list(ways), float(cost)
 
 
-def ordered_plan(segs: list, pieces: list[list[list[Pass]]], probe, method: str, params: dict) -> Plan:
+def with_headlands(run: list[Pass], heads: list[Pass]) -> list[Pass]:
+    """``run`` with each headland (:mod:`.headlands`) put before its first or after its
+    last pass, whichever way round joins with the shorter transit."""
+    out = list(run)
+    for h in heads:
+        if not out:
+            out = [h.copy()]
+            continue
+        a, b = out[0].points[0], out[-1].points[-1]
+        opts = [(float(np.linalg.norm(h.points[-1] - a)), 0, False), (float(np.linalg.norm(h.points[0] - a)), 0, True),
+                (float(np.linalg.norm(b - h.points[0])), 1, False), (float(np.linalg.norm(b - h.points[-1])), 1, True)]
+        _, where, rev = min(opts, key=lambda o: (o[0], o[1], o[2]))
+        hp = reverse_pass(h) if rev else h.copy()
+        out = [hp] + out if where == 0 else out + [hp]
+    return out
+
+
+def ordered_plan(segs: list, pieces: list[list[list[Pass]]], probe, method: str, params: dict,
+                 heads: list[list[Pass]] | None = None) -> Plan:
     """Run every segment boustrophedon, choose each segment's way and the segment order
     that shorten transit (:func:`order_segments`), and assemble the Plan.
 
@@ -108,7 +126,8 @@ def ordered_plan(segs: list, pieces: list[list[list[Pass]]], probe, method: str,
     pieces in order across the part (pass 1 next to E1); params: the method's
     parameters as a dict, recorded in ``extras["planner"]``.
     """
-    runs = [[boustrophedon(pc, *v) for v in VARIANTS] for pc in pieces]
+    heads = heads or [[] for _ in pieces]
+    runs = [[with_headlands(boustrophedon(pc, *v), hd) for v in VARIANTS] for pc, hd in zip(pieces, heads)]
     order, ways, transit = order_segments(runs)
     out = []
     for s, v in zip(order, ways):

@@ -87,7 +87,8 @@ class PassParams:
     and the edge passes' ends bend in no tighter (:func:`_extended`).
     bend_ends: allow those bends (else every continuation is straight).
     spacing_mode: with ``surface_spacing``, how the passes between the edge passes are
-    spread (:func:`_offset_stations`). "middle" (default) — they keep the spacing of
+    spread (:func:`_offset_stations`). "auto" (default) — "edges" where the edge passes
+    converge by more than w over the part, else "middle" (:func:`resolve_spacing_mode`). "middle" — they keep the spacing of
     the widest station, symmetric about the middle curve between the edge passes, and
     where the part narrows the outer ones run out over the edge passes (whose scanning
     the redundancy step then skips); "offset" — the same spacing, parallel to the first
@@ -112,7 +113,7 @@ class PassParams:
     min_forward: float = 0.05
     min_turn_radius_mm: float | None = None
     bend_ends: bool = True
-    spacing_mode: str = "middle"
+    spacing_mode: str = "auto"
     pass_overlap_mm: float | None = None
 
 
@@ -124,7 +125,7 @@ class PassCurves:
     distance between the edges at each station pair; shifted_fit_max_mm (2,): max
     distance of the guiding shifted stations to their curve; guide_mm (2, 2): the
     stretch of E1, E2 (arc length from their u = 0 ends, mm) whose stations guide the
-    passes."""
+    passes; spacing_mode: the mode used (``auto`` resolved)."""
 
     ctrl: np.ndarray
     shifted: np.ndarray
@@ -133,6 +134,7 @@ class PassCurves:
     cross_mm: np.ndarray
     shifted_fit_max_mm: np.ndarray
     guide_mm: np.ndarray | None = None
+    spacing_mode: str = ""
 
 
 # ----------------------------------------------------------------------- surface helpers
@@ -357,6 +359,7 @@ def pass_curves(e1_ctrl: np.ndarray, e2_ctrl: np.ndarray, n_pass: int, surface: 
         lams = np.array([0.5])
     else:
         lams = np.arange(n_pass) / (n_pass - 1.0)            # λ = (i − 1)/(N − 1)
+    mode = "fraction"
     if not params.surface_spacing:
         ctrl = (1.0 - lams)[:, None, None] * c1[None] + lams[:, None, None] * cn[None]
     else:
@@ -371,9 +374,10 @@ def pass_curves(e1_ctrl: np.ndarray, e2_ctrl: np.ndarray, n_pass: int, surface: 
             j = np.clip(np.searchsorted(lam_grid, x, side="right"), 1, len(lam_grid) - 1)
             f = ((x - lam_grid[j - 1]) / (lam_grid[j] - lam_grid[j - 1]))[:, None]
             data[:, k] = pts[k, j - 1] + f * (pts[k, j] - pts[k, j - 1])
-        if params.spacing_mode in ("offset", "middle", "edges") and n_pass > 2:
+        mode = resolve_spacing_mode(params.spacing_mode, cum[:, -1], probe.scan_width)
+        if mode in ("offset", "middle", "edges") and n_pass > 2:
             spacing = None if params.pass_overlap_mm is None else probe.scan_width - params.pass_overlap_mm
-            data = _offset_stations(pts, cum, n_pass, params.spacing_mode, spacing)
+            data = _offset_stations(pts, cum, n_pass, mode, spacing)
         data = _surface_polyline(surface, data)
         if n_pass > 1:
             data[0], data[-1] = a, b     # the edge passes are the shifted edges exactly
@@ -381,7 +385,21 @@ def pass_curves(e1_ctrl: np.ndarray, e2_ctrl: np.ndarray, n_pass: int, surface: 
         if n_pass > 1:
             ctrl[0], ctrl[-1] = c1, cn
     return PassCurves(ctrl, np.stack([s1, s2]), np.stack([u1, u2]), np.stack([got1, got2]), cross,
-                      np.array(fit_err), np.array(guide))
+                      np.array(fit_err), np.array(guide), mode)
+
+
+def resolve_spacing_mode(mode: str, widths: np.ndarray, scan_width: float) -> str:
+    """``auto`` → "edges" where the distance between the edge passes (``widths``, mm,
+    per station) changes by more than one scan width over the middle 80 % of the part
+    (the edges converge: passes parallel to them meet each other at twice the edge
+    angle instead of meeting an edge pass at the edge angle), else "middle"; any other
+    mode as given."""
+    if mode != "auto":
+        return mode
+    w = np.asarray(widths, dtype=float)
+    k = len(w)
+    mid = w[int(0.1 * k):max(int(0.1 * k) + 1, int(math.ceil(0.9 * k)))]
+    return "edges" if len(mid) and float(mid.max() - mid.min()) > scan_width else "middle"
 
 
 def _offset_stations(pts: np.ndarray, cum: np.ndarray, n_pass: int, mode: str = "offset",
@@ -846,7 +864,7 @@ def _final_pass(curve: PassCurve, a: float, b: float, d: float, surface: Surface
     """Resample [a, b] at d *on the surface*, poses from the neighbours; if an end pose
     does not hold the water column (its x now comes from the neighbours), pull that
     end in."""
-    for attempt in range(6):
+    for attempt in range(8):  # an end that keeps failing is pulled in up to ~50 mm
         got = _surface_samples(curve, a, b, d, surface)
         if got is None:
             return None
