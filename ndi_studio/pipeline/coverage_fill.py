@@ -39,8 +39,9 @@ the planner sees (:class:`~ndi_studio.coverage.SurfaceModel`). Then:
    or a notch), ``curvature`` (the surface leaves the ±4 mm band, or its normal turns
    more than 5°, under a flat footprint), ``angle`` (its normals are more than 20°
    from every holding probe axis), ``small`` (below the fill threshold), ``no_gain``
-   (the holding footprints reach only its margin) or ``budget`` (the pass limit was
-   reached). Smaller specks are summed.
+   (the holding footprints reach only its margin), ``low_yield`` (a pass would
+   inspect it but re-scan far more than it adds, below ``min_yield``) or ``budget``
+   (the pass limit was reached). Smaller specks are summed.
 
 Supplementary passes are ordinary passes; :func:`order_supplementary` runs them after
 the segment's passes, nearest end first, and :func:`join_passes` links consecutive
