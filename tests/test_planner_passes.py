@@ -319,3 +319,15 @@ def test_edges_mode_keeps_each_half_parallel_to_its_own_edge_pass():
         # its own half runs parallel to it, w − 1 mm apart (the 2nd twice as far)
         assert parallel[0] == pytest.approx(31.0, abs=1.5)
         assert len(parallel) < len(dists)          # the other half crosses it
+
+
+def test_auto_spacing_mode_follows_converging_edges_only():
+    from ndi_studio.pipeline.passes import resolve_spacing_mode
+
+    assert resolve_spacing_mode("auto", np.full(50, 150.0), 32.0) == "middle"
+    assert resolve_spacing_mode("auto", np.linspace(160.0, 40.0, 50), 32.0) == "edges"
+    # a narrowing only at the very ends (rounded corners) is not a taper
+    w = np.full(50, 150.0)
+    w[:3] = w[-3:] = 60.0
+    assert resolve_spacing_mode("auto", w, 32.0) == "middle"
+    assert resolve_spacing_mode("fraction", np.linspace(160.0, 40.0, 50), 32.0) == "fraction"

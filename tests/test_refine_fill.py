@@ -159,3 +159,16 @@ def test_pieces_are_not_joined_into_a_pass_that_winds_round():
     assert sum(int(p.scan.sum()) for p in joined) == sum(int(p.scan.sum()) for p in pieces)
     free = join_passes(pieces, query, 10.0, 200.0, max_turn_deg=1e9)
     assert len(free) == 1 and heading_span_deg(free[0], query.v3) > 300.0
+
+
+def test_edge_weight_takes_edge_slivers_at_a_lower_yield():
+    mesh = trapezoid(length=120.0, wide=100.0, narrow=45.0, h=1.5)
+    plan = plan_raster([mesh], PROBE)
+    from ndi_studio.pipeline.coverage_fill import FillParams
+
+    got = {}
+    for w in (0.0, 20.0):
+        new, rep = refine_plan(plan, [mesh], PROBE, RefineParams(fill_params=FillParams(edge_weight=w)))
+        r = judge(mesh, new)
+        got[w] = (r.edge_coverage, rep.totals()["supplementary_passes"])
+    assert got[20.0][0] > got[0.0][0] and got[20.0][1] >= got[0.0][1]
