@@ -21,12 +21,14 @@ So, as agricultural coverage planners do with headlands (Fields2Cover's
    w/2 − ``overhang_mm``, smoothed by a Bézier fit (the same fit as the primary
    edges), sampled every d on the surface with the planner's pose rule, and kept
    where the water column holds.
-3. :func:`trim_at_headland` — the headlands give way to the two edge passes at the
-   corners (an edge pass runs into its corner: only it reaches the corner of the
-   long edge's band); every other pass that runs into a headland is shortened
-   until its footprint's back edge (its far corner, for a pass meeting the headland
-   at an angle) overlaps the headland's footprint by ``overlap_mm``: the pass end
-   gives way continuously, not by whole pass steps.
+3. :func:`trim_to_cover` with a :class:`StripCover` — a pass end gives way while
+   the back edge of its footprint lies inside the strips other passes sweep (less
+   ``overlap_mm``, off-part points not counted); the new end is found by bisection
+   between two pass points, so it gives way continuously, not by whole steps. The
+   headlands give way to the two edge passes (an edge pass runs into its corner and
+   covers the corner of the long edge's band; in practice a headland keeps its ends
+   where only it reaches the end edge's sliver, so the corners are scanned twice),
+   and every pass between the edge passes gives way to the edge passes and headlands.
 """
 
 from __future__ import annotations
