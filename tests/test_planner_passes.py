@@ -331,3 +331,12 @@ def test_auto_spacing_mode_follows_converging_edges_only():
     w[:3] = w[-3:] = 60.0
     assert resolve_spacing_mode("auto", w, 32.0) == "middle"
     assert resolve_spacing_mode("fraction", np.linspace(160.0, 40.0, 50), 32.0) == "fraction"
+
+
+def test_edge_overhang_moves_the_edge_passes_towards_the_edges():
+    m = panel(rectangle(240, 200, cx=350), h=2.0)
+    seg = plan_segment(m, PROBE, EdgeFitParams(headlands=False, edge_overhang_mm=0.5))
+    ys = sorted(float(np.mean(p.points[:, 1])) for p in seg.passes)
+    assert ys[0] == pytest.approx(-100 + 15.5, abs=0.05) and ys[-1] == pytest.approx(100 - 15.5, abs=0.05)
+    with pytest.raises(NdiError, match="edge_overhang_mm"):
+        plan_segment(m, PROBE, EdgeFitParams(edge_overhang_mm=2.0))

@@ -100,6 +100,13 @@ class EdgeFitParams:
       the widest station split evenly, so the part's slack goes to the outer passes
       (which run over the edge passes there) rather than into a strip of double
       coverage between every pair; None: split evenly (the spacing of issue 4).
+    edge_overhang_mm: the edge passes sit w/2 − this inside E1, E2, so their footprint's
+      side reaches past the scanned edge (which lies a fraction of a point spacing
+      inside the true one) — ≤ 1 mm keeps that side's column of the 33 × 11 footprint
+      grid the only one off the part (95 % rule). Default 0: 0.5 mm lifted the
+      airfoil's edge coverage (98.16 → 98.40 %) but where a part is a hair wider than
+      a whole number of w it opens a gap only an extra pass fills (stiffener: 8 → 49 %
+      redundant), so it is left to the user.
     headlands: plan a pass along each end edge (the outline between E1 and E2 at
       either end) and shorten the passes that run into it (:mod:`.headlands`);
       headland_overhang_mm: its footprint's side reaches this far past the scanned
@@ -133,6 +140,7 @@ class EdgeFitParams:
     bend_ends: bool = True
     spacing_mode: str = "auto"
     pass_overlap_mm: float | None = 1.0
+    edge_overhang_mm: float = 0.0
     headlands: bool = True
     headland_overhang_mm: float = 0.5
     headland_overlap_mm: float = 1.0
@@ -180,6 +188,9 @@ class EdgeFitParams:
             raise NdiError(f"planner parameter extend_mm must be zero or positive, got {self.extend_mm}",
                            "use the default (None)")
         self.headland_params().check(probe)
+        if not (0 <= self.edge_overhang_mm < 1.6 and math.isfinite(self.edge_overhang_mm)):
+            raise NdiError(f"planner parameter edge_overhang_mm must be in [0, 1.6) mm, got {self.edge_overhang_mm}",
+                           "use 0–1 mm: more than 5 % of the footprint off the part loses the column")
         v = self.pass_overlap_mm
         if v is not None and not (0 <= v < 16 and math.isfinite(v)):
             raise NdiError(f"planner parameter pass_overlap_mm must be in [0, 16) mm, got {v}",
@@ -344,7 +355,8 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
                     end_margin_mm=params.end_margin_mm, min_pass_mm=params.min_pass_mm,
                     max_angle_deg=params.edge_max_angle_deg, min_forward=params.pass_min_forward,
                     min_turn_radius_mm=params.min_turn_radius_mm, bend_ends=params.bend_ends,
-                    spacing_mode=params.spacing_mode, pass_overlap_mm=params.pass_overlap_mm)
+                    spacing_mode=params.spacing_mode, pass_overlap_mm=params.pass_overlap_mm,
+                    edge_overhang_mm=params.edge_overhang_mm)
     # leave out the stretch of each edge next to a corner (its direction turns there);
     # not at the v1 extremes of a fallback split, where the outline is smooth
     smooth = set(int(i) for i in corners.smooth)

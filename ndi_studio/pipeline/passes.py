@@ -97,6 +97,8 @@ class PassParams:
     the edge angle instead of the edge passes at the edge angle); "fraction" — pass i sits at the fraction λ of
     the distance between the edge passes at every station (Algorithm 1 as printed: on
     a tapered part the passes crowd together at the narrow end).
+    edge_overhang_mm: the edge passes follow E1, E2 shifted by w/2 − this, so their
+    footprint's side reaches this far past the scanned edge (0: exactly to it).
     pass_overlap_mm: with "middle"/"offset", the passes are w − this apart where the
     widest station allows it (else evenly split); None: always evenly split."""
 
@@ -115,6 +117,7 @@ class PassParams:
     bend_ends: bool = True
     spacing_mode: str = "auto"
     pass_overlap_mm: float | None = None
+    edge_overhang_mm: float = 0.0
 
 
 @dataclass
@@ -328,7 +331,7 @@ def pass_curves(e1_ctrl: np.ndarray, e2_ctrl: np.ndarray, n_pass: int, surface: 
     # surface distance across the part between the (unshifted) edges at each station
     _, _, cum = surface_cross_curves(surface, p1, p2, params.cross_step_mm)
     cross = cum[:, -1]
-    half = 0.5 * probe.scan_width
+    half = 0.5 * probe.scan_width - params.edge_overhang_mm
     s1, got1, ok1 = shift_over_surface(surface, p1, t1, +1.0, half, params.shift_step_mm, poly2, axes2)
     s2, got2, ok2 = shift_over_surface(surface, p2, t2, -1.0, half, params.shift_step_mm, poly1, axes2)
     need = order + 3
