@@ -66,3 +66,16 @@ def test_mesh_spacing_zero_keeps_every_point():
     assert parse_mesh_spacing(0.5) == 0.5
     with pytest.raises(NdiError):
         parse_mesh_spacing(-0.5)
+
+
+def test_no_headlands_reaches_the_planner_and_is_refused_for_other_methods(plate_scan):
+    out = plate_scan / "nohead"
+    r = _cli("plan", plate_scan / "scan.ply", "--out", out, "--no-headlands", "--no-rapid", "--no-picture",
+             "--mesh-spacing", "1")
+    assert r.returncode == 0, r.stderr
+    d = json.loads((out / "plan.json").read_text())
+    assert d["provenance"]["options"]["headlands"] is False
+    assert d["planner"]["params"]["headlands"] is False
+    bad = plate_scan / "nohead_raster"
+    r = _cli("plan", plate_scan / "scan.ply", "--out", bad, "--no-headlands", "--method", "raster")
+    assert r.returncode == 2 and "--no-headlands" in r.stderr and not bad.exists()

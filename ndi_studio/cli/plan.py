@@ -29,6 +29,8 @@ def add_arguments(p) -> None:
     p.add_argument("--no-refine", action="store_true", help="skip the potential-field refinement")
     p.add_argument("--no-redundancy", action="store_true", help="skip redundant-point elimination")
     p.add_argument("--no-fill", action="store_true", help="skip supplementary passes for uncovered area")
+    p.add_argument("--no-headlands", action="store_true",
+                   help="no passes along the end edges (edgefit; the passes then run to the end edges)")
     p.add_argument("--no-rapid", action="store_true", help="do not post-process to RAPID")
     p.add_argument("--no-picture", action="store_true", help="do not draw scanmap.png")
     p.add_argument("--name", help="RAPID program name (default: the input file name)")
@@ -53,7 +55,7 @@ def run(args) -> int:
         scan_width=args.scan_width, breadth=args.breadth, spacing=args.spacing,
         refine=not args.no_refine, redundancy=not args.no_redundancy, fill=not args.no_fill,
         rapid=not args.no_rapid, picture=not args.no_picture, name=args.name,
-        mesh_spacing=parse_mesh_spacing(args.mesh_spacing),
+        mesh_spacing=parse_mesh_spacing(args.mesh_spacing), headlands=not args.no_headlands,
     )
     job = run_plan(args.input, args.out, load_cell(args.cell), options)
     for w in job.warnings:

@@ -56,7 +56,8 @@ class PlanOptions:
     picture: draw scan map; name: RAPID program name; mesh_spacing: a denser point
     cloud is thinned to this spacing (mm) before meshing (None: keep every point) —
     0.5 mm keeps the rounded corners and thin edges the edge passes follow (1 mm lost
-    up to 2 % of edge coverage on the samples) and keeps the job under 20 s.
+    up to 2 % of edge coverage on the samples) and keeps the job under 20 s;
+    headlands: passes along the end edges (edge-fit only, :mod:`.headlands`).
     """
 
     method: str = "edgefit"
@@ -73,6 +74,7 @@ class PlanOptions:
     picture: bool = True
     name: str | None = None
     mesh_spacing: float | None = 0.5
+    headlands: bool = True
 
 
 @dataclass
@@ -87,10 +89,12 @@ class PlanJobResult:
 
 
 def planners() -> dict[str, Any]:
-    """Planner name → function(meshes, probe, spacing) -> Plan (see :mod:`.methods`)."""
+    """Planner name → function(meshes, probe, spacing, **params) -> Plan (see
+    :mod:`.methods`; params: fields of the method's parameter dataclass)."""
     from .methods import METHODS, plan_with
 
-    return {name: (lambda meshes, probe, spacing, _n=name: plan_with(_n, meshes, probe, spacing)) for name in METHODS}
+    return {name: (lambda meshes, probe, spacing, _n=name, **kw: plan_with(_n, meshes, probe, spacing, **kw))
+            for name in METHODS}
 
 
 def effective_cell(cell: CellConfig, options: PlanOptions) -> CellConfig:
@@ -119,6 +123,9 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
     table = planners()
     if options.method not in table:
         raise NdiError(f"unknown planning method {options.method!r}", f"use one of {', '.join(table)}")
+    if not options.headlands and options.method != "edgefit":
+        raise NdiError(f"--no-headlands applies to the edgefit method, not {options.method!r}",
+                       "drop --no-headlands, or plan with --method edgefit")
     cell = effective_cell(cell, options)
     probe: ProbeSpec = cell.probe_spec()
     if options.spacing is not None and not (0 < options.spacing <= probe.breadth):
@@ -155,7 +162,8 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
 
     # 2. planner
     t = time.perf_counter()
-    plan = table[options.method]([s.mesh for s in ok], probe, options.spacing)
+    extra = {} if options.headlands else {"headlands": False}
+    plan = table[options.method]([s.mesh for s in ok], probe, options.spacing, **extra)
     for seg in plan.segments:  # planner ids are list positions -> the segment file ids
         seg.id = int(ok[seg.id].id)
     sec["plan_s"] = time.perf_counter() - t
