@@ -1,9 +1,12 @@
-"""Small vectorised geometry helpers: quaternions (w first) and frames.
+"""Small vectorised geometry helpers: quaternions (w first), frames, unique rows,
+boundary edges, runs of a mask and polyline resampling.
 
 All functions take and return numpy arrays; batches are along the first axis.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -153,3 +156,24 @@ def boundary_edges(triangles: np.ndarray) -> np.ndarray:
         return np.zeros((0, 2), dtype=np.int64)
     uniq, count = unique_rows(e, return_counts=True)
     return uniq[count == 1]
+
+
+def true_runs(mask: np.ndarray, min_len: int = 1) -> list[tuple[int, int]]:
+    """Half-open index ranges [a, b) of the runs of True in a 1-D boolean array, those
+    with at least ``min_len`` elements."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool).ravel(), [False]])
+    d = np.diff(m.astype(np.int8))
+    return [(int(a), int(b)) for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)) if b - a >= min_len]
+
+
+def resample(points: np.ndarray, step: float) -> np.ndarray:
+    """A polyline (M, 3) resampled at equal arc length ≤ ``step`` (ends kept)."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    keep = np.concatenate([[True], seg > 1e-9])
+    points, seg = points[keep], seg[seg > 1e-9]
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0:
+        return points[:1].copy()
+    n = max(2, int(math.ceil(s[-1] / step)) + 1)
+    t = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(t, s, points[:, k]) for k in range(3)], axis=1)

@@ -172,3 +172,15 @@ def test_edge_weight_takes_edge_slivers_at_a_lower_yield():
         r = judge(mesh, new)
         got[w] = (r.edge_coverage, rep.totals()["supplementary_passes"])
     assert got[20.0][0] > got[0.0][0] and got[20.0][1] >= got[0.0][1]
+
+
+def test_split_pass_ends_in_the_refinement_keep_coverage_and_only_shorten(gap):
+    from ndi_studio.pipeline.redundancy import RedundancyParams
+
+    mesh, plan, full, _ = gap
+    split, _ = refine_plan(plan, [mesh], PROBE, RefineParams(redundancy_params=RedundancyParams(prune_parts=4)))
+    a, b = judge(mesh, full), judge(mesh, split)
+    # the split moves are sampled at other 1 mm positions: a few triangles may change
+    assert b.coverage == pytest.approx(a.coverage, abs=1e-4) and b.edge_coverage == pytest.approx(a.edge_coverage, abs=1e-4)
+    assert b.scan_length_mm <= a.scan_length_mm + 1e-6 and b.redundant <= a.redundant + 1e-9
+    assert len(split.passes()) == len(full.passes())     # supplementary passes all kept

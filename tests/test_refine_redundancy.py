@@ -119,7 +119,7 @@ def test_split_pass_ends_give_way_by_part_of_a_move_and_never_toggle():
 
     model = SurfaceModel.from_mesh(trapezoid())
     long_, cross = line_pass(20.0, 120.0, 0.0), line_pass(15.0, 21.0, 0.0)
-    # the split pass inspects exactly what the original does (points on the judge's sweep)
+    # on this pass (10 mm moves split at 2.5 mm) the split inspects exactly the same
     dense, ins = densify_ends(long_, 25.0, 4)
     assert ins.sum() == 3 * 6 and len(dense) == len(long_) + ins.sum()     # 3 moves each end, 3 points each
     assert np.array_equal(PassAtlas(model, dense, PROBE).inspected(dense.scan),

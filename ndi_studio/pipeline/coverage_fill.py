@@ -60,7 +60,7 @@ from scipy.spatial import cKDTree
 
 from ..coverage import ModelConstants, SurfaceModel, column_holds, point_segment_distance
 from ..errors import NdiError
-from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix, unique_rows
+from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix, true_runs, unique_rows
 from ..types import Pass, ProbeSpec
 from .ordering import reverse_pass
 from .pass_atlas import PassAtlas
@@ -391,7 +391,7 @@ def _screen(ctx: FillContext, cands: list[_Candidate], red_tree: cKDTree, red_id
         o_i, m_i = own[sel] - lo, mem[sel]
         best = _Screen(None, 0.0)
         seg_len = np.linalg.norm(np.diff(cd.points, axis=0), axis=1)
-        for a, z in _runs(h):
+        for a, z in ((a, b - 1) for a, b in true_runs(h)):   # inclusive
             if z - a < 1:              # a single point inspects nothing
                 continue
             in_run = (o_i >= a) & (o_i <= z)
@@ -412,12 +412,6 @@ def _screen(ctx: FillContext, cands: list[_Candidate], red_tree: cKDTree, red_id
                 best = _Screen((ra, rz), g, length, score)
         out.append(best)
     return out, info
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    d = np.diff(m.astype(np.int8))
-    return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist()))
 
 
 # ----------------------------------------------------------------------------- the fill

@@ -40,7 +40,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import NdiError
-from ..geometry import boundary_edges, matrix_to_quat, normalize, quat_to_matrix
+from ..geometry import boundary_edges, matrix_to_quat, normalize, quat_to_matrix, resample, true_runs
 from ..types import Pass, ProbeSpec
 from . import bezier as bz
 from .passes import ColumnTest, shift_over_surface
@@ -88,8 +88,7 @@ def end_edges(loop_points: np.ndarray, e1: np.ndarray, e2: np.ndarray) -> list[n
     order = (start + np.arange(n)) % n            # begins on a used position: runs do not wrap
     free = ~used[order]
     out = []
-    d = np.diff(np.concatenate([[0], free.astype(np.int8), [0]]))
-    for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
+    for a, b in true_runs(free):
         idx = order[np.arange(a - 1, b + 1) % n]  # with the corner on either side
         out.append(loop_points[idx])
     return out
@@ -109,20 +108,7 @@ def off_seams(edge: np.ndarray, seams: np.ndarray | None, tol_mm: float = 1.0) -
     if seams is None or len(seams) == 0:
         return [edge]
     d, _ = cKDTree(seams).query(edge, workers=-1)
-    free = d > tol_mm
-    m = np.diff(np.concatenate([[0], free.astype(np.int8), [0]]))
-    return [edge[a:b] for a, b in zip(np.flatnonzero(m == 1), np.flatnonzero(m == -1)) if b - a >= 2]
-
-
-def _resample(poly: np.ndarray, step: float) -> np.ndarray:
-    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
-    keep = np.concatenate([[True], seg > 1e-9])
-    poly = poly[keep]
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
-    if cum[-1] <= 0:
-        return poly[:1]
-    s = np.linspace(0.0, cum[-1], max(2, int(math.ceil(cum[-1] / step)) + 1))
-    return np.column_stack([np.interp(s, cum, poly[:, k]) for k in range(3)])
+    return [edge[a:b] for a, b in true_runs(d > tol_mm, 2)]
 
 
 def headland_pass(edge: np.ndarray, surface: SurfaceQuery, column: ColumnTest, probe: ProbeSpec,
@@ -132,7 +118,7 @@ def headland_pass(edge: np.ndarray, surface: SurfaceQuery, column: ColumnTest, p
     length = float(np.linalg.norm(np.diff(edge, axis=0), axis=1).sum())
     if length < (params.min_edge_mm if params.min_edge_mm is not None else 3.0 * probe.scan_width) or len(edge) < 3:
         return None
-    pts = _resample(edge, 1.0)
+    pts = resample(edge, 1.0)
     tan = np.gradient(pts, axis=0)
     shift = 0.5 * probe.scan_width - params.overhang_mm
     best = None
@@ -155,8 +141,7 @@ def headland_pass(edge: np.ndarray, surface: SurfaceQuery, column: ColumnTest, p
     rot = pose_frames(hp, nrm)
     ok = column.holds(hp, rot)
     # the longest run of holding positions
-    d = np.diff(np.concatenate([[0], ok.astype(np.int8), [0]]))
-    runs = list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+    runs = true_runs(ok)
     if not runs:
         return None
     a, b = max(runs, key=lambda r: (r[1] - r[0], -r[0]))
@@ -183,7 +168,7 @@ class StripCover:
         for p in passes:
             if len(p) < 2:
                 continue
-            line = _resample(p.points, 0.5)
+            line = resample(p.points, 0.5)
             if len(line) < 2:
                 continue
             t = normalize(np.gradient(line, axis=0))

@@ -14,6 +14,8 @@ shortest total; ties go to the lowest indices, so the result is deterministic.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ..geometry import matrix_to_quat, quat_to_matrix
@@ -138,3 +140,23 @@ def ordered_plan(segs: list, pieces: list[list[list[Pass]]], probe, method: str,
     extras = {"planner": {"method": method, "params": params, "segment_order": order,
                           "transit_estimate_mm": transit}}
     return Plan(probe, out, extras)
+
+
+def plan_each(meshes, plan_one, probe, params, method: str, timings: dict[str, float] | None = None) -> Plan:
+    """Plan every segment with ``plan_one(mesh, probe, params, segment_id) -> (SegmentPlan,
+    pieces)`` (ids = positions in ``meshes``) and order them (:func:`ordered_plan`);
+    seconds under ``timings[method]``. The baselines' common frame."""
+    from ..errors import NdiError
+
+    if not len(meshes):
+        raise NdiError("there are no segments to plan", "check the segmentation step")
+    t = time.perf_counter()
+    segs, pieces = [], []
+    for i, m in enumerate(meshes):
+        s, pc = plan_one(m, probe, params, i)
+        segs.append(s)
+        pieces.append(pc)
+    plan = ordered_plan(segs, pieces, probe, method, params.to_dict())
+    if timings is not None:
+        timings[method] = timings.get(method, 0.0) + time.perf_counter() - t
+    return plan

@@ -60,7 +60,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..coverage import ModelConstants, SurfaceModel, column_holds
-from ..geometry import frames_from_x_z, matrix_to_quat, normalize
+from ..geometry import frames_from_x_z, matrix_to_quat, normalize, true_runs
 from ..types import Pass, ProbeSpec
 from . import bezier as bz
 from .poses import SurfaceQuery, pose_frames
@@ -663,7 +663,7 @@ def sample_passes(ctrl: np.ndarray, surface: SurfaceQuery, column: ColumnTest, p
         # does not split the pass (its point is dropped when the pass is resampled)
         crack = ~hit & np.roll(hit, 1) & np.roll(hit, -1)
         crack[[0, -1]] = False
-        runs = _runs(hit | crack)
+        runs = [(a, b - 1) for a, b in true_runs(hit | crack)]   # inclusive
         kept = 0
         for a, b in runs:
             if g[b] < curves[i].cut0 or g[a] > curves[i].cut1:
@@ -818,15 +818,6 @@ def _extended(ctrl: np.ndarray, surface: SurfaceQuery, column: ColumnTest, probe
             cuts[end] = (m * dstep) if end == 0 else (c.length - m * dstep)
         out.append(c.with_ends((turn[0], turn[1]), ext[0], ext[1], (cuts[0], cuts[1])))
     return out
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Inclusive index ranges of the True runs of a boolean array."""
-    m = np.concatenate([[False], mask, [False]])
-    dm = np.diff(m.astype(np.int8))
-    starts = np.flatnonzero(dm == 1)
-    stops = np.flatnonzero(dm == -1) - 1
-    return list(zip(starts.tolist(), stops.tolist()))
 
 
 def _surface_samples(curve: PassCurve, a: float, b: float, d: float, surface: SurfaceQuery,

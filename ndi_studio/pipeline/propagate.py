@@ -24,7 +24,6 @@ parallel to the chosen edge — the far edge and tapers are where this baseline 
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import asdict, dataclass
 from typing import Sequence
 
@@ -32,12 +31,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import NdiError
-from ..geometry import normalize
+from ..geometry import normalize, resample
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from .boundary import clean_topology, outer_loop
 from .directions import scan_axes
 from .edgefit import EdgeFitParams, _find_corners, _mesh_arrays
-from .ordering import boustrophedon, ordered_plan
+from .ordering import boustrophedon, plan_each
 from .passes import shift_over_surface
 from .poses import SurfaceQuery, travel_directions
 from .raster import pieces_from_samples
@@ -79,19 +78,6 @@ class PropagateParams:
         d = asdict(self)
         d["up"] = list(self.up)
         return d
-
-
-def resample(points: np.ndarray, step: float) -> np.ndarray:
-    """A polyline (M, 3) resampled at equal arc length ≤ ``step`` (ends kept)."""
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    keep = np.concatenate([[True], seg > 1e-9])
-    points, seg = points[keep], seg[seg > 1e-9]
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    if s[-1] <= 0:
-        return points[:1].copy()
-    n = max(2, int(math.ceil(s[-1] / step)) + 1)
-    t = np.linspace(0.0, s[-1], n)
-    return np.stack([np.interp(t, s, points[:, k]) for k in range(3)], axis=1)
 
 
 def smooth(points: np.ndarray, window: int) -> np.ndarray:
@@ -223,17 +209,4 @@ def plan_propagate(meshes: Sequence, probe: ProbeSpec | None = None, params: Pro
                    timings: dict[str, float] | None = None) -> Plan:
     """Plan every segment (ids = positions in ``meshes``) with the propagation baseline
     and order them to shorten the transit (as :func:`~.edgefit.plan_segments`)."""
-    probe = probe or ProbeSpec()
-    params = params or PropagateParams()
-    if not len(meshes):
-        raise NdiError("there are no segments to plan", "check the segmentation step")
-    t = time.perf_counter()
-    segs, pieces = [], []
-    for i, m in enumerate(meshes):
-        s, pc = plan_propagate_segment(m, probe, params, i)
-        segs.append(s)
-        pieces.append(pc)
-    plan = ordered_plan(segs, pieces, probe, "propagate", params.to_dict())
-    if timings is not None:
-        timings["propagate"] = timings.get("propagate", 0.0) + time.perf_counter() - t
-    return plan
+    return plan_each(meshes, plan_propagate_segment, probe or ProbeSpec(), params or PropagateParams(), "propagate", timings)

@@ -19,19 +19,18 @@ ends, tapers). Passes run boustrophedon, segments ordered as by the edge-fit pla
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import asdict, dataclass
 from typing import Sequence
 
 import numpy as np
 
 from ..errors import NdiError
-from ..geometry import matrix_to_quat
+from ..geometry import matrix_to_quat, true_runs
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from .boundary import clean_topology
 from .directions import scan_axes
 from .edgefit import _mesh_arrays
-from .ordering import boustrophedon, ordered_plan
+from .ordering import boustrophedon, plan_each
 from .pass_count import pass_count
 from .poses import SurfaceQuery, pose_frames
 
@@ -63,15 +62,6 @@ class RasterParams:
         return d
 
 
-def split_runs(mask: np.ndarray, min_len: int) -> list[tuple[int, int]]:
-    """Half-open index ranges [a, b) of the True runs of ``mask`` with at least
-    ``min_len`` elements."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    d = np.diff(m.astype(np.int8))
-    starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    return [(int(a), int(b)) for a, b in zip(starts, stops) if b - a >= min_len]
-
-
 def _clip_point(query: SurfaceQuery, inside: np.ndarray, outside: np.ndarray, iters: int = 30) -> np.ndarray:
     """The last point on the segment inside → outside (3,) whose ray still hits the
     part (bisection on the ray casts; to ~1e-8 of the segment length)."""
@@ -93,7 +83,7 @@ def pieces_from_samples(points: np.ndarray, query: SurfaceQuery, min_points: int
     points = np.asarray(points, dtype=float)
     _, _, hit = query.cast_down(points)
     out = []
-    for a, b in split_runs(hit, 1):
+    for a, b in true_runs(hit):
         line = [points[a:b]]
         if a > 0:
             line.insert(0, _clip_point(query, points[a], points[a - 1])[None])
@@ -154,17 +144,4 @@ def plan_raster(meshes: Sequence, probe: ProbeSpec | None = None, params: Raster
                 timings: dict[str, float] | None = None) -> Plan:
     """Plan every segment (ids = positions in ``meshes``) with the raster baseline and
     order them to shorten the transit (as :func:`~.edgefit.plan_segments`)."""
-    probe = probe or ProbeSpec()
-    params = params or RasterParams()
-    if not len(meshes):
-        raise NdiError("there are no segments to plan", "check the segmentation step")
-    t = time.perf_counter()
-    segs, pieces = [], []
-    for i, m in enumerate(meshes):
-        s, pc = plan_raster_segment(m, probe, params, i)
-        segs.append(s)
-        pieces.append(pc)
-    plan = ordered_plan(segs, pieces, probe, "raster", params.to_dict())
-    if timings is not None:
-        timings["raster"] = timings.get("raster", 0.0) + time.perf_counter() - t
-    return plan
+    return plan_each(meshes, plan_raster_segment, probe or ProbeSpec(), params or RasterParams(), "raster", timings)

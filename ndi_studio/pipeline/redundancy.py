@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..coverage import slerp_pairs
+from ..geometry import true_runs
 from ..types import Pass
 from .pass_atlas import PassAtlas
 from .scan_map import ScanMap
@@ -276,20 +277,23 @@ def prune_overlap(atlases: list[PassAtlas], scans: list[np.ndarray], order: list
 def densify_ends(p: Pass, reach_mm: float, parts: int) -> tuple[Pass, np.ndarray]:
     """Split every inspecting move that starts within ``reach_mm`` of either end of its
     scanning run into ``parts`` equal moves — points placed on the move as the judge
-    sweeps it (positions linear, orientations slerped), so the pass inspects the same
-    — and the prune can then shorten a pass end by a fraction of the spacing d instead
-    of a whole move. Returns the new pass and a mask of the inserted points. mm."""
+    sweeps it (positions linear, orientations slerped) — and the prune can then
+    shorten a pass end by a fraction of the spacing d instead of a whole move. The
+    pass inspects almost the same: the judge samples every 1 mm from each point, so
+    the split moves are sampled at other positions (a few triangles at the footprint's
+    edges may change; the prune is exact on the split pass). Returns the new pass and
+    a mask of the inserted points. mm."""
     n = len(p)
     if n < 2 or parts < 2:
         return p.copy(), np.zeros(n, dtype=bool)
     insp = PassAtlas.inspecting(p.scan)
     L = np.linalg.norm(np.diff(p.points, axis=0), axis=1)
     split = np.zeros(n - 1, dtype=bool)
-    for a, b in _move_runs(insp):
-        c = np.cumsum(L[a:b + 1])
-        from_start = c - L[a:b + 1]          # arc length before the move starts
+    for a, b in true_runs(insp):
+        c = np.cumsum(L[a:b])
+        from_start = c - L[a:b]              # arc length before the move starts
         to_end = c[-1] - c                   # arc length after the move ends
-        split[a:b + 1] = (from_start < reach_mm) | (to_end < reach_mm)
+        split[a:b] = (from_start < reach_mm) | (to_end < reach_mm)
     if not split.any():
         return p.copy(), np.zeros(n, dtype=bool)
     j = np.flatnonzero(split)
@@ -307,18 +311,11 @@ def densify_ends(p: Pass, reach_mm: float, parts: int) -> tuple[Pass, np.ndarray
     return Pass(points, quats, scan), inserted
 
 
-def _move_runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(first, last) indices of the runs of True in ``mask``."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    d = np.diff(m.astype(np.int8))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1))
-
-
 def drop_inserted_skips(p: Pass, inserted: np.ndarray) -> Pass:
     """Remove the inserted points (:func:`densify_ends`) that ended up skip-ahead,
     where that changes no inspecting move (a point is kept if its two neighbours both
-    scan: removing it would join them into a move that inspects). The pass inspects
-    exactly what it did; its original points all stay."""
+    scan: removing it would join them into a move that inspects). No inspecting move
+    changes; its original points all stay."""
     keep = np.ones(len(p), dtype=bool)
     prev = -1  # index of the last kept point
     for i in range(len(p)):

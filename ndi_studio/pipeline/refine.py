@@ -364,13 +364,16 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
     #    skip, exactly, every point whose moves only inspect what another pass inspects
     if prm.redundancy and prm.fill and any(g.added for g in segs):
         # pass ends split into finer moves first, so the prune can shorten an end by
-        # part of a move (the split changes nothing the judge sees)
+        # part of a move (the judge samples the split moves at other 1 mm positions, so
+        # a few triangles may change; the prune and the figures use the split passes)
         reach, parts = probe.scan_width + probe.breadth, prm.redundancy_params.prune_parts
         sup = np.zeros(model.n_triangles, dtype=bool)   # what the supplementary passes inspect
         for g in segs:
             for m in g.added_masks:
                 sup |= m
         for g in segs:
+            g.added_inserted = [np.zeros(len(p), dtype=bool) for p in g.added]
+        for g in (segs if parts > 1 else []):
             # only the passes whose end moves meet a supplementary pass can give way
             dense = [densify_ends(p, reach, parts) if _ends_meet(a, p, sup, reach) else (p, np.zeros(len(p), bool))
                      for p, a in zip(g.passes, g.atlases)]
@@ -392,7 +395,7 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
             where.append(base)
         # a point on a split move may only shorten a run, not split it
         ends_only = [m | np.r_[False, m[:-1]] | np.r_[m[1:], False]
-                     for g in segs for m in g.inserted + g.added_inserted]
+                     for g in segs for m in g.inserted + g.added_inserted] if parts > 1 else None
         pruned, _ = prune_overlap(flat_atl, flat_scan, order, ends_only=ends_only)
         for i, g in enumerate(segs):
             b, n, m = where[i], len(g.passes), len(g.passes) + len(g.added)
