@@ -12,6 +12,7 @@ the part towards the probe, y = z × x. Quaternions are unit, **w first**.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,6 +34,19 @@ class ProbeSpec:
 
     def to_dict(self) -> dict[str, float]:
         return {"scan_width": float(self.scan_width), "breadth": float(self.breadth), "standoff": float(self.standoff)}
+
+    def point_spacing(self, spacing: float | None) -> float:
+        """The pass point spacing d, mm (None: the breadth), checked 0 < d ≤ breadth (a
+        wider step would leave a gap between consecutive footprints)."""
+        from .errors import NdiError
+
+        d = float(self.breadth if spacing is None else spacing)
+        if not (d > 0 and math.isfinite(d)):
+            raise NdiError(f"the pass point spacing must be a positive length, got {d}", "give --spacing in mm, e.g. 10")
+        if d > self.breadth + 1e-9:
+            raise NdiError(f"the pass point spacing {d:g} mm is larger than the probe breadth {self.breadth:g} mm",
+                           "use a spacing no greater than the breadth (the default is the breadth)")
+        return d
 
 
 @dataclass

@@ -23,7 +23,7 @@ import numpy as np
 import open3d as o3d
 import pytest
 
-from ndi_studio.calibration.hand_eye import Camera, make_transform, synthesize_captures
+from ndi_studio.calibration.hand_eye import Camera, synthesize_captures
 from ndi_studio.cli import gui as gui_cli
 from ndi_studio.cli import main as cli_main
 from ndi_studio.errors import NdiError
@@ -33,6 +33,7 @@ from ndi_studio.gui.session import (REFINE_UNAVAILABLE, Session, pass_geometry, 
 from ndi_studio.planio import read_plan
 from ndi_studio.scanmap_render import triangle_colors
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
+from test_calibration import _cell
 
 PLATE_LO = np.array([220.0, -90.0, 40.0])   # the sample plate's box, mm (ndi-studio sample plate)
 PLATE_HI = np.array([480.0, 90.0, 40.0])
@@ -54,28 +55,10 @@ def segmented(plate, tmp_path_factory) -> Session:
     return s
 
 
-def _rot(axis, deg):
-    return cv2.Rodrigues(np.radians(deg) * np.asarray(axis, float))[0]
-
-
-def _camera_cell(n_views=8, seed=5):
-    """A known eye-to-hand cell: camera 710 mm above the table looking down, and flange poses."""
-    R = np.column_stack([[0, -1, 0], [-1, 0, 0], [0, 0, -1]]).astype(float)
-    T_bc = make_transform(R @ _rot([1, 0.3, 0], 3), [420, 10, 750])
-    T_fb = make_transform(_rot([0, 0, 1], 10), [5, -3, 40])
-    rng = np.random.default_rng(seed)
-    poses = []
-    for _ in range(n_views):
-        ax = rng.normal(size=3)
-        Rf = _rot([1, 0, 0], 180) @ _rot(ax / np.linalg.norm(ax), rng.uniform(15, 35))
-        poses.append(make_transform(Rf, [380 + rng.uniform(-60, 60), rng.uniform(-60, 60), 350 + rng.uniform(-40, 40)]))
-    return T_bc, T_fb, poses
-
-
 def test_session_workflow_calibrate_to_export(plate, tmp_path):
     """Calibrate, import a camera-frame scan, mesh, segment, plan, re-plan one segment,
     refine, export: plan.json reads back and RAPID is written or its refusal surfaced."""
-    T_bc, T_fb, poses = _camera_cell()
+    T_bc, T_fb, poses = _cell(n_views=8, seed=5)   # the calibration tests' known cell
     caps = synthesize_captures(tmp_path / "caps", T_bc, T_fb, poses, Camera(1400, 1400, 640, 480), (1280, 960))
     # the plate scan as that camera saw it: base-frame points taken into the camera frame
     base = np.asarray(o3d.io.read_point_cloud(str(plate)).points)

@@ -151,13 +151,7 @@ class EdgeFitParams:
 
     def spacing_for(self, probe: ProbeSpec) -> float:
         """The arc-length step d for this probe, checked against d ≤ b."""
-        d = float(probe.breadth if self.spacing is None else self.spacing)
-        if not (d > 0 and math.isfinite(d)):
-            raise NdiError(f"the pass point spacing must be a positive length, got {d}", "give --spacing in mm, e.g. 10")
-        if d > probe.breadth + 1e-9:
-            raise NdiError(f"the pass point spacing {d:g} mm is larger than the probe breadth {probe.breadth:g} mm",
-                           "use a spacing no greater than the breadth (the default is the breadth)")
-        return d
+        return probe.point_spacing(self.spacing)
 
     def check(self, probe: ProbeSpec) -> None:
         """Raise NdiError on values that make no sense."""

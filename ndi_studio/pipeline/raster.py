@@ -24,7 +24,6 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import NdiError
 from ..geometry import matrix_to_quat, true_runs
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from .boundary import clean_topology
@@ -50,11 +49,7 @@ class RasterParams:
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
     def spacing_for(self, probe: ProbeSpec) -> float:
-        d = float(probe.breadth if self.spacing is None else self.spacing)
-        if not (d > 0 and math.isfinite(d)) or d > probe.breadth + 1e-9:
-            raise NdiError(f"the pass point spacing must be in (0, breadth = {probe.breadth:g}] mm, got {d:g}",
-                           "use a spacing no greater than the probe breadth")
-        return d
+        return probe.point_spacing(self.spacing)
 
     def to_dict(self) -> dict:
         d = asdict(self)
