@@ -267,7 +267,7 @@ def xvfb_display():
             proc.kill()
 
 
-def _run_gui(display, cwd, *args, timeout=300):
+def _run_gui(display, cwd, *args, timeout=600):
     env = dict(os.environ, DISPLAY=display)
     return subprocess.run([sys.executable, "-m", "ndi_studio.cli.gui", *map(str, args)], env=env, cwd=cwd,
                           capture_output=True, text=True, timeout=timeout)

@@ -54,7 +54,9 @@ REDRAW_PERIOD_S = 0.15   # while pumping frames, redraw at most this often (a so
 PUMP_S = 2.0              # keep pumping this long after a change
 UPLOAD_PERIOD_S = 0.15    # at most one geometry uploaded per this many seconds
 SETTLE_STEP_S = 0.2       # seconds between screen grabs while waiting for the final frame
-SETTLE_MAX_S = 30.0       # give up waiting after this
+UPLOAD_MAX_S = 120.0      # scripted end: give up waiting for the last uploads after this
+SETTLE_MAX_S = 120.0      # ... and for the final frame to reach the screen after this (an
+                          # overloaded software renderer has been seen to need over 30 s)
 STATUS_RGB = (41, 43, 48)   # status bar, 8-bit
 MARKER_RGB = (41, 43, 51)   # the status bar's shade once the scripted steps are done
 # the default UI font covers Latin-1 only: spell the pipeline's other symbols in ASCII
@@ -635,27 +637,34 @@ class StudioWindow:
     def _settle_tick(self) -> bool:
         st = self._settle
         now = time.monotonic()
-        timed_out = now - st["t0"] > SETTLE_MAX_S
-        if self._pending and not timed_out:
-            return False
-        if not st["marked"]:      # everything is uploaded: the next frames show the final state
+        if not st["marked"]:
+            if self._pending and now - st["t0"] <= UPLOAD_MAX_S:
+                return False
+            # everything is uploaded (or waiting is over): the next frames show the final state
             st["marked"] = True
+            st["t_mark"] = now
             self.status_bar.background_color = gui.Color(*(c / 255.0 for c in MARKER_RGB))
             self._kick()
             return True
+        timed_out = now - st["t_mark"] > SETTLE_MAX_S
         if now - st["t_grab"] < SETTLE_STEP_S and not timed_out:
             return False
         st["t_grab"] = now
+        st["grabs"] = st.get("grabs", 0) + 1
         self._kick()
         img, what = grab_window(self)
         x11 = not what.startswith("3-D view")
-        if x11 and not self._marker_shown(img) and not timed_out:
+        shown = not x11 or self._marker_shown(img)
+        if not shown and not timed_out:
             return True
         self._settle = None
+        log.info("screenshot after %.1f s of uploads and %.1f s (%d grabs) waiting for the final frame%s",
+                 st["t_mark"] - st["t0"], now - st["t_mark"], st["grabs"], "" if shown else ": not shown")
         try:
             write_png(self.screenshot, img)
-            self._shot_note = what + (" (the final frame did not reach the screen in time)"
-                                      if x11 and timed_out and not self._marker_shown(img) else "")
+            waited = now - st["t0"]
+            self._shot_note = what + (f", after {waited:.1f} s" if shown else
+                                      f" (the final frame did not reach the screen within {SETTLE_MAX_S:g} s)")
         except Exception as e:  # noqa: BLE001 - reported by the caller, then quit
             self._shot_note = f"screenshot failed: {e}"
         if self.on_finish is not None:
