@@ -90,10 +90,10 @@ def test_comb_notch_cells_and_small_cell_merging():
     sees one piece, then two (the slot opens). Without merging: three cells; with the
     default minimum (2 x 32² mm²) the two 50 x 25 arms merge back."""
     comb = _grid_mesh(lambda x, y: ~((x > 50) & (y > 25) & (y < 35)))
-    segs0 = segment_mesh(comb, SegmentParams(min_cell_area=0.0))
+    segs0 = segment_mesh(comb, SegmentParams(min_cell_area=0.0, notch_cuts=False))   # the sweep alone
     assert len(segs0) == 3 and all(s.ok for s in segs0)
     assert sorted(round(s.area) for s in segs0) == [1250, 1250, 3000]
-    segs1 = segment_mesh(comb)
+    segs1 = segment_mesh(comb, SegmentParams(notch_cuts=False))
     assert len(segs1) == 1 and segs1[0].ok
     assert segs1[0].area == pytest.approx(_area(comb), rel=1e-9)
 

@@ -56,6 +56,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import NdiError
 from .meshing import MeshParams, Topology, compact, repair_mesh, triangle_areas
+from .reflex_cuts import NotchParams, notch_cuts
 
 log = logging.getLogger(__name__)
 
@@ -73,11 +74,18 @@ class SegmentParams:
     min_cell_area: float | None = None
     max_flip_fraction: float = 1e-3
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    notch_cuts: bool = True
+    notch_min_turn_deg: float = 50.0
 
     def cell_area_threshold(self) -> float:
         if self.min_cell_area is not None:
             return float(self.min_cell_area)
         return float(self.min_cell_area_factor * self.probe_width ** 2)
+
+    def notch_params(self) -> NotchParams:
+        """The notch cuts' parameters (:mod:`.reflex_cuts`): pieces at least as large as a cell."""
+        return NotchParams(enabled=self.notch_cuts, min_turn_deg=self.notch_min_turn_deg,
+                           min_piece_area=self.cell_area_threshold(), probe_width=self.probe_width)
 
 
 @dataclass
@@ -745,11 +753,26 @@ def decompose(mesh: o3d.geometry.TriangleMesh, params: SegmentParams = SegmentPa
             tp = Topology(tc, len(vc))
         info: dict[str, Any] = {"component": comp, "triangles": int(len(tc)),
                                 "area_mm2": float(triangle_areas(vc, tc).sum())}
-        vs, ts, cells = _decompose_component(vc, tc, params, info, tp)
-        if len(cells) == 1 and len(cells[0]) == len(ts) and ts is tc:
-            made = [_segment_from(vc, tc, 0, comp, params, tp)]
+        pieces, notches = notch_cuts(vc, tc, params.notch_params())
+        made = []
+        if len(pieces) == 1:
+            vs, ts, cells = _decompose_component(vc, tc, params, info, tp)
+            if len(cells) == 1 and len(cells[0]) == len(ts) and ts is tc:
+                made = [_segment_from(vc, tc, 0, comp, params, tp)]
+            else:
+                made = [_segment_from(*compact(vs, ts[cl]), 0, comp, params) for cl in cells]
         else:
-            made = [_segment_from(*compact(vs, ts[cl]), 0, comp, params) for cl in cells]
+            info["notch_cuts"] = notches.cuts
+            info["pieces"] = []
+            for pv, pt in pieces:
+                sub: dict[str, Any] = {"triangles": int(len(pt)), "area_mm2": float(triangle_areas(pv, pt).sum())}
+                vs, ts, cells = _decompose_component(pv, pt, params, sub)
+                made += [_segment_from(*compact(vs, ts[cl]), 0, comp, params) for cl in cells]
+                info["pieces"].append(sub)
+            p3 = vc[tc]
+            _, ax3, _ = pca_frame(vc, np.cross(p3[:, 1] - p3[:, 0], p3[:, 2] - p3[:, 0]).sum(axis=0))
+            info.update(axis=[float(x) for x in ax3[0]], cells=sum(x["cells"] for x in info["pieces"]),
+                        critical_positions_mm=[x for sub in info["pieces"] for x in sub["critical_positions_mm"]])
         # order along the component's sweep axis, then across
         ax = np.asarray(info["axis"])
         made.sort(key=lambda s: (round(float(s.centroid @ ax), 6), round(float(s.centroid[1]), 6),
