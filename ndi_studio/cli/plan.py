@@ -31,6 +31,8 @@ def add_arguments(p) -> None:
     p.add_argument("--no-fill", action="store_true", help="skip supplementary passes for uncovered area")
     p.add_argument("--no-headlands", action="store_true",
                    help="no passes along the end edges (edgefit; the passes then run to the end edges)")
+    p.add_argument("--no-notch-cuts", action="store_true",
+                   help="do not split the part at the inner corners of its outline (the Morse sweep alone)")
     p.add_argument("--no-rapid", action="store_true", help="do not post-process to RAPID")
     p.add_argument("--no-picture", action="store_true", help="do not draw scanmap.png")
     p.add_argument("--name", help="RAPID program name (default: the input file name)")
@@ -56,6 +58,7 @@ def run(args) -> int:
         refine=not args.no_refine, redundancy=not args.no_redundancy, fill=not args.no_fill,
         rapid=not args.no_rapid, picture=not args.no_picture, name=args.name,
         mesh_spacing=parse_mesh_spacing(args.mesh_spacing), headlands=not args.no_headlands,
+        notch_cuts=not args.no_notch_cuts,
     )
     job = run_plan(args.input, args.out, load_cell(args.cell), options)
     for w in job.warnings:

@@ -43,6 +43,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--min-cell-area", type=float, metavar="MM2",
                         help="merge cells smaller than this into a neighbour (default 2 x scan_width²)")
     parser.add_argument("--step", type=float, default=1.0, metavar="MM", help="sweep station spacing (default 1 mm)")
+    parser.add_argument("--no-notch-cuts", action="store_true",
+                        help="do not split the part at the inner corners of its outline (the Morse sweep alone)")
 
 
 def run(args) -> int:
@@ -59,7 +61,7 @@ def run(args) -> int:
         (log.warning if scan.units_read == "m" else log.info)("%s: %s", path, note)
     cell = load_cell(args.cell)
     params = SegmentParams(station_step=args.step, probe_width=cell.probe.scan_width,
-                           min_cell_area=args.min_cell_area)
+                           min_cell_area=args.min_cell_area, notch_cuts=not args.no_notch_cuts)
     if args.min_cell_area is not None and args.min_cell_area < 0:
         raise NdiError(f"--min-cell-area {args.min_cell_area} must be 0 or more")
     segments, report = decompose(scan.to_mesh(), params)

@@ -57,7 +57,9 @@ class PlanOptions:
     cloud is thinned to this spacing (mm) before meshing (None: keep every point) —
     0.5 mm keeps the rounded corners and thin edges the edge passes follow (1 mm lost
     up to 2 % of edge coverage on the samples) and keeps the job under 20 s;
-    headlands: passes along the end edges (edge-fit only, :mod:`.headlands`).
+    headlands: passes along the end edges (edge-fit only, :mod:`.headlands`);
+    notch_cuts: split the part at the reflex corners of its outline before the
+    Morse sweep (:mod:`.reflex_cuts`).
     """
 
     method: str = "edgefit"
@@ -75,6 +77,7 @@ class PlanOptions:
     name: str | None = None
     mesh_spacing: float | None = 0.5
     headlands: bool = True
+    notch_cuts: bool = True
 
 
 @dataclass
@@ -136,7 +139,7 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
 
     # 1. mesh modifiers: scan -> part mesh -> segments
     roi = options.roi if options.roi is not None else tuple(cell.roi.box)
-    seg_params = SegmentParams(probe_width=probe.scan_width)
+    seg_params = SegmentParams(probe_width=probe.scan_width, notch_cuts=options.notch_cuts)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CalibrationWarning)
         res = scan_to_segments(source, units=options.units, hand_eye=options.hand_eye, roi=roi,

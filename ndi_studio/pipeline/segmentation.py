@@ -8,6 +8,10 @@ critical points, new segments are formed."
 
 Units mm, robot base frame. Per connected component of the mesh:
 
+0. **Notch cuts** (beyond the paper, :mod:`.reflex_cuts`) — the sweep never splits
+   an L-, T- or U-shaped outline (the sweep line's piece count does not change), so
+   the component is first cut at the reflex corners of its outline, along the
+   continuation of one of the corner's edges; each piece is swept on its own.
 1. **Sweep** — PCA of the component's vertices (paper Eq. 1-2); stations every
    ``station_step`` mm along v1. At each station the mesh is sliced: every edge the
    station plane crosses gives a cut point, every crossing triangle joins its two cut
