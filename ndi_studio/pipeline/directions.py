@@ -122,3 +122,17 @@ def scan_axes(vertices: np.ndarray, triangles: np.ndarray | None = None, *,
                 break
     v2 = np.cross(v3, v1)
     return ScanAxes(origin, v1, _unit(v2), v3, lam, bool(ambiguous))
+
+
+def turned(axes: ScanAxes) -> ScanAxes:
+    """The same frame with the in-plane directions swapped: v1' = ±v2 (signed along base
+    +x, then +y, then +z, as :func:`scan_axes` signs v1), v2' = v3 × v1'."""
+    v1 = axes.v2.copy()
+    for e in np.eye(3):
+        c = float(v1 @ e)
+        if abs(c) > 1e-9:
+            if c < 0:
+                v1 = -v1
+            break
+    v2 = _unit(np.cross(axes.v3, v1))
+    return ScanAxes(axes.origin, v1, v2, axes.v3, axes.eigenvalues, axes.in_plane_ambiguous)

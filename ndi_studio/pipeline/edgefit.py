@@ -5,7 +5,8 @@ frame, facing up (towards the probe), with one outer boundary loop and a one-to-
 projection on its PCA plane. Poses follow ``shared/coverage-model.md``: origin on the
 surface, x along the pass, z the surface normal towards the probe, y = z × x.
 
-Steps, one module each: :mod:`.directions` (PCA, eq. 1–2) → :mod:`.boundary`
+Steps, one module each: :mod:`.directions` (PCA, eq. 1–2) → :mod:`.scan_direction`
+(v1, or v2 where it needs fewer passes; beyond the paper) → :mod:`.boundary`
 (boundary loop from the topology) → :mod:`.corners` (eq. 3, turning angle over a
 window in mm; operator override; split at the v1 extremes when there are no clear
 corners) → :mod:`.primary_edges` (E1, E2) → :mod:`.bezier` (eq. 4–5 fit, order by
@@ -48,6 +49,7 @@ from .ordering import boustrophedon, ordered_plan, with_headlands
 from .pass_count import pass_count, slice_widths
 from .passes import ColumnTest, PassParams, edge_range, pass_curves, sample_passes
 from .poses import SurfaceQuery
+from .scan_direction import MODES as SCAN_DIRECTION_MODES, choose_direction
 from .primary_edges import PrimaryEdges, loop_edges, primary_edges
 
 log = logging.getLogger(__name__)
@@ -107,6 +109,9 @@ class EdgeFitParams:
       airfoil's edge coverage (98.16 → 98.40 %) but where a part is a hair wider than
       a whole number of w it opens a gap only an extra pass fills (stiffener: 8 → 49 %
       redundant), so it is left to the user.
+    direction: "fewest_passes" (default: scan along PCA v2 instead of v1 where that
+      needs a quarter fewer passes or more, :mod:`.scan_direction`) or "pca" (the
+      paper: v1).
     headlands: plan a pass along each end edge (the outline between E1 and E2 at
       either end) and shorten the passes that run into it (:mod:`.headlands`);
       headland_overhang_mm: its footprint's side reaches this far past the scanned
@@ -144,6 +149,7 @@ class EdgeFitParams:
     headlands: bool = True
     headland_overhang_mm: float = 0.5
     headland_overlap_mm: float = 1.0
+    direction: str = "fewest_passes"
 
     def headland_params(self) -> HeadlandParams:
         return HeadlandParams(enabled=self.headlands, overhang_mm=self.headland_overhang_mm,
@@ -192,6 +198,9 @@ class EdgeFitParams:
         if self.spacing_mode not in ("auto", "offset", "middle", "edges", "fraction"):
             raise NdiError(f"spacing_mode must be 'auto', 'offset', 'middle', 'edges' or 'fraction', got {self.spacing_mode!r}",
                            "use 'auto' (the default), 'middle', 'offset', 'edges' or 'fraction'")
+        if self.direction not in SCAN_DIRECTION_MODES:
+            raise NdiError(f"direction must be one of {', '.join(SCAN_DIRECTION_MODES)}, got {self.direction!r}",
+                           "use 'fewest_passes' (the default) or 'pca' (the paper's v1)")
         if not 0 < self.corner_min_turn_deg < 180:
             raise NdiError(f"corner_min_turn_deg must be between 0 and 180, got {self.corner_min_turn_deg}",
                            "use e.g. 30")
@@ -324,6 +333,8 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     axes: ScanAxes = scan_axes(V, T, up=params.up, isotropy_tol=params.isotropy_tol)
     if axes.in_plane_ambiguous:
         warnings.append("λ1 ≈ λ2: the in-plane scan direction is ambiguous; v1 set along base +x")
+    direction = choose_direction(V, T, axes, probe.scan_width, params.direction, params.width_station_mm)
+    axes = direction.axes
     lap("directions")
     loop = outer_loop(V, T, axes.project)
     warnings += loop.warnings
@@ -393,6 +404,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     diag = {
         "method": "edgefit",
         "axes": axes.to_dict(),
+        "direction": direction.to_dict(),
         "boundary": {"n_vertices": int(len(loop.ids)), "length_mm": loop.length_mm, "n_loops": int(loop.n_loops)},
         "corners": {
             "source": corners.source,
