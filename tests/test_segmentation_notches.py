@@ -125,3 +125,20 @@ def test_scanned_l_plate_gives_two_rectangles_with_straight_passes(scanned_l):
             assert max(abs(d[0]), abs(d[1])) > math.cos(math.radians(3.0))
     r = judge(SurfaceModel.from_mesh(part.mesh), plan, default_cell().speeds)
     assert r.coverage > 0.97 and r.edge_coverage > 0.95
+
+
+def test_segment_command_cuts_notches_unless_told_not_to(tmp_path):
+    import json
+
+    import open3d as o3d
+
+    from ndi_studio.cli import main
+
+    m = _grid_mesh(lambda x, y: ~((x > 110) & (y > 60)), nx=201, ny=161)
+    path = tmp_path / "l.ply"
+    o3d.io.write_triangle_mesh(str(path), m)
+    assert main(["segment", str(path), "--out", str(tmp_path / "cut")]) == 0
+    rep = json.loads((tmp_path / "cut" / "segments.json").read_text())
+    assert len(rep["segments"]) == 2
+    assert main(["segment", str(path), "--out", str(tmp_path / "whole"), "--no-notch-cuts"]) == 0
+    assert len(json.loads((tmp_path / "whole" / "segments.json").read_text())["segments"]) == 1
