@@ -180,7 +180,14 @@ def point_gains(scan_map: ScanMap, k: int, prop) -> np.ndarray:
     n_own, n_mem = _flatten([new[i] for i in idx])
     m = len(idx)
     gained = np.bincount(n_own, weights=np.where(counts[n_mem] == 0, areas[n_mem], 0.0), minlength=m)
-    gone = ~np.isin(o_own * V + o_mem, n_own * V + n_mem)
+    # marks are sorted ids per point, so both key arrays are sorted: a binary search
+    o_key, n_key = o_own * V + o_mem, n_own * V + n_mem
+    if len(n_key) == 0:
+        gone = np.ones(len(o_key), dtype=bool)
+    elif np.all(n_key[1:] > n_key[:-1]):
+        gone = n_key[np.minimum(np.searchsorted(n_key, o_key), len(n_key) - 1)] != o_key
+    else:                                   # not sorted (never from ScanMap): the general test
+        gone = ~np.isin(o_key, n_key)
     only = gone & (counts[o_mem] == 1) & (mult[o_mem] == 1)
     lost = np.bincount(o_own, weights=np.where(only, areas[o_mem], 0.0), minlength=m)
     out[idx] = gained - lost

@@ -50,6 +50,14 @@ def _flatten(lists) -> tuple[np.ndarray, np.ndarray]:
     return owners, members
 
 
+def _union_ids(arrays, n: int) -> np.ndarray:
+    """Sorted unique ids (int64) of a list of id arrays into range(n): a mask, not a sort."""
+    m = np.zeros(n, dtype=bool)
+    for a in arrays:
+        m[a] = True
+    return np.flatnonzero(m).astype(np.int64, copy=False)
+
+
 def half_lengths(points: np.ndarray, breadth: float) -> tuple[np.ndarray, np.ndarray]:
     """(N,), (N,): extent of each point's footprint behind and ahead of it along the
     travel, mm: b/2, or half the distance to the neighbour where that is larger."""
@@ -81,21 +89,27 @@ def footprint_members(tree: cKDTree, targets: np.ndarray, target_normals: np.nda
     for s in range(0, len(points), chunk):
         P, R = points[s:s + chunk], rotations[s:s + chunk]
         hb, ha = back[s:s + chunk] + _EPS, ahead[s:s + chunk] + _EPS
-        radius = np.sqrt(np.maximum(hb, ha) ** 2 + hy * hy + hz * hz) + _EPS
+        # each half of the box (y ≥ 0, y < 0) lies within one ball about its own centre,
+        # (x, ±w/4, 0): two such balls hold ~30 % fewer candidates than one about the pose
+        radius = np.sqrt(np.maximum(hb, ha) ** 2 + 0.25 * hy * hy + hz * hz) + _EPS
         workers = -1 if len(P) >= 256 else 1      # threads pay off only for big batches
-        own, mem = _flatten(tree.query_ball_point(P, radius, workers=workers, return_sorted=True))
-        if len(mem) == 0:
-            continue
-        Ro = R[own]
-        loc = np.einsum("nji,nj->ni", Ro, targets[mem] - P[own])
-        ok = (loc[:, 0] >= -hb[own]) & (loc[:, 0] <= ha[own]) & (np.abs(loc[:, 1]) <= hy) & (np.abs(loc[:, 2]) <= hz)
-        cosang = np.einsum("ij,ij->i", target_normals[mem], Ro[:, :, 2])
-        if c.two_sided:
-            cosang = np.abs(cosang)
-        ok &= cosang >= cos_min
-        owners.append(own[ok] + s)
-        members.append(mem[ok])
-        xs.append(loc[ok, 0])
+        for side in (1.0, -1.0):
+            centres = P + (side * 0.5 * hy) * R[:, :, 1]
+            own, mem = _flatten(tree.query_ball_point(centres, radius, workers=workers, return_sorted=True))
+            if len(mem) == 0:
+                continue
+            Ro = R[own]
+            loc = np.einsum("nji,nj->ni", Ro, targets[mem] - P[own])
+            half = loc[:, 1] >= 0.0 if side > 0 else loc[:, 1] < 0.0
+            ok = half & (loc[:, 0] >= -hb[own]) & (loc[:, 0] <= ha[own]) & (np.abs(loc[:, 1]) <= hy) & \
+                (np.abs(loc[:, 2]) <= hz)
+            cosang = np.einsum("ij,ij->i", target_normals[mem[ok]], Ro[ok, :, 2])
+            if c.two_sided:
+                cosang = np.abs(cosang)
+            sel = np.flatnonzero(ok)[cosang >= cos_min]
+            owners.append(own[sel] + s)
+            members.append(mem[sel])
+            xs.append(loc[sel, 0])
     own = np.concatenate(owners) if owners else np.zeros(0, np.int64)
     mem = np.concatenate(members) if members else np.zeros(0, np.int64)
     order = np.lexsort((mem, own))
@@ -203,7 +217,7 @@ class ScanMap:
         act = np.flatnonzero(self.active_points(s))
         if len(act) == 0:
             return np.zeros(0, dtype=np.int64)
-        return np.unique(np.concatenate([self.marks[k][i] for i in act]))
+        return _union_ids([self.marks[k][i] for i in act], len(self.vertices))
 
     def set_passes(self, passes: list[Pass]) -> None:
         """Compute the map for ``passes`` from scratch."""
@@ -253,7 +267,7 @@ class ScanMap:
                 marks[i] = mk
             hold[idx] = new_hold
         act = np.flatnonzero(self.active_points(p.scan))
-        union = np.unique(np.concatenate([marks[i] for i in act])) if len(act) else np.zeros(0, dtype=np.int64)
+        union = _union_ids([marks[i] for i in act], len(self.vertices)) if len(act) else np.zeros(0, dtype=np.int64)
         return Proposal(k, p.copy(), fps, marks, hold, union)
 
     def gain(self, prop: "Proposal") -> float:
