@@ -142,3 +142,12 @@ def test_segment_command_cuts_notches_unless_told_not_to(tmp_path):
     assert len(rep["segments"]) == 2
     assert main(["segment", str(path), "--out", str(tmp_path / "whole"), "--no-notch-cuts"]) == 0
     assert len(json.loads((tmp_path / "whole" / "segments.json").read_text())["segments"]) == 1
+
+
+def test_a_slit_is_not_a_notch():
+    """A 2 mm slit 60 mm into a plate's side: the outline reverses there (a turn near
+    180°, as at the slits and spikes of a ragged scanned outline), which is not an
+    inner corner to cut from."""
+    m = _grid_mesh(lambda x, y: ~((x > 99) & (x < 101) & (y > 60)), nx=201, ny=121)
+    segs, rep = decompose(m)
+    assert "notch_cuts" not in rep.components[0]

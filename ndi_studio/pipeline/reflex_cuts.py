@@ -20,9 +20,10 @@ sweep:
    into the part; each runs to the first boundary it meets (outer loop or a hole).
 3. :func:`cut_piece` — the shortest ray of all corners is cut: the mesh is split
    along the plane through the ray and v3, and separated only along the ray (the
-   plane's other crossings stay joined). A cut is kept only if it separates the part
-   and leaves both sides at least ``min_piece_area`` large; the sides are cut again
-   in turn, at most ``max_cuts`` times in all.
+   plane's other crossings stay joined). A cut is kept only if it separates the part,
+   leaves both sides at least ``min_piece_area`` large and neither side folds over on
+   its own PCA plane (the planner's precondition); the sides are cut again in turn,
+   at most ``max_cuts`` times in all.
 """
 
 from __future__ import annotations
@@ -45,16 +46,21 @@ PLANE_OFFSET_MM = 1e-3
 
 @dataclass(frozen=True)
 class NotchParams:
-    """enabled; min_turn_deg: inward turn that makes a corner; chord_mm: half-window
-    for measuring it (None: w/2); min_piece_area: both sides of a cut at least this
-    large, mm² (None: 2 w²); max_cuts per component; probe_width w, mm."""
+    """enabled; min_turn_deg … max_turn_deg: inward turn that makes a corner (a turn
+    near 180° is a slit or a spike of a ragged outline, not a notch); chord_mm:
+    half-window for measuring it (None: w/2); min_piece_area: both sides of a cut at
+    least this large, mm² (None: 2 w²); max_cuts per component; probe_width w, mm;
+    max_flip_fraction: a cut is made only if neither side's projection on its own PCA
+    plane folds over by more than this (the planner's precondition)."""
 
     enabled: bool = True
     min_turn_deg: float = 50.0
+    max_turn_deg: float = 135.0
     chord_mm: float | None = None
     min_piece_area: float | None = None
     max_cuts: int = 16
     probe_width: float = 32.0
+    max_flip_fraction: float = 1e-3
 
     def chord(self) -> float:
         return float(self.chord_mm) if self.chord_mm is not None else 0.5 * self.probe_width
@@ -146,7 +152,7 @@ def reflex_corners(xy: np.ndarray, points: np.ndarray, params: NotchParams) -> l
     before, after = _at(xy, s, total, s - c), _at(xy, s, total, s + c)
     a, b = xy - before, after - xy
     turn = np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], (a * b).sum(axis=1))
-    cand = np.flatnonzero(turn <= -math.radians(params.min_turn_deg))
+    cand = np.flatnonzero((turn <= -math.radians(params.min_turn_deg)) & (turn >= -math.radians(params.max_turn_deg)))
     out: list[Corner] = []
     taken: list[float] = []
     for i in cand[np.argsort(turn[cand], kind="stable")]:       # sharpest first
@@ -260,11 +266,22 @@ def cut_piece(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list
             continue
         sides = [np.flatnonzero(lab == big[0]), np.flatnonzero(lab == big[1])]
         sides.sort(key=lambda x: int(x.min()))
+        if not all(_plannable(*compact(vs, ts[sd]), params.max_flip_fraction) for sd in sides):
+            continue                                  # a side would fold over on its own plane
         rec = {"corner_mm": [round(float(x), 3) for x in cut.corner.p], "turn_deg": round(cut.corner.turn_deg, 2),
                "direction": [round(float(x), 6) for x in t3], "length_mm": round(cut.length_mm, 3),
                "areas_mm2": [round(float(a[big[0]]), 1), round(float(a[big[1]]), 1)]}
         return sides, vs, ts, rec
     return [np.arange(len(tri))], v, tri, None
+
+
+def _plannable(v: np.ndarray, tri: np.ndarray, max_flip: float) -> bool:
+    """One piece whose projection on its own PCA plane neither folds over nor overlaps."""
+    from .segmentation import check_segment
+
+    chk = check_segment(v, tri, max_flip)
+    return (chk.get("components") == 1 and chk.get("flipped_area_fraction", 1.0) <= max_flip
+            and not chk.get("outline_overlaps", 0))
 
 
 def notch_cuts(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list[tuple[np.ndarray, np.ndarray]], NotchReport]:

@@ -89,7 +89,8 @@ class SegmentParams:
     def notch_params(self) -> NotchParams:
         """The notch cuts' parameters (:mod:`.reflex_cuts`): pieces at least as large as a cell."""
         return NotchParams(enabled=self.notch_cuts, min_turn_deg=self.notch_min_turn_deg,
-                           min_piece_area=self.cell_area_threshold(), probe_width=self.probe_width)
+                           min_piece_area=self.cell_area_threshold(), probe_width=self.probe_width,
+                           max_flip_fraction=self.max_flip_fraction)
 
 
 @dataclass
