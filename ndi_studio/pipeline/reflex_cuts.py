@@ -49,7 +49,9 @@ class NotchParams:
     """enabled; min_turn_deg … max_turn_deg: inward turn that makes a corner (a turn
     near 180° is a slit or a spike of a ragged outline, not a notch); chord_mm:
     half-window for measuring it (None: w/2); min_piece_area: both sides of a cut at
-    least this large, mm² (None: 2 w²); max_cuts per component; probe_width w, mm;
+    least this large, mm² (None: 2 w²); max_cuts per component; max_tries: candidate
+    cuts tried per piece, shortest first (each costs a split of the mesh, so a ragged
+    outline with many corners stays cheap); probe_width w, mm;
     max_flip_fraction: a cut is made only if neither side's projection on its own PCA
     plane folds over by more than this (the planner's precondition)."""
 
@@ -59,6 +61,7 @@ class NotchParams:
     chord_mm: float | None = None
     min_piece_area: float | None = None
     max_cuts: int = 16
+    max_tries: int = 8
     probe_width: float = 32.0
     max_flip_fraction: float = 1e-3
 
@@ -224,7 +227,7 @@ def cut_piece(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list
     seg_a = np.vstack([x for x in xy_all])
     seg_b = np.vstack([np.roll(x, -1, axis=0) for x in xy_all])
     min_area = params.piece_area()
-    for cut in cut_candidates(corners, seg_a, seg_b, params.chord()):
+    for cut in cut_candidates(corners, seg_a, seg_b, params.chord())[:params.max_tries]:
         d, o = cut.direction, cut.origin
         left = np.array([-d[1], d[0]])
         # the plane sits a hair off the line on the side that is outside next to the
