@@ -224,6 +224,18 @@ def _mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
                    "read it with ndi_studio.meshio.read_triangle_mesh")
 
 
+def _union(meshes: Sequence) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, triangles) of all segments together: the water column holds across a
+    seam, where the neighbouring segment's surface continues."""
+    vs, ts, off = [], [], 0
+    for m in meshes:
+        v, t = _mesh_arrays(m)
+        vs.append(v)
+        ts.append(t + off)
+        off += len(v)
+    return np.concatenate(vs), np.concatenate(ts)
+
+
 def _find_corners(loop: BoundaryLoop, params: EdgeFitParams, overrides: Sequence[Override],
                   cleaned_ids: np.ndarray) -> tuple[Corners, PrimaryEdges, bool]:
     """Corners and E1/E2 with the documented fallbacks; returns (corners, edges, fallback)."""
@@ -308,10 +320,13 @@ def plan_segment(mesh, probe: ProbeSpec | None = None, params: EdgeFitParams | N
 
 
 def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, segment_id: int,
-                  timings: dict[str, float] | None, seams: np.ndarray | None = None) -> tuple[SegmentPlan, list, list]:
+                  timings: dict[str, float] | None, seams: np.ndarray | None = None,
+                  column: ColumnTest | None = None) -> tuple[SegmentPlan, list, list]:
     """:func:`plan_segment`, also returning the per-pass pieces (all along +v1) and
     the headlands. ``seams``: boundary points of the neighbouring segments (mm); an
-    end edge along them is a seam, not the part's edge, and gets no headland."""
+    end edge along them is a seam, not the part's edge, and gets no headland.
+    ``column``: the water-column test (default: on this segment's mesh; :func:`plan_segments`
+    gives one on all segments together, as the column holds across a seam)."""
     probe = probe or ProbeSpec()
     params = params or EdgeFitParams()
     params.check(probe)
@@ -353,7 +368,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     n_pass = pass_count(prof.max_width, probe.scan_width)
     lap("pass_count")
     surface = SurfaceQuery(V, T, axes.v3, params.normal_radius_mm)
-    column = ColumnTest(V, T, probe)
+    column = column if column is not None else ColumnTest(V, T, probe)
     lap("poses_setup")
     pp = PassParams(spacing_mm=d, shift_step_mm=params.shift_step_mm, cross_step_mm=params.cross_step_mm,
                     surface_spacing=params.surface_spacing, extend_mm=params.extend_mm,
@@ -480,11 +495,13 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
                 per_seg.setdefault(k, []).append(tuple(p))
     segs, pieces, heads = [], [], []
     rims = [boundary_points(m) for m in meshes] if len(meshes) > 1 else [np.zeros((0, 3))]
+    # the water-column test runs on all segments together: it holds across a seam
+    column = ColumnTest(*_union(meshes), probe) if len(meshes) > 1 else None
     for i, m in enumerate(meshes):
         pi = EdgeFitParams(**{**asdict(params), "corner_overrides": tuple(per_seg.get(i, ()))})
         others = [r for k, r in enumerate(rims) if k != i]
         seams = np.concatenate(others) if others else None
-        seg, pc, hd = _plan_segment(m, probe, pi, i, timings, seams)
+        seg, pc, hd = _plan_segment(m, probe, pi, i, timings, seams, column)
         segs.append(seg)
         pieces.append(pc)
         heads.append(hd)
