@@ -273,10 +273,18 @@ def _run_gui(display, cwd, *args, timeout=600):
                           capture_output=True, text=True, timeout=timeout)
 
 
+STALLS = ("did not reach the screen", "did not finish within", "Timeout (0:")
+
+
 def test_gui_scripted_screenshot_under_xvfb(xvfb_display, plate, tmp_path):
     png = tmp_path / "gui.png"
-    r = _run_gui(xvfb_display, tmp_path, plate, "--out", tmp_path / "out", "--script", "mesh,segment,plan",
-                 "--screenshot", png, "--size", "1200x800")
+    args = ("--out", tmp_path / "out", "--script", "mesh,segment,plan", "--screenshot", png, "--size", "1200x800",
+            "--timeout", "200")
+    r = _run_gui(xvfb_display, tmp_path, plate, *args)
+    if r.returncode != 0 and any(k in r.stdout + r.stderr for k in STALLS):
+        # Mesa's software Vulkan renderer under Xvfb now and then stalls for minutes on a
+        # loaded machine (seen on CI; the GUI then reports it and exits): one more try
+        r = _run_gui(xvfb_display, tmp_path, plate, *args)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert "plan: ok" in r.stdout and "window 1200x800 (X11)" in r.stdout
     img = cv2.imread(str(png))[:, :, ::-1].astype(int)

@@ -18,6 +18,7 @@ scenes; the process then leaves by itself rather than hang).
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import os
 import sys
 import threading
@@ -84,10 +85,15 @@ def run(args) -> int:
     if scripted:  # a stalled software renderer must not hang a scripted run for ever
         timers.append(_watchdog(args.timeout, lambda: _exit_now(
             session.results, None, args.screenshot, f"the GUI did not finish within --timeout {args.timeout:g} s")))
+        # the last resort needs no GIL (native code may hold it while it hangs): dump
+        # the threads' stacks to stderr and exit 1
+        faulthandler.dump_traceback_later(args.timeout + QUIT_GRACE_S, exit=True)
 
     def finished(results, shot):
-        # the files are written; if the renderer stalls on the way out, leave anyway
-        timers.append(_watchdog(QUIT_GRACE_S, lambda: _exit_now(results, shot, args.screenshot, None)))
+        # everything is written: leave now. Tearing the window down can hang in the
+        # software renderer's destructor with the GIL held (seen on CI), where no Python
+        # watchdog thread can run any more.
+        _exit_now(results, shot, args.screenshot, None)
 
     try:
         results, shot = run_window(session, script=[(s, {}) for s in steps], screenshot=args.screenshot,
