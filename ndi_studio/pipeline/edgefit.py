@@ -224,16 +224,18 @@ def _mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
                    "read it with ndi_studio.meshio.read_triangle_mesh")
 
 
-def _union(meshes: Sequence) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices, triangles) of all segments together: the water column holds across a
-    seam, where the neighbouring segment's surface continues."""
-    vs, ts, off = [], [], 0
-    for m in meshes:
+def union_arrays(meshes: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices, triangles, segment index of each triangle) of all segments together,
+    side by side (seam vertices are not merged): the surface a footprint over a seam
+    meets, where the water column holds on the neighbouring segment."""
+    vs, ts, owner, off = [], [], [], 0
+    for k, m in enumerate(meshes):
         v, t = _mesh_arrays(m)
         vs.append(v)
         ts.append(t + off)
+        owner.append(np.full(len(t), k, dtype=np.int64))
         off += len(v)
-    return np.concatenate(vs), np.concatenate(ts)
+    return np.concatenate(vs), np.concatenate(ts), np.concatenate(owner)
 
 
 def _find_corners(loop: BoundaryLoop, params: EdgeFitParams, overrides: Sequence[Override],
@@ -496,7 +498,7 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
     segs, pieces, heads = [], [], []
     rims = [boundary_points(m) for m in meshes] if len(meshes) > 1 else [np.zeros((0, 3))]
     # the water-column test runs on all segments together: it holds across a seam
-    column = ColumnTest(*_union(meshes), probe) if len(meshes) > 1 else None
+    column = ColumnTest(*union_arrays(meshes)[:2], probe) if len(meshes) > 1 else None
     for i, m in enumerate(meshes):
         pi = EdgeFitParams(**{**asdict(params), "corner_overrides": tuple(per_seg.get(i, ()))})
         others = [r for k, r in enumerate(rims) if k != i]

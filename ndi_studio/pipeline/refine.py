@@ -52,7 +52,7 @@ from ..errors import NdiError
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from .coverage_fill import FillContext, FillParams, fill_segment, join_passes, order_supplementary, red_patches
 from .directions import scan_axes
-from .edgefit import _mesh_arrays
+from .edgefit import _mesh_arrays, union_arrays
 from .pass_atlas import PassAtlas, figures
 from .potential_field import FieldParams, apply_potential_field, verify_with_judge
 from .poses import SurfaceQuery
@@ -177,18 +177,10 @@ class _Seg:
 
 
 def _union_surface(meshes: list) -> tuple[SurfaceModel, np.ndarray]:
-    """The judge's surface of all segments together (coincident seam vertices merged,
-    so that a footprint over a seam finds the neighbouring segment) and the segment
-    index of every triangle."""
-    vs, ts, owner = [], [], []
-    off = 0
-    for k, m in enumerate(meshes):
-        v, t = _mesh_arrays(m)
-        vs.append(v)
-        ts.append(t + off)
-        owner.append(np.full(len(t), k, dtype=np.int64))
-        off += len(v)
-    return SurfaceModel(np.concatenate(vs), np.concatenate(ts)), np.concatenate(owner)
+    """The judge's surface of all segments together (so that a footprint over a seam
+    finds the neighbouring segment) and the segment index of every triangle."""
+    v, t, owner = union_arrays(meshes)
+    return SurfaceModel(v, t), owner
 
 
 def _uncovered_entry(ctx: FillContext, patch, reason: str, detail: str) -> dict[str, Any]:

@@ -29,8 +29,7 @@ sweep:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -104,15 +103,7 @@ class Cut:
         return self.t1 - self.t_corner
 
 
-@dataclass
-class NotchReport:
-    cuts: list[dict[str, Any]] = field(default_factory=list)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"cuts": self.cuts}
-
-
-def _frame(v: np.ndarray, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def piece_frame(v: np.ndarray, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(centroid, axes rows v1 v2 v3) of a piece, v3 along its area normal."""
     from .segmentation import pca_frame   # segmentation imports this module
 
@@ -211,7 +202,7 @@ def cut_piece(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list
     arrays of the two sides, new v, new tri, record) or ([all], v, tri, None)."""
     from .segmentation import _split_along
 
-    c, axes = _frame(v, tri)
+    c, axes = piece_frame(v, tri)
     loops = [lp for lp in chain_loops(boundary_edges(tri)) if len(lp) >= 3]
     if not loops:
         return [np.arange(len(tri))], v, tri, None
@@ -224,7 +215,7 @@ def cut_piece(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list
     corners = reflex_corners(xy, v[ids], params)
     if not corners:
         return [np.arange(len(tri))], v, tri, None
-    seg_a = np.vstack([x for x in xy_all])
+    seg_a = np.vstack(xy_all)
     seg_b = np.vstack([np.roll(x, -1, axis=0) for x in xy_all])
     min_area = params.piece_area()
     for cut in cut_candidates(corners, seg_a, seg_b, params.chord())[:params.max_tries]:
@@ -247,8 +238,7 @@ def cut_piece(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list
         tol = 0.25 * params.chord()
         sep = on_plane & (along > cut.t0 - tol) & (along < cut.t1 + tol)
         keep = ~sep
-        g = coo_matrix((np.ones(int(keep.sum())), (fp[keep, 0], fp[keep, 1])), shape=(len(ts), len(ts)))
-        n, lab = connected_components(g, directed=False)
+        n, lab = _components(fp[keep], len(ts))
         if n < 2:
             continue
         a = np.bincount(lab, weights=triangle_areas(vs, ts), minlength=n)
@@ -259,8 +249,7 @@ def cut_piece(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list
             # crumbs cut off along the outline rejoin across the plane
             crumb = np.isin(lab, big[2:])
             keep = keep | crumb[fp[:, 0]] | crumb[fp[:, 1]]
-            g = coo_matrix((np.ones(int(keep.sum())), (fp[keep, 0], fp[keep, 1])), shape=(len(ts), len(ts)))
-            n, lab = connected_components(g, directed=False)
+            n, lab = _components(fp[keep], len(ts))
             if n != 2:
                 continue
             a = np.bincount(lab, weights=triangle_areas(vs, ts), minlength=n)
@@ -278,6 +267,12 @@ def cut_piece(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list
     return [np.arange(len(tri))], v, tri, None
 
 
+def _components(pairs: np.ndarray, n_tri: int) -> tuple[int, np.ndarray]:
+    """Connected components of triangles joined by the face pairs (P, 2)."""
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n_tri, n_tri))
+    return connected_components(g, directed=False)
+
+
 def _plannable(v: np.ndarray, tri: np.ndarray, max_flip: float) -> bool:
     """One piece whose projection on its own PCA plane neither folds over nor overlaps."""
     from .segmentation import check_segment
@@ -287,23 +282,23 @@ def _plannable(v: np.ndarray, tri: np.ndarray, max_flip: float) -> bool:
             and not chk.get("outline_overlaps", 0))
 
 
-def notch_cuts(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list[tuple[np.ndarray, np.ndarray]], NotchReport]:
+def notch_cuts(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[dict]]:
     """Cut a component (v, tri) at its reflex corners: a list of compact pieces
-    (vertices, triangles) and a report of the cuts (deterministic order)."""
-    rep = NotchReport()
+    (vertices, triangles) and a record of each cut made (deterministic order)."""
     if not params.enabled:
-        return [(v, tri)], rep
+        return [(v, tri)], []
+    cuts: list[dict] = []
     work = [(v, tri)]
     done: list[tuple[np.ndarray, np.ndarray]] = []
     while work:
         pv, pt = work.pop(0)
-        if len(rep.cuts) >= params.max_cuts:
+        if len(cuts) >= params.max_cuts:
             done.append((pv, pt))
             continue
         sides, vs, ts, rec = cut_piece(pv, pt, params)
         if rec is None:
             done.append((pv, pt))
             continue
-        rep.cuts.append(rec)
+        cuts.append(rec)
         work = [compact(vs, ts[s]) for s in sides] + work
-    return done, rep
+    return done, cuts

@@ -60,7 +60,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import NdiError
 from .meshing import MeshParams, Topology, compact, repair_mesh, triangle_areas
-from .reflex_cuts import NotchParams, notch_cuts
+from .reflex_cuts import NotchParams, notch_cuts, piece_frame
 
 log = logging.getLogger(__name__)
 
@@ -767,16 +767,14 @@ def decompose(mesh: o3d.geometry.TriangleMesh, params: SegmentParams = SegmentPa
             else:
                 made = [_segment_from(*compact(vs, ts[cl]), 0, comp, params) for cl in cells]
         else:
-            info["notch_cuts"] = notches.cuts
+            info["notch_cuts"] = notches
             info["pieces"] = []
             for pv, pt in pieces:
                 sub: dict[str, Any] = {"triangles": int(len(pt)), "area_mm2": float(triangle_areas(pv, pt).sum())}
                 vs, ts, cells = _decompose_component(pv, pt, params, sub)
                 made += [_segment_from(*compact(vs, ts[cl]), 0, comp, params) for cl in cells]
                 info["pieces"].append(sub)
-            p3 = vc[tc]
-            _, ax3, _ = pca_frame(vc, np.cross(p3[:, 1] - p3[:, 0], p3[:, 2] - p3[:, 0]).sum(axis=0))
-            info.update(axis=[float(x) for x in ax3[0]], cells=sum(x["cells"] for x in info["pieces"]),
+            info.update(axis=[float(x) for x in piece_frame(vc, tc)[1][0]], cells=sum(x["cells"] for x in info["pieces"]),
                         critical_positions_mm=[x for sub in info["pieces"] for x in sub["critical_positions_mm"]])
         # order along the component's sweep axis, then across
         ax = np.asarray(info["axis"])
