@@ -126,16 +126,21 @@ def test_preconditions_catch_holes_folds_and_closed_surfaces():
     two = _grid_mesh(lambda x, y: (x < 20) | (x > 40), nx=61, ny=21)
     c = check_segment(np.asarray(two.vertices), np.asarray(two.triangles))
     assert not c["ok"] and "2 disconnected" in c["reason"]
-    # a disc that folds back on itself only far away (an S whose layers overlap in plan view)
-    s_shape = _grid_mesh(lambda x, y: np.ones(len(x), bool), nx=121, ny=11)
+    # a disc that folds back on itself only far away (an S whose layers overlap in plan
+    # view). 40 mm wide against a 10 mm fold height, so PCA's second axis is clearly y on
+    # every machine (a 10 mm wide strip made y and z a numerical tie)
+    s_shape = _grid_mesh(lambda x, y: np.ones(len(x), bool), nx=121, ny=41)
     sv = np.asarray(s_shape.vertices)
     xs = sv[:, 0]
     # 0..60 along +x at z=0, then a half-turn of radius 5 upwards, then back along -x at z=10
     theta = np.clip((xs - 60) / 5.0, 0, np.pi)
     bent = np.where(xs <= 60, xs, np.where(xs < 60 + 5 * np.pi, 60 + 5 * np.sin(theta), 60 - (xs - 60 - 5 * np.pi)))
     bz = np.where(xs <= 60, 0.0, np.where(xs < 60 + 5 * np.pi, 5 - 5 * np.cos(theta), 10.0))
-    c = check_segment(np.column_stack([bent, sv[:, 1], bz]), np.asarray(s_shape.triangles))
-    assert not c["ok"]
+    sxyz = np.column_stack([bent, sv[:, 1], bz])
+    ext = np.sort(np.linalg.svd(sxyz - sxyz.mean(axis=0), compute_uv=False))[::-1]
+    assert ext[1] > 1.5 * ext[2]  # no tie between the second and third PCA axes
+    c = check_segment(sxyz, np.asarray(s_shape.triangles))
+    assert not c["ok"] and "folds over" in c["reason"] and c["boundary_loops"] == 1
 
 
 def test_failing_segments_are_reported_not_dropped():
