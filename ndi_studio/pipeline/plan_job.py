@@ -89,6 +89,10 @@ class PlanJobResult:
     warnings: list[str] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=dict)
     post_error: str | None = None
+    robot_fit: dict[str, Any] | None = None
+    placement: dict[str, Any] | None = None
+    setups: list[dict[str, Any]] = field(default_factory=list)
+    unplaced_passes: list[list[int]] = field(default_factory=list)
 
 
 def planners() -> dict[str, Any]:
@@ -174,6 +178,25 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
     # 3. tool-path modifiers (refinement, redundancy, fill) — see refine.py
     plan, refine_report = _modify(plan, [s.mesh for s in ok], ok, probe, options, sec)
 
+    # 3b. robot-aware tool-path modifier: run failing passes another way (postproc.robot_fit)
+    verifier, fit_report = None, None
+    if options.rapid:
+        from ..postproc.post import Verifier
+        from ..postproc.robot_fit import fit_plan
+
+        t = time.perf_counter()
+        try:
+            verifier = Verifier(cell)
+        except NdiError:  # a cell the post-processor refuses: it says why below
+            verifier = None
+        if verifier is not None:
+            plan, fit = fit_plan(plan, verifier)
+            fit_report = fit.to_dict()
+            for c in fit.changes:
+                notes.append(f"segment {c['segment']} pass {c['pass']} ({', '.join(c['problems'])} as planned): "
+                             f"{c['fix']}")
+        sec["robot_fit_s"] = time.perf_counter() - t
+
     # 4. judge on the meshed scan
     t = time.perf_counter()
     surface = SurfaceModel.from_mesh(res.mesh)
@@ -215,10 +238,68 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
         except NdiError as e:
             job.post_error = str(e)
         sec["post_s"] = time.perf_counter() - t
+        if job.post_error and verifier is not None:
+            t = time.perf_counter()
+            _place(job, plan, cell, verifier, options.name or _program_name(source))
+            sec["placement_s"] = time.perf_counter() - t
+    job.robot_fit = fit_report
     _write_report(job, res, refine_report)
     if job.post_error:
-        raise NdiError(f"the plan was written ({out / 'plan.json'}) but no RAPID: {job.post_error}")
+        hint = ""
+        if job.placement is not None:
+            hint = f"suggested placement: {job.placement['instruction']} (report.json: suggested_placement)"
+        elif job.setups:
+            hint = (f"no single placement reaches the whole part: {len(job.setups)} setups proposed in report.json "
+                    f"(setups), " + "; ".join(f"setup {k + 1}: {s['instruction']}" for k, s in enumerate(job.setups)))
+        raise NdiError(f"the plan was written ({out / 'plan.json'}) but no RAPID: {job.post_error}", hint or None)
     return job
+
+
+def _place(job: PlanJobResult, plan: Plan, cell: CellConfig, verifier, name: str) -> None:
+    """After a refused program: the smallest move of the part that makes every target
+    safe, or else the fewest setups, each with its verified RAPID under
+    ``setups/NN/`` (valid for the part placed as suggested: re-scan to confirm)."""
+    from ..postproc.placement import plan_setups, search_placement, transform_plan
+    from ..postproc.post import post_process
+
+    why = "targets unsafe where the part was scanned: " + _offence_kinds(job.out_dir / "post_report.json")
+    found = search_placement(plan, verifier)
+    if found is not None:
+        job.placement = found.to_dict(why)
+        log.warning("suggested placement: %s", found.sentence())
+        return
+    setups, left = plan_setups(plan, verifier)
+    if not setups:
+        return
+    for k, st in enumerate(setups):
+        d = st.to_dict(why)
+        sub = transform_plan(plan, st.T, set(st.passes))
+        sdir = job.out_dir / "setups" / f"{k + 1:02d}"
+        d["passes"] = [[int(a), int(b)] for a, b in st.passes]
+        d["segments"] = sorted({int(a) for a, _ in st.passes})
+        d["scan_length_mm"] = round(st.scan_length_mm, 1)
+        sub.extras["setup"] = {k2: d[k2] for k2 in ("T", "instruction", "passes")}
+        d["plan"] = str(write_plan(sub, sdir / "plan.json"))
+        try:
+            pr = post_process(sub, cell, sdir, f"{name}_setup{k + 1}", source=f"setups/{k + 1:02d}/plan.json")
+            d["rapid"] = [str(m) for m in pr.modules]
+        except NdiError as e:
+            d["rapid"] = None
+            d["post_error"] = str(e)
+        job.setups.append(d)
+    job.unplaced_passes = [[int(a), int(b)] for a, b in left]
+
+
+def _offence_kinds(report_path: Path) -> str:
+    try:
+        doc = json.loads(report_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return "see post_report.json"
+    kinds: dict[str, int] = {}
+    for o in doc.get("offences", []):
+        for pr in o.get("problems", []):
+            kinds[pr] = kinds.get(pr, 0) + 1
+    return ", ".join(f"{v} × {k}" for k, v in sorted(kinds.items())) or "see post_report.json"
 
 
 def _program_name(source: str | Path) -> str:
@@ -249,6 +330,10 @@ def _write_report(job: PlanJobResult, res, refine_report) -> None:
         "rapid": None if not job.files.get("rapid") else {"modules": job.files["rapid"],
                                                           "trajectory": job.files.get("trajectory")},
         "post_error": job.post_error,
+        "robot_fit": job.robot_fit,
+        "suggested_placement": job.placement,
+        "setups": job.setups,
+        "unplaced_passes": job.unplaced_passes,
         "seconds": {k: round(v, 3) for k, v in job.seconds.items()},
         "files": job.files,
     }

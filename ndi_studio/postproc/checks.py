@@ -37,6 +37,7 @@ class CheckLimits:
     from axis 1. max_step_deg: largest change of any axis between consecutive samples.
     speed_factor: allowed fraction of each axis' maximum speed.
     fk_pos_mm / fk_rot_deg: forward-kinematics tolerance of every target.
+    joint_margin_deg: every axis stays this far inside its limits (0: the limits).
     """
 
     wrist_margin_deg: float = 5.0
@@ -45,6 +46,7 @@ class CheckLimits:
     speed_factor: float = 1.0
     fk_pos_mm: float = 0.01
     fk_rot_deg: float = 0.01
+    joint_margin_deg: float = 0.0
 
 
 @dataclass
@@ -80,7 +82,7 @@ def check_samples(robot: RobotModel, q: np.ndarray, dt: np.ndarray | None, limit
     qd = np.degrees(np.where(finite[:, None], q, 0.0))
     lo, hi = np.degrees(robot.lower), np.degrees(robot.upper)
     lim_margin = np.minimum(qd - lo, hi - qd).min(axis=1)
-    flags[finite & (lim_margin < -1e-7)] |= LIMIT
+    flags[finite & (lim_margin < limits.joint_margin_deg - 1e-7)] |= LIMIT
     wrist = wrist_angle_deg(robot, np.where(finite[:, None], q, 0.0))
     w_margin = wrist - limits.wrist_margin_deg
     flags[finite & (w_margin <= 0)] |= WRIST

@@ -219,6 +219,81 @@ def _write_report(path: Path, doc: dict[str, Any]) -> Path:
     return write_text(path, json.dumps(doc, indent=1, sort_keys=False) + "\n")
 
 
+@dataclass
+class Verification:
+    """The robot check of a whole plan: each pass solved, and what fails (offences
+    block the program; speed flags are reported)."""
+
+    solved: list[_SolvedPass]
+    offences: list[Offence]
+    speed_flags: list[Offence]
+
+    @property
+    def ok(self) -> bool:
+        return not self.offences
+
+
+class Verifier:
+    """Solves and checks plan passes on the cell's robot exactly as :func:`post_process`
+    does (one configuration per pass, every target and the samples between them), so
+    the stages that change a plan for the robot's sake (``robot_fit``, ``placement``)
+    ask the same question the post-processor answers."""
+
+    def __init__(self, cell: CellConfig, options: PostOptions = PostOptions(), limits: CheckLimits | None = None):
+        self.cell = cell
+        self.options = options
+        self.robot = robot = robot_for_cell(cell)
+        self.q_home = np.radians(np.asarray(cell.motion.home_deg, dtype=float))
+        if not robot.within_limits(self.q_home):
+            raise NdiError(f"[motion] home_deg = {list(cell.motion.home_deg)} is outside the joint limits",
+                           "give a home position inside the IRB-120's axis ranges")
+        self.limits = limits if limits is not None else CheckLimits(
+            wrist_margin_deg=cell.robot.wrist_singularity_deg, reach_margin_mm=cell.robot.reach_margin,
+            max_step_deg=options.max_step_deg, speed_factor=options.speed_factor,
+            fk_pos_mm=options.fk_pos_mm, fk_rot_deg=options.fk_rot_deg)
+        self.solver = PassSolver(robot, self.limits)
+
+    def check_pass(self, sid: int, pi: int, p, q_ref: np.ndarray) -> tuple[_SolvedPass, list[Offence], list[Offence]]:
+        """Solve one pass (segment id, pass index, :class:`Pass`) starting from posture
+        ``q_ref``; returns (solution, blocking offences, axis-speed flags)."""
+        cell, options, solver, robot = self.cell, self.options, self.solver, self.robot
+        t = pass_targets(sid, pi, p, cell.motion.clearance)
+        s = pass_samples(t, cell.speeds.scan, cell.speeds.transit, options.path_step_mm, options.path_step_deg,
+                         options.ori_speed_deg_s)
+        sol = solver.solve(s.rot, s.pos, dt=s.dt, verify=s.is_target, q_ref=q_ref)
+        if options.speed_blocks:
+            offences, speed = _offences(t, s, sol, solver), []
+        else:
+            offences, speed = _offences(t, s, sol, solver, ~SPEED), _offences(t, s, sol, solver, SPEED)
+        q_t = sol.q[s.is_target]
+        conf = confdata(np.nan_to_num(q_t), solver.geometry) if solver.geometry is not None \
+            else np.zeros((len(t), 4), dtype=int)
+        changed = np.nonzero(conf[:, 3] != conf[0, 3])[0] if np.isfinite(q_t).all() else []
+        for row in changed:  # cannot happen with one branch per pass; kept as a guard
+            pos = t.pos[row]
+            offences.append(Offence(t.segment, t.pass_index, int(t.index[row]), KIND_NAMES[int(t.kind[row])],
+                                    (float(pos[0]), float(pos[1]), float(pos[2])), ("configuration change",),
+                                    f"cfx {int(conf[row, 3])} differs from the pass's cfx {int(conf[0, 3])}"))
+        wrist = np.degrees(np.abs(np.nan_to_num(sol.q[:, robot.wrist_joint], nan=0.0)))
+        return (_SolvedPass(t, q_t, conf, sol.branch, float(wrist.min()), float(sol.checks.speed_ratio.max())),
+                offences, speed)
+
+    def verify(self, plan: Plan) -> Verification:
+        """Every pass of ``plan`` in run order, each starting from the last posture of
+        the pass before (home for the first)."""
+        solved, offences, speed_flags = [], [], []
+        q_ref = self.q_home
+        for seg in plan.segments:
+            for pi, p in enumerate(seg.passes):
+                sp, off, spd = self.check_pass(seg.id, pi, p, q_ref)
+                solved.append(sp)
+                offences.extend(off)
+                speed_flags.extend(spd)
+                if np.isfinite(sp.q[-1]).all():
+                    q_ref = sp.q[-1]
+        return Verification(solved, offences, speed_flags)
+
+
 def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = "NdiScan",
                  options: PostOptions = PostOptions(), source: str = "") -> PostResult:
     """Verify ``plan`` on the cell's robot and write RAPID + trajectory.csv to ``out_dir``.
@@ -253,45 +328,9 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
     module_name = program_name(name)
     if module_name.upper() in {n.upper() for n in (names.tool, names.wobj, names.water, names.trigger)}:
         module_name = rapid.sanitize_identifier(module_name + "_prog", max_len=rapid.MAX_ID - 4)
-    robot = robot_for_cell(cell)
-    q_home = np.radians(np.asarray(cell.motion.home_deg, dtype=float))
-    if not robot.within_limits(q_home):
-        raise NdiError(f"[motion] home_deg = {list(cell.motion.home_deg)} is outside the joint limits",
-                       "give a home position inside the IRB-120's axis ranges")
-    limits = CheckLimits(wrist_margin_deg=cell.robot.wrist_singularity_deg, reach_margin_mm=cell.robot.reach_margin,
-                         max_step_deg=options.max_step_deg, speed_factor=options.speed_factor,
-                         fk_pos_mm=options.fk_pos_mm, fk_rot_deg=options.fk_rot_deg)
-    solver = PassSolver(robot, limits)
-
-    # ---- inverse kinematics and checks
-    solved: list[_SolvedPass] = []
-    offences: list[Offence] = []
-    speed_flags: list[Offence] = []
-    q_ref = q_home
-    for sid, pi, p in passes:
-        t = pass_targets(sid, pi, p, cell.motion.clearance)
-        s = pass_samples(t, cell.speeds.scan, cell.speeds.transit, options.path_step_mm, options.path_step_deg,
-                         options.ori_speed_deg_s)
-        sol = solver.solve(s.rot, s.pos, dt=s.dt, verify=s.is_target, q_ref=q_ref)
-        if options.speed_blocks:
-            offences.extend(_offences(t, s, sol, solver))
-        else:
-            offences.extend(_offences(t, s, sol, solver, ~SPEED))
-            speed_flags.extend(_offences(t, s, sol, solver, SPEED))
-        q_t = sol.q[s.is_target]
-        if np.isfinite(q_t[-1]).all():
-            q_ref = q_t[-1]
-        conf = confdata(np.nan_to_num(q_t), solver.geometry) if solver.geometry is not None \
-            else np.zeros((len(t), 4), dtype=int)
-        changed = np.nonzero(conf[:, 3] != conf[0, 3])[0] if np.isfinite(q_t).all() else []
-        for row in changed:  # cannot happen with one branch per pass; kept as a guard
-            pos = t.pos[row]
-            offences.append(Offence(t.segment, t.pass_index, int(t.index[row]), KIND_NAMES[int(t.kind[row])],
-                                    (float(pos[0]), float(pos[1]), float(pos[2])), ("configuration change",),
-                                    f"cfx {int(conf[row, 3])} differs from the pass's cfx {int(conf[0, 3])}"))
-        wrist = np.degrees(np.abs(np.nan_to_num(sol.q[:, robot.wrist_joint], nan=0.0)))
-        solved.append(_SolvedPass(t, q_t, conf, sol.branch, float(wrist.min()),
-                                  float(sol.checks.speed_ratio.max())))
+    verifier = Verifier(cell, options)
+    ver = verifier.verify(plan)
+    solved, offences, speed_flags = ver.solved, ver.offences, ver.speed_flags
     t_ik = time.perf_counter() - t0
     n_targets = sum(len(sp.targets) for sp in solved)
     report_path = out_dir / "post_report.json"

@@ -405,7 +405,7 @@ def _plate_hole() -> SamplePart:
 
 def _taper() -> SamplePart:
     L, wide, narrow, tilt = 250.0, 200.0, 70.0, math.radians(8.0)
-    origin = np.array([285.0, 0.0, 30.0])
+    origin = np.array([245.0, 0.0, 30.0])
     e1 = np.array([math.cos(tilt), 0.0, math.sin(tilt)])
     e2 = np.array([0.0, 1.0, 0.0])
     surf = ParamSurface(lambda uv: origin[None, :] + uv[:, :1] * e1[None, :] + uv[:, 1:2] * e2[None, :])

@@ -1,0 +1,166 @@
+"""Robot-aware planning: passes run another way (robot_fit), the part moved (placement)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ndi_studio.config import load_cell
+from ndi_studio.errors import NdiError
+from ndi_studio.postproc.placement import PlacementParams, _strict, move_matrix, plan_setups, search_placement, transform_plan
+from ndi_studio.postproc.post import Verifier, post_process
+from ndi_studio.postproc.robot_fit import fit_plan, reversed_pass, tilted_pass
+from ndi_studio.postproc.sample_plans import line_pass
+from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
+
+
+@pytest.fixture(scope="module")
+def verifier():
+    return Verifier(load_cell(None))
+
+
+def _rows(x0, x1, y0, y1, z, n_rows, n_pts=12):
+    """Boustrophedon passes along y over a flat patch, rows spread in x."""
+    passes = []
+    for i, x in enumerate(np.linspace(x0, x1, n_rows)):
+        a, b = (y0, y1) if i % 2 == 0 else (y1, y0)
+        passes.append(line_pass((x, a, z), (x, b, z), n_pts))
+    return passes
+
+
+def _angle_to_normal(p, q):
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", p.rotations()[:, :, 2], q.rotations()[:, :, 2]),
+                                        -1, 1)))
+
+
+def test_reversal_and_tilt_keep_the_strip():
+    p = line_pass((350.0, -40.0, 50.0), (350.0, 40.0, 50.0), 9)
+    r = reversed_pass(p)
+    assert np.allclose(r.points, p.points[::-1])
+    # travel direction flips with the order, the normal stays
+    assert np.allclose(r.rotations()[:, :, 0], -p.rotations()[::-1][:, :, 0])
+    assert np.allclose(r.rotations()[:, :, 2], p.rotations()[::-1][:, :, 2])
+    t = tilted_pass(p, 1, 3.0)
+    assert np.allclose(t.points, p.points)
+    assert np.allclose(_angle_to_normal(p, t), 3.0)
+
+
+def test_a_safe_plan_comes_back_unchanged(verifier):
+    plan = Plan(ProbeSpec(), [SegmentPlan(0, _rows(330, 400, -60, 60, 40.0, 3))])
+    assert verifier.verify(plan).ok
+    new, rep = fit_plan(plan, verifier)
+    assert not rep.changes and not rep.unsafe_passes
+    for a, b in zip(plan.passes(), new.passes()):
+        assert np.array_equal(a.points, b.points) and np.array_equal(a.quats, b.quats)
+
+
+def test_a_pass_over_the_wrist_singularity_is_tilted_within_the_water_column(verifier, tmp_path):
+    # the near pass of a low part close to the robot, its surface leaning 8° towards the
+    # robot (the taper sample's): |axis 5| under the 5° margin
+    lean = math.radians(8.0)
+    normal = (-math.sin(lean), 0.0, math.cos(lean))
+    plan = Plan(ProbeSpec(), [SegmentPlan(0, [line_pass((260.0, 50.0, 32.0), (260.0, -50.0, 32.0), 11, normal)])])
+    before = verifier.verify(plan)
+    assert not before.ok and any("wrist singularity" in o.problems for o in before.offences)
+    new, rep = fit_plan(plan, verifier)
+    assert verifier.verify(new).ok, rep.to_dict()
+    assert len(rep.changes) == 1 and not rep.unsafe_passes
+    fixed = new.passes()[0]
+    # the same surface points, the probe within the coverage model's 5° of the normal
+    assert np.allclose(np.sort(fixed.points, axis=0), np.sort(plan.passes()[0].points, axis=0))
+    tilt = np.degrees(np.arccos(np.clip(fixed.rotations()[:, :, 2] @ np.asarray(normal), -1, 1)))
+    assert 0 < tilt.max() <= 3.0 + 1e-6
+    assert post_process(new, verifier.cell, tmp_path).modules  # and the post-processor writes it
+
+
+def test_an_out_of_reach_part_gets_the_smallest_move_that_makes_it_safe(verifier, tmp_path):
+    # a patch 590-650 mm out: the wrist centre is beyond the arm's reach
+    plan = Plan(ProbeSpec(), [SegmentPlan(0, _rows(590, 650, -40, 40, 30.0, 3))])
+    assert not verifier.verify(plan).ok
+    _, rep = fit_plan(plan, verifier)
+    assert rep.unsafe_passes  # no tilt or reversal reaches it
+    found = search_placement(plan, verifier)
+    assert found is not None
+    assert found.shift_mm[0] < 0  # towards the robot
+    moved = transform_plan(plan, found.T)
+    assert verifier.verify(moved).ok
+    res = post_process(moved, verifier.cell, tmp_path)
+    assert res.modules and res.modules[0].is_file()
+    d = found.to_dict("out of reach")
+    assert d["instruction"].startswith("move the part") and d["instruction"].endswith("then re-scan")
+    assert np.allclose(np.asarray(d["T"]), found.T, atol=1e-6)
+    # the smallest move: one grid step less is not safe with the search's margins (the
+    # cell's plus some, so that the re-scanned part's plan passes too)
+    assert found.turn_deg == 0 and found.shift_mm[1] == 0
+    strict = _strict(verifier, PlacementParams())
+    smaller = move_matrix(found.centre, (found.shift_mm[0] + PlacementParams().shift_step_mm, 0.0), 0.0)
+    assert strict.verify(moved).ok and not strict.verify(transform_plan(plan, smaller)).ok
+
+
+def test_move_matrix_turns_about_the_centre_counter_clockwise():
+    T = move_matrix((400.0, 0.0), (10.0, -5.0), 90.0)
+    p = T @ np.array([410.0, 0.0, 7.0, 1.0])
+    assert np.allclose(p[:3], [410.0, 5.0, 7.0])  # +x from the centre turns to +y, then the shift
+
+
+def test_a_part_larger_than_the_reach_gets_setups(verifier, tmp_path):
+    # a 500 x 500 mm patch: no single placement of the IRB-120 (580 mm reach) covers it
+    plan = Plan(ProbeSpec(), [SegmentPlan(0, _rows(200, 700, -250, 250, 30.0, 16, 12))])
+    assert search_placement(plan, verifier) is None
+    setups, left = plan_setups(plan, verifier)
+    assert len(setups) >= 2 and not left
+    covered = sorted(k for s in setups for k in s.passes)
+    assert covered == [(0, i) for i in range(16)]
+    for st in setups:
+        sub = transform_plan(plan, st.T, set(st.passes))
+        assert verifier.verify(sub).ok
+
+
+def test_the_plan_job_suggests_a_placement_and_the_moved_scan_writes_rapid(tmp_path):
+    """End to end: a small plate scanned out of reach; the job refuses RAPID with the
+    one-line move; the scan moved by T re-plans with RAPID."""
+    import json
+
+    import open3d as o3d
+
+    from ndi_studio.cli import main
+    from ndi_studio.samples.parts import ParamSurface, _build, rounded_rectangle
+    from ndi_studio.samples.scanner import ScanParams, simulate_scan
+
+    def plate(x0):
+        surf = ParamSurface(lambda uv: np.column_stack([x0 + uv[:, 0], uv[:, 1], np.full(len(uv), 20.0)]))
+        return _build("far plate", "", [rounded_rectangle(70.0, 60.0, 8.0)], surf, 70.0 * 60.0 - (4 - math.pi) * 64)
+
+    def scan_to(part, path):
+        pts = simulate_scan(part, ScanParams(spacing=0.7, seed=3)).points
+        o3d.io.write_point_cloud(str(path), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)))
+
+    scan_to(plate(610.0), tmp_path / "far.ply")
+    out = tmp_path / "out"
+    rc = main(["plan", str(tmp_path / "far.ply"), "--out", str(out)])
+    assert rc == 2
+    rep = json.loads((out / "report.json").read_text())
+    sp = rep["suggested_placement"]
+    assert sp is not None and sp["translation_mm"][0] < 0 and "re-scan" in sp["instruction"]
+    assert not (out / "rapid").exists() or not list((out / "rapid").glob("*.mod"))
+    # move the part as suggested (the scan moved by T), plan again: RAPID
+    T = np.asarray(sp["T"])
+    assert abs(T[2, 3]) < 1e-9 and np.allclose(T[2, :3], [0, 0, 1])  # on the table: no lift, no tip
+    pcd = o3d.io.read_point_cloud(str(tmp_path / "far.ply"))
+    pcd.transform(T)
+    o3d.io.write_point_cloud(str(tmp_path / "moved.ply"), pcd)
+    out2 = tmp_path / "out2"
+    assert main(["plan", str(tmp_path / "moved.ply"), "--out", str(out2)]) == 0
+    assert list((out2 / "rapid").glob("*.mod"))
+    assert json.loads((out2 / "report.json").read_text())["suggested_placement"] is None
+
+
+def test_verifier_refuses_a_bad_home(tmp_path):
+    import dataclasses
+
+    cell = load_cell(None)
+    bad = dataclasses.replace(cell, motion=dataclasses.replace(cell.motion, home_deg=(0, 0, 0, 0, 200, 0)))
+    with pytest.raises(NdiError):
+        Verifier(bad)
