@@ -1,0 +1,190 @@
+"""The generated corpus: the whole `ndi-studio plan` job on parts nobody hand-picked.
+
+Per seed, :func:`ndi_studio.samples.random_parts.random_part` draws a part (outline,
+surface, placement in reach, scan artefacts) with an exact true surface; its scan is
+simulated, written as a PLY point cloud and planned by ``run_plan`` (import → clean →
+mesh → segment → edge-fit plan → refine + fill → robot fit → judge → RAPID), and the
+plan is judged with ``ndi_studio.coverage.judge`` on the part's **true** mesh.
+
+When the job writes no RAPID but suggests a placement, the scan is moved by the
+suggested ``T`` and planned again: the row then says whether that re-plan wrote RAPID
+(the target: RAPID written, or a placement with which the moved scan writes RAPID).
+
+*scan → plan s*: import, clean, mesh, segment, plan, refine and robot fit (the judge on
+the scan, the picture and RAPID excluded), as in the earlier coverage benchmarks.
+
+Writes docs/bench/corpus.md. Usage:
+``python bench/bench_corpus.py [--seeds 0-39] [--jobs 1]`` (one part at a time by
+default, so the times are those of a 2-core machine running one job).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ndi_studio.atomic import write_text  # noqa: E402
+from ndi_studio.config import default_cell  # noqa: E402
+from ndi_studio.coverage import SurfaceModel, judge  # noqa: E402
+from ndi_studio.errors import NdiError  # noqa: E402
+from ndi_studio.pipeline.plan_job import PlanOptions, run_plan  # noqa: E402
+from ndi_studio.planio import read_plan  # noqa: E402
+from ndi_studio.samples.random_parts import random_part  # noqa: E402
+from ndi_studio.samples.scanner import simulate_scan  # noqa: E402
+
+PLAN_STEPS = ("import_s", "clean_s", "mesh_s", "segment_s", "plan_s", "refine_s", "robot_fit_s")
+
+
+def _write_cloud(points: np.ndarray, path: Path) -> None:
+    o3d.io.write_point_cloud(str(path), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)))
+
+
+def _job(scan: Path, out: Path) -> tuple[dict, str | None]:
+    """(report.json, error text or None)."""
+    try:
+        run_plan(scan, out, default_cell(), PlanOptions(picture=False))
+        err = None
+    except NdiError as e:
+        err = str(e)
+    rep = out / "report.json"
+    return (json.loads(rep.read_text()) if rep.exists() else {}), err
+
+
+def run_seed(seed: int, tmp: str) -> dict:
+    tmpd = Path(tmp)
+    t0 = time.perf_counter()
+    rs = random_part(seed)
+    sim = simulate_scan(rs.part, rs.scan)
+    scan = tmpd / f"random_{seed}.ply"
+    _write_cloud(sim.points, scan)
+    out = tmpd / f"random_{seed}"
+    rep, err = _job(scan, out)
+    o, s = rs.spec["outline"], rs.spec["surface"]
+    row = {"seed": seed, "outline": o["kind"] + (f" {o['variant']}" if o.get("variant") else ""),
+           "holes": o.get("n_holes", 0), "surface": s["kind"] + (f" {s['variant']}" if s.get("variant") else ""),
+           "table": bool(rs.spec["scan"]["table"]), "points": int(len(sim.points)),
+           "area": float(rs.part.area)}
+    if not (out / "plan.json").exists():
+        row.update(error=(err or "no plan").splitlines()[0][:120])
+        return row
+    plan = read_plan(out / "plan.json")
+    fig = judge(SurfaceModel.from_mesh(rs.part.mesh), plan, default_cell().speeds).to_dict()
+    sec = rep.get("seconds", {})
+    row.update(segments=len(plan.segments), passes=sum(len(g.passes) for g in plan.segments),
+               coverage=fig["coverage"], edge=fig["edge_coverage"], redundant=fig["redundant"],
+               efficiency=fig["efficiency"], seconds=sum(sec.get(k, 0.0) for k in PLAN_STEPS),
+               filled_gaps=len(rep.get("filled_gaps", []) or []),
+               fits=len((rep.get("robot_fit") or {}).get("changed_passes", [])))
+    if rep.get("rapid"):
+        row["rapid"] = "yes"
+    elif rep.get("suggested_placement"):
+        sp = rep["suggested_placement"]
+        moved = tmpd / f"random_{seed}_moved.ply"
+        pcd = o3d.io.read_point_cloud(str(scan))
+        pcd.transform(np.asarray(sp["T"]))
+        o3d.io.write_point_cloud(str(moved), pcd)
+        rep2, err2 = _job(moved, tmpd / f"random_{seed}_moved")
+        verdict = "RAPID" if rep2.get("rapid") else "no RAPID: " + (err2 or "?").splitlines()[0][:60]
+        row["rapid"] = f"after move ({sp['instruction']}): {verdict}"
+        row["placement_ok"] = bool(rep2.get("rapid"))
+    elif rep.get("setups"):
+        row["rapid"] = f"{len(rep['setups'])} setups"
+    else:
+        row["rapid"] = "no: " + (err or "?").splitlines()[0][:100]
+    row["total_s"] = time.perf_counter() - t0
+    return row
+
+
+def _pct(v, q):
+    return float(np.percentile(np.asarray(v, float), q)) if len(v) else float("nan")
+
+
+def report(rows: list[dict]) -> str:
+    ok = [r for r in rows if "error" not in r]
+    lines = ["## Generated corpus (`bench/bench_corpus.py`)\n",
+             f"The whole `ndi-studio plan` job on {len(rows)} generated parts (seeds "
+             f"{rows[0]['seed']}–{rows[-1]['seed']}; `ndi-studio sample random --seed N`), judged on their true "
+             "surfaces. *s*: scan → refined plan (import, clean, mesh, segment, plan, refine, robot fit). "
+             "*fits*: passes the robot fit ran another way; *gaps*: data gaps filled in the mesh.\n",
+             "| seed | outline | holes | surface | table | points | segments | passes | coverage | edge | "
+             "redundant | efficiency | s | gaps | fits | RAPID |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        head = (f"| {r['seed']} | {r['outline']} | {r['holes']} | {r['surface']} | {'yes' if r['table'] else 'no'} | "
+                f"{r['points']:,} |")
+        if "error" in r:
+            lines.append(head + f" | | | | | | | | | | error: {r['error']} |")
+            continue
+        lines.append(head + f" {r['segments']} | {r['passes']} | {100 * r['coverage']:.2f} % | "
+                     f"{100 * r['edge']:.2f} % | {100 * r['redundant']:.2f} % | {r['efficiency']:.3f} | "
+                     f"{r['seconds']:.1f} | {r['filled_gaps']} | {r['fits']} | {r['rapid']} |")
+    lines += ["", "| figure | min | 10th percentile | median |", "|---|---|---|---|"]
+    for key, name, scale, unit in (("coverage", "coverage", 100, " %"), ("edge", "edge coverage", 100, " %"),
+                                   ("redundant", "redundant", 100, " %"), ("efficiency", "efficiency", 1, ""),
+                                   ("seconds", "scan → refined plan, s", 1, "")):
+        v = [r[key] * scale for r in ok]
+        lo = min(v) if v else float("nan")
+        lines.append(f"| {name} | {lo:.2f}{unit} | {_pct(v, 10):.2f}{unit} | {_pct(v, 50):.2f}{unit} |")
+    n = len(rows)
+    good = sum(1 for r in ok if r["coverage"] >= 0.99 and r["edge"] >= 0.98)
+    floor = sum(1 for r in ok if r["coverage"] >= 0.97 and r["edge"] >= 0.95)
+    rapid = sum(1 for r in ok if r["rapid"] == "yes" or r.get("placement_ok"))
+    med = {k: _pct([r[k] for r in ok], 50) for k in ("redundant", "efficiency", "seconds")}
+    lines += ["", "Targets (as measured):", "",
+              f"- plan.json written: {len(ok)} of {n}; RAPID written, or a placement whose moved scan writes RAPID: "
+              f"{rapid} of {n}",
+              f"- coverage ≥ 99 % and edge ≥ 98 %: {good} of {n} ({100 * good / n:.0f} %; target ≥ 90 %)",
+              f"- coverage ≥ 97 % and edge ≥ 95 %: {floor} of {n} (target: all)",
+              f"- median redundant {100 * med['redundant']:.2f} % (target ≤ 20 %); median efficiency "
+              f"{med['efficiency']:.3f} (target ≥ 0.85); median scan → refined plan {med['seconds']:.1f} s "
+              "(target < 20 s)", ""]
+    return "\n".join(lines) + "\n"
+
+
+def _parse_seeds(text: str) -> list[int]:
+    out: list[int] = []
+    for part in text.split(","):
+        if "-" in part:
+            a, b = part.split("-")
+            out.extend(range(int(a), int(b) + 1))
+        elif part:
+            out.append(int(part))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default="0-39")
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--out", default=str(ROOT / "docs" / "bench" / "corpus.md"))
+    args = ap.parse_args(argv)
+    seeds = _parse_seeds(args.seeds)
+    with tempfile.TemporaryDirectory(prefix="ndi_corpus_") as d:
+        if args.jobs > 1:
+            with ProcessPoolExecutor(args.jobs) as ex:
+                rows = list(ex.map(run_seed, seeds, [d] * len(seeds)))
+        else:
+            rows = []
+            for s in seeds:
+                rows.append(run_seed(s, d))
+                print(json.dumps(rows[-1], default=str), flush=True)
+    rows.sort(key=lambda r: r["seed"])
+    text = report(rows)
+    write_text(Path(args.out), text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
