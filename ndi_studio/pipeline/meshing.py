@@ -15,9 +15,13 @@ ball-pivoting method [12]". Units mm, robot base frame (the import step's output
    vertices, drop duplicated / degenerate / zero-area triangles, remove non-manifold
    edges and the fans of non-manifold vertices, drop components smaller than
    ``min_component_fraction`` of the largest, orient every component consistently
-   with its normals up, fill small holes (boundary loops shorter than
-   ``max_hole_perimeter``, default ``hole_perimeter_factor x s``; the longest loop of a
-   component, its outline, is never filled) with a fan around the loop centroid.
+   with its normals up, fill the data gaps: a boundary loop inside the part (not a
+   component's longest loop, its outline) less than ``w / 2`` across (w the probe's
+   scan width, ``MeshParams.probe_width``) is triangulated following the fitted
+   local surface (:func:`fill_loop`); a larger loop is a real hole and is kept. The
+   filled regions and those ball pivoting bridged with long triangles, when inside
+   the part, are listed as ``filled_gaps`` (centre, area, diameter) in the report:
+   the surface there was not measured.
 5. **Report** (:class:`MeshReport`): points used, boundary loops, non-manifold edges
    removed, holes filled, area, timings.
 
@@ -271,9 +275,16 @@ class MeshParams:
     the noise roughness inflates the area by ~2 (noise/spacing)^2). up: the side the
     normals face.
     min_component_fraction: drop mesh components below this fraction of the largest.
-    hole_perimeter_factor: fill boundary loops shorter than this many spacings
-    (noise holes; 12 spacings is a ~2 mm hole at 0.5 mm spacing), or
-    max_hole_perimeter (mm) when given. A real hole is far larger and is kept.
+    probe_width: the probe's scan width w (mm; take it from the cell). gap_fraction: a
+    boundary loop inside the part (not a component's outer loop) less than
+    ``gap_fraction x probe_width`` across (its largest extent; w/2 = 16 mm by default)
+    is a data gap, not a hole: it is filled (:func:`fill_loop`) and reported; a larger
+    one is a real hole and is kept (the decomposition splits around it). fill_gaps:
+    False keeps every loop (segmentation's own repair of a given mesh).
+    bridge_factor: on a meshed scan, triangles with an edge longer than this many
+    spacings span a region without points (ball pivoting bridged it); with the filled
+    triangles they make the reported ``filled_gaps`` when they lie inside the part
+    (touch no boundary) and are at least ``gap_report_factor`` spacings across.
     """
 
     spacing: float | None = None
@@ -282,8 +293,15 @@ class MeshParams:
     denoise: bool = True
     up: tuple[float, float, float] = UP
     min_component_fraction: float = 0.01
-    hole_perimeter_factor: float = 12.0
-    max_hole_perimeter: float | None = None
+    probe_width: float = 32.0
+    gap_fraction: float = 0.5
+    fill_gaps: bool = True
+    bridge_factor: float = 2.5
+    gap_report_factor: float = 2.5
+
+    def max_gap_diameter(self) -> float:
+        """Interior loops narrower than this (mm) are filled: ``gap_fraction x probe_width``."""
+        return float(self.gap_fraction * self.probe_width) if self.fill_gaps else 0.0
 
 
 @dataclass
@@ -304,7 +322,8 @@ class RepairStats:
     holes_filled: int = 0
     hole_triangles_added: int = 0
     hole_vertices_added: int = 0
-    max_hole_perimeter: float = 0.0
+    max_gap_diameter: float = 0.0
+    filled_gaps: list = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -331,9 +350,15 @@ class MeshReport:
     repair: RepairStats = field(default_factory=RepairStats)
     seconds: dict[str, float] = field(default_factory=dict)
 
+    @property
+    def filled_gaps(self) -> list[dict[str, Any]]:
+        """The data gaps filled in the mesh: {centre [x, y, z] mm, area mm², diameter_mm}."""
+        return self.repair.filled_gaps
+
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["repair"] = self.repair.to_dict()
+        d["filled_gaps"] = self.repair.filled_gaps
         return d
 
     def summary(self) -> str:
@@ -344,7 +369,10 @@ class MeshReport:
                 f"{r.non_manifold_edges} non-manifold edge(s) ({r.non_manifold_edge_triangles_removed} triangles), "
                 f"{r.non_manifold_vertices} non-manifold vertex fan(s), {r.degenerate_triangles_removed} degenerate "
                 f"and {r.duplicated_triangles_removed} duplicated triangles, {r.small_components_removed} small "
-                f"component(s); filled {r.holes_filled} small hole(s)")
+                f"component(s); filled {r.holes_filled} hole(s) under {r.max_gap_diameter:g} mm across; "
+                f"{len(r.filled_gaps)} data gap(s) not measured: "
+                + (", ".join(f"{g['diameter_mm']:.1f} mm at ({g['centre'][0]:.0f}, {g['centre'][1]:.0f}, "
+                             f"{g['centre'][2]:.0f})" for g in r.filled_gaps) or "none"))
 
 
 # --------------------------------------------------------------------------------------
@@ -417,8 +445,10 @@ def _defects(v: np.ndarray, tri: np.ndarray, topo: Topology, st: "RepairStats", 
     return drop
 
 
-def _make_manifold(v, tri, st: "RepairStats", rounds: int = 6) -> tuple[np.ndarray, Topology]:
-    """Drop defect triangles (see :func:`_defects`) until none are left; the last round is exact."""
+def _make_manifold(v, tri, st: "RepairStats", rounds: int = 6, flags: np.ndarray | None = None):
+    """Drop defect triangles (see :func:`_defects`) until none are left; the last round is
+    exact. Returns (triangles, topology), and the kept entries of the per-triangle
+    ``flags`` third when given."""
     topo = Topology(tri, len(v))
     for r in range(rounds):
         drop = _defects(v, tri, topo, st, exact=(r > 0))
@@ -429,11 +459,13 @@ def _make_manifold(v, tri, st: "RepairStats", rounds: int = 6) -> tuple[np.ndarr
             if not drop.any():
                 break
         tri = tri[~drop]
+        if flags is not None:
+            flags = flags[~drop]
         if len(tri) == 0:
             raise NdiError("nothing is left of the mesh after removing non-manifold pieces",
                            "the input is not a surface mesh")
         topo = Topology(tri, len(v))
-    return tri, topo
+    return (tri, topo) if flags is None else (tri, topo, flags)
 
 
 def orient_up(v: np.ndarray, tri: np.ndarray, up=UP, vertex_normals: np.ndarray | None = None
@@ -498,12 +530,149 @@ def orient_up(v: np.ndarray, tri: np.ndarray, up=UP, vertex_normals: np.ndarray 
     return tri, int((flip ^ down).sum())
 
 
-def _fill_small_holes(v: np.ndarray, tri: np.ndarray, max_perimeter: float, topo: Topology | None = None):
-    """Fan-fill boundary loops shorter than ``max_perimeter``; never a component's longest.
+def loop_diameter(p: np.ndarray, limit: float = np.inf) -> float:
+    """Largest distance between two of the points ``p`` (M, 3); ``limit`` or more is
+    returned as soon as the bounding box shows it is reached (no pairwise work)."""
+    if len(p) < 2:
+        return 0.0
+    box = float(np.ptp(p, axis=0).max())
+    if box >= limit:
+        return box
+    d = p[:, None, :] - p[None, :, :]
+    return float(np.sqrt(np.einsum("ijk,ijk->ij", d, d).max()))
 
-    Returns (vertices, triangles, holes filled, triangles added, vertices added).
+
+def _inside_polygon(q: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """(N,) bool: 2-D points q inside the closed polygon poly (M, 2), even-odd rule."""
+    a, b = poly, np.roll(poly, -1, axis=0)
+    ya, yb = a[None, :, 1], b[None, :, 1]
+    y = q[:, 1:2]
+    straddle = (ya > y) != (yb > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = a[None, :, 0] + (y - ya) * (b[None, :, 0] - a[None, :, 0]) / (yb - ya)
+    return (straddle & (q[:, :1] < xc)).sum(axis=1) % 2 == 1
+
+
+def _dist_to_polygon(q: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    a, b = poly[None], np.roll(poly, -1, axis=0)[None]
+    ab = b - a
+    t = np.clip(np.einsum("ijk,ijk->ij", q[:, None] - a, ab) / np.maximum(np.einsum("ijk,ijk->ij", ab, ab), 1e-300),
+                0.0, 1.0)
+    d = q[:, None] - (a + t[..., None] * ab)
+    return np.sqrt(np.einsum("ijk,ijk->ij", d, d).min(axis=1))
+
+
+def _simple_polygon(poly: np.ndarray) -> bool:
+    m = len(poly)
+    a0, a1 = poly, np.roll(poly, -1, axis=0)
+    i, j = np.triu_indices(m, 2)
+    keep = ~((i == 0) & (j == m - 1))
+    i, j = i[keep], j[keep]
+
+    def orient(p, q, r):
+        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+    d1, d2 = orient(a0[j], a1[j], a0[i]), orient(a0[j], a1[j], a1[i])
+    d3, d4 = orient(a0[i], a1[i], a0[j]), orient(a0[i], a1[i], a1[j])
+    return not bool(np.any((d1 * d2 < 0) & (d3 * d4 < 0)))
+
+
+def fill_loop(v: np.ndarray, tri: np.ndarray, loop: np.ndarray, spacing: float, vertex_tris=None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulate the hole bounded by ``loop`` (vertex ids, in the direction of the mesh's
+    boundary half-edges) so that it follows the surface; returns (new vertices (K, 3),
+    new triangles over the old and new vertices, ids from ``len(v)`` for the new).
+
+    The loop and the mesh around it (the triangles touching the loop and their
+    neighbours) give a local frame (normal: their area-weighted normal); the loop is
+    projected onto its plane, points on a grid of ``spacing`` pitch are placed inside
+    (at least 0.6 spacing from the loop) and lifted onto a quadratic fitted to the
+    surrounding vertices, and loop plus grid are Delaunay-triangulated, keeping the
+    triangles inside the loop. If that is not a valid disc (a loop whose projection
+    crosses itself), the loop is fanned around its centroid instead. Deterministic.
     """
-    if max_perimeter <= 0 or len(tri) == 0:
+    from scipy.spatial import Delaunay
+
+    lp = np.asarray(loop, dtype=np.int64)
+    n = len(lp)
+    if n == 3:
+        return np.zeros((0, 3)), np.array([[lp[2], lp[1], lp[0]]], dtype=np.int64)
+    P = v[lp]
+    # surrounding mesh: triangles on the loop vertices, then one ring more
+    on = np.zeros(len(v), dtype=bool)
+    on[lp] = True
+    near_t = on[tri].any(axis=1)
+    ring = np.zeros(len(v), dtype=bool)
+    ring[tri[near_t].ravel()] = True
+    near_t2 = ring[tri].any(axis=1)
+    sup = np.zeros(len(v), dtype=bool)
+    sup[tri[near_t2].ravel()] = True
+    pn = v[tri[near_t2]]
+    nrm = np.cross(pn[:, 1] - pn[:, 0], pn[:, 2] - pn[:, 0]).sum(axis=0)
+    if np.linalg.norm(nrm) < 1e-12:
+        nrm = np.linalg.svd(P - P.mean(axis=0))[2][2]
+    nrm = nrm / np.linalg.norm(nrm)
+    o = P.mean(axis=0)
+    e1 = P[np.argmax(np.linalg.norm(P - o, axis=1))] - o
+    e1 = e1 - (e1 @ nrm) * nrm
+    e1 = e1 / max(np.linalg.norm(e1), 1e-300)
+    e2 = np.cross(nrm, e1)
+    frame = np.vstack([e1, e2, nrm])
+    q = (P - o) @ frame[:2].T
+    fan = None
+    ok2d = _simple_polygon(q)
+    if ok2d:
+        lo, hi = q.min(axis=0), q.max(axis=0)
+        gx = np.arange(lo[0] + 0.5 * spacing, hi[0], spacing)
+        gy = np.arange(lo[1] + 0.5 * spacing, hi[1], spacing)
+        g = np.column_stack([a.ravel() for a in np.meshgrid(gx, gy)]) if len(gx) and len(gy) else np.zeros((0, 2))
+        if len(g):
+            g = g[_inside_polygon(g, q)]
+        if len(g):
+            g = g[_dist_to_polygon(g, q) >= 0.6 * spacing]
+        # heights: quadratic (or plane) through the surrounding vertices, in the local frame
+        S = (v[sup] - o) @ frame.T
+        x, y = S[:, 0], S[:, 1]
+        A = np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y]) if len(S) >= 12 else \
+            np.column_stack([np.ones_like(x), x, y])
+        coef = np.linalg.lstsq(A, S[:, 2], rcond=None)[0]
+        gxv, gyv = g[:, 0], g[:, 1]
+        B = (np.column_stack([np.ones_like(gxv), gxv, gyv, gxv * gxv, gxv * gyv, gyv * gyv])[:, :len(coef)])
+        new_v = o + g @ frame[:2] + (B @ coef)[:, None] * nrm
+        pts2 = np.vstack([q, g])
+        try:
+            dl = Delaunay(pts2).simplices.astype(np.int64)
+        except Exception:  # degenerate (collinear) input
+            dl = np.zeros((0, 3), dtype=np.int64)
+        if len(dl):
+            c = pts2[dl].mean(axis=1)
+            dl = dl[_inside_polygon(c, q)]
+        if len(dl) == n + 2 * len(g) - 2:
+            # orient counter-clockwise in 2-D, then check the loop edges and the disc
+            a2 = pts2[dl]
+            ccw = ((a2[:, 1, 0] - a2[:, 0, 0]) * (a2[:, 2, 1] - a2[:, 0, 1])
+                   - (a2[:, 1, 1] - a2[:, 0, 1]) * (a2[:, 2, 0] - a2[:, 0, 0])) > 0
+            dl[~ccw] = dl[~ccw][:, [0, 2, 1]]
+            topo = Topology(dl, len(pts2))
+            bhe = topo.boundary_he()
+            ring_fwd = np.column_stack([np.arange(n), (np.arange(n) + 1) % n])
+            fk = set(map(tuple, bhe.tolist()))
+            if np.all(topo.counts <= 2) and len(bhe) == n:
+                if all((int(b), int(a)) in fk for a, b in ring_fwd):
+                    fan = dl  # already runs each loop edge backwards
+                elif all((int(a), int(b)) in fk for a, b in ring_fwd):
+                    fan = dl[:, [0, 2, 1]]
+        if fan is not None:
+            ids = np.concatenate([lp, len(v) + np.arange(len(g))])
+            return new_v, ids[fan]
+    # fallback: a fan around the loop centroid
+    return o[None, :], np.column_stack([np.roll(lp, -1), lp, np.full(n, len(v))])  # (b, a, centre)
+
+
+def _fill_gaps(v: np.ndarray, tri: np.ndarray, max_diameter: float, spacing: float, topo: Topology | None = None):
+    """Fill the boundary loops inside the part (never a component's longest: its
+    outline) less than ``max_diameter`` across; returns (vertices, triangles, holes
+    filled, triangles added, vertices added). The added triangles are the last ones."""
+    if max_diameter <= 0 or len(tri) == 0:
         return v, tri, 0, 0, 0
     topo = topo if topo is not None else Topology(tri, len(v))
     loops = topo.boundary_loops()
@@ -522,26 +691,62 @@ def _fill_small_holes(v: np.ndarray, tri: np.ndarray, max_perimeter: float, topo
     nv = len(v)
     filled = 0
     for i, lp in enumerate(loops):
-        if i == longest[comp_of_loop[i]] or lengths[i] > max_perimeter or len(lp) < 3:
+        if i == longest[comp_of_loop[i]] or len(lp) < 3:
             continue
+        if lengths[i] >= np.pi * max_diameter * 4 or loop_diameter(v[lp], max_diameter) >= max_diameter:
+            continue  # a real hole (the perimeter test only saves work on long ragged loops)
         filled += 1
-        if len(lp) == 3:
-            new_t.append(np.array([[lp[2], lp[1], lp[0]]]))  # a->b->c filled as c, b, a
-            continue
-        c = nv + len(new_v)
-        new_v.append(v[lp].mean(axis=0))
-        new_t.append(np.column_stack([np.roll(lp, -1), lp, np.full(len(lp), c)]))  # (b, a, centre)
+        base = nv + sum(len(x) for x in new_v)
+        vv = np.vstack([v, *new_v]) if new_v else v
+        add_v, add_t = fill_loop(vv, tri, lp, spacing)
+        new_v.append(add_v)
+        new_t.append(add_t)
+        assert base == len(vv)
     if not filled:
         return v, tri, 0, 0, 0
-    v2 = np.vstack([v, np.asarray(new_v).reshape(-1, 3)]) if new_v else v
+    v2 = np.vstack([v, *new_v])
     t_add = np.vstack(new_t)
-    return v2, np.vstack([tri, t_add]), filled, len(t_add), len(new_v)
+    return v2, np.vstack([tri, t_add]), filled, len(t_add), len(v2) - nv
+
+
+def _gap_records(v: np.ndarray, tri: np.ndarray, unmeasured: np.ndarray, min_diameter: float) -> list[dict[str, Any]]:
+    """The clusters of ``unmeasured`` triangles that lie inside the part (no vertex on
+    the boundary) and are at least ``min_diameter`` across, as {centre, area,
+    diameter_mm}, sorted by centre (deterministic)."""
+    idx = np.flatnonzero(unmeasured)
+    if not len(idx):
+        return []
+    topo = Topology(tri, len(v))
+    bhe = topo.boundary_he()
+    on_b = np.zeros(len(v), dtype=bool)
+    on_b[bhe.ravel()] = True
+    sub = tri[idx]
+    n, lab = Topology(sub, len(v)).components()
+    area = triangle_areas(v, sub)
+    cen = v[sub].mean(axis=1)
+    out = []
+    for k in range(n):
+        sel = lab == k
+        vid = np.unique(sub[sel].ravel())
+        if on_b[vid].any():
+            continue
+        d = loop_diameter(v[vid])
+        if d < min_diameter:
+            continue
+        a = float(area[sel].sum())
+        c = (cen[sel] * area[sel, None]).sum(axis=0) / max(a, 1e-300)
+        out.append({"centre": [round(float(x), 3) for x in c], "area": round(a, 3), "diameter_mm": round(d, 3)})
+    out.sort(key=lambda g: tuple(g["centre"]))
+    return out
 
 
 def repair_mesh(mesh: o3d.geometry.TriangleMesh, params: MeshParams = MeshParams(),
-                spacing: float | None = None, vertex_normals: np.ndarray | None = None
+                spacing: float | None = None, vertex_normals: np.ndarray | None = None, bridged: bool = False
                 ) -> tuple[o3d.geometry.TriangleMesh, RepairStats]:
     """Clean a triangle mesh for planning (see the module docstring); returns a new mesh.
+
+    ``bridged``: the mesh was ball-pivoted from points ``spacing`` apart, so triangles
+    much longer than that span unmeasured ground (reported with the filled gaps).
 
     ``vertex_normals`` (V, 3), oriented, if known (a meshed scan's point normals): used
     to orient each triangle; otherwise orientation is propagated over the mesh.
@@ -588,22 +793,31 @@ def repair_mesh(mesh: o3d.geometry.TriangleMesh, params: MeshParams = MeshParams
         st.small_component_triangles_removed = int(drop.sum())
         tri = tri[~drop]
         topo = Topology(tri, len(v))
-    # small holes (twice: a fill can expose a defect whose removal leaves a new small hole)
+    # data gaps (twice: a fill can expose a defect whose removal leaves a new small hole)
     s = spacing if spacing is not None else float(np.median(np.linalg.norm(v[tri[:, 0]] - v[tri[:, 1]], axis=1)))
-    max_per = params.max_hole_perimeter if params.max_hole_perimeter is not None else params.hole_perimeter_factor * s
-    st.max_hole_perimeter = float(max_per)
+    max_d = params.max_gap_diameter()
+    st.max_gap_diameter = float(max_d)
+    filled = np.zeros(len(tri), dtype=bool)
     for _ in range(2):
-        v, tri, nf, nt, nvv = _fill_small_holes(v, tri, max_per, topo)
+        n0 = len(tri)
+        v, tri, nf, nt, nvv = _fill_gaps(v, tri, max_d, s, topo)
+        filled = np.concatenate([filled, np.ones(len(tri) - n0, dtype=bool)])
         st.holes_filled += nf
         st.hole_triangles_added += nt
         st.hole_vertices_added += nvv
         if not nf:
             break
         before = len(tri)
-        tri, topo = _make_manifold(v, tri, st)
+        tri, topo, filled = _make_manifold(v, tri, st, flags=filled)
         if len(tri) == before:
             break
     v, tri = compact(v, tri)
+    unmeasured = filled
+    if bridged:
+        p = v[tri]
+        longest = np.max(np.linalg.norm(p - np.roll(p, -1, axis=1), axis=2), axis=1)
+        unmeasured = unmeasured | (longest > params.bridge_factor * s)
+    st.filled_gaps = _gap_records(v, tri, unmeasured, params.gap_report_factor * s) if max_d > 0 else []
     out = _mesh(v, tri)
     out.compute_triangle_normals()
     out.compute_vertex_normals()
@@ -667,7 +881,7 @@ def mesh_points(cloud, params: MeshParams = MeshParams()) -> tuple[o3d.geometry.
         raise NdiError(f"ball pivoting made no triangles from {len(pts)} points (spacing {s:.3g} mm)",
                        "the points may not sample a surface; check units and cleaning")
     mesh, rep.repair = repair_mesh(raw, params, spacing=s, vertex_normals=np.asarray(raw.vertex_normals)
-                                   if raw.has_vertex_normals() else None)
+                                   if raw.has_vertex_normals() else None, bridged=True)
     t3 = time.perf_counter()
     rep.seconds["repair"] = t3 - t2
     mesh_quality(mesh, rep)

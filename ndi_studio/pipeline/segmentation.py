@@ -729,7 +729,7 @@ def _prepare(mesh: o3d.geometry.TriangleMesh, up) -> tuple[np.ndarray, np.ndarra
                     tri[down] = tri[down][:, [0, 2, 1]]
                     topo = Topology(tri, len(v))
                 return v, tri, topo, {"repaired": False, "triangles_flipped": int(down.sum())}
-    fixed, st = repair_mesh(mesh, MeshParams(min_component_fraction=0.0, max_hole_perimeter=0.0, up=up))
+    fixed, st = repair_mesh(mesh, MeshParams(min_component_fraction=0.0, fill_gaps=False, up=up))
     v = np.asarray(fixed.vertices, dtype=float)
     tri = np.asarray(fixed.triangles, dtype=np.int64)
     d = st.to_dict()
