@@ -4,8 +4,11 @@ Reads SCAN (point cloud PLY / PCD / XYZ / PTS, or mesh PLY / STL / OBJ), convert
 (``--units``, else guessed from the extent and said), brings it into the robot base
 frame with ``calibration/hand_eye.json`` (or ``--hand-eye``; identity with a warning if
 there is none), cleans it (ROI, outliers, table plane, steep veils, fixture and stray
-clusters), meshes a point cloud by ball pivoting (a mesh input is repaired instead) and
-writes MESH atomically. It prints what was assumed, removed and kept; ``--report``
+clusters), thins a denser cloud to ``--mesh-spacing`` (0.5 mm), meshes a point cloud by
+ball pivoting (a mesh input is repaired instead), fills the data gaps under w/2 across
+(listed as ``filled_gaps``) and writes MESH atomically: the same chain, with the same
+parameters (:func:`~ndi_studio.pipeline.segmentation.chain_params`), as ``ndi-studio
+plan``, so ``ndi-studio segment`` on MESH gives the plan's segments. It prints what was assumed, removed and kept; ``--report``
 writes the same as JSON.
 
 The ROI is ``--roi`` if given, else the ``[roi] box`` of ``--cell`` if a cell file is
@@ -22,10 +25,10 @@ import warnings
 from ..atomic import write_text
 from ..config import load_cell
 from ..meshio import write_triangle_mesh
-from ..pipeline.clean import CleanParams, parse_roi
+from ..pipeline.clean import parse_roi
 from ..pipeline.importer import CalibrationWarning
-from ..pipeline.meshing import MeshParams
-from ..pipeline.segmentation import scan_to_mesh
+from ..pipeline.segmentation import MESH_SPACING, chain_params, scan_to_mesh
+from .plan import parse_mesh_spacing
 
 NAME = "mesh"
 HELP = "import, clean and mesh a scan: the part alone as a surface mesh (mm, robot base frame)"
@@ -40,11 +43,15 @@ def add_arguments(parser) -> None:
     parser.add_argument("--units", choices=("mm", "m"), help="units of the scan file (default: guessed from its size)")
     parser.add_argument("--roi", metavar="xmin,ymin,zmin,xmax,ymax,zmax",
                         help="region of interest, mm in the robot base frame (default: the cell's, if --cell)")
-    parser.add_argument("--cell", metavar="cell.toml", help="cell configuration (its [roi] box is used without --roi)")
+    parser.add_argument("--cell", metavar="cell.toml",
+                        help="cell configuration (its [roi] box is used without --roi; its probe's scan width w "
+                             "sets the data gaps filled: under w/2 across)")
     parser.add_argument("--hand-eye", metavar="hand_eye.json",
                         help="camera to base calibration (default: calibration/hand_eye.json if present)")
-    parser.add_argument("--spacing", type=float, metavar="MM",
-                        help="downsample a denser point cloud to this spacing first (default: keep)")
+    parser.add_argument("--mesh-spacing", "--spacing", dest="mesh_spacing", type=float, metavar="MM",
+                        default=MESH_SPACING,
+                        help="thin a denser point cloud to this spacing first, as `ndi-studio plan` does; 0 keeps "
+                             f"every point (default {MESH_SPACING:g})")
     parser.add_argument("--max-slope", type=float, default=80.0, metavar="DEG",
                         help="drop faces steeper than this to the vertical view (veils, fixture sides); 90 keeps all "
                              "(default 80)")
@@ -54,16 +61,17 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     roi = parse_roi(args.roi)
+    cell = load_cell(args.cell)  # the built-in cell without --cell
     if roi is None and args.cell:
-        roi = tuple(load_cell(args.cell).roi.box)
-    elif args.cell:
-        load_cell(args.cell)  # still validate it
-    clean = CleanParams(target_spacing=args.spacing, remove_table=not args.no_table,
-                        max_slope_deg=None if args.max_slope >= 90 else args.max_slope)
+        roi = tuple(cell.roi.box)
+    clean, mesh_params, _ = chain_params(cell.probe.scan_width, cell.probe.breadth,
+                                         mesh_spacing=parse_mesh_spacing(args.mesh_spacing),
+                                         remove_table=not args.no_table,
+                                         max_slope_deg=None if args.max_slope >= 90 else args.max_slope)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CalibrationWarning)
         res = scan_to_mesh(args.scan, units=args.units, hand_eye=args.hand_eye, roi=roi, clean=clean,
-                           mesh=MeshParams())
+                           mesh=mesh_params)
     for w in caught:
         if issubclass(w.category, CalibrationWarning):
             log.warning("%s", w.message)

@@ -26,7 +26,7 @@ from ..config import load_cell
 from ..errors import NdiError
 from ..pipeline.importer import MESH_EXTENSIONS, load_scan
 from ..pipeline.segment_files import write_segments
-from ..pipeline.segmentation import SegmentParams, decompose
+from ..pipeline.segmentation import chain_params, decompose
 
 NAME = "segment"
 HELP = "split a surface mesh into segments with no holes and a one-to-one projection (Morse decomposition)"
@@ -60,8 +60,8 @@ def run(args) -> int:
     for note in scan.notes:
         (log.warning if scan.units_read == "m" else log.info)("%s: %s", path, note)
     cell = load_cell(args.cell)
-    params = SegmentParams(station_step=args.step, probe_width=cell.probe.scan_width,
-                           min_cell_area=args.min_cell_area, notch_cuts=not args.no_notch_cuts)
+    params = chain_params(cell.probe.scan_width, cell.probe.breadth, station_step=args.step,
+                          min_cell_area=args.min_cell_area, notch_cuts=not args.no_notch_cuts)[2]
     if args.min_cell_area is not None and args.min_cell_area < 0:
         raise NdiError(f"--min-cell-area {args.min_cell_area} must be 0 or more")
     segments, report = decompose(scan.to_mesh(), params)

@@ -36,11 +36,9 @@ from ..errors import NdiError
 from ..meshio import write_triangle_mesh
 from ..planio import write_plan
 from ..types import Plan, ProbeSpec
-from .clean import CleanParams
 from .importer import CalibrationWarning
-from .meshing import MeshParams
 from .segment_files import write_segments
-from .segmentation import SegmentParams, scan_to_segments
+from .segmentation import FALLBACK_PLANNER, MESH_SPACING, chain_params, scan_to_segments
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +73,7 @@ class PlanOptions:
     rapid: bool = True
     picture: bool = True
     name: str | None = None
-    mesh_spacing: float | None = 0.5
+    mesh_spacing: float | None = MESH_SPACING
     headlands: bool = True
     notch_cuts: bool = True
 
@@ -139,12 +137,12 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
 
     # 1. mesh modifiers: scan -> part mesh -> segments
     roi = options.roi if options.roi is not None else tuple(cell.roi.box)
-    seg_params = SegmentParams(probe_width=probe.scan_width, notch_cuts=options.notch_cuts)
+    clean, mesh_params, seg_params = chain_params(probe.scan_width, probe.breadth, mesh_spacing=options.mesh_spacing,
+                                                  notch_cuts=options.notch_cuts)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CalibrationWarning)
         res = scan_to_segments(source, units=options.units, hand_eye=options.hand_eye, roi=roi,
-                               clean=CleanParams(target_spacing=options.mesh_spacing), mesh=MeshParams(),
-                               segment=seg_params)
+                               clean=clean, mesh=mesh_params, segment=seg_params)
     for w in caught:
         if issubclass(w.category, CalibrationWarning):
             notes.append(str(w.message))
@@ -156,23 +154,50 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
     files["segments"] = str(write_segments(out / "segments", res.segments, res.segment_report,
                                            Path(source).name, seg_params))
     ok = [s for s in res.segments if s.ok]
+    fb = [s for s in res.segments if not s.ok and s.fallback]
     for s in res.segments:
-        if not s.ok:
+        if s.split:
+            notes.append(f"segment {s.id} ({s.area:.0f} mm²) comes from a re-split: {s.split}")
+        if not s.ok and not s.fallback:
             notes.append(f"segment {s.id} ({s.area:.0f} mm²) is not planned: {s.reason}")
-    if not ok:
-        raise NdiError(f"no segment of {source} passes the planner's preconditions",
+    for d in res.segment_report.dropped:
+        notes.append(f"a {d['area_mm2']:.0f} mm² sliver at {d['centroid']} is not planned: {d['reason']}")
+    for g in res.mesh_report.filled_gaps:
+        notes.append(f"data gap {g['diameter_mm']:.1f} mm across ({g['area']:.0f} mm²) at {g['centre']} was filled: "
+                     "the surface there was not measured")
+    if not ok and not fb:
+        raise NdiError(f"no segment of {source} passes the planner's preconditions or can be planned by the "
+                       f"{FALLBACK_PLANNER} fallback",
                        f"see {out / 'segments' / 'segments.json'}; check the scan, ROI and units")
 
-    # 2. planner
+    # 2. planner (and the fallback planner for segments that still fail the preconditions)
     t = time.perf_counter()
     extra = {} if options.headlands else {"headlands": False}
-    plan = table[options.method]([s.mesh for s in ok], probe, options.spacing, **extra)
-    for seg in plan.segments:  # planner ids are list positions -> the segment file ids
-        seg.id = int(ok[seg.id].id)
+    plan = None
+    if ok:
+        plan = table[options.method]([s.mesh for s in ok], probe, options.spacing, **extra)
+        for seg in plan.segments:  # planner ids are list positions -> the segment file ids
+            seg.id = int(ok[seg.id].id)
+    fb_plan = None
+    if fb:
+        fb_plan = table[FALLBACK_PLANNER]([s.mesh for s in fb], probe, options.spacing)
+        for seg in fb_plan.segments:
+            seg.id = int(fb[seg.id].id)
+        for s in fb:
+            notes.append(f"segment {s.id} ({s.area:.0f} mm²) fails the preconditions ({s.fallback['reason']}): "
+                         f"planned by the {FALLBACK_PLANNER} baseline, not refined")
     sec["plan_s"] = time.perf_counter() - t
 
-    # 3. tool-path modifiers (refinement, redundancy, fill) — see refine.py
-    plan, refine_report = _modify(plan, [s.mesh for s in ok], ok, probe, options, sec)
+    # 3. tool-path modifiers (refinement, redundancy, fill) — see refine.py — on the
+    # well-posed segments; the fallback's segments follow unrefined
+    refine_report = None
+    if plan is not None:
+        plan, refine_report = _modify(plan, [s.mesh for s in ok], ok, probe, options, sec)
+    if fb_plan is not None:
+        if plan is None:
+            plan = fb_plan
+        else:
+            plan.segments = list(plan.segments) + list(fb_plan.segments)
 
     # 4. judge on the meshed scan
     t = time.perf_counter()
@@ -243,6 +268,8 @@ def _write_report(job: PlanJobResult, res, refine_report) -> None:
         "figures_on_scanned_mesh": job.figures,
         "warnings": job.warnings,
         "segments": [s.to_dict() for s in res.segments],
+        "filled_gaps": res.mesh_report.filled_gaps,
+        "dropped_segments": res.segment_report.dropped if res.segment_report is not None else [],
         "pipeline": {k: v for k, v in res.to_dict().items() if k not in ("segments",)},
         "refinement": refine_report,
         "uncovered": [u for s in job.plan.segments for u in s.diagnostics.get("uncovered", [])],

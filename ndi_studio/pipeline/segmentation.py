@@ -74,12 +74,17 @@ class SegmentParams:
     min_piece_length: float = 2.0
     min_feature: float = 3.0
     probe_width: float = 32.0
+    probe_breadth: float = 10.0
     min_cell_area_factor: float = 2.0
     min_cell_area: float | None = None
     max_flip_fraction: float = 1e-3
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
     notch_cuts: bool = True
     notch_min_turn_deg: float = 50.0
+
+    def footprint_area(self) -> float:
+        """One probe footprint, w x b (mm²): no segment smaller is emitted on its own."""
+        return float(self.probe_width * self.probe_breadth)
 
     def cell_area_threshold(self) -> float:
         if self.min_cell_area is not None:
@@ -102,6 +107,11 @@ class Segment:
     (mm², covariance of the vertices, paper Eq. 2); ``extent`` the segment's size
     along v1, v2, v3. ``ok`` is True when every precondition holds; otherwise
     ``reason`` says which failed. ``checks`` holds the measured figures.
+
+    ``split``: why this segment came out of a re-split of a failing one (None: the
+    first decomposition's). ``fallback``: for a segment that still fails but can be
+    planned by a baseline, ``{"planner", "reason"}`` (the plan job plans it so).
+    ``merged_slivers``: the slivers (under one probe footprint) merged into it.
     """
 
     id: int
@@ -117,6 +127,9 @@ class Segment:
     reason: str | None
     checks: dict[str, Any] = field(default_factory=dict)
     component: int = 0
+    split: str | None = None
+    fallback: dict[str, Any] | None = None
+    merged_slivers: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -124,6 +137,9 @@ class Segment:
             "component": int(self.component),
             "ok": bool(self.ok),
             "reason": self.reason,
+            "split": self.split,
+            "fallback": self.fallback,
+            "merged_slivers": _jsonable(self.merged_slivers),
             "area_mm2": round(float(self.area), 6),
             "boundary_length_mm": round(float(self.boundary_length), 6),
             "boundary_loops": int(self.boundary_loops),
@@ -147,12 +163,16 @@ class SegmentReport:
     segments: int = 0
     failed: int = 0
     min_cell_area: float = 0.0
+    min_segment_area: float = 0.0
     repair: dict[str, Any] = field(default_factory=dict)
+    split: list[dict[str, Any]] = field(default_factory=list)
+    dropped: list[dict[str, Any]] = field(default_factory=list)
     seconds: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return _jsonable({"components": self.components, "segments": self.segments, "failed": self.failed,
-                          "min_cell_area_mm2": self.min_cell_area, "repair": self.repair,
+                          "min_cell_area_mm2": self.min_cell_area, "min_segment_area_mm2": self.min_segment_area,
+                          "repair": self.repair, "split": self.split, "dropped": self.dropped,
                           "seconds": self.seconds})
 
 
@@ -536,13 +556,15 @@ def _place_planes(v, tri, topo: Topology, h, stations, counts, change, params: S
     return planes
 
 
-def _decompose_component(v, tri, params: SegmentParams, info: dict[str, Any], topo: Topology | None = None):
-    """Cells (list of triangle-index arrays into the returned (v, tri)) of one component."""
+def _decompose_component(v, tri, params: SegmentParams, info: dict[str, Any], topo: Topology | None = None,
+                         axis: int = 0):
+    """Cells (list of triangle-index arrays into the returned (v, tri)) of one component,
+    swept along its PCA axis ``axis`` (0: v1, the paper's; 1: v2, for a re-split)."""
     used = np.unique(tri.ravel())
     p = v[tri]
     av = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     c, axes, w = pca_frame(v[used], av.sum(axis=0))
-    h = (v - c) @ axes[0]
+    h = (v - c) @ axes[axis]
     h_lo, h_hi = float(h[used].min()), float(h[used].max())
     span = h_hi - h_lo
     step = max(params.station_step, span / params.max_stations)
@@ -552,7 +574,7 @@ def _decompose_component(v, tri, params: SegmentParams, info: dict[str, Any], to
     raw = _cut_counts(v, tri, topo, h, stations, params.min_piece_length)
     counts = _drop_short_runs(raw, int(round(params.min_feature / (span / n_st))) if span > 0 else 1)
     nz = np.flatnonzero(counts > 0)
-    info.update(axis=[float(x) for x in axes[0]], stations=int(n_st), station_step=float(span / n_st),
+    info.update(axis=[float(x) for x in axes[axis]], stations=int(n_st), station_step=float(span / n_st),
                 max_pieces=int(counts.max()) if len(counts) else 0, max_raw_pieces=int(raw.max()) if len(raw) else 0)
     planes = []
     if len(nz):
@@ -747,7 +769,8 @@ def decompose(mesh: o3d.geometry.TriangleMesh, params: SegmentParams = SegmentPa
     if not np.isfinite(v0).all():
         raise NdiError("the mesh has NaN or infinite vertex coordinates", "re-export or re-mesh it")
     v, tri, topo, repair = _prepare(mesh, params.up)
-    rep = SegmentReport(min_cell_area=params.cell_area_threshold(), repair=repair)
+    rep = SegmentReport(min_cell_area=params.cell_area_threshold(), min_segment_area=params.footprint_area(),
+                        repair=repair)
     n_comp, labels = topo.components()
     segs: list[Segment] = []
     for comp in range(n_comp):
@@ -776,6 +799,8 @@ def decompose(mesh: o3d.geometry.TriangleMesh, params: SegmentParams = SegmentPa
                 info["pieces"].append(sub)
             info.update(axis=[float(x) for x in piece_frame(vc, tc)[1][0]], cells=sum(x["cells"] for x in info["pieces"]),
                         critical_positions_mm=[x for sub in info["pieces"] for x in sub["critical_positions_mm"]])
+        made = _resplit_failures(made, comp, params, rep)
+        made = _absorb_slivers(made, comp, params, rep)
         # order along the component's sweep axis, then across
         ax = np.asarray(info["axis"])
         made.sort(key=lambda s: (round(float(s.centroid @ ax), 6), round(float(s.centroid[1]), 6),
@@ -792,6 +817,127 @@ def decompose(mesh: o3d.geometry.TriangleMesh, params: SegmentParams = SegmentPa
         if not s.ok:
             log.warning("segment %d fails the planner's preconditions: %s", s.id, s.reason)
     return segs, rep
+
+
+FALLBACK_PLANNER = "raster"
+
+
+def _arrays(seg: Segment) -> tuple[np.ndarray, np.ndarray]:
+    return np.asarray(seg.mesh.vertices, dtype=float), np.asarray(seg.mesh.triangles, dtype=np.int64)
+
+
+def _resplit_failures(made: list[Segment], comp: int, params: SegmentParams, rep: SegmentReport) -> list[Segment]:
+    """Split every segment that fails the preconditions further; what still fails (and
+    is not closed) is marked for the fallback planner.
+
+    A segment in several pieces is split into them; one with a hole, a fold-over or
+    several loops is re-swept along its own PCA v2 (the first sweep ran along v1). The
+    re-split is kept when it leaves less failing area than before.
+    """
+    out: list[Segment] = []
+    for seg in made:
+        if seg.ok:
+            out.append(seg)
+            continue
+        why = seg.reason
+        v, t = _arrays(seg)
+        if seg.checks.get("components", 1) > 1:
+            n, lab = Topology(t, len(v)).components()
+            how = f"split into its {n} pieces"
+            parts = [_segment_from(*compact(v, t[lab == k]), 0, comp, params) for k in range(n)]
+        else:
+            info: dict[str, Any] = {}
+            vs, ts, cells = _decompose_component(v, t, params, info, axis=1)
+            how = f"re-swept along its PCA v2 into {len(cells)} cell(s)"
+            parts = [_segment_from(*compact(vs, ts[cl]), 0, comp, params) for cl in cells] if len(cells) > 1 else []
+        bad_before = seg.area
+        bad_after = sum(p.area for p in parts if not p.ok)
+        entry = {"area_mm2": round(seg.area, 3), "centroid": [round(float(x), 3) for x in seg.centroid],
+                 "reason": why, "how": how, "kept": bool(parts) and bad_after < bad_before - 1e-9}
+        rep.split.append(entry)
+        if not entry["kept"]:
+            parts = [seg]
+            entry["how"] = how + ": no better, not split"
+        for p in parts:
+            if parts is not None and p is not seg:
+                p.split = f"{how}, because {why}"
+            if not p.ok and p.checks.get("boundary_loops", 0) > 0:
+                p.fallback = {"planner": FALLBACK_PLANNER, "reason": p.reason}
+        out.extend(parts)
+    return out
+
+
+def _merge_pair(a: Segment, b: Segment, comp: int, params: SegmentParams) -> Segment:
+    """The union of two segments sharing a seam (seam vertices coincide exactly)."""
+    va, ta = _arrays(a)
+    vb, tb = _arrays(b)
+    allv = np.vstack([va, vb])
+    uv, inv = np.unique(allv, axis=0, return_inverse=True)
+    inv = inv.ravel()
+    tt = np.vstack([inv[ta], inv[len(va) + tb]])
+    return _segment_from(*compact(uv, tt), 0, comp, params)
+
+
+def _seam_lengths(sl: Segment, others: list[Segment]) -> np.ndarray:
+    """Length (mm) of the boundary of ``sl`` each of ``others`` shares."""
+    v, t = _arrays(sl)
+    bhe = Topology(t, len(v)).boundary_he()
+    out = np.zeros(len(others))
+    if not len(bhe):
+        return out
+    for i, o in enumerate(others):
+        vo = _arrays(o)[0]
+        lo, hi = vo.min(axis=0) - 1e-9, vo.max(axis=0) + 1e-9
+        if np.any(v.min(axis=0) > hi) or np.any(v.max(axis=0) < lo):
+            continue
+        d, _ = cKDTree(vo).query(v, distance_upper_bound=1e-9)
+        shared = np.isfinite(d)
+        on = shared[bhe[:, 0]] & shared[bhe[:, 1]]
+        out[i] = float(np.linalg.norm(v[bhe[on, 0]] - v[bhe[on, 1]], axis=1).sum())
+    return out
+
+
+def _absorb_slivers(made: list[Segment], comp: int, params: SegmentParams, rep: SegmentReport) -> list[Segment]:
+    """No segment under one probe footprint (w x b) alone: each (smallest first) is
+    merged into the neighbour sharing the longest seam, if the union still passes (or
+    that neighbour failed already); else into the next; else it is dropped with a note.
+    A component's only segment is kept whatever its size."""
+    min_area = params.footprint_area()
+    segs = list(made)
+    while len(segs) > 1:
+        small = sorted((s.area, i) for i, s in enumerate(segs) if s.area < min_area and not getattr(s, "_tried", False))
+        if not small:
+            break
+        _, i = small[0]
+        sl = segs[i]
+        others = [s for j, s in enumerate(segs) if j != i]
+        seam = _seam_lengths(sl, others)
+        note = {"area_mm2": round(sl.area, 3), "centroid": [round(float(x), 3) for x in sl.centroid],
+                "seam_mm": 0.0}
+        target = None
+        for j in np.lexsort((np.arange(len(others)), -seam)):
+            if seam[j] <= 0:
+                break
+            merged = _merge_pair(others[j], sl, comp, params)
+            if merged.ok or not others[j].ok:
+                target, note["seam_mm"] = j, round(float(seam[j]), 3)
+                break
+        if target is None:
+            note["reason"] = (f"sliver under one probe footprint ({params.probe_width:g} x {params.probe_breadth:g} = "
+                              f"{min_area:g} mm²) with no neighbour it can join: dropped")
+            rep.dropped.append(note)
+            log.warning("segment of %.0f mm² at %s dropped: %s", sl.area, note["centroid"], note["reason"])
+            segs = others
+            continue
+        nb = others[target]
+        merged.split, merged.fallback = nb.split, (None if merged.ok else nb.fallback)
+        if not merged.ok and merged.fallback is None and merged.checks.get("boundary_loops", 0) > 0 and \
+                (nb.fallback is not None or sl.fallback is not None):
+            merged.fallback = {"planner": FALLBACK_PLANNER, "reason": merged.reason}
+        merged.merged_slivers = nb.merged_slivers + sl.merged_slivers + [note]
+        others[target] = merged
+        segs = others
+    return segs
 
 
 def segment_mesh(mesh: o3d.geometry.TriangleMesh, params: SegmentParams = SegmentParams()) -> list[Segment]:
@@ -824,6 +970,30 @@ class PipelineResult:
             "segments": [s.to_dict() for s in self.segments],
             "seconds": self.seconds,
         })
+
+
+#: the point spacing (mm) a denser scan is thinned to before meshing, by ``plan`` and
+#: ``mesh`` alike: 0.5 mm keeps the rounded corners and thin edges the edge passes follow
+MESH_SPACING = 0.5
+
+
+def chain_params(probe_width: float = 32.0, probe_breadth: float = 10.0, *, mesh_spacing: float | None = MESH_SPACING,
+                 notch_cuts: bool = True, station_step: float = 1.0, min_cell_area: float | None = None,
+                 remove_table: bool = True, max_slope_deg: float | None = 80.0):
+    """(CleanParams, MeshParams, SegmentParams) of the scan -> mesh -> segments chain.
+
+    The one composition ``ndi-studio plan``, ``mesh`` and ``segment`` all use, so the
+    standalone commands give the segments the plan job gets: the scan thinned to
+    ``mesh_spacing`` (None keeps every point), data gaps under ``probe_width / 2``
+    filled, cells and slivers sized from the probe's width and breadth (mm).
+    """
+    from .clean import CleanParams
+
+    clean = CleanParams(target_spacing=mesh_spacing, remove_table=remove_table, max_slope_deg=max_slope_deg)
+    mesh = MeshParams(probe_width=float(probe_width))
+    seg = SegmentParams(station_step=station_step, probe_width=float(probe_width), probe_breadth=float(probe_breadth),
+                        min_cell_area=min_cell_area, notch_cuts=notch_cuts)
+    return clean, mesh, seg
 
 
 def scan_to_mesh(source, *, units: str | None = None, hand_eye: Any = None, roi=None,
