@@ -155,15 +155,16 @@ def test_a_sliver_is_merged_into_the_neighbour_with_the_longest_seam():
     c = v[t].mean(axis=1)
     params = SegmentParams()
     assert params.footprint_area() == 320.0
-    x = c[:, 0] - 300.0
-    parts = [t[x < 40], t[(x >= 40) & (x < 43)], t[x >= 43]]  # 40 x 60, a 3 x 60 sliver (180 mm²), 57 x 60
+    x, y = c[:, 0] - 300.0, c[:, 1] + 20.0
+    # 40 x 60 | a 60 x 3 sliver (180 mm²) along the top of a 60 x 57 piece: seams 3 and 60 mm
+    parts = [t[x < 40], t[(x >= 40) & (y >= 57)], t[(x >= 40) & (y < 57)]]
     from ndi_studio.pipeline.meshing import compact
 
     segs = [_segment_from(*compact(v, p), 0, 0, params) for p in parts]
     rep = SegmentReport()
     out = _absorb_slivers(segs, 0, params, rep)
     assert len(out) == 2 and all(s.ok for s in out) and rep.dropped == []
-    assert sorted(round(s.area) for s in out) == [2400, 3600]  # the sliver joined one side
+    assert [round(s.area) for s in out] == [2400, 3600]  # the sliver joined the longest seam
     merged = next(s for s in out if s.merged_slivers)
     assert merged.merged_slivers[0]["area_mm2"] == pytest.approx(180.0) and merged.merged_slivers[0]["seam_mm"] > 59
     assert all(s.area >= params.footprint_area() for s in out)
