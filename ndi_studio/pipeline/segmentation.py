@@ -37,9 +37,15 @@ Units mm, robot base frame. Per connected component of the mesh:
    Euler characteristic 1 (a disc: no holes), no triangle whose projection onto the
    segment's own PCA v1-v2 plane is flipped (fold-over) beyond ``max_flip_fraction``
    of the projected area, and a projected outline whose distant parts do not cross
-   (an overlap; a local twist at a noisy sliver is measured by the flips). A
-   segment that fails is returned with ``ok = False`` and the reason; the planner
-   skips it.
+   (an overlap; a local twist at a noisy sliver is measured by the flips).
+6. **Re-split** (:func:`_resplit_failures`) — a segment that fails is split further:
+   into its pieces, or by a sweep along its own PCA v2; what still fails is returned
+   with ``ok = False``, the reason and, unless it is closed, ``fallback`` (the plan job
+   plans it with the raster baseline). ``split`` says why a segment was re-split.
+7. **No sliver alone** (:func:`_absorb_slivers`) — a segment under one probe
+   footprint (``probe_width x probe_breadth``, 320 mm²) is merged into the neighbour
+   sharing the longest seam (if the union still passes, or the neighbour failed
+   already), else dropped and listed in ``SegmentReport.dropped``.
 
 Everything is vectorised (numpy / scipy.sparse); merges are decided by Euler
 characteristic bookkeeping and dot products, not by rebuilding meshes.
@@ -905,7 +911,7 @@ def _absorb_slivers(made: list[Segment], comp: int, params: SegmentParams, rep: 
     min_area = params.footprint_area()
     segs = list(made)
     while len(segs) > 1:
-        small = sorted((s.area, i) for i, s in enumerate(segs) if s.area < min_area and not getattr(s, "_tried", False))
+        small = sorted((s.area, i) for i, s in enumerate(segs) if s.area < min_area)
         if not small:
             break
         _, i = small[0]
