@@ -16,6 +16,17 @@ Then, seeded from ``numpy.random.default_rng(seed)``:
 * a fraction ``outlier_fraction`` of the points (chosen without replacement) are moved
   along their camera ray by 4-40 mm (either way), as a wrong depth decode does.
 
+Optional capture artefacts (all off by default, so a default scan is unchanged), drawn
+from a separate stream ``default_rng([seed, 1])`` so they never shift the noise:
+
+* ``dropouts``: specular spots, discs of missing points: ``(x, y, diameter)`` in the base
+  frame; every ray whose noise-free hit lies within ``diameter / 2`` of ``(x, y)``
+  (horizontal distance) returns nothing; ``n_random_dropouts`` more spots of diameters
+  drawn in ``dropout_diameters``, centred on randomly chosen hits;
+* ``steep_angle`` / ``steep_keep``: on the part, hits whose analytic normal is more than
+  ``steep_angle`` degrees from +z are kept with probability ``steep_keep`` (0: a missing
+  band on the steepest faces, 0 < keep < 1: a thinned band).
+
 ``table=True`` adds the rest of a real capture: a table plane ``table_drop`` mm below
 the part's lowest point, extending ``table_margin`` mm beyond the part on every side,
 and a fixture bar the part sits on (top ``part_thickness`` under the part's lowest
@@ -31,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
+from scipy.spatial import cKDTree
 
 from ..errors import NdiError
 from .parts import SamplePart
@@ -43,7 +55,13 @@ _MISS = np.iinfo(np.uint32).max
 class ScanParams:
     """Scanner settings (mm). ``spacing``: ray grid pitch at the part's mid height;
     ``noise``: Gaussian sigma per axis; ``outlier_fraction``: share of points with a
-    wrong depth; ``seed``: RNG seed; ``table``: add table and fixture."""
+    wrong depth; ``seed``: RNG seed; ``table``: add table and fixture.
+
+    Artefacts (defaults off): ``dropouts``: discs of missing points ``(x, y, diameter)``
+    mm, base frame; ``n_random_dropouts`` further discs of diameters uniform in
+    ``dropout_diameters`` (mm) centred on random hits; ``steep_angle`` (degrees, 90 =
+    off) and ``steep_keep`` (probability in [0, 1], 1 = off): thinning of part hits whose
+    normal is steeper than ``steep_angle``."""
 
     spacing: float = 0.5
     noise: float = 0.05
@@ -55,6 +73,11 @@ class ScanParams:
     table_drop: float = 60.0
     part_thickness: float = 3.0
     max_rays: int = 20_000_000
+    dropouts: tuple[tuple[float, float, float], ...] = ()
+    n_random_dropouts: int = 0
+    dropout_diameters: tuple[float, float] = (1.0, 10.0)
+    steep_angle: float = 90.0
+    steep_keep: float = 1.0
 
     def __post_init__(self) -> None:
         def bad(name, value, want):
@@ -79,6 +102,19 @@ class ScanParams:
             bad("table_margin/part_thickness", (self.table_margin, self.part_thickness), "values of 0 mm or more")
         if self.table_drop <= self.part_thickness + 1.0:
             bad("table_drop", self.table_drop, "a drop more than part_thickness + 1 mm")
+        drops = np.asarray(self.dropouts, dtype=float).reshape(-1, 3) if len(self.dropouts) else np.zeros((0, 3))
+        if not np.all(np.isfinite(drops)) or np.any(drops[:, 2] <= 0):
+            bad("dropouts", self.dropouts, "(x, y, diameter) triples, finite, diameter > 0 mm")
+        if isinstance(self.n_random_dropouts, bool) or not isinstance(self.n_random_dropouts, (int, np.integer)) \
+                or self.n_random_dropouts < 0:
+            bad("n_random_dropouts", self.n_random_dropouts, "a non-negative integer")
+        d = self.dropout_diameters
+        if len(d) != 2 or not all(math.isfinite(x) for x in d) or not 0 < d[0] <= d[1]:
+            bad("dropout_diameters", d, "(min, max) with 0 < min <= max, mm")
+        if not math.isfinite(self.steep_angle) or not 0.0 <= self.steep_angle <= 90.0:
+            bad("steep_angle", self.steep_angle, "an angle between 0 and 90 degrees (90 = off)")
+        if not math.isfinite(self.steep_keep) or not 0.0 <= self.steep_keep <= 1.0:
+            bad("steep_keep", self.steep_keep, "a probability between 0 and 1 (1 = off)")
 
 
 @dataclass
@@ -165,15 +201,21 @@ def simulate_scan(part: SamplePart, params: ScanParams = ScanParams()) -> Simula
     bary = np.column_stack([1.0 - buv[:, 0] - buv[:, 1], buv[:, 0], buv[:, 1]])
     points = np.empty((len(gid), 3))
     labels = np.empty(len(gid), dtype=np.int8)
+    part_uv = np.zeros((0, 2))
     for (label, v, t), g in zip(items, ids):
         sel = gid == g
         corner_idx = np.asarray(t)[prim[sel]]
         if label == LABEL_PART:  # exact: interpolate the parameters, evaluate the analytic surface
             uv = np.einsum("nk,nkd->nd", bary[sel], part.uv[corner_idx])
             points[sel] = part.point_at(uv)
+            part_uv = uv
         else:
             points[sel] = np.einsum("nk,nkd->nd", bary[sel], np.asarray(v, float)[corner_idx])
         labels[sel] = label
+
+    keep = _artefact_mask(points, labels, part, part_uv, params)
+    if keep is not None:
+        points, labels, dirs = points[keep], labels[keep], dirs[keep]
 
     rng = np.random.default_rng(params.seed)
     n = len(points)
@@ -187,6 +229,34 @@ def simulate_scan(part: SamplePart, params: ScanParams = ScanParams()) -> Simula
         points[idx] += offset[:, None] * dirs[idx]
         outlier[idx] = True
     return SimulatedScan(points, labels, outlier, cam)
+
+
+def _artefact_mask(points: np.ndarray, labels: np.ndarray, part: SamplePart, part_uv: np.ndarray,
+                   params: ScanParams) -> np.ndarray | None:
+    """Which noise-free hits survive the dropouts and steep-face thinning; None if all do."""
+    steep = params.steep_angle < 90.0 and params.steep_keep < 1.0
+    if not params.dropouts and not params.n_random_dropouts and not steep:
+        return None
+    art = np.random.default_rng([params.seed, 1])
+    keep = np.ones(len(points), dtype=bool)
+    drops = [np.asarray(params.dropouts, dtype=float).reshape(-1, 3)]
+    if params.n_random_dropouts and len(points):
+        k = int(params.n_random_dropouts)
+        centres = points[art.integers(0, len(points), size=k), :2]
+        diam = art.uniform(params.dropout_diameters[0], params.dropout_diameters[1], size=k)
+        drops.append(np.column_stack([centres, diam]))
+    drops = np.vstack(drops)
+    if len(drops) and len(points):
+        tree = cKDTree(points[:, :2])
+        for x, y, d in drops:
+            keep[np.asarray(tree.query_ball_point([x, y], 0.5 * d), dtype=np.intp)] = False
+    if steep:
+        on_part = np.flatnonzero(labels == LABEL_PART)  # part_uv is in this order
+        nz = part.normal_at(part_uv)[:, 2] if len(on_part) else np.zeros(0)
+        is_steep = nz < math.cos(math.radians(params.steep_angle))
+        drop = is_steep & (art.random(len(on_part)) >= params.steep_keep)
+        keep[on_part[drop]] = False
+    return keep
 
 
 def scan_part(part: SamplePart, params: ScanParams = ScanParams()) -> o3d.geometry.PointCloud:
