@@ -2,19 +2,27 @@
 
 Writes the scan as a binary PLY point cloud (mm, IRB-120 base frame) and, with
 ``--truth``, the true surface as a binary PLY triangle mesh; both atomically.
+
+``NAME`` ``random`` draws a part (outline, surface, placement) and its scan settings from
+``--seed`` (:mod:`ndi_studio.samples.random_parts`); ``--spacing``, ``--noise``,
+``--outliers`` and ``--table``/``--no-table`` override the drawn settings only when given.
+``--spec`` writes what was drawn (or, for a named sample, the scan settings) as JSON.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 from pathlib import Path
 
 import open3d as o3d
 
-from ..atomic import write_with
+from ..atomic import write_text, write_with
 from ..errors import NdiError
 from ..meshio import write_triangle_mesh
 from ..samples.parts import PART_NAMES, make_part
+from ..samples.random_parts import random_part
 from ..samples.scanner import LABEL_FIXTURE, LABEL_PART, LABEL_TABLE, ScanParams, simulate_scan
 
 NAME = "sample"
@@ -23,17 +31,23 @@ EXAMPLE = "ndi-studio sample airfoil --out scan.ply --truth truth.ply --spacing 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("name", metavar="NAME", help=f"sample part: {', '.join(PART_NAMES)}")
+    parser.add_argument("name", metavar="NAME",
+                        help=f"sample part: {', '.join(PART_NAMES)}, or random (a part drawn from --seed)")
     parser.add_argument("--out", required=True, metavar="SCAN.ply", help="scan point cloud to write (binary PLY)")
     parser.add_argument("--truth", metavar="TRUTH.ply", help="also write the true surface mesh (binary PLY)")
-    parser.add_argument("--spacing", type=float, default=ScanParams.spacing,
-                        help="scanner ray spacing at the part's mid height, mm (default %(default)s)")
-    parser.add_argument("--noise", type=float, default=ScanParams.noise,
-                        help="Gaussian noise sigma per axis, mm (default %(default)s)")
-    parser.add_argument("--outliers", type=float, default=ScanParams.outlier_fraction,
-                        help="fraction of points with a wrong depth, 4-40 mm off (default %(default)s)")
-    parser.add_argument("--seed", type=int, default=ScanParams.seed, help="random seed (default %(default)s)")
-    parser.add_argument("--table", action="store_true", help="also scan a table plane and the fixture under the part")
+    parser.add_argument("--spec", metavar="SPEC.json", help="also write what was drawn / the scan settings (JSON)")
+    parser.add_argument("--spacing", type=float, default=None,
+                        help=f"scanner ray spacing at the part's mid height, mm (default {ScanParams.spacing}; "
+                             "random: drawn)")
+    parser.add_argument("--noise", type=float, default=None,
+                        help=f"Gaussian noise sigma per axis, mm (default {ScanParams.noise}; random: drawn)")
+    parser.add_argument("--outliers", type=float, default=None,
+                        help=f"fraction of points with a wrong depth, 4-40 mm off (default "
+                             f"{ScanParams.outlier_fraction}; random: drawn)")
+    parser.add_argument("--seed", type=int, default=None,
+                        help=f"random seed (default {ScanParams.seed}); with random it also chooses the part")
+    parser.add_argument("--table", action=argparse.BooleanOptionalAction, default=None,
+                        help="also scan a table plane and the fixture under the part (default off; random: drawn)")
 
 
 def _check_suffix(path: str, allowed: tuple[str, ...], what: str) -> Path:
@@ -43,12 +57,30 @@ def _check_suffix(path: str, allowed: tuple[str, ...], what: str) -> Path:
     return p
 
 
+def _overrides(args: argparse.Namespace) -> dict:
+    given = {"spacing": args.spacing, "noise": args.noise, "outlier_fraction": args.outliers, "table": args.table}
+    return {k: v for k, v in given.items() if v is not None}
+
+
 def run(args: argparse.Namespace) -> int:
     out = _check_suffix(args.out, (".ply",), "scan")
     truth = _check_suffix(args.truth, (".ply",), "true mesh") if args.truth else None
-    params = ScanParams(spacing=args.spacing, noise=args.noise, outlier_fraction=args.outliers, seed=args.seed,
-                        table=args.table)
-    part = make_part(args.name)
+    spec_path = _check_suffix(args.spec, (".json",), "spec") if args.spec else None
+    seed = ScanParams.seed if args.seed is None else args.seed
+    if args.name == "random":
+        sample = random_part(seed)
+        over = _overrides(args)
+        params = dataclasses.replace(sample.scan, **over)
+        part = sample.part
+        spec = dict(sample.spec)
+        if over:
+            spec["scan"] = {**spec["scan"], **over, "overridden": sorted(over)}
+    else:
+        params = ScanParams(**{"seed": seed, **_overrides(args)})
+        part = make_part(args.name)
+        spec = {"name": part.name, "description": part.description, "area_mm2": part.area,
+                "scan": {"spacing": params.spacing, "noise": params.noise,
+                         "outlier_fraction": params.outlier_fraction, "seed": params.seed, "table": params.table}}
     scan = simulate_scan(part, params)
     pcd = scan.to_point_cloud()
     write_with(out, lambda tmp: o3d.io.write_point_cloud(str(tmp), pcd, write_ascii=False))
@@ -64,7 +96,15 @@ def run(args: argparse.Namespace) -> int:
     extra = f", fixture {n_fix}, table {n_tab}" if params.table else ""
     print(f"points     {len(scan.points)} written (part {n_part}{extra}; outliers {int(scan.outlier.sum())}); "
           f"spacing {params.spacing:g} mm, noise {params.noise:g} mm, seed {params.seed}")
+    if args.name == "random":
+        for key in ("outline", "surface", "placement", "scan"):
+            print(f"{key:<10} {json.dumps(spec[key], separators=(', ', ': '))}")
+        if spec.get("rejected"):
+            print(f"redrawn    {'; '.join(spec['rejected'])}")
     print(f"scan       {out}")
     if truth is not None:
         print(f"truth      {truth}")
+    if spec_path is not None:
+        write_text(spec_path, json.dumps(spec, indent=2) + "\n")
+        print(f"spec       {spec_path}")
     return 0

@@ -74,8 +74,9 @@ class RandomSample:
     analytic boundary loops, Gauss-Legendre area), mm, base frame. ``scan``: the drawn
     :class:`~.scanner.ScanParams`. ``spec``: a JSON-ready dict of what was drawn
     (keys ``seed``, ``attempt``, ``rejected``, ``outline``, ``surface``, ``placement``,
-    ``scan``, ``area_mm2``, ``mesh``, ``build_seconds``). ``seed``: the seed asked for;
-    ``attempt``: 0 for the seed itself, k for sub-seed ``[seed, k]``.
+    ``scan``, ``area_mm2``, ``mesh``; deterministic per seed). ``seed``: the seed asked
+    for; ``attempt``: 0 for the seed itself, k for sub-seed ``[seed, k]``;
+    ``build_seconds``: wall time of the successful attempt.
     """
 
     seed: int
@@ -629,9 +630,7 @@ def _attempt(seed: int, attempt: int, rng: np.random.Generator, w: float) -> Ran
         "area_mm2": round(area, 3),
         "mesh": {"vertices": int(len(part.vertices)), "triangles": int(len(part.triangles))},
     }
-    el = time.perf_counter() - t0
-    spec["build_seconds"] = round(el, 3)
-    return RandomSample(seed, part, scan, spec, attempt, el)
+    return RandomSample(seed, part, scan, spec, attempt, time.perf_counter() - t0)
 
 
 def _draw_scan(rng: np.random.Generator, seed: int, part: SamplePart, max_slope: float
@@ -639,10 +638,12 @@ def _draw_scan(rng: np.random.Generator, seed: int, part: SamplePart, max_slope:
     """Scanner settings for ``part``: ~100k-250k points, artefacts as described in the module."""
     v, f = part.vertices, part.triangles
     p = v[f]
-    proj = 0.5 * np.abs(np.cross(p[:, 1, :2] - p[:, 0, :2], p[:, 2, :2] - p[:, 0, :2])).sum()
+    a, b = p[:, 1, :2] - p[:, 0, :2], p[:, 2, :2] - p[:, 0, :2]
+    proj = 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum()  # projected (xy) area, mm²
     table = bool(rng.random() < 0.5)
     lo, hi = part.bounds()
-    margin = ScanParams.table_margin
+    # a table reaching 20-60 mm beyond the part: the part keeps a fair share of the points
+    margin = round(float(rng.uniform(20.0, 60.0)), 1) if table else ScanParams.table_margin
     covered = (hi[0] - lo[0] + 2 * margin) * (hi[1] - lo[1] + 2 * margin) if table else proj
     target = rng.uniform(100_000, 250_000)
     spacing = float(np.clip(math.sqrt(covered / target), 0.3, 1.0))
@@ -664,10 +665,10 @@ def _draw_scan(rng: np.random.Generator, seed: int, part: SamplePart, max_slope:
         steep_angle = float(rng.uniform(max(25.0, max_slope - 25.0), max_slope - 4.0))
         steep_keep = 0.0 if rng.random() < 0.4 else float(rng.uniform(0.1, 0.5))
     params = ScanParams(spacing=round(spacing, 4), noise=round(noise, 4), outlier_fraction=round(outliers, 5),
-                        seed=seed, table=table, dropouts=tuple(d[:3] for d in drops),
+                        seed=seed, table=table, table_margin=margin, dropouts=tuple(d[:3] for d in drops),
                         steep_angle=round(steep_angle, 2), steep_keep=round(steep_keep, 3))
     spec = {"spacing": params.spacing, "noise": params.noise, "outlier_fraction": params.outlier_fraction,
-            "seed": seed, "table": table, "target_points": int(target),
+            "seed": seed, "table": table, "table_margin": margin if table else None, "target_points": int(target),
             "dropouts": [{"x": x, "y": y, "diameter": d, "on_part": on} for x, y, d, on in drops],
             "steep_band": None if steep_keep >= 1.0 else {"angle_deg": params.steep_angle, "keep": params.steep_keep,
                                                           "kind": "missing" if steep_keep == 0 else "thinned"}}
