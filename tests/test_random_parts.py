@@ -55,6 +55,11 @@ def test_geometry(samples, seed):
     assert counts.max() == 2
     length = np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)
     assert 0.95 < np.median(length) < 1.05 and length.max() < 2.5
+    t = v[f]
+    for i in range(3):  # no slivers (tiny fillets are left sharp corners)
+        a, b = t[:, (i + 1) % 3] - t[:, i], t[:, (i + 2) % 3] - t[:, i]
+        cos = (a * b).sum(1) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1)
+        assert np.degrees(np.arccos(np.clip(cos, -1, 1))).min() > 18.0
     # exact area, within 0.5 % of the mesh area
     assert abs(p.mesh.get_surface_area() - p.area) < 5e-3 * p.area
     # reach: every truth vertex, and lying above a table

@@ -97,8 +97,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"points     {len(scan.points)} written (part {n_part}{extra}; outliers {int(scan.outlier.sum())}); "
           f"spacing {params.spacing:g} mm, noise {params.noise:g} mm, seed {params.seed}")
     if args.name == "random":
-        for key in ("outline", "surface", "placement", "scan"):
-            print(f"{key:<10} {json.dumps(spec[key], separators=(', ', ': '))}")
+        for key, label in (("outline", "outline"), ("surface", "surface"), ("placement", "placement"),
+                           ("scan", "scanner")):
+            print(f"{label:<10} {json.dumps(spec[key], separators=(', ', ': '))}")
         if spec.get("rejected"):
             print(f"redrawn    {'; '.join(spec['rejected'])}")
     print(f"scan       {out}")

@@ -55,6 +55,8 @@ MIN_PART_AXIS_DISTANCE = 130.0
 MAX_SLOPE_DEG = 70.0
 #: lowest point of a part above the robot base plane, mm: [min, max]
 LOWEST_Z = (0.0, 120.0)
+#: shortest corner fillet arc, mm (a shorter one is left a sharp corner)
+_MIN_FILLET_ARC = 3.0
 #: attempts (seed, then sub-seeds) before giving up
 MAX_ATTEMPTS = 30
 
@@ -73,7 +75,7 @@ class RandomSample:
     ``part``: the :class:`~.parts.SamplePart` (name ``random_<seed>``, exact truth mesh and
     analytic boundary loops, Gauss-Legendre area), mm, base frame. ``scan``: the drawn
     :class:`~.scanner.ScanParams`. ``spec``: a JSON-ready dict of what was drawn
-    (keys ``seed``, ``attempt``, ``rejected``, ``outline``, ``surface``, ``placement``,
+    (keys ``name``, ``description``, ``seed``, ``attempt``, ``rejected``, ``outline``, ``surface``, ``placement``,
     ``scan``, ``area_mm2``, ``mesh``; deterministic per seed). ``seed``: the seed asked
     for; ``attempt``: 0 for the seed itself, k for sub-seed ``[seed, k]``;
     ``build_seconds``: wall time of the successful attempt.
@@ -237,7 +239,8 @@ def _draw_outline(rng: np.random.Generator, w: float) -> tuple[list[Piece], dict
             a, b = arm(0.35 * A), arm(0.5 * B)
             P = [(0, 0), (A, 0), (A, B), (A - a, B), (A - a, b), (a, b), (a, B), (0, B)]
         else:
-            nw, d = rng.uniform(20.0, 0.4 * A), rng.uniform(15.0, 0.45 * B)
+            nw = rng.uniform(20.0, 0.4 * A)
+            d = rng.uniform(15.0, max(16.0, min(0.45 * B, 1.2 * nw)))  # a V tip of at least ~45°
             c = rng.uniform(0.3, 0.7) * A
             if rng.random() < 0.5:
                 P = [(0, 0), (A, 0), (A, B), (c + nw / 2, B), (c + nw / 2, B - d), (c - nw / 2, B - d),
@@ -295,7 +298,10 @@ def _fillet_fitting(P: np.ndarray, r: np.ndarray) -> list[Piece]:
     need = t + np.roll(t, -1)
     f_edge = np.minimum(1.0, 0.8 * edge / np.maximum(need, 1e-12))
     f = np.minimum(f_edge, np.roll(f_edge, 1))
-    return filleted_polygon(P, r * f)
+    r = r * f
+    # a fillet shorter than a few mesh edges would only make slivers: keep that corner sharp
+    r[r * np.abs(_turns(P)) < _MIN_FILLET_ARC] = 0.0
+    return filleted_polygon(P, r)
 
 
 def _inflected(rng: np.random.Generator, w: float) -> tuple[list[Piece], dict[str, Any]]:
@@ -618,6 +624,8 @@ def _attempt(seed: int, attempt: int, rng: np.random.Generator, w: float) -> Ran
     scan, a_spec = _draw_scan(rng, seed, part, max_slope)
     lo, hi = part.bounds()
     spec = {
+        "name": name,
+        "description": desc,
         "seed": seed,
         "attempt": attempt,
         "outline": o_spec,
@@ -661,8 +669,8 @@ def _draw_scan(rng: np.random.Generator, seed: int, part: SamplePart, max_slope:
             on = False
         drops.append((round(float(c[0]), 3), round(float(c[1]), 3), round(d, 3), on))
     steep_angle, steep_keep = 90.0, 1.0
-    if max_slope > 30.0 and rng.random() < 0.6:
-        steep_angle = float(rng.uniform(max(25.0, max_slope - 25.0), max_slope - 4.0))
+    if max_slope > 40.0 and rng.random() < 0.7:  # a band on the steepest faces only
+        steep_angle = float(rng.uniform(max(35.0, max_slope - 15.0), max_slope - 3.0))
         steep_keep = 0.0 if rng.random() < 0.4 else float(rng.uniform(0.1, 0.5))
     params = ScanParams(spacing=round(spacing, 4), noise=round(noise, 4), outlier_fraction=round(outliers, 5),
                         seed=seed, table=table, table_margin=margin, dropouts=tuple(d[:3] for d in drops),
