@@ -307,7 +307,8 @@ def _fillet_fitting(P: np.ndarray, r: np.ndarray) -> list[Piece]:
 def _inflected(rng: np.random.Generator, w: float) -> tuple[list[Piece], dict[str, Any]]:
     """A rectangle whose long edge(s) are an S-curve, a wave or a row of scallops."""
     style = ("s_curve", "wave", "scallops")[int(rng.integers(3))]
-    L = rng.uniform(120.0, 300.0)
+    # waves repeat every 2L/(k+1), scallops every L/(k+1): at least 2.5 w either way
+    L = rng.uniform(160.0 if style == "scallops" else 120.0, 300.0)
     W = rng.uniform(70.0, 200.0)
     both = bool(rng.random() < 0.5)
     edges = []
@@ -315,12 +316,13 @@ def _inflected(rng: np.random.Generator, w: float) -> tuple[list[Piece], dict[st
         amp = rng.uniform(0.08, 0.3) * w
         if style == "s_curve":
             k = 1
+        elif style == "wave":
+            k = int(rng.integers(2, min(4, max(2, int(math.floor(2 * L / (2.5 * w) - 1)))) + 1))
         else:
-            k_max = max(1, int(math.floor(2 * L / (2.5 * w) - 1)))
-            k = int(rng.integers(2, min(4, max(2, k_max)) + 1))
-        period = 2 * L / (k + 1)
-        if style != "scallops" and period < 2.5 * w - 1e-9:
-            raise _Reject("wave period below 2.5 w")
+            k = int(rng.integers(1, min(4, max(1, int(math.floor(L / (2.5 * w) - 1)))) + 1))
+        period = (2 if style != "scallops" else 1) * L / (k + 1)
+        if period < 2.5 * w - 1e-9:
+            raise _Reject("edge period below 2.5 w")
         edges.append((k, amp, period, float(rng.choice([-1.0, 1.0]))))
     lo = -W / 2
     hi = W / 2
@@ -352,7 +354,6 @@ def _inflected(rng: np.random.Generator, w: float) -> tuple[list[Piece], dict[st
             out.append(arc((u_mid, cv), rho, a0, a1))
         return out
 
-    pieces: list[Piece] = []
     info = []
     # bottom edge (runs +u), right side, top edge (runs -u), left side
     k, amp, per, sign = edges[0]
