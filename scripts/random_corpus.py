@@ -50,7 +50,8 @@ def main(first: int = 0, last: int = 39) -> int:
         print(f"{seed:3d} {o['kind']:<15} {str(o.get('variant')):<10} h{o['n_holes']} {f['kind']:<10} "
               f"{str(f.get('variant')):<9} slope {f['max_slope_deg']:5.1f} area {p.area:8.0f} "
               f"r {pl['centre_radius']:5.0f} rot {pl['rotation_deg']:6.1f} z {pl['lowest_z']:5.1f} "
-              f"build {tb:5.2f}s scan {ts:5.2f}s pts {len(scan.points):7d} (part {(scan.labels == LABEL_PART).sum():6d}) "
+              f"build {tb:5.2f}s scan {ts:5.2f}s pts {len(scan.points):7d} "
+              f"(part {(scan.labels == LABEL_PART).sum():6d}) "
               f"sp {sc['spacing']:.3f} tab {int(sc['table'])} drop {len(sc['dropouts'])} "
               f"edge {np.median(length):.3f} [{length.min():.2f}, {length.max():.2f}] bd {bd:.1e} "
               f"area err {100 * area_err:.3f}% att {s.attempt}", flush=True)

@@ -43,7 +43,8 @@ def test_geometry(samples, seed):
     s = samples[seed]
     p, spec = s.part, s.spec
     v, f = p.vertices, p.triangles
-    assert spec["seed"] == seed and spec["outline"]["kind"] in OUTLINE_KINDS and spec["surface"]["kind"] in SURFACE_KINDS
+    assert spec["seed"] == seed and spec["name"] == f"random_{seed}"
+    assert spec["outline"]["kind"] in OUTLINE_KINDS and spec["surface"]["kind"] in SURFACE_KINDS
     json.dumps(spec)  # plain data
     # faces up, slopes at most 70°, normals match the triangles
     n = p.normal_at(p.uv)
@@ -77,7 +78,8 @@ def test_gauss_area_against_closed_forms():
     taper = make_part("taper")
     assert gauss_area(taper.loops, taper.surface) == pytest.approx(taper.area, rel=1e-9)
     # cylinder of radius 100 over a 50 x 80 rectangle (arc-length parameters): area 4000
-    cyl = ParamSurface(lambda uv: np.column_stack([uv[:, 0], 100 * np.sin(uv[:, 1] / 100), 100 * np.cos(uv[:, 1] / 100)]))
+    cyl = ParamSurface(lambda uv: np.column_stack([uv[:, 0], 100 * np.sin(uv[:, 1] / 100),
+                                                   100 * np.cos(uv[:, 1] / 100)]))
     loops = plate.loops[:1]
     assert gauss_area(loops, cyl) == pytest.approx(gauss_area(loops, plate.surface), rel=1e-9)
 

@@ -505,21 +505,22 @@ def _draw_surface(rng: np.random.Generator, U: float, V: float) -> tuple[ParamSu
         px = _arc_length_profile(lambda x: s1 * x * x / (2 * Ra), lambda x: s1 * x / Ra, ext_u)
         py = _arc_length_profile(lambda y: s2 * y * y / (2 * Rb), lambda y: s2 * y / Rb, ext_v)
         surf = _separable(px, py)
-        spec.update(variant=variant, radii_mm=[round(Ra, 1), round(Rb, 1)], corner_slope_deg=round(math.degrees(total), 2))
+        spec.update(variant=variant, radii_mm=[round(Ra, 1), round(Rb, 1)],
+                    corner_slope_deg=round(math.degrees(total), 2))
     elif kind == "bumps":
         lam = rng.uniform(70.0, 220.0, size=2)
         slope = np.tan(np.radians(rng.uniform(8.0, 30.0, size=2)))
         amp = slope * lam / (2 * math.pi)
         ph = rng.uniform(0, 2 * math.pi, size=2)
-        px = _arc_length_profile(lambda x: amp[0] * np.sin(2 * math.pi * x / lam[0] + ph[0]),
-                                 lambda x: amp[0] * 2 * math.pi / lam[0] * np.cos(2 * math.pi * x / lam[0] + ph[0]), ext_u)
+        k = 2 * math.pi / lam
+        px = _arc_length_profile(lambda x: amp[0] * np.sin(k[0] * x + ph[0]),
+                                 lambda x: amp[0] * k[0] * np.cos(k[0] * x + ph[0]), ext_u)
         if rng.random() < 0.3:  # ridges along one direction only
             py = _flat_profile
             variant = "ridges"
         else:
-            py = _arc_length_profile(lambda y: amp[1] * np.sin(2 * math.pi * y / lam[1] + ph[1]),
-                                     lambda y: amp[1] * 2 * math.pi / lam[1] * np.cos(2 * math.pi * y / lam[1] + ph[1]),
-                                     ext_v)
+            py = _arc_length_profile(lambda y: amp[1] * np.sin(k[1] * y + ph[1]),
+                                     lambda y: amp[1] * k[1] * np.cos(k[1] * y + ph[1]), ext_v)
             variant = "egg_crate"
         surf = _separable(px, py)
         spec.update(variant=variant, wavelength_mm=[round(float(x), 1) for x in lam],
