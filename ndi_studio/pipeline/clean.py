@@ -75,6 +75,9 @@ class CleanParams:
     table_max_tilt_deg: float = 30.0
     table_min_fraction: float = 0.05
     table_max_below_fraction: float = 0.05
+    table_clear_height: float | None = None
+    table_max_rise_fraction: float = 0.2
+    table_max_climb_area: float = 50.0
     ransac_iterations: int = 400
     max_slope_deg: float | None = 80.0
     slope_neighbors: int = 12
@@ -82,6 +85,8 @@ class CleanParams:
     cluster_gap_factor: float = 2.5
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
     seed: int = 0
+    remnant_fraction: float = 0.5
+    second_part_fraction: float = 0.25
 
 
 @dataclass
@@ -99,6 +104,8 @@ class CleanReport:
     removed_by_voxel: int = 0
     table_plane: list[float] | None = None
     table_tilt_deg: float | None = None
+    table_support: dict[str, Any] | None = None
+    rejected_planes: list[dict[str, Any]] = field(default_factory=list)
     removed_table: int = 0
     removed_below_table: int = 0
     removed_steep: int = 0
@@ -111,6 +118,8 @@ class CleanReport:
     kept_triangles: int = 0
     kept_area: float | None = None
     kept_bounds: list[list[float]] = field(default_factory=list)
+    remnant: bool = False
+    remnant_reasons: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
@@ -138,7 +147,10 @@ class CleanReport:
         size = " x ".join(f"{h - l:.0f}" for l, h in zip(lo, hi))
         area = f", area {self.kept_area:.0f} mm²" if self.kept_area else ""
         parts.append(f"part: {self.kept_points} {unit}, {size} mm{area}")
-        return "; ".join(parts)
+        text = "; ".join(parts)
+        if self.remnant:
+            text += "\n" + "\n".join(f"WARNING: {r}" for r in self.remnant_reasons)
+        return text
 
 
 # --------------------------------------------------------------------------------------
@@ -201,10 +213,106 @@ def ransac_plane(points: np.ndarray, threshold: float, iterations: int = 400, se
     return n / np.linalg.norm(n), float(off)
 
 
-def find_table(points: np.ndarray, params: CleanParams) -> tuple[np.ndarray, float, float] | None:
-    """(unit normal pointing up, offset, tilt degrees) of the table plane, or None."""
+def _plane_frame(n: np.ndarray) -> np.ndarray:
+    """(3, 2): two unit vectors spanning the plane with normal ``n``."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(n, a)
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(n, e1)])
+
+
+def _plan_area(xy: np.ndarray, cell: float) -> float:
+    """Plan-view area (mm²) of the cells of size ``cell`` that hold a point of ``xy``."""
+    if len(xy) == 0:
+        return 0.0
+    return float(len(unique_rows(np.floor(xy / cell).astype(np.int64)))) * cell * cell
+
+
+def plane_support(points: np.ndarray, n: np.ndarray, off: float, spacing: float,
+                  params: CleanParams) -> dict[str, float]:
+    """How a candidate plane meets what lies above it (see step 4 of the module docstring).
+
+    ``band``: the points between ``table_tolerance`` and the clear height above the
+    plane; ``linked``: band points joined to the plane's inliers by single linkage at
+    the cluster gap (through other band points); ``rise_fraction``: the plan-view area
+    of the linked points over that of everything above the plane; ``climb_area``: the
+    plan-view area (mm²) — the smaller of the band's upper and lower halves above
+    2 x tolerance, so a surface that climbs through the whole band — of linked points that lie at least
+    their height (less the tolerance) away in plan from the nearest inlier and whose
+    local plane (``slope_neighbors`` nearest) is within 45° of it — a surface climbing
+    out of the plane at 45° or less, as a part does and a wall, a veil or a fixture
+    side does not.
+    """
+    tol = params.table_tolerance
+    clear = params.table_clear_height if params.table_clear_height else 4.0 * tol
+    gap = params.cluster_gap if params.cluster_gap else params.cluster_gap_factor * spacing
+    dist = points @ n + off
+    on = np.abs(dist) <= tol
+    above = dist > tol
+    band = above & (dist <= clear)
+    frame = _plane_frame(n)
+    cell = 2.0 * spacing
+    a_above = _plan_area(points[above] @ frame, cell)
+    out = {"rise_fraction": 0.0, "climb_area": 0.0, "linked_points": 0, "band_points": int(band.sum()),
+           "above_area": a_above, "clear_height": float(clear)}
+    if not band.any() or not on.any():
+        return out
+    # only the inliers near a band point can link to it
+    kb = np.floor(points[band] / gap).astype(np.int64)
+    shifts = np.stack(np.meshgrid(*([np.arange(-1, 2)] * 3), indexing="ij"), -1).reshape(-1, 3)
+    near_keys = unique_rows((kb[:, None, :] + shifts[None, :, :]).reshape(-1, 3))
+    on_idx = np.flatnonzero(on)
+    ko = np.floor(points[on_idx] / gap).astype(np.int64)
+    lo = np.minimum(near_keys.min(axis=0), ko.min(axis=0))
+    dims = np.maximum(near_keys.max(axis=0), ko.max(axis=0)) - lo + 1
+    enc = lambda k: np.ravel_multi_index((k - lo).T, dims)  # noqa: E731
+    on_idx = on_idx[np.isin(enc(ko), enc(near_keys))]
+    if len(on_idx) == 0:
+        return out
+    band_idx = np.flatnonzero(band)
+    sub = np.concatenate([on_idx, band_idx])
+    lab = cluster_points(points[sub], gap)
+    has_on = np.zeros(int(lab.max()) + 1, dtype=bool)
+    has_on[lab[:len(on_idx)]] = True
+    linked = band_idx[has_on[lab[len(on_idx):]]]
+    out["linked_points"] = int(len(linked))
+    if len(linked) == 0:
+        return out
+    out["rise_fraction"] = _plan_area(points[linked] @ frame, cell) / max(a_above, cell * cell)
+    up = linked[dist[linked] > 2.0 * tol]
+    if len(up):
+        d_plan, _ = cKDTree(points[on_idx] @ frame).query(points[up] @ frame, workers=-1)
+        up = up[d_plan >= dist[up] - tol]
+    if len(up):  # and locally no steeper than 45° (a wall next to a shadow is far from inliers too)
+        k = int(min(params.slope_neighbors, len(sub)))
+        _, nb = cKDTree(points[sub]).query(points[up], k=k, workers=-1)
+        nrm = planes_from_neighbors(points[sub], nb.reshape(len(up), -1))[1]
+        climb = up[np.abs(nrm @ n) >= math.cos(math.radians(45.0))]
+        # through the whole band: the smaller of its lower and upper halves
+        mid = 0.5 * (2.0 * tol + clear)
+        out["climb_area"] = min(_plan_area(points[climb[dist[climb] <= mid]] @ frame, cell),
+                                _plan_area(points[climb[dist[climb] > mid]] @ frame, cell))
+    return out
+
+
+def _plane_cuts_part(support: dict[str, float], spacing: float, params: CleanParams, scale: float = 1.0) -> bool:
+    """The plane cuts through the part (``scale`` < 1: "nearly", for a weak plane)."""
+    return (support["rise_fraction"] >= scale * params.table_max_rise_fraction
+            or support["climb_area"] >= scale * params.table_max_climb_area * spacing * spacing)
+
+
+def find_table(points: np.ndarray, params: CleanParams, spacing: float | None = None,
+               info: dict[str, Any] | None = None) -> tuple[np.ndarray, float, float] | None:
+    """(unit normal pointing up, offset, tilt degrees) of the table plane, or None.
+
+    ``spacing``: the point spacing (measured if None). ``info`` (a dict, optional)
+    receives ``support`` (:func:`plane_support` of the accepted plane) and
+    ``rejected`` (one record per plane tried and turned down).
+    """
     up = np.asarray(params.up, dtype=float)
     up = up / np.linalg.norm(up)
+    info = info if info is not None else {}
+    info.setdefault("rejected", [])
     remaining = np.ones(len(points), dtype=bool)
     for attempt in range(4):
         cand = points[remaining]
@@ -223,11 +331,22 @@ def find_table(points: np.ndarray, params: CleanParams) -> tuple[np.ndarray, flo
         tilt = math.degrees(math.acos(min(1.0, float(n @ up))))
         above = int((dist > params.table_tolerance).sum())
         below = int((dist < -params.table_tolerance).sum())
+        record = {"tilt_deg": round(tilt, 3), "on": int(on.sum()), "above": above, "below": below}
         if (tilt <= params.table_max_tilt_deg and above >= MIN_POINTS
                 and below <= params.table_max_below_fraction * (above + below)):
-            return n, off, tilt
-        log.info("plane %d (tilt %.1f°, %d on, %d above, %d below) is not a table under the part",
-                 attempt, tilt, int(on.sum()), above, below)
+            if spacing is None:
+                spacing = measure_spacing(points)
+            support = plane_support(points, n, off, spacing, params)
+            if not _plane_cuts_part(support, spacing, params):
+                info["support"] = support
+                return n, off, tilt
+            record.update(reason="the surface above it rises continuously out of it: it cuts through the part",
+                          **{k: support[k] for k in ("rise_fraction", "climb_area", "linked_points")})
+        else:
+            record["reason"] = "not a table under the part (tilt, points above, or points below)"
+        info["rejected"].append(record)
+        log.info("plane %d (tilt %.1f°, %d on, %d above, %d below) is not a table: %s",
+                 attempt, tilt, int(on.sum()), above, below, record["reason"])
         remaining &= ~on
     return None
 
@@ -306,6 +425,47 @@ def _removed_info(points: np.ndarray, labels: np.ndarray, keep: int, weights: np
         rep.largest_removed_cluster = {"points": int(sel.sum()), "bounds": _bounds(points[sel])}
 
 
+def _record_planes(rep: CleanReport, info: dict[str, Any]) -> None:
+    rep.rejected_planes = list(info.get("rejected", []))
+    sup = info.get("support")
+    rep.table_support = None if sup is None else {k: (round(v, 4) if isinstance(v, float) else v)
+                                                  for k, v in sup.items()}
+    for r in rep.rejected_planes:
+        if "rise_fraction" in r:
+            rep.notes.append(f"a plane (tilt {r['tilt_deg']:.1f}°, {r['on']} points on it) was not taken for the "
+                             f"table: the surface above it rises continuously out of it (rise {r['rise_fraction']:.2f}, "
+                             f"climb {r['climb_area']:.0f} mm²), so it cuts through the part")
+
+
+def _check_remnant(rep: CleanReport, params: CleanParams, kept_size: float) -> None:
+    """Flag a kept part that is only a remnant of what was removed (step 7)."""
+    unit = "mm²" if rep.kind == "mesh" else "points"
+    reasons = []
+    if rep.kept_points < params.remnant_fraction * rep.removed_cluster_points:
+        reasons.append(f"the part kept ({rep.kept_points} points) is less than {params.remnant_fraction:g} of the "
+                       f"other clusters removed ({rep.removed_cluster_points} points): it may be a remnant of the part")
+    sup = rep.table_support
+    if (sup is not None and rep.removed_table > rep.kept_points
+            and _plane_cuts_part(sup, rep.spacing, params, scale=0.5)):
+        reasons.append(f"the table plane removed {rep.removed_table} points, more than the {rep.kept_points} kept, and "
+                       f"it is a weak table (rise {sup['rise_fraction']:.2f}, climb {sup['climb_area']:.0f} mm²): it "
+                       f"may run through the part")
+    big = rep.largest_removed_cluster
+    if big is not None:
+        size = float(big["area"]) if rep.kind == "mesh" else float(big["points"])
+        if kept_size and size >= params.second_part_fraction * kept_size:
+            lo, hi = big["bounds"]
+            reasons.append(f"a second part? a removed cluster of {size:.0f} {unit} is {size / kept_size:.0%} of the kept "
+                           f"part ({kept_size:.0f} {unit}); it spans [{lo[0]:.0f}, {lo[1]:.0f}, {lo[2]:.0f}] to "
+                           f"[{hi[0]:.0f}, {hi[1]:.0f}, {hi[2]:.0f}] mm")
+    if reasons:
+        rep.remnant = True
+        rep.remnant_reasons = reasons
+        for r in reasons:
+            rep.notes.append(f"REMNANT: {r}")
+            log.warning("REMNANT: %s", r)
+
+
 # --------------------------------------------------------------------------------------
 # the two paths
 
@@ -353,7 +513,9 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
         rep.spacing = measure_spacing(pts)
         nrm = local_planes(pts, params.slope_neighbors)[1] if slope else None
     # table
-    table = find_table(pts, params) if params.remove_table else None
+    info: dict[str, Any] = {}
+    table = find_table(pts, params, rep.spacing, info) if params.remove_table else None
+    _record_planes(rep, info)
     if table is not None:
         n, off, tilt = table
         dist = pts @ n + off
@@ -387,6 +549,7 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
                        "check the ROI, the units and that the part is in the scan")
     rep.kept_points = int(len(pts))
     rep.kept_bounds = _bounds(pts)
+    _check_remnant(rep, params, float(rep.kept_points))
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
 
 
@@ -406,7 +569,9 @@ def _clean_mesh(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d.g
     used = np.zeros(len(v), dtype=bool)
     used[tri.ravel()] = True
     rep.spacing = float(np.median(np.linalg.norm(v[tri[:, 0]] - v[tri[:, 1]], axis=1)))
-    table = find_table(v[used], params) if params.remove_table else None
+    info: dict[str, Any] = {}
+    table = find_table(v[used], params, rep.spacing, info) if params.remove_table else None
+    _record_planes(rep, info)
     if table is not None:
         n, off, tilt = table
         dist = v @ n + off
@@ -457,6 +622,7 @@ def _clean_mesh(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d.g
     rep.kept_points, rep.kept_triangles = int(len(v3)), int(len(tri3))
     rep.kept_area = float(area[~other].sum())
     rep.kept_bounds = _bounds(v3)
+    _check_remnant(rep, params, rep.kept_area)
     return o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v3), o3d.utility.Vector3iVector(tri3.astype(np.int32)))
 
 
