@@ -75,6 +75,8 @@ def run(args) -> int:
         out.write(f"import: {note}\n")
     out.write(f"import: {res.scan['kind']} of {res.scan['points']} points, frame from {res.scan['frame_source']}\n")
     out.write(res.clean.summary() + "\n")
+    for r in res.clean.remnant_reasons:  # loud: the kept part may not be the part
+        sys.stderr.write(f"WARNING: {r}\n")
     out.write(res.mesh_report.summary() + "\n")
     out.write(f"wrote {args.out}\n")
     if args.report:

@@ -35,6 +35,8 @@ def add_arguments(p) -> None:
                    help="do not split the part at the inner corners of its outline (the Morse sweep alone)")
     p.add_argument("--no-rapid", action="store_true", help="do not post-process to RAPID")
     p.add_argument("--no-picture", action="store_true", help="do not draw scanmap.png")
+    p.add_argument("--accept-remnant", action="store_true",
+                   help="write RAPID even if cleaning kept only a remnant of the part or found a second part")
     p.add_argument("--name", help="RAPID program name (default: the input file name)")
     p.add_argument("--mesh-spacing", type=float, metavar="S", default=PlanOptions.mesh_spacing,
                    help="thin a denser scan to S mm before meshing; 0 keeps every point "
@@ -58,7 +60,7 @@ def run(args) -> int:
         refine=not args.no_refine, redundancy=not args.no_redundancy, fill=not args.no_fill,
         rapid=not args.no_rapid, picture=not args.no_picture, name=args.name,
         mesh_spacing=parse_mesh_spacing(args.mesh_spacing), headlands=not args.no_headlands,
-        notch_cuts=not args.no_notch_cuts,
+        notch_cuts=not args.no_notch_cuts, accept_remnant=args.accept_remnant,
     )
     job = run_plan(args.input, args.out, load_cell(args.cell), options)
     for w in job.warnings:

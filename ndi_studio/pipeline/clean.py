@@ -14,13 +14,29 @@ reported in :class:`CleanReport`:
    dropped (the second bound keeps outline and steep-face points of a clean scan).
 3. **Voxel downsampling** (point clouds, optional) — to ``target_spacing`` mm, by
    averaging the points of each voxel (deterministic: voxels in key order).
-4. **Table** — the table is the dominant plane *under* the part: a seeded RANSAC plane
-   (numpy, vectorised) is accepted only if it is within ``table_max_tilt_deg`` of
-   horizontal (``up`` = +z of the base), holds at least ``table_min_fraction`` of the
-   points, and nearly everything off it lies above it; otherwise (a flat part, a
-   curved part's flattish strip) the next plane is tried. Points within
-   ``table_tolerance`` of the accepted plane, or below it, are removed (for a mesh:
-   those vertices and every face touching them).
+4. **Table** — the table is the dominant plane *under* the part, with the part clear
+   above it: a seeded RANSAC plane (numpy, vectorised) is accepted only if it is within
+   ``table_max_tilt_deg`` of horizontal (``up`` = +z of the base), holds at least
+   ``table_min_fraction`` of the points, nearly everything off it lies above it, and
+   the surface above does not rise continuously out of it (:func:`plane_support`):
+   the *band* is what lies between ``table_tolerance`` and the clear height
+   (``table_clear_height``, default 4 x tolerance = 10 mm) above the plane; band points
+   joined to the plane's inliers by single linkage at the cluster gap are *linked*.
+   A real table meets the part only through walls, veils and fixture sides (steep, a
+   sliver in plan) or not at all (the part sits on a fixture, a gap away); a plane
+   through a flat or gently curved part meets the rest of the part as one continuous,
+   shallow surface. So the plane is turned down, as cutting through the part, if the
+   linked points cover ``table_max_rise_fraction`` (0.2) or more of the plan-view area
+   of everything above it (a flat or gently curved part: most of what is above is the
+   same surface, just off the plane), or if a linked surface climbs through the whole
+   band at 45° or less (locally, and from the nearest inlier) over at least
+   ``table_max_climb_area`` (50) spacings² in plan in both halves of the band above
+   2 x tolerance (a tall part with a flat patch). Then the next plane is tried (up to
+   four). Points within ``table_tolerance`` of the accepted plane, or below it, are
+   removed (for a mesh: those vertices and every face touching them). Planes turned
+   down are listed in the report (``rejected_planes``), the accepted one's measures in
+   ``table_support``. The rule is shape- and rotation-free: it uses only heights above
+   the plane, plan-view areas in the plane's frame and connectivity.
 5. **Steep faces** — surfaces within ``90 - max_slope_deg`` degrees of the viewing
    direction (+z) are dropped: on range scans they are mostly veils (the skirts a
    scanner stretches between a part's edge and the background) and fixture sides, and
@@ -32,6 +48,14 @@ reported in :class:`CleanReport`:
    whose footprint box contains the centre), else the largest above the table (by
    point count; by area for meshes). Everything else (fixture, stray pieces) is
    reported as removed.
+7. **Remnant guard** — the kept part is flagged (``remnant``, with a ``REMNANT:`` note
+   per reason and ``WARNING:`` lines in the summary) if (a) it has fewer points than
+   ``remnant_fraction`` (1/2) of the other clusters removed, (b) the table plane
+   removed more points than were kept and is a weak table (its rise fraction or climb
+   area at least half the limits of step 4), or (c) the largest removed cluster is at
+   least ``second_part_fraction`` (1/4) of the kept part (points; area for a mesh):
+   two parts in one scan, or the part split in two. ``ndi-studio plan`` then writes
+   the plan but no RAPID unless ``--accept-remnant``; ``ndi-studio mesh`` warns.
 
 All of it is deterministic (fixed seeds, sorted keys); errors (an ROI that removes
 everything, nothing left of the part) raise :class:`~ndi_studio.errors.NdiError`.

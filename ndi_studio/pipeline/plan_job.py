@@ -59,7 +59,9 @@ class PlanOptions:
     up to 2 % of edge coverage on the samples) and keeps the job under 20 s;
     headlands: passes along the end edges (edge-fit only, :mod:`.headlands`);
     notch_cuts: split the part at the reflex corners of its outline before the
-    Morse sweep (:mod:`.reflex_cuts`).
+    Morse sweep (:mod:`.reflex_cuts`); accept_remnant: write RAPID even when cleaning
+    flags the kept part as a remnant or finds a second part of comparable size
+    (:attr:`~.clean.CleanReport.remnant`; without it the plan is written but no RAPID).
     """
 
     method: str = "edgefit"
@@ -78,6 +80,7 @@ class PlanOptions:
     mesh_spacing: float | None = 0.5
     headlands: bool = True
     notch_cuts: bool = True
+    accept_remnant: bool = False
 
 
 @dataclass
@@ -151,6 +154,10 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
             log.warning("%s", w.message)
     sec.update({f"{k}_s": v for k, v in res.seconds.items()})
     notes.extend(res.scan.get("notes", []))
+    remnant = bool(res.clean.remnant)
+    for r in res.clean.remnant_reasons:  # loud: the kept part may not be the part
+        notes.append(f"REMNANT: {r}")
+        log.warning("REMNANT: %s", r)
     out.mkdir(parents=True, exist_ok=True)
     files = {"mesh": str(write_triangle_mesh(res.mesh, out / "mesh.ply"))}
     files["segments"] = str(write_segments(out / "segments", res.segments, res.segment_report,
@@ -202,7 +209,14 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
 
     notes = [n for i, n in enumerate(notes) if n not in notes[:i]]
     job = PlanJobResult(out, plan, figures, files, notes, sec)
-    # 5. post-processor
+    # 5. post-processor (not for a remnant unless accepted)
+    if options.rapid and remnant and not options.accept_remnant:
+        job.post_error = ("cleaning kept what looks like a remnant of the part, or the scan holds a second part: "
+                          + "; ".join(res.clean.remnant_reasons))
+        _write_report(job, res, refine_report)
+        raise NdiError(f"the plan was written ({out / 'plan.json'}) but no RAPID: {job.post_error}",
+                       "check the scan and the ROI (--roi, the cell's [roi] box); if the kept part is right, "
+                       "pass --accept-remnant")
     if options.rapid:
         from ..postproc.post import post_process
 
