@@ -230,3 +230,24 @@ def test_plan_refuses_rapid_for_two_parts_unless_accepted(tmp_path, capsys):
     assert main(["mesh", str(scan), "--out", str(tmp_path / "m.ply"), "--units", "mm", "--hand-eye", str(he)]) == 0
     cap = capsys.readouterr()
     assert "WARNING" in cap.err and "second part" in cap.err
+
+
+def test_gui_session_refuses_rapid_for_two_parts_unless_accepted(tmp_path):
+    import dataclasses
+
+    from ndi_studio.gui.session import Session
+
+    scan, _ = _two_plates(tmp_path)
+    s = Session(out_dir=tmp_path / "gui")
+    assert s.run("scan", path=scan, hand_eye=np.eye(4), units="mm").ok
+    r = s.run("mesh")
+    assert r.ok and "WARNING" in s.log[-1].line()
+    for step in ("segment", "plan"):
+        assert s.run(step).ok, s.log[-1].line()
+    r = s.run("export", name="Two", picture=False)
+    assert not r.ok and "no RAPID" in r.error and "second part" in r.error
+    assert (tmp_path / "gui" / "plan.json").exists() and not (tmp_path / "gui" / "rapid").exists()
+    s.options = dataclasses.replace(s.options, accept_remnant=True)
+    r = s.run("export", name="Two", picture=False)
+    assert r.ok, r.error
+    assert list((tmp_path / "gui" / "rapid").glob("*.mod"))

@@ -358,7 +358,11 @@ class Session:
         self.pipeline = res
         self._bump("mesh")
         m = res.mesh
-        return f"{len(m.vertices)} vertices, {len(m.triangles)} triangles, {m.get_surface_area():.0f} mm²"
+        text = f"{len(m.vertices)} vertices, {len(m.triangles)} triangles, {m.get_surface_area():.0f} mm²"
+        for r in res.clean.remnant_reasons:  # loud: the kept part may not be the part
+            log.warning("REMNANT: %s", r)
+            text += f"; WARNING: {r}"
+        return text
 
     def _step_segment(self, min_cell_area: float | None = None) -> str:
         """Morse-style decomposition of the part mesh; failed segments keep their reason."""
@@ -488,6 +492,12 @@ class Session:
             render_scan_map(self.surface(), self.coverage, plan, out / "scanmap.png",
                             title=f"{src}: {self.options.method}")
             files["scanmap"] = str(out / "scanmap.png")
+        clean = getattr(self.pipeline, "clean", None)
+        if rapid and clean is not None and clean.remnant and not self.options.accept_remnant:
+            self.post_error = ("cleaning kept what looks like a remnant of the part, or the scan holds a "
+                               "second part: " + "; ".join(clean.remnant_reasons)
+                               + " (check the scan and the ROI, or accept the remnant)")
+            return f"plan.json written to {out}; RAPID refused"
         if rapid:
             from ..postproc.post import post_process
 
