@@ -75,7 +75,8 @@ def cylinder_panel(rng) -> object:
         x, y = R * np.sin(a) - 0.5 * R * (math.sin(a0) + math.sin(a1)), uv[:, 1]
         return np.column_stack([350 + c * x - s * y, s * x + c * y, 40.0 - R * (1.0 - np.cos(a))])
 
-    return _build("cylinder", "cylinder section", [rounded_rectangle(L, 150, 5, centre=(L / 2, 0))], ParamSurface(fn), 1.0)
+    loop = rounded_rectangle(L, 150, 5, centre=(L / 2, 0))
+    return _build("cylinder", "cylinder section", [loop], ParamSurface(fn), 1.0)
 
 
 def flat_then_steep(rng) -> object:

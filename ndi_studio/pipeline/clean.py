@@ -258,14 +258,15 @@ def plane_support(points: np.ndarray, n: np.ndarray, off: float, spacing: float,
 
     ``band``: the points between ``table_tolerance`` and the clear height above the
     plane; ``linked``: band points joined to the plane's inliers by single linkage at
-    the cluster gap (through other band points); ``rise_fraction``: the plan-view area
-    of the linked points over that of everything above the plane; ``climb_area``: the
-    plan-view area (mm²) — the smaller of the band's upper and lower halves above
-    2 x tolerance, so a surface that climbs through the whole band — of linked points that lie at least
-    their height (less the tolerance) away in plan from the nearest inlier and whose
-    local plane (``slope_neighbors`` nearest) is within 45° of it — a surface climbing
-    out of the plane at 45° or less, as a part does and a wall, a veil or a fixture
-    side does not.
+    the cluster gap (through other band points). ``rise_fraction``: the plan-view area
+    of the linked points over that of everything above the plane. ``climb_area`` (mm²):
+    the plan-view area of the *climbing* points — linked, more than 2 x tolerance up, at
+    least their height less the tolerance away in plan from the nearest inlier, and with
+    a local plane (``slope_neighbors`` nearest) within 45° of the plane: a surface rising
+    out of the plane at 45° or less, as a part does and a wall, a veil or a fixture side
+    does not — taken as the smaller of the band's lower and upper halves, so only a
+    surface that climbs through the whole band counts (a slightly raised patch of the
+    table does not).
     """
     tol = params.table_tolerance
     clear = params.table_clear_height if params.table_clear_height else 4.0 * tol
@@ -457,7 +458,8 @@ def _record_planes(rep: CleanReport, info: dict[str, Any]) -> None:
     for r in rep.rejected_planes:
         if "rise_fraction" in r:
             rep.notes.append(f"a plane (tilt {r['tilt_deg']:.1f}°, {r['on']} points on it) was not taken for the "
-                             f"table: the surface above it rises continuously out of it (rise {r['rise_fraction']:.2f}, "
+                             f"table: the surface above it rises continuously out of it "
+                             f"(rise {r['rise_fraction']:.2f}, "
                              f"climb {r['climb_area']:.0f} mm²), so it cuts through the part")
 
 
@@ -479,7 +481,8 @@ def _check_remnant(rep: CleanReport, params: CleanParams, kept_size: float) -> N
         size = float(big["area"]) if rep.kind == "mesh" else float(big["points"])
         if kept_size and size >= params.second_part_fraction * kept_size:
             lo, hi = big["bounds"]
-            reasons.append(f"a second part? a removed cluster of {size:.0f} {unit} is {size / kept_size:.0%} of the kept "
+            reasons.append(f"a second part? a removed cluster of {size:.0f} {unit} is {size / kept_size:.0%} "
+                           f"of the kept "
                            f"part ({kept_size:.0f} {unit}); it spans [{lo[0]:.0f}, {lo[1]:.0f}, {lo[2]:.0f}] to "
                            f"[{hi[0]:.0f}, {hi[1]:.0f}, {hi[2]:.0f}] mm")
     if reasons:
