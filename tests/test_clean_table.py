@@ -75,7 +75,8 @@ def cylinder_panel(rng) -> object:
         x, y = R * np.sin(a) - 0.5 * R * (math.sin(a0) + math.sin(a1)), uv[:, 1]
         return np.column_stack([350 + c * x - s * y, s * x + c * y, 40.0 - R * (1.0 - np.cos(a))])
 
-    return _build("cylinder", "cylinder section", [rounded_rectangle(L, 150, 5, centre=(L / 2, 0))], ParamSurface(fn), 1.0)
+    loop = rounded_rectangle(L, 150, 5, centre=(L / 2, 0))
+    return _build("cylinder", "cylinder section", [loop], ParamSurface(fn), 1.0)
 
 
 def flat_then_steep(rng) -> object:
@@ -230,3 +231,24 @@ def test_plan_refuses_rapid_for_two_parts_unless_accepted(tmp_path, capsys):
     assert main(["mesh", str(scan), "--out", str(tmp_path / "m.ply"), "--units", "mm", "--hand-eye", str(he)]) == 0
     cap = capsys.readouterr()
     assert "WARNING" in cap.err and "second part" in cap.err
+
+
+def test_gui_session_refuses_rapid_for_two_parts_unless_accepted(tmp_path):
+    import dataclasses
+
+    from ndi_studio.gui.session import Session
+
+    scan, _ = _two_plates(tmp_path)
+    s = Session(out_dir=tmp_path / "gui")
+    assert s.run("scan", path=scan, hand_eye=np.eye(4), units="mm").ok
+    r = s.run("mesh")
+    assert r.ok and "WARNING" in s.log[-1].line()
+    for step in ("segment", "plan"):
+        assert s.run(step).ok, s.log[-1].line()
+    r = s.run("export", name="Two", picture=False)
+    assert not r.ok and "no RAPID" in r.error and "second part" in r.error
+    assert (tmp_path / "gui" / "plan.json").exists() and not (tmp_path / "gui" / "rapid").exists()
+    s.options = dataclasses.replace(s.options, accept_remnant=True)
+    r = s.run("export", name="Two", picture=False)
+    assert r.ok, r.error
+    assert list((tmp_path / "gui" / "rapid").glob("*.mod"))
