@@ -252,3 +252,19 @@ def test_gui_session_refuses_rapid_for_two_parts_unless_accepted(tmp_path):
     r = s.run("export", name="Two", picture=False)
     assert r.ok, r.error
     assert list((tmp_path / "gui" / "rapid").glob("*.mod"))
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_a_fixture_under_a_small_part_is_not_a_second_part(seed):
+    """A small plate on its fixture bar: the bar's visible ends are a good share of the
+    part's points, but the bar holds the part up (lower than the part, under it in plan
+    view), so it is removed as a fixture and the part is not flagged."""
+    rng = np.random.default_rng(seed)
+    w, h = rng.uniform(50.0, 70.0), rng.uniform(35.0, 45.0)
+    surf = _placed(lambda u, v: np.full(len(u), 30.0), rng.uniform(0, 2 * math.pi))
+    part = _build("small", "small plate", [rounded_rectangle(w, h, 5)], surf, 1.0)
+    sim = simulate_scan(part, ScanParams(spacing=SPACING, seed=seed, table=True, table_margin=30.0))
+    kept, good, rep = _clean(sim)
+    assert rep.removed_support_clusters >= 1 and rep.removed_support_points > 0.25 * rep.kept_points
+    assert not rep.remnant, rep.remnant_reasons
+    assert kept[good].mean() >= 0.98

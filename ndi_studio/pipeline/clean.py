@@ -49,13 +49,16 @@ reported in :class:`CleanReport`:
    point count; by area for meshes). Everything else (fixture, stray pieces) is
    reported as removed.
 7. **Remnant guard** — the kept part is flagged (``remnant``, with a ``REMNANT:`` note
-   per reason and ``WARNING:`` lines in the summary) if (a) it has fewer points than
+   per reason and ``WARNING:`` lines in the summary) if (a) it is smaller than
    ``remnant_fraction`` (1/2) of the other clusters removed, (b) the table plane
    removed more points than were kept and is a weak table (its rise fraction or climb
-   area at least half the limits of step 4), or (c) the largest removed cluster is at
-   least ``second_part_fraction`` (1/4) of the kept part (points; area for a mesh):
-   two parts in one scan, or the part split in two. ``ndi-studio plan`` then writes
-   the plan but no RAPID unless ``--accept-remnant``; ``ndi-studio mesh`` warns.
+   area at least half the limits of step 4), or (c) the largest other removed cluster
+   is at least ``second_part_fraction`` (1/4) of the kept part: two parts in one scan,
+   or the part split in two (sizes: points; area for a mesh). Fixtures do not count
+   in (a) and (c): a cluster wholly lower than the part's lowest point whose plan-view
+   box meets the part's (grown by two cluster gaps) holds the part up; it is counted
+   in ``removed_support_clusters``. ``ndi-studio plan`` then writes the plan but no
+   RAPID unless ``--accept-remnant``; ``ndi-studio mesh`` warns.
 
 All of it is deterministic (fixed seeds, sorted keys); errors (an ROI that removes
 everything, nothing left of the part) raise :class:`~ndi_studio.errors.NdiError`.
@@ -138,6 +141,11 @@ class CleanReport:
     removed_clusters: int = 0
     removed_cluster_points: int = 0
     largest_removed_cluster: dict[str, Any] | None = None
+    removed_support_clusters: int = 0
+    removed_support_points: int = 0
+    removed_other_points: int = 0
+    removed_other_size: float = 0.0
+    second_cluster: dict[str, Any] | None = None
     kept_points: int = 0
     kept_triangles: int = 0
     kept_area: float | None = None
@@ -463,22 +471,69 @@ def _record_planes(rep: CleanReport, info: dict[str, Any]) -> None:
                              f"climb {r['climb_area']:.0f} mm²), so it cuts through the part")
 
 
+def _supports(points: np.ndarray, labels: np.ndarray, keep: int, up: np.ndarray, margin: float,
+              tol: float) -> np.ndarray:
+    """(n_clusters,) bool: the clusters that hold the part up (a fixture): wholly lower
+    than the kept part's lowest point (along ``up``, within ``tol``) and, in plan view,
+    overlapping the kept part's box grown by ``margin``. A second part lying beside the
+    part, or standing as high, is not one."""
+    n_cl = int(labels.max()) + 1
+    h = points @ up
+    top = np.full(n_cl, -np.inf)
+    np.maximum.at(top, labels, h)
+    frame = _plane_frame(up)
+    xy = points @ frame
+    lo = np.full((n_cl, 2), np.inf)
+    hi = np.full((n_cl, 2), -np.inf)
+    np.minimum.at(lo, labels, xy)
+    np.maximum.at(hi, labels, xy)
+    kept = labels == keep
+    low = float(h[kept].min())
+    overlap = np.all((lo <= hi[keep] + margin) & (hi >= lo[keep] - margin), axis=1)
+    out = (top <= low + tol) & overlap
+    out[keep] = False
+    return out
+
+
+def _removed_clusters(rep: CleanReport, points: np.ndarray, labels: np.ndarray, keep: int, weights: np.ndarray,
+                      vertex_sets, params: CleanParams, margin: float) -> None:
+    """Record the fixture (support) clusters removed and the largest other one, the
+    candidate second part the remnant guard weighs (``second_cluster``)."""
+    up = np.asarray(params.up, float) / np.linalg.norm(params.up)
+    sup = _supports(points, labels, keep, up, margin, params.table_tolerance)
+    n_cl = len(sup)
+    size = np.bincount(labels, weights=weights, minlength=n_cl)
+    count = np.bincount(labels, minlength=n_cl)
+    rep.removed_support_clusters = int(sup.sum())
+    rep.removed_support_points = int(count[sup].sum())
+    other = np.ones(n_cl, dtype=bool)
+    other[keep] = False
+    other &= ~sup
+    rep.removed_other_points = int(count[other].sum())
+    rep.removed_other_size = float(size[other].sum())
+    if other.any():
+        big = int(np.argmax(np.where(other, size, -np.inf)))
+        sel = vertex_sets(big)
+        rep.second_cluster = {"points": int(len(sel)), "size": float(size[big]), "bounds": _bounds(sel)}
+
+
 def _check_remnant(rep: CleanReport, params: CleanParams, kept_size: float) -> None:
     """Flag a kept part that is only a remnant of what was removed (step 7)."""
     unit = "mm²" if rep.kind == "mesh" else "points"
     reasons = []
-    if rep.kept_points < params.remnant_fraction * rep.removed_cluster_points:
-        reasons.append(f"the part kept ({rep.kept_points} points) is less than {params.remnant_fraction:g} of the "
-                       f"other clusters removed ({rep.removed_cluster_points} points): it may be a remnant of the part")
+    if kept_size < params.remnant_fraction * rep.removed_other_size:
+        reasons.append(f"the part kept ({kept_size:.0f} {unit}) is less than {params.remnant_fraction:g} of the "
+                       f"other clusters removed ({rep.removed_other_size:.0f} {unit}, fixtures under the part not "
+                       f"counted): it may be a remnant of the part")
     sup = rep.table_support
     if (sup is not None and rep.removed_table > rep.kept_points
             and _plane_cuts_part(sup, rep.spacing, params, scale=0.5)):
         reasons.append(f"the table plane removed {rep.removed_table} points, more than the {rep.kept_points} kept, and "
                        f"it is a weak table (rise {sup['rise_fraction']:.2f}, climb {sup['climb_area']:.0f} mm²): it "
                        f"may run through the part")
-    big = rep.largest_removed_cluster
+    big = rep.second_cluster
     if big is not None:
-        size = float(big["area"]) if rep.kind == "mesh" else float(big["points"])
+        size = float(big["size"])
         if kept_size and size >= params.second_part_fraction * kept_size:
             lo, hi = big["bounds"]
             reasons.append(f"a second part? a removed cluster of {size:.0f} {unit} is {size / kept_size:.0%} "
@@ -570,6 +625,7 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
     w = np.ones(len(pts))
     best = _select(pts, labels, w, roi, table, params, rep)
     _removed_info(pts, labels, best, w, rep)
+    _removed_clusters(rep, pts, labels, best, w, lambda k: pts[labels == k], params, 2.0 * gap)
     pts = pts[labels == best]
     if len(pts) < MIN_POINTS:
         raise NdiError(f"the part is only {len(pts)} points after cleaning; at least {MIN_POINTS} are needed",
@@ -645,6 +701,9 @@ def _clean_mesh(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d.g
         sel = np.unique(tri2[labels == big].ravel())
         rep.largest_removed_cluster = {"points": int(len(sel)), "area": float(size[big]),
                                        "bounds": _bounds(v2[sel])}
+    if rep.removed_clusters:
+        _removed_clusters(rep, cen, labels, best, area, lambda k: v2[np.unique(tri2[labels == k].ravel())], params,
+                          5.0 * rep.spacing)
     v3, tri3 = compact(v2, tri2[~other])
     rep.kept_points, rep.kept_triangles = int(len(v3)), int(len(tri3))
     rep.kept_area = float(area[~other].sum())
