@@ -51,6 +51,10 @@ _GL_X = 0.5 * (_GL_X + 1.0)
 _GL_W = 0.5 * _GL_W
 
 
+#: share of the RMS residual a higher-than-listed order must remove to be kept
+SHAPE_GAIN = 1.0 / 3.0
+
+
 # --------------------------------------------------------------------------- basics
 def bernstein(n: int, t: np.ndarray) -> np.ndarray:
     """(m, n + 1) Bernstein basis C(n, i) (1 − t)^(n − i) t^i at parameters t (m,)."""
@@ -201,6 +205,7 @@ class BezierFit:
     iterations: int
     residuals: np.ndarray = field(repr=False)
     tried: dict = field(default_factory=dict)
+    within_tolerance: bool | None = None
 
 
 def chord_parameters(points: np.ndarray) -> np.ndarray:
@@ -455,11 +460,22 @@ def fit_bezier(points: np.ndarray, order: int, *, sample_mm: float = 1.0, refine
 def fit_bezier_auto(points: np.ndarray, orders: tuple[int, ...] = (3, 4, 5, 6, 7), *,
                     rms_target_mm: float = 0.05, rel_tol: float = 0.05, sample_mm: float = 1.0,
                     refine_iters: int = 12, forward: np.ndarray | None = None,
-                    min_forward: float = 0.05) -> BezierFit:
+                    min_forward: float = 0.05, tolerance_mm: float | None = None,
+                    max_order: int | None = None) -> BezierFit:
     """Fit every order in ``orders`` and keep the lowest whose RMS residual is within
     ``rel_tol`` of the best one, or below ``rms_target_mm`` (the order stops where a
     higher one only chases noise). ``tried`` lists {order: [rms, max]} for all.
-    ``forward``: every fit runs forward along it (:func:`fit_bezier`)."""
+    ``forward``: every fit runs forward along it (:func:`fit_bezier`).
+
+    ``tolerance_mm`` (optional): the largest residual the edge may keep. If the best of
+    ``orders`` leaves more, higher orders (up to ``max_order``) are fitted one at a time
+    until the largest residual is within the tolerance or the RMS stops improving by
+    ``rel_tol`` over two orders: an edge with several inflections needs more control
+    points than a corner-to-corner curve of order 7 has. A higher order replaces the
+    choice only where it cuts the RMS by ``SHAPE_GAIN`` (a third) or more — a shape it
+    follows, not scan noise or a notch in the outline. ``within_tolerance`` says
+    whether the chosen fit meets the tolerance.
+    """
     orders = tuple(sorted(set(int(o) for o in orders)))
     if not orders or orders[0] < 1:
         raise NdiError(f"Bézier orders must be positive integers, got {orders}", "use e.g. (3, 4, 5, 6, 7)")
@@ -468,7 +484,24 @@ def fit_bezier_auto(points: np.ndarray, orders: tuple[int, ...] = (3, 4, 5, 6, 7
     best = min(f.rms_mm for f in fits)
     bar = max(rms_target_mm, (1.0 + rel_tol) * best)
     chosen = next(f for f in fits if f.rms_mm <= bar + 1e-12)
+    if tolerance_mm is not None and max_order is not None and chosen.max_mm > tolerance_mm:
+        extra: list[BezierFit] = []
+        stall = 0
+        while (min(f.max_mm for f in fits + extra) > tolerance_mm and (extra or fits)[-1].order < max_order
+               and stall < 2):
+            f = fit_bezier(points, (extra or fits)[-1].order + 1, sample_mm=sample_mm, refine_iters=refine_iters,
+                           forward=forward, min_forward=min_forward)
+            stall = stall + 1 if f.rms_mm > (1.0 - rel_tol) * min(g.rms_mm for g in fits + extra) else 0
+            extra.append(f)
+        # a higher order is kept only for a shape it follows (the RMS falls by a third or
+        # more), never to chase scan noise or a notch in the outline
+        gain = [f for f in extra if f.rms_mm <= (1.0 - SHAPE_GAIN) * best]
+        if gain:
+            within = [f for f in gain if f.max_mm <= tolerance_mm]
+            chosen = within[0] if within else min(gain, key=lambda f: (f.max_mm, f.order))
+        fits += extra
     chosen.tried = {int(f.order): [f.rms_mm, f.max_mm] for f in fits}
+    chosen.within_tolerance = None if tolerance_mm is None else bool(chosen.max_mm <= tolerance_mm)
     return chosen
 
 

@@ -64,6 +64,10 @@ class EdgeFitParams:
     spacing: d, arc length between pass points; None → the probe breadth (d ≤ b).
     bezier_orders: orders tried for each edge; the lowest whose RMS residual is within
       ``fit_rel_tol`` of the best (or below ``fit_rms_target_mm``) is kept.
+    edge_tolerance_mm / max_bezier_order: an edge whose best fit of ``bezier_orders``
+      leaves a residual over the tolerance (a wavy or S-shaped edge with several
+      inflections) is fitted with higher orders, up to ``max_bezier_order``, until it is
+      within it (or the fit stops improving); ``within_tolerance`` in the diagnostics.
     fit_sample_mm: spacing of the edge points used in the fit (the paper's t_j).
     corner_window_mm: arc length on each side of a boundary vertex over which its
       turning angle is measured; corner_min_turn_deg: turn that makes a corner.
@@ -123,6 +127,8 @@ class EdgeFitParams:
     fit_sample_mm: float = 1.0
     fit_rms_target_mm: float = 0.05
     fit_rel_tol: float = 0.05
+    edge_tolerance_mm: float = 1.0
+    max_bezier_order: int = 16
     corner_window_mm: float = 10.0
     corner_min_turn_deg: float = 30.0
     corner_overrides: tuple[Override, ...] = ()
@@ -171,8 +177,11 @@ class EdgeFitParams:
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise NdiError(f"planner parameter {name} must be positive, got {v}", "use the default")
+        if not (isinstance(self.max_bezier_order, int) and self.max_bezier_order >= max(self.bezier_orders)):
+            raise NdiError(f"max_bezier_order must be an integer ≥ the largest of bezier_orders, got "
+                           f"{self.max_bezier_order}", "use the default (16)")
         for name in ("corner_trim_mm", "end_margin_mm", "min_pass_mm", "fit_rms_target_mm", "fit_rel_tol",
-                     "normal_radius_mm"):
+                     "normal_radius_mm", "edge_tolerance_mm"):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
                 raise NdiError(f"planner parameter {name} must be zero or positive, got {v}", "use the default")
@@ -309,6 +318,7 @@ def _fit_dict(fit: bz.BezierFit, pts: np.ndarray, ids: np.ndarray) -> dict[str, 
         "from_vertex": int(ids[0]),
         "to_vertex": int(ids[-1]),
         "orders_tried": {str(k): {"rms_mm": float(v[0]), "max_mm": float(v[1])} for k, v in sorted(fit.tried.items())},
+        "within_tolerance": fit.within_tolerance,
     }
 
 
@@ -363,7 +373,8 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     lap("primary_edges")
     fits = [bz.fit_bezier_auto(p, params.bezier_orders, rms_target_mm=params.fit_rms_target_mm,
                                rel_tol=params.fit_rel_tol, sample_mm=params.fit_sample_mm,
-                               forward=axes.v1, min_forward=params.edge_min_forward)
+                               forward=axes.v1, min_forward=params.edge_min_forward,
+                               tolerance_mm=params.edge_tolerance_mm, max_order=params.max_bezier_order)
             for p in (e1_pts, e2_pts)]
     lap("bezier")
     prof = slice_widths(V, T, axes.origin, axes.v1, axes.v2, params.width_station_mm)
