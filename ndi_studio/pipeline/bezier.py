@@ -35,6 +35,7 @@ the last step is shorter so the samples end exactly at the requested end paramet
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import cvxpy as cp
@@ -291,19 +292,23 @@ class _ForwardStep:
         self.x = cp.Variable(k * D)
         self.prob = cp.Problem(cp.Minimize(cp.sum_squares(self.M @ self.x - self.r)), [G @ self.x >= h])
 
-    def solve(self, ata: np.ndarray, atb: np.ndarray) -> np.ndarray:
+    def solve(self, ata: np.ndarray, atb: np.ndarray) -> np.ndarray | None:
+        """The constrained least-squares step, or None if Clarabel does not reach an
+        optimum (an ill-conditioned high-order fit): the caller then keeps a curve that
+        already runs forward."""
         ridge = 1e-12 * max(float(np.trace(ata)), 1e-300)
         L = np.linalg.cholesky(ata + ridge * np.eye(len(ata)))
         self.M.value = L.T
         self.r.value = np.linalg.solve(L, atb)
         try:
-            self.prob.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "solution may be inaccurate": judged below
+                self.prob.solve(solver=cp.CLARABEL, max_iter=400)
         except cp.error.SolverError as e:  # pragma: no cover - solver failure is exceptional
             raise NdiError(f"the Bézier least-squares fit failed in the solver: {e}",
                            "check the edge points for NaNs or duplicates") from e
         if self.x.value is None or self.prob.status not in ("optimal", "optimal_inaccurate"):
-            raise NdiError(f"the Bézier least-squares fit did not solve (status {self.prob.status})",
-                           "check the edge points for NaNs or duplicates")
+            return None
         return np.asarray(self.x.value, dtype=float)
 
 
@@ -321,7 +326,9 @@ def _fit_fixed_t(data: np.ndarray, t: np.ndarray, order: int, p0: np.ndarray, pn
     ctrl = np.vstack([p0, x.reshape(order - 1, D), pn])
     if step is not None and not runs_forward(ctrl, forward, eps):
         x = step.solve(rows.T @ rows, rows.T @ rhs.reshape(-1))
-        ctrl = np.vstack([p0, x.reshape(order - 1, D), pn])
+        # no optimum: start from the evenly spaced chord, which runs forward (and is
+        # then improved by the parameter-correction rounds)
+        ctrl = np.linspace(p0, pn, order + 1) if x is None else np.vstack([p0, x.reshape(order - 1, D), pn])
     return ctrl
 
 
@@ -351,7 +358,9 @@ def _fit_normal(data: np.ndarray, t: np.ndarray, ctrl: np.ndarray, tangent_weigh
     x = np.linalg.solve(ata, atb)
     out = np.vstack([ctrl[0], x.reshape(order - 1, D), ctrl[-1]])
     if step is not None and not runs_forward(out, forward, eps):
-        out = np.vstack([ctrl[0], step.solve(ata, atb).reshape(order - 1, D), ctrl[-1]])
+        x = step.solve(ata, atb)
+        # no optimum: keep the current curve (it runs forward) for this round
+        out = ctrl.copy() if x is None else np.vstack([ctrl[0], x.reshape(order - 1, D), ctrl[-1]])
         return out, True
     return out, False
 

@@ -310,6 +310,10 @@ def _place(job: PlanJobResult, plan: Plan, cell: CellConfig, verifier, name: str
     setups, left = plan_setups(plan, verifier)
     if not setups:
         return
+    if len(setups) == 1 and not left:  # one placement does reach it all: a suggestion, not a setup
+        job.placement = setups[0].to_dict(why)
+        log.warning("suggested placement: %s", setups[0].sentence())
+        return
     for k, st in enumerate(setups):
         d = st.to_dict(why)
         sub = transform_plan(plan, st.T, set(st.passes))

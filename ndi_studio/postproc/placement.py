@@ -31,6 +31,7 @@ seen from above.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -57,6 +58,7 @@ class PlacementParams:
     joint_extra_deg: float = 2.0
     max_full_checks: int = 60
     max_joint_screens: int = 4000
+    coarse_factor: int = 3
     max_setups: int = 4
 
 
@@ -244,32 +246,55 @@ def _safe_passes(plan: Plan, verifier: Verifier, T: np.ndarray, among: set[tuple
     return safe
 
 
-def search_placement(plan: Plan, verifier: Verifier, params: PlacementParams = PlacementParams()) -> Placement | None:
-    """The smallest move (see the module docstring) after which every pass of ``plan``
-    is safe, or None if none is found on the grid."""
-    if verifier.solver.geometry is None or verifier.solver.analytic is None:
-        return None
-    centre = _centre(plan)
-    cand = _candidates(params)
-    screen = _Screen(plan, verifier, params.reach_extra_mm)
-    strict = _strict(verifier, params)
+def _first_safe(plan: Plan, screen: "_Screen", strict: Verifier, centre, cand: np.ndarray, params: PlacementParams,
+                max_cost: float = math.inf):
+    """The first candidate (in the given order, cost below ``max_cost``) that passes
+    the reach and joint screens and the full check; (row, screened, checked)."""
     checked = screened = 0
     for block, ok in screen.blocks(centre, cand):
         for row in block[ok.all(axis=1)]:
+            if _cost(row, params) >= max_cost:
+                return None, screened, checked
             T = move_matrix(centre, (float(row[0]), float(row[1])), float(row[2]))
             screened += 1
             if screened > params.max_joint_screens:
-                return None
+                return None, screened, checked
             if not screen.joints_ok(T, strict.limits).all():
                 continue
             checked += 1
             if strict.verify(transform_plan(plan, T)).ok:
-                lengths = _scan_lengths(plan)
-                return Placement(T, (float(row[0]), float(row[1])), float(row[2]), centre, sorted(lengths),
-                                 sum(lengths.values()))
+                return row, screened, checked
             if checked >= params.max_full_checks:
-                return None
-    return None
+                return None, screened, checked
+    return None, screened, checked
+
+
+def _cost(row: np.ndarray, params: PlacementParams) -> float:
+    return float(math.hypot(row[0], row[1]) + params.mm_per_deg * abs(row[2]))
+
+
+def search_placement(plan: Plan, verifier: Verifier, params: PlacementParams = PlacementParams()) -> Placement | None:
+    """The smallest move (see the module docstring) after which every pass of ``plan``
+    is safe, or None if none is found.
+
+    Coarse to fine: the grid at ``coarse_factor`` times the steps finds a safe move
+    (if any) within a bounded effort; then the fine grid is searched, in order, among
+    the moves smaller than that one."""
+    if verifier.solver.geometry is None or verifier.solver.analytic is None:
+        return None
+    centre = _centre(plan)
+    screen = _Screen(plan, verifier, params.reach_extra_mm)
+    strict = _strict(verifier, params)
+    k = params.coarse_factor
+    coarse = dataclasses.replace(params, shift_step_mm=k * params.shift_step_mm, turn_step_deg=k * params.turn_step_deg)
+    best, _, _ = _first_safe(plan, screen, strict, centre, _candidates(coarse), params)
+    if best is None:
+        return None
+    fine, _, _ = _first_safe(plan, screen, strict, centre, _candidates(params), params, max_cost=_cost(best, params))
+    row = fine if fine is not None else best
+    T = move_matrix(centre, (float(row[0]), float(row[1])), float(row[2]))
+    lengths = _scan_lengths(plan)
+    return Placement(T, (float(row[0]), float(row[1])), float(row[2]), centre, sorted(lengths), sum(lengths.values()))
 
 
 def plan_setups(plan: Plan, verifier: Verifier, params: PlacementParams = PlacementParams()) -> tuple[list[Placement], list[tuple[int, int]]]:
