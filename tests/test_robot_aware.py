@@ -164,3 +164,40 @@ def test_verifier_refuses_a_bad_home(tmp_path):
     bad = dataclasses.replace(cell, motion=dataclasses.replace(cell.motion, home_deg=(0, 0, 0, 0, 200, 0)))
     with pytest.raises(NdiError):
         Verifier(bad)
+
+
+class _SideVerifier:
+    """A verifier for an arm that runs a pass in one of two configurations, one
+    reaching y ≤ 5 mm and the other y ≥ -5 mm: a pass across the overlap needs two
+    pieces. It checks the splitting logic on its own."""
+
+    def __init__(self):
+        self.q_home = np.zeros(6)
+
+    def check_pass(self, sid, pi, p, q_ref):
+        from types import SimpleNamespace
+
+        y = p.points[:, 1]
+        bad = []
+        if not (np.all(y <= 5.0) or np.all(y >= -5.0)):
+            # the first point the configuration of the pass's start cannot reach
+            first = int(np.argmax(y > 5.0)) if y[0] <= 5.0 else int(np.argmax(y < -5.0))
+            bad = [SimpleNamespace(problems=("configuration jump",), index=first)]
+        return SimpleNamespace(q=np.zeros((len(p) + 2, 6))), bad, []
+
+
+def test_a_pass_no_variant_saves_is_split_where_its_pieces_are_safe():
+    from ndi_studio.postproc.robot_fit import fit_plan
+
+    p = line_pass((350.0, -90.0, 40.0), (350.0, 70.0, 40.0), 17)  # y = -90 .. 70 every 10 mm
+    plan = Plan(ProbeSpec(), [SegmentPlan(3, [p])])
+    new, rep = fit_plan(plan, _SideVerifier())
+    pieces = new.segments[0].passes
+    assert len(rep.changes) == 1 and rep.changes[0]["fix"].startswith("split into 2")
+    assert [len(q) for q in pieces] == [10, 8]  # split at y = 0, the point both reach
+    # no inspected move is lost: consecutive pieces share their end point, in order
+    for a, b in zip(pieces, pieces[1:]):
+        assert np.allclose(a.points[-1], b.points[0])
+    joined = np.vstack([pieces[0].points] + [q.points[1:] for q in pieces[1:]])
+    assert np.allclose(joined, p.points)
+    assert np.array_equal(np.concatenate([pieces[0].scan] + [q.scan[1:] for q in pieces[1:]]), p.scan)

@@ -11,9 +11,10 @@ order, what keeps the pass's coverage:
    probe axis may lean up to 5° from the normal; ``tilts_deg`` stay well inside it),
    about the direction of travel or across it, either way, with either direction of
    travel: |axis 5| grows by up to the tilt, which clears a wrist singularity;
-3. **splitting the pass** in two (recursively, ``max_split_depth`` levels), each piece
-   with its own approach and retract, so each may run in its own arm configuration
-   (the pieces share their end point, so no inspected move is lost).
+3. **splitting the pass** in two just before its first offending point (recursively,
+   ``max_split_depth`` levels), each piece with its own approach and retract, so each
+   may run in its own arm configuration (the pieces share their end point, so no
+   inspected move is lost).
 
 Every arm configuration is already tried for each pass by the solver itself
 (:class:`~ndi_studio.postproc.ik.PassSolver`). A pass that none of this makes safe
@@ -108,9 +109,19 @@ class _Fitter:
 
     def safe(self, sid: int, p: Pass, q_ref: np.ndarray):
         sp, off, _ = self.verifier.check_pass(sid, 0, p, q_ref)
-        return (sp.q[-1] if not off else None), len(off)
+        return (sp.q[-1] if not off else None), off
 
-    def fix(self, sid: int, p: Pass, q_ref: np.ndarray, depth: int = 0):
+    def split_at(self, p: Pass, offences) -> int:
+        """Where to split: at the point before the first offending one (the move into it
+        is the first that fails, the shared point is still reached from the first
+        piece's configuration), at least ``min_piece_points`` from either end; the
+        middle when the offences name no point of the pass (approach or retract)."""
+        n, k = len(p), self.params.min_piece_points
+        idx = [int(o.index) for o in offences if 0 < int(getattr(o, "index", -1)) < n]
+        m = min(idx) - 1 if idx else n // 2
+        return min(max(m, k - 1), n - k)
+
+    def fix(self, sid: int, p: Pass, q_ref: np.ndarray, depth: int = 0, offences=()):
         """([passes], label, last posture) or None."""
         for label, v in _variants(p, self.params):
             q_end, _ = self.safe(sid, v, q_ref)
@@ -118,16 +129,16 @@ class _Fitter:
                 return [v], label, q_end
         if depth >= self.params.max_split_depth or len(p) < 2 * self.params.min_piece_points:
             return None
-        a, b = _split(p, len(p) // 2)
+        a, b = _split(p, self.split_at(p, offences))
         out, labels, q = [], [], q_ref
         for piece in (a, b):
-            q_end, _ = self.safe(sid, piece, q)
+            q_end, off = self.safe(sid, piece, q)
             if q_end is not None:
                 out.append(piece)
                 labels.append("as planned")
                 q = q_end
                 continue
-            got = self.fix(sid, piece, q, depth + 1)
+            got = self.fix(sid, piece, q, depth + 1, off)
             if got is None:
                 return None
             out.extend(got[0])
@@ -155,7 +166,7 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
                 q_ref = sp.q[-1]
                 continue
             problems = sorted({name for o in off for name in o.problems})
-            got = fitter.fix(seg.id, p, q_ref)
+            got = fitter.fix(seg.id, p, q_ref, offences=off)
             if got is None:
                 passes.append(p)
                 report.unsafe_passes.append({"segment": int(seg.id), "pass": pi, "offences": len(off),
