@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import open3d as o3d
+from scipy.spatial import cKDTree
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -40,14 +41,26 @@ from ndi_studio.coverage import SurfaceModel, judge  # noqa: E402
 from ndi_studio.errors import NdiError  # noqa: E402
 from ndi_studio.pipeline.plan_job import PlanOptions, run_plan  # noqa: E402
 from ndi_studio.planio import read_plan  # noqa: E402
+from ndi_studio.samples.parts import PART_NAMES, make_part  # noqa: E402
 from ndi_studio.samples.random_parts import random_part  # noqa: E402
-from ndi_studio.samples.scanner import simulate_scan  # noqa: E402
+from ndi_studio.samples.scanner import LABEL_PART, ScanParams, simulate_scan  # noqa: E402
 
 PLAN_STEPS = ("import_s", "clean_s", "mesh_s", "segment_s", "plan_s", "refine_s", "robot_fit_s")
 
 
 def _write_cloud(points: np.ndarray, path: Path) -> None:
     o3d.io.write_point_cloud(str(path), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)))
+
+
+def _unscanned(part, sim, spacing: float) -> float:
+    """Share of the true area (triangle centroids, area-weighted) farther than
+    max(2 mm, 3 scan spacings) from every scan point of the part: what the scanner never
+    saw (dropouts, a missing steep band), which no plan made from the scan can know."""
+    v, t = part.vertices, part.triangles
+    p = v[t]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    d, _ = cKDTree(sim.points[sim.labels == LABEL_PART]).query(p.mean(axis=1), workers=-1)
+    return float(area[d > max(2.0, 3.0 * spacing)].sum() / area.sum())
 
 
 def _job(scan: Path, out: Path) -> tuple[dict, str | None]:
@@ -61,25 +74,37 @@ def _job(scan: Path, out: Path) -> tuple[dict, str | None]:
     return (json.loads(rep.read_text()) if rep.exists() else {}), err
 
 
-def run_seed(seed: int, tmp: str) -> dict:
+def _case(seed: int | str):
+    """(name, SamplePart, ScanParams, row fields) of a generated seed or a named sample
+    (scanned as ``make bench-coverage`` scans it: ``ScanParams()``, seed 0)."""
+    if isinstance(seed, str):
+        part = make_part(seed)
+        return seed, part, ScanParams(), {"seed": seed, "outline": seed, "holes": part.n_holes,
+                                           "surface": "sample", "table": False}
+    rs = random_part(seed)
+    o, s = rs.spec["outline"], rs.spec["surface"]
+    return f"random_{seed}", rs.part, rs.scan, {
+        "seed": seed, "outline": o["kind"] + (f" {o['variant']}" if o.get("variant") else ""),
+        "holes": o.get("n_holes", 0), "surface": s["kind"] + (f" {s['variant']}" if s.get("variant") else ""),
+        "table": bool(rs.spec["scan"]["table"])}
+
+
+def run_seed(seed: int | str, tmp: str) -> dict:
     tmpd = Path(tmp)
     t0 = time.perf_counter()
-    rs = random_part(seed)
-    sim = simulate_scan(rs.part, rs.scan)
-    scan = tmpd / f"random_{seed}.ply"
+    name, part, scan_params, fields = _case(seed)
+    sim = simulate_scan(part, scan_params)
+    scan = tmpd / f"{name}.ply"
     _write_cloud(sim.points, scan)
-    out = tmpd / f"random_{seed}"
+    out = tmpd / name
     rep, err = _job(scan, out)
-    o, s = rs.spec["outline"], rs.spec["surface"]
-    row = {"seed": seed, "outline": o["kind"] + (f" {o['variant']}" if o.get("variant") else ""),
-           "holes": o.get("n_holes", 0), "surface": s["kind"] + (f" {s['variant']}" if s.get("variant") else ""),
-           "table": bool(rs.spec["scan"]["table"]), "points": int(len(sim.points)),
-           "area": float(rs.part.area)}
+    row = {**fields, "points": int(len(sim.points)), "area": float(part.area),
+           "unscanned": _unscanned(part, sim, scan_params.spacing)}
     if not (out / "plan.json").exists():
         row.update(error=(err or "no plan").splitlines()[0][:120])
         return row
     plan = read_plan(out / "plan.json")
-    fig = judge(SurfaceModel.from_mesh(rs.part.mesh), plan, default_cell().speeds).to_dict()
+    fig = judge(SurfaceModel.from_mesh(part.mesh), plan, default_cell().speeds).to_dict()
     sec = rep.get("seconds", {})
     row.update(segments=len(plan.segments), passes=sum(len(g.passes) for g in plan.segments),
                coverage=fig["coverage"], edge=fig["edge_coverage"], redundant=fig["redundant"],
@@ -90,11 +115,11 @@ def run_seed(seed: int, tmp: str) -> dict:
         row["rapid"] = "yes"
     elif rep.get("suggested_placement"):
         sp = rep["suggested_placement"]
-        moved = tmpd / f"random_{seed}_moved.ply"
+        moved = tmpd / f"{name}_moved.ply"
         pcd = o3d.io.read_point_cloud(str(scan))
         pcd.transform(np.asarray(sp["T"]))
         o3d.io.write_point_cloud(str(moved), pcd)
-        rep2, err2 = _job(moved, tmpd / f"random_{seed}_moved")
+        rep2, err2 = _job(moved, tmpd / f"{name}_moved")
         verdict = "RAPID" if rep2.get("rapid") else "no RAPID: " + (err2 or "?").splitlines()[0][:60]
         row["rapid"] = f"after move ({sp['instruction']}): {verdict}"
         row["placement_ok"] = bool(rep2.get("rapid"))
@@ -110,21 +135,26 @@ def _pct(v, q):
     return float(np.percentile(np.asarray(v, float), q)) if len(v) else float("nan")
 
 
-def report(rows: list[dict]) -> str:
+def report(rows: list[dict], title: str = "Generated corpus") -> str:
     ok = [r for r in rows if "error" not in r]
-    lines = ["## Generated corpus (`bench/bench_corpus.py`)\n",
-             f"The whole `ndi-studio plan` job on {len(rows)} generated parts (seeds "
-             f"{rows[0]['seed']}–{rows[-1]['seed']}; `ndi-studio sample random --seed N`), judged on their true "
+    what = (f"{len(rows)} generated parts (seeds {rows[0]['seed']}–{rows[-1]['seed']}; "
+            "`ndi-studio sample random --seed N`, each with its drawn scan)" if title.startswith("Generated")
+            else f"the {len(rows)} sample parts (scanned with `ScanParams()`, seed 0, as `make bench-coverage` does)")
+    flag = " --samples" if not title.startswith("Generated") else ""
+    lines = [f"## {title}, the whole job (`bench/bench_corpus.py{flag}`)\n",
+             f"The whole `ndi-studio plan` job on {what}, judged on their true "
              "surfaces. *s*: scan → refined plan (import, clean, mesh, segment, plan, refine, robot fit). "
              "*fits*: passes the robot fit ran another way; *gaps*: data gaps filled in the mesh.\n",
-             "| seed | outline | holes | surface | table | points | segments | passes | coverage | edge | "
+             "*unscanned*: share of the true area the simulated scan has no point within max(2 mm, 3 spacings) "
+             "of (dropouts, a missing band on steep faces): no plan made from the scan can know it is there.\n",
+             "| seed | outline | holes | surface | table | points | unscanned | segments | passes | coverage | edge | "
              "redundant | efficiency | s | gaps | fits | RAPID |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         head = (f"| {r['seed']} | {r['outline']} | {r['holes']} | {r['surface']} | {'yes' if r['table'] else 'no'} | "
-                f"{r['points']:,} |")
+                f"{r['points']:,} | {100 * r['unscanned']:.2f} % |")
         if "error" in r:
-            lines.append(head + f" | | | | | | | | | | error: {r['error']} |")
+            lines.append(head + " | | | | | | | | | | error: " + r["error"] + " |")
             continue
         lines.append(head + f" {r['segments']} | {r['passes']} | {100 * r['coverage']:.2f} % | "
                      f"{100 * r['edge']:.2f} % | {100 * r['redundant']:.2f} % | {r['efficiency']:.3f} | "
@@ -141,11 +171,16 @@ def report(rows: list[dict]) -> str:
     floor = sum(1 for r in ok if r["coverage"] >= 0.97 and r["edge"] >= 0.95)
     rapid = sum(1 for r in ok if r["rapid"] == "yes" or r.get("placement_ok"))
     med = {k: _pct([r[k] for r in ok], 50) for k in ("redundant", "efficiency", "seconds")}
+    seen = [r for r in ok if r["unscanned"] <= 0.01]
+    good_seen = sum(1 for r in seen if r["coverage"] >= 0.99 and r["edge"] >= 0.98)
+    floor_seen = sum(1 for r in seen if r["coverage"] >= 0.97 and r["edge"] >= 0.95)
     lines += ["", "Targets (as measured):", "",
               f"- plan.json written: {len(ok)} of {n}; RAPID written, or a placement whose moved scan writes RAPID: "
               f"{rapid} of {n}",
               f"- coverage ≥ 99 % and edge ≥ 98 %: {good} of {n} ({100 * good / n:.0f} %; target ≥ 90 %)",
               f"- coverage ≥ 97 % and edge ≥ 95 %: {floor} of {n} (target: all)",
+              f"- of the {len(seen)} parts whose scan saw at least 99 % of the true area: coverage ≥ 99 % and "
+              f"edge ≥ 98 % on {good_seen}, coverage ≥ 97 % and edge ≥ 95 % on {floor_seen}",
               f"- median redundant {100 * med['redundant']:.2f} % (target ≤ 20 %); median efficiency "
               f"{med['efficiency']:.3f} (target ≥ 0.85); median scan → refined plan {med['seconds']:.1f} s "
               "(target < 20 s)", ""]
@@ -167,9 +202,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0-39")
     ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--out", default=str(ROOT / "docs" / "bench" / "corpus.md"))
+    ap.add_argument("--samples", action="store_true",
+                    help="the six sample parts instead (written to docs/bench/samples_job.md)")
+    ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
-    seeds = _parse_seeds(args.seeds)
+    seeds = list(PART_NAMES) if args.samples else _parse_seeds(args.seeds)
+    if args.out is None:
+        args.out = str(ROOT / "docs" / "bench" / ("samples_job.md" if args.samples else "corpus.md"))
     with tempfile.TemporaryDirectory(prefix="ndi_corpus_") as d:
         if args.jobs > 1:
             with ProcessPoolExecutor(args.jobs) as ex:
@@ -179,8 +218,9 @@ def main(argv=None) -> int:
             for s in seeds:
                 rows.append(run_seed(s, d))
                 print(json.dumps(rows[-1], default=str), flush=True)
-    rows.sort(key=lambda r: r["seed"])
-    text = report(rows)
+    if not args.samples:
+        rows.sort(key=lambda r: r["seed"])
+    text = report(rows, "The six sample parts" if args.samples else "Generated corpus")
     write_text(Path(args.out), text)
     print(text)
     return 0
