@@ -468,6 +468,22 @@ class Session:
         name = name or self.options.name or (self.scan_path.stem if self.scan_path else "NdiScan")
         self.out_dir = out
         out.mkdir(parents=True, exist_ok=True)
+        verifier, fit_note = None, ""
+        if rapid:  # the plan job's robot fit: failing passes run reversed, tilted or split
+            from ..postproc.post import Verifier
+            from ..postproc.robot_fit import fit_plan
+
+            try:
+                verifier = Verifier(self.cell)
+            except NdiError:
+                verifier = None  # the post-processor says why below
+            if verifier is not None:
+                fitted, fit = fit_plan(self.plan, verifier)
+                if fit.changes:
+                    self.plan = fitted
+                    self._judge()
+                    fit_note = f"; robot fit changed {len(fit.changes)} pass(es): " + "; ".join(
+                        f"segment {c['segment']} pass {c['pass']}: {c['fix']}" for c in fit.changes)
         plan = self.plan
         src = self.scan_path.name if self.scan_path else "(in memory)"
         plan.extras["metrics"] = {"judged_on": "scanned mesh", **(self.figures or {})}
@@ -505,11 +521,18 @@ class Session:
                 pr = post_process(plan, self.cell, out, name, source="plan.json")
             except NdiError as e:
                 self.post_error = str(e)
-                return f"plan.json written to {out}; RAPID refused"
+                if verifier is not None:
+                    from ..postproc.placement import search_placement
+
+                    found = search_placement(plan, verifier)
+                    if found is not None:
+                        self.post_error += f"\nsuggested placement: {found.sentence()}"
+                return f"plan.json written to {out}; RAPID refused{fit_note}"
             files["rapid"] = [str(m) for m in pr.modules]
             files["trajectory"] = str(pr.trajectory)
             files["post_report"] = str(pr.report)
-            return f"plan.json and RAPID ({len(pr.modules)} module(s), {pr.n_targets} targets) in {out}"
+            return (f"plan.json and RAPID ({len(pr.modules)} module(s), {pr.n_targets} targets) in {out}"
+                    f"{fit_note}")
         return f"plan.json written to {out}"
 
     # ------------------------------------------------------------------ judge
