@@ -201,3 +201,12 @@ def test_a_pass_no_variant_saves_is_split_where_its_pieces_are_safe():
     joined = np.vstack([pieces[0].points] + [q.points[1:] for q in pieces[1:]])
     assert np.allclose(joined, p.points)
     assert np.array_equal(np.concatenate([pieces[0].scan] + [q.scan[1:] for q in pieces[1:]]), p.scan)
+
+
+def test_a_part_scanned_far_out_of_reach_is_brought_into_it(verifier):
+    # 1.4 m out (a scan in the wrong frame, or a part on the far table): the search
+    # reaches beyond its local shifts to where the arm reaches
+    plan = Plan(ProbeSpec(), [SegmentPlan(0, _rows(1380, 1440, -40, 40, 30.0, 3))])
+    found = search_placement(plan, verifier)
+    assert found is not None and found.shift_mm[0] < -800
+    assert verifier.verify(transform_plan(plan, found.T)).ok

@@ -56,6 +56,7 @@ class PlacementParams:
     wrist_extra_deg: float = 2.0
     reach_extra_mm: float = 10.0
     joint_extra_deg: float = 2.0
+    reach_disc_mm: float = 620.0
     max_full_checks: int = 60
     max_joint_screens: int = 4000
     coarse_factor: int = 3
@@ -138,13 +139,20 @@ def _centre(plan: Plan) -> tuple[float, float]:
     return float(round(0.5 * (lo[0] + hi[0]), 3)), float(round(0.5 * (lo[1] + hi[1]), 3))
 
 
-def _candidates(params: PlacementParams) -> np.ndarray:
-    """(K, 3) rows (dx, dy, θ) ranked by move size, the identity first."""
-    n = int(math.floor(params.max_shift_mm / params.shift_step_mm))
-    g = np.arange(-n, n + 1) * params.shift_step_mm
+def _candidates(params: PlacementParams, centre: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """(K, 3) rows (dx, dy, θ) ranked by move size, the identity first: every shift on
+    the grid (multiples of the step, so the identity is on it) up to ``max_shift_mm``,
+    or one that brings the part's ``centre`` within ``reach_disc_mm`` of axis 1 (a part
+    scanned far out of reach is moved into it, however far that is)."""
+    step = params.shift_step_mm
+    far = math.hypot(*centre) + params.reach_disc_mm
+    n = int(math.floor(max(params.max_shift_mm, far) / step))
+    g = np.arange(-n, n + 1) * step
     dx, dy = np.meshgrid(g, g, indexing="ij")
     shifts = np.column_stack([dx.ravel(), dy.ravel()])
-    shifts = shifts[np.hypot(shifts[:, 0], shifts[:, 1]) <= params.max_shift_mm + 1e-9]
+    near = np.hypot(shifts[:, 0], shifts[:, 1]) <= params.max_shift_mm + 1e-9
+    inside = np.hypot(shifts[:, 0] + centre[0], shifts[:, 1] + centre[1]) <= params.reach_disc_mm
+    shifts = shifts[near | inside]
     m = int(math.floor(params.max_turn_deg / params.turn_step_deg))
     turns = np.arange(-m, m + 1) * params.turn_step_deg
     turns = turns[(turns > -180.0 + 1e-9) & (turns <= 180.0 + 1e-9)]
@@ -287,10 +295,11 @@ def search_placement(plan: Plan, verifier: Verifier, params: PlacementParams = P
     strict = _strict(verifier, params)
     k = params.coarse_factor
     coarse = dataclasses.replace(params, shift_step_mm=k * params.shift_step_mm, turn_step_deg=k * params.turn_step_deg)
-    best, _, _ = _first_safe(plan, screen, strict, centre, _candidates(coarse), params)
+    best, _, _ = _first_safe(plan, screen, strict, centre, _candidates(coarse, centre), params)
     if best is None:
         return None
-    fine, _, _ = _first_safe(plan, screen, strict, centre, _candidates(params), params, max_cost=_cost(best, params))
+    fine, _, _ = _first_safe(plan, screen, strict, centre, _candidates(params, centre), params,
+                          max_cost=_cost(best, params))
     row = fine if fine is not None else best
     T = move_matrix(centre, (float(row[0]), float(row[1])), float(row[2]))
     lengths = _scan_lengths(plan)
@@ -303,7 +312,9 @@ def plan_setups(plan: Plan, verifier: Verifier, params: PlacementParams = Placem
     if verifier.solver.geometry is None or verifier.solver.analytic is None:
         return [], [(int(s.id), pi) for s in plan.segments for pi in range(len(s.passes))]
     centre = _centre(plan)
-    cand = _candidates(params)
+    k = params.coarse_factor  # the coarse grid: every candidate is screened here
+    cand = _candidates(dataclasses.replace(params, shift_step_mm=k * params.shift_step_mm,
+                                           turn_step_deg=k * params.turn_step_deg), centre)
     screen = _Screen(plan, verifier, params.reach_extra_mm)
     strict = _strict(verifier, params)
     lengths = _scan_lengths(plan)
