@@ -321,6 +321,7 @@ def _place(job: PlanJobResult, plan: Plan, cell: CellConfig, verifier, name: str
         d["passes"] = [[int(a), int(b)] for a, b in st.passes]
         d["segments"] = sorted({int(a) for a, _ in st.passes})
         d["scan_length_mm"] = round(st.scan_length_mm, 1)
+        sub.extras.pop("metrics", None)  # the whole plan's figures, not this setup's
         sub.extras["setup"] = {k2: d[k2] for k2 in ("T", "instruction", "passes")}
         d["plan"] = str(write_plan(sub, sdir / "plan.json"))
         try:

@@ -46,7 +46,15 @@ from .targets import pass_targets
 
 @dataclass(frozen=True)
 class PlacementParams:
-    """Search grid and extra margins (see the module docstring). mm, degrees."""
+    """Search grid and extra margins (see the module docstring). mm, degrees.
+
+    max_shift_mm / shift_step_mm: shifts tried around where the part is (also any
+    shift that brings its centre within ``reach_disc_mm`` of axis 1); max_turn_deg /
+    turn_step_deg: turns about the vertical; mm_per_deg: what a degree of turn costs
+    against a millimetre of shift; wrist_extra_deg / reach_extra_mm / joint_extra_deg:
+    margins beyond the cell's for the suggested place; max_full_checks /
+    max_joint_screens: effort limits per search stage; coarse_factor: the coarse grid's
+    steps are this many fine steps; max_setups: most setups proposed."""
 
     max_shift_mm: float = 300.0
     shift_step_mm: float = 10.0
