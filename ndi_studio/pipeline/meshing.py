@@ -590,7 +590,7 @@ def fill_loop(v: np.ndarray, tri: np.ndarray, loop: np.ndarray, spacing: float, 
     triangles inside the loop. If that is not a valid disc (a loop whose projection
     crosses itself), the loop is fanned around its centroid instead. Deterministic.
     """
-    from scipy.spatial import Delaunay
+    from scipy.spatial import Delaunay, QhullError
 
     lp = np.asarray(loop, dtype=np.int64)
     n = len(lp)
@@ -641,7 +641,7 @@ def fill_loop(v: np.ndarray, tri: np.ndarray, loop: np.ndarray, spacing: float, 
         pts2 = np.vstack([q, g])
         try:
             dl = Delaunay(pts2).simplices.astype(np.int64)
-        except Exception:  # degenerate (collinear) input
+        except QhullError:  # degenerate (collinear) input: the fan below
             dl = np.zeros((0, 3), dtype=np.int64)
         if len(dl):
             c = pts2[dl].mean(axis=1)

@@ -865,7 +865,7 @@ def _resplit_failures(made: list[Segment], comp: int, params: SegmentParams, rep
             parts = [seg]
             entry["how"] = how + ": no better, not split"
         for p in parts:
-            if parts is not None and p is not seg:
+            if p is not seg:
                 p.split = f"{how}, because {why}"
             if not p.ok and p.checks.get("boundary_loops", 0) > 0:
                 p.fallback = {"planner": FALLBACK_PLANNER, "reason": p.reason}
