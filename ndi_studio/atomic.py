@@ -43,15 +43,23 @@ def write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> P
     return Path(path)
 
 
-def write_with(path: str | os.PathLike, writer: Callable[[Path], object]) -> Path:
+def write_with(path: str | os.PathLike, writer: Callable[[Path], object],
+               check: Callable[[Path], str | None] | None = None) -> Path:
     """Call ``writer(tmp_path)`` and rename the result onto ``path``.
 
-    ``writer`` may return False (Open3D's convention) to signal failure.
+    ``writer`` may return False (Open3D's convention) to signal failure. ``check(tmp)``
+    reads what was written back and returns a problem (or None): Open3D's writers can
+    report success for a file a full disk cut short, so nothing is renamed into place
+    unverified.
     """
     from .errors import NdiError
 
     with atomic_path(path) as tmp:
         ok = writer(tmp)
         if ok is False or not tmp.exists() or tmp.stat().st_size == 0:
-            raise NdiError(f"could not write {path}", "check that the folder is writable and the format is supported")
+            raise NdiError(f"could not write {path}",
+                           "check that the folder is writable, the disk not full, and the format supported")
+        problem = check(tmp) if check is not None else None
+        if problem:
+            raise NdiError(f"could not write {path}: {problem}", "check that the disk is not full and try again")
     return Path(path)

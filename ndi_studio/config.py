@@ -9,6 +9,7 @@ naming the key. Units: mm, degrees, seconds, mm/s.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from importlib import resources
@@ -93,10 +94,22 @@ _VECTOR_LEN = {
     ("motion", "home_deg"): 6,
     ("roi", "box"): 6,
 }
-_POSITIVE = {
-    ("probe", "scan_width"), ("probe", "breadth"), ("probe", "standoff"),
-    ("speeds", "scan"), ("speeds", "transit"), ("motion", "max_targets_per_module"),
+#: (low, high, low inclusive) of every number, per key; a vector key bounds each element
+_RANGE: dict[tuple[str, str], tuple[float, float, bool]] = {
+    ("probe", "scan_width"): (0.0, 500.0, False), ("probe", "breadth"): (0.0, 200.0, False),
+    ("probe", "standoff"): (0.0, 200.0, False),
+    ("tool", "tcp_xyz"): (-1000.0, 1000.0, True), ("tool", "tcp_quat"): (-1.0, 1.0, True),
+    ("tool", "mass_kg"): (0.0, 3.0, True), ("tool", "cog_xyz"): (-1000.0, 1000.0, True),
+    ("speeds", "scan"): (0.0, 1000.0, False), ("speeds", "transit"): (0.0, 2000.0, False),
+    ("speeds", "pass_start_s"): (0.0, 600.0, True),
+    ("motion", "settle_s"): (0.0, 600.0, True), ("motion", "clearance"): (0.0, 500.0, True),
+    ("motion", "home_deg"): (-400.0, 400.0, True), ("motion", "max_targets_per_module"): (1, 100000, True),
+    ("robot", "wrist_singularity_deg"): (0.0, 45.0, True), ("robot", "reach_margin"): (0.0, 200.0, True),
+    ("roi", "box"): (-1e5, 1e5, True),
 }
+
+
+_UNITS = {"probe": " mm", "tool": "", "speeds": "", "motion": "", "robot": "", "roi": " mm"}
 
 
 def _coerce(section: str, key: str, typ: Any, value: Any, source: str) -> Any:
@@ -119,8 +132,16 @@ def _coerce(section: str, key: str, typ: Any, value: Any, source: str) -> Any:
                 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
             raise bad(f"a list of {n} numbers")
         value = tuple(float(v) for v in value)
-    if (section, key) in _POSITIVE and value <= 0:
-        raise bad("positive")
+    rng = _RANGE.get((section, key))
+    if rng is not None:
+        lo, hi, incl = rng
+        nums = value if isinstance(value, tuple) else (value,)
+        for v in nums:
+            if not math.isfinite(v) or v > hi or (v < lo if incl else v <= lo):
+                unit = _UNITS.get(section, "")
+                span = f"{'[' if incl else '('}{lo:g}, {hi:g}]{unit}"
+                raise bad(f"a finite number in {span}" if not isinstance(value, tuple)
+                          else f"a list of finite numbers, each in {span}")
     return value
 
 
@@ -174,6 +195,11 @@ def load_cell(path: str | Path | None = None) -> CellConfig:
         text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise NdiError(f"cannot read cell file {path}: {e.strerror or e}", "give an existing TOML file with --cell") from None
+    except UnicodeDecodeError:
+        raise NdiError(f"cell file {path} is not UTF-8 text (a binary file?)",
+                       "give the cell's TOML file with --cell") from None
+    if "\x00" in text:
+        raise NdiError(f"cell file {path} holds binary data", "give the cell's TOML file with --cell")
     return _merge(cfg, _read_toml(text, str(path)), str(path))
 
 

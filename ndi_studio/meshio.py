@@ -25,6 +25,10 @@ def read_triangle_mesh(path: str | Path) -> o3d.geometry.TriangleMesh:
         raise NdiError(f"{path}: unsupported mesh format {path.suffix!r}", f"use one of {', '.join(MESH_EXTENSIONS)}")
     if path.stat().st_size == 0:
         raise NdiError(f"{path} is empty", "give a mesh file with vertices and triangles")
+    if path.suffix.lower() == ".ply":
+        from .pipeline.importer import _ply_header
+
+        _ply_header(path)  # a truncated copy is refused, not read in part
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         mesh = o3d.io.read_triangle_mesh(str(path))  # Open3D's own warnings go to stdout
     if len(mesh.triangles) == 0:
@@ -38,4 +42,21 @@ def read_triangle_mesh(path: str | Path) -> o3d.geometry.TriangleMesh:
 
 def write_triangle_mesh(mesh: o3d.geometry.TriangleMesh, path: str | Path) -> Path:
     """Write a mesh atomically (binary PLY/STL/OBJ chosen by extension)."""
-    return write_with(path, lambda tmp: o3d.io.write_triangle_mesh(str(tmp), mesh, write_ascii=False))
+    nv, nt = len(mesh.vertices), len(mesh.triangles)
+
+    def check(tmp: Path) -> str | None:
+        if tmp.suffix.lower() == ".ply":
+            from .pipeline.importer import _ply_header
+
+            try:
+                counts = _ply_header(tmp)
+            except NdiError as e:
+                return e.message
+            if counts.get("vertex") != nv or counts.get("face", 0) != nt:
+                return f"it holds {counts} instead of {nv} vertices and {nt} faces"
+            return None
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+            back = o3d.io.read_triangle_mesh(str(tmp))
+        return None if len(back.triangles) == nt else f"{len(back.triangles)} of {nt} triangles read back"
+
+    return write_with(path, lambda tmp: o3d.io.write_triangle_mesh(str(tmp), mesh, write_ascii=False), check)

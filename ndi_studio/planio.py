@@ -87,6 +87,10 @@ def write_plan(plan: Plan, path: str | Path) -> Path:
     return write_text(path, dumps_plan(plan))
 
 
+#: no plan coordinate is further from the robot base than this (mm)
+MAX_COORD_MM = 1e5
+
+
 def _err(where: str, what: str) -> NdiError:
     return NdiError(f"plan.json: {where}: {what}", "regenerate the plan with `ndi-studio plan` or fix that entry")
 
@@ -108,6 +112,10 @@ def validate_plan(plan: Plan) -> None:
             bad = ~np.isfinite(p.points).all(axis=1)
             if bad.any():
                 raise _err(f"{where} point {int(np.argmax(bad))}", "coordinate is not a finite number")
+            bad = np.abs(p.points).max(axis=1) > MAX_COORD_MM
+            if bad.any():
+                raise _err(f"{where} point {int(np.argmax(bad))}",
+                           f"coordinate beyond ±{MAX_COORD_MM:g} mm (no cell is that large: wrong units?)")
             bad = ~np.isfinite(p.quats).all(axis=1)
             if bad.any():
                 raise _err(f"{where} point {int(np.argmax(bad))}", "quaternion is not finite")
@@ -143,6 +151,8 @@ def plan_from_dict(doc: Any) -> Plan:
         if not isinstance(s, dict) or not isinstance(s.get("passes"), list):
             raise _err(f"segment #{si}", "needs an 'id' and a 'passes' list")
         sid = s.get("id", si)
+        if isinstance(sid, bool) or not isinstance(sid, int) or not 0 <= sid < 10**6:
+            raise _err(f"segment #{si}", f"id must be a whole number in [0, 1000000), got {sid!r}")
         passes = []
         for pi, p in enumerate(s["passes"]):
             where = f"segment {sid} pass {pi}"
@@ -155,7 +165,7 @@ def plan_from_dict(doc: Any) -> Plan:
                 raise _err(where, "points and quats must be lists of numbers") from None
             if pts.ndim != 2 or pts.shape[1] != 3 or qs.ndim != 2 or qs.shape[1] != 4:
                 raise _err(where, f"points must be N×3 and quats N×4 (got {pts.shape} and {qs.shape})")
-            if not all(isinstance(v, bool) for v in p["scan"]):
+            if not isinstance(p["scan"], list) or not all(isinstance(v, bool) for v in p["scan"]):
                 raise _err(where, "scan must be a list of true/false")
             if not (len(pts) == len(qs) == len(p["scan"])):
                 raise _err(where, f"points ({len(pts)}), quats ({len(qs)}) and scan ({len(p['scan'])}) differ in length")
@@ -181,6 +191,9 @@ def read_plan(path: str | Path) -> Plan:
         doc = json.loads(text)
     except json.JSONDecodeError as e:
         raise NdiError(f"{path} is not valid JSON: {e}", "give the plan.json written by `ndi-studio plan`") from None
+    except RecursionError:
+        raise NdiError(f"{path} is nested too deeply to be a plan", "give the plan.json written by `ndi-studio plan`"
+                       ) from None
     try:
         return plan_from_dict(doc)
     except NdiError as e:

@@ -20,6 +20,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from ndi_studio.cli import main
+from ndi_studio.transaction import failed_folder
 from ndi_studio.pipeline.clean import CleanParams, clean_scan, find_table
 from ndi_studio.pipeline.handeye_frame import hand_eye_to_dict
 from ndi_studio.pipeline.importer import scan_from_arrays
@@ -218,8 +219,12 @@ def test_plan_refuses_rapid_for_two_parts_unless_accepted(tmp_path, capsys):
     assert main(["plan", str(scan), "--out", str(out), *common]) == 2
     err = capsys.readouterr().err
     assert "no RAPID" in err and "--accept-remnant" in err and "second part" in err
-    assert (out / "plan.json").exists() and not (out / "rapid").exists()
-    report = json.loads((out / "report.json").read_text())
+    # a refused run leaves --out alone; what it wrote is beside it, in OUT.failed/
+    failed = failed_folder(out)
+    assert not out.exists() and str(failed) in err
+    assert (failed / "plan.json").exists() and not (failed / "rapid").exists()
+    assert json.loads((failed / "failed_run.json").read_text())["kind"] == "user error"
+    report = json.loads((failed / "report.json").read_text())
     assert report["pipeline"]["clean"]["remnant"] and any(w.startswith("REMNANT") for w in report["warnings"])
     out2 = tmp_path / "accepted"
     assert main(["plan", str(scan), "--out", str(out2), *common, "--accept-remnant"]) == 0

@@ -184,3 +184,25 @@ def test_split_pass_ends_in_the_refinement_keep_coverage_and_only_shorten(gap):
     assert b.coverage == pytest.approx(a.coverage, abs=1e-4) and b.edge_coverage == pytest.approx(a.edge_coverage, abs=1e-4)
     assert b.scan_length_mm <= a.scan_length_mm + 1e-6 and b.redundant <= a.redundant + 1e-9
     assert len(split.passes()) == len(full.passes())     # supplementary passes all kept
+
+
+def test_an_unmeasured_gap_is_not_stood_on():
+    """A 12 mm gap the mesh filled (w/2 = 16) may be a hole: given as unmeasured, the
+    judge inside the refinement does not count the water column on it, so the plan
+    holds on the part where the gap really is a hole."""
+    mesh = grid_mesh(0.0, 160.0, -60.0, 60.0, h=1.0)
+    holed = grid_mesh(0.0, 160.0, -60.0, 60.0, h=1.0, keep=lambda x, y: np.hypot(x - 80.0, y) > 6.0)
+    v, t = np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+    c = v[t].mean(axis=1)
+    gap_c = c[np.hypot(c[:, 0] - 80.0, c[:, 1]) <= 6.0]
+    plan = Plan(PROBE, [SegmentPlan(0, [line_pass(6.0, 154.0, y) for y in (-44.0, -14.7, 14.7, 44.0)])])
+    blind, _ = refine_plan(plan, [mesh], PROBE, RefineParams())
+    aware, rep = refine_plan(plan, [mesh], PROBE, RefineParams(), unmeasured=gap_c)
+    truth_blind, truth_aware = judge(holed, blind), judge(holed, aware)
+    # the filled mesh says the four passes cover it all; on the holed part they do not
+    # (measured: 97.8 % blind, 99.4 % aware)
+    assert judge(mesh, plan).coverage > 0.98 and truth_blind.coverage < 0.985
+    assert truth_aware.coverage > truth_blind.coverage + 0.01 and truth_aware.coverage >= 0.99
+    assert rep.segments[0]["fill"]["supplementary_passes"] >= 1
+    # and the refinement's own figure (the gap is area to inspect, not ground) agrees
+    assert rep.figures["final"]["coverage"] >= 0.99

@@ -9,6 +9,7 @@ import pytest
 
 from ndi_studio.config import load_cell
 from ndi_studio.errors import NdiError
+from ndi_studio.transaction import failed_folder
 from ndi_studio.postproc.placement import PlacementParams, _strict, move_matrix, plan_setups, search_placement, transform_plan
 from ndi_studio.postproc.post import Verifier, post_process
 from ndi_studio.postproc.robot_fit import fit_plan, reversed_pass, tilted_pass
@@ -141,10 +142,10 @@ def test_the_plan_job_suggests_a_placement_and_the_moved_scan_writes_rapid(tmp_p
     out = tmp_path / "out"
     rc = main(["plan", str(tmp_path / "far.ply"), "--out", str(out)])
     assert rc == 2
-    rep = json.loads((out / "report.json").read_text())
+    rep = json.loads((failed_folder(out) / "report.json").read_text())   # a refused run: OUT.failed/
     sp = rep["suggested_placement"]
     assert sp is not None and sp["translation_mm"][0] < 0 and "re-scan" in sp["instruction"]
-    assert not (out / "rapid").exists() or not list((out / "rapid").glob("*.mod"))
+    assert not out.exists() and not list(failed_folder(out).glob("rapid/*.mod"))
     # move the part as suggested (the scan moved by T), plan again: RAPID
     T = np.asarray(sp["T"])
     assert abs(T[2, 3]) < 1e-9 and np.allclose(T[2, :3], [0, 0, 1])  # on the table: no lift, no tip
@@ -210,3 +211,18 @@ def test_a_part_scanned_far_out_of_reach_is_brought_into_it(verifier):
     found = search_placement(plan, verifier)
     assert found is not None and found.shift_mm[0] < -800
     assert verifier.verify(transform_plan(plan, found.T)).ok
+
+
+def test_an_unsafe_supplementary_pass_is_left_out_a_planned_one_is_not(verifier):
+    safe = _rows(330, 400, -60, 60, 40.0, 3)
+    far = _rows(600, 640, -20, 20, 30.0, 1)[0]      # out of reach: no variant saves it
+    diag = {"refinement": {"fill": {"supplementary_passes": 1}}}
+    plan = Plan(ProbeSpec(), [SegmentPlan(0, safe + [far], diag)])
+    new, rep = fit_plan(plan, verifier)
+    assert len(new.segments[0].passes) == 3 and verifier.verify(new).ok
+    (d,) = rep.dropped_supplementary
+    assert d["pass"] == 3 and d["scan_mm"] > 30 and not rep.unsafe_passes
+    assert new.segments[0].diagnostics["refinement"]["fill"] == {"supplementary_passes": 0, "dropped_by_robot_fit": 1}
+    # the same pass as a planned one is kept and reported unsafe (the program is refused)
+    planned, rep2 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [far])]), verifier)
+    assert len(planned.segments[0].passes) == 4 and rep2.unsafe_passes and not rep2.dropped_supplementary

@@ -126,6 +126,10 @@ def _rot_angle_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))))
 
 
+#: the views' flange orientations must differ by at least this much (degrees)
+MIN_TURN_DEG = 2.0
+
+
 def solve_hand_eye(T_base_flange: list[np.ndarray], T_camera_board: list[np.ndarray],
                    params: HandEyeParams = HandEyeParams()) -> HandEyeResult:
     """Solve AX = XB with OpenCV for the given matched pose lists (mm)."""
@@ -136,13 +140,27 @@ def solve_hand_eye(T_base_flange: list[np.ndarray], T_camera_board: list[np.ndar
     if len(T_base_flange) != len(T_camera_board) or len(T_base_flange) < 3:
         raise NdiError(f"hand-eye calibration needs at least 3 matched views, got {len(T_camera_board)}",
                        "capture the board from more robot poses with rotations about different axes")
+    Rs = np.array([T[:3, :3] for T in T_base_flange])
+    turn = max((_rot_angle_deg(Rs[i].T @ Rs[j]) for i in range(len(Rs)) for j in range(i + 1, len(Rs))), default=0.0)
+    if turn < MIN_TURN_DEG:
+        raise NdiError(f"the robot poses of the views turn by at most {turn:.1f}° from each other: too little "
+                       "motion to solve the hand-eye transform",
+                       f"capture the board from poses that turn the flange by {MIN_TURN_DEG * 5:g}° or more about "
+                       "at least two different axes")
     robot = [invert(T) if params.mode == "eye_to_hand" else T for T in T_base_flange]
-    R_x, t_x = cv2.calibrateHandEye(
-        [T[:3, :3] for T in robot], [T[:3, 3] for T in robot],
-        [T[:3, :3] for T in T_camera_board], [T[:3, 3] for T in T_camera_board],
-        method=METHODS[params.method],
-    )
+    try:
+        R_x, t_x = cv2.calibrateHandEye(
+            [T[:3, :3] for T in robot], [T[:3, 3] for T in robot],
+            [T[:3, :3] for T in T_camera_board], [T[:3, 3] for T in T_camera_board],
+            method=METHODS[params.method],
+        )
+    except (cv2.error, np.linalg.LinAlgError) as e:
+        raise NdiError(f"the {params.method} solver failed on these views ({str(e).strip().splitlines()[-1][:120]})",
+                       "capture more views with rotations about different axes, or try another --method") from None
     X = make_transform(R_x, t_x)
+    if not np.isfinite(X).all():
+        raise NdiError(f"the {params.method} solver gave no finite transform for these views",
+                       "capture more views with rotations about different axes, or try another --method")
     # consistency: the board in the flange frame (eye-to-hand) or in the base (eye-in-hand)
     if params.mode == "eye_to_hand":
         chain = [invert(Tbf) @ X @ Tcb for Tbf, Tcb in zip(T_base_flange, T_camera_board)]
@@ -171,12 +189,28 @@ def _pose(view: dict, where: str) -> np.ndarray:
 def load_captures(folder: str | Path) -> tuple[dict, Camera, BoardSpec]:
     folder = Path(folder)
     f = folder / "captures.json"
+    if folder.exists() and not folder.is_dir():
+        raise NdiError(f"{folder} is a file, not a capture folder",
+                       "give the folder that holds captures.json and the images it names")
     try:
         doc = json.loads(f.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise NdiError(f"{f} not found", "a capture folder holds captures.json and the images it names") from None
-    except json.JSONDecodeError as e:
+    except UnicodeDecodeError:
+        raise NdiError(f"{f} is not JSON text (a binary file?)", "give the captures.json of the capture set") from None
+    except (json.JSONDecodeError, RecursionError) as e:
         raise NdiError(f"{f} is not valid JSON: {e}") from None
+    except OSError as e:
+        raise NdiError(f"cannot read {f}: {e.strerror or e}") from None
+    if not isinstance(doc, dict):
+        raise NdiError(f"{f} must hold a JSON object (schema, camera, board, views), not a {type(doc).__name__}",
+                       "give the captures.json of the capture set")
+    views = doc.get("views", [])
+    if not isinstance(views, list) or not all(isinstance(v, dict) and isinstance(v.get("image", ""), str)
+                                              for v in views):
+        raise NdiError(f"{f}: views must be a list of objects, each with an image name and the flange pose")
+    if not isinstance(doc.get("camera"), dict) or not isinstance(doc.get("board", {}), dict):
+        raise NdiError(f"{f}: camera and board must be objects", "camera needs fx, fy, cx, cy[, dist]")
     if doc.get("schema") != CAPTURES_SCHEMA:
         raise NdiError(f"{f}: schema must be {CAPTURES_SCHEMA!r}")
     try:

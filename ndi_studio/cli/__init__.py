@@ -1,8 +1,13 @@
 """The ``ndi-studio`` command line: one subcommand per step, each in its own module.
 
 Every subcommand module defines ``NAME``, ``HELP`` (one line), ``EXAMPLE``,
-``add_arguments(parser)`` and ``run(args) -> int``. User errors (:class:`NdiError`)
-are printed without a traceback and exit with status 2.
+``add_arguments(parser)`` and ``run(args) -> int``.
+
+Exit status: 0 done; 2 a user error (:class:`NdiError`, or the system refusing a file:
+permission, full disk, read-only) printed as what was wrong and what to do, without a
+traceback; 1 an internal error (a bug: the traceback follows, please report it); 130
+interrupted (Ctrl-C), 143 terminated (SIGTERM) — both after the command's output
+transaction has removed its temporary files (:mod:`ndi_studio.transaction`).
 """
 
 from __future__ import annotations
@@ -10,7 +15,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
+import threading
+import traceback
 
 from ..errors import NdiError
 
@@ -41,6 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _on_sigterm(signum, frame):
+    from ..transaction import Interrupted
+
+    raise Interrupted()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -51,11 +65,39 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
+    from ..transaction import Interrupted
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return int(args._run(args) or 0)
     except NdiError as e:
         print(f"ndi-studio {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # the system refused a file: a user's matter, not a bug
+        where = f" {e.filename}" if e.filename else ""
+        print(f"ndi-studio {args.command}: error: cannot read or write{where}: {e.strerror or e}\n"
+              "  hint: check the path, its permissions and the free disk space", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"ndi-studio {args.command}: interrupted; nothing half-written was left", file=sys.stderr)
+        return 130
+    except Interrupted:
+        print(f"ndi-studio {args.command}: terminated; nothing half-written was left", file=sys.stderr)
+        return 143
+    except RecursionError:
+        print(f"ndi-studio {args.command}: error: an input file is nested too deeply to read\n"
+              "  hint: check the JSON/TOML files given", file=sys.stderr)
+        return 2
+    except Exception:  # a bug: say so, with the traceback to report
+        traceback.print_exc()
+        print(f"ndi-studio {args.command}: internal error (a bug, not your input): please report the "
+              "traceback above", file=sys.stderr)
+        return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

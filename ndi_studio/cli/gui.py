@@ -25,6 +25,7 @@ import threading
 from pathlib import Path
 
 from ..errors import NdiError
+from .numbers import number
 
 NAME = "gui"
 HELP = "open the technician's window: calibrate, scan, mesh, segment, plan, refine, export"
@@ -43,7 +44,7 @@ def add_arguments(p) -> None:
                    "calibrate, scan, mesh, segment, plan, refine, export")
     p.add_argument("--screenshot", metavar="PNG", help="after the script, save the window as PNG and quit")
     p.add_argument("--size", default="1440x900", metavar="WxH", help="window size in pixels (default 1440x900)")
-    p.add_argument("--timeout", type=float, default=600.0, metavar="S",
+    p.add_argument("--timeout", type=number(0, 1e6, unit="s"), default=600.0, metavar="S",
                    help="scripted mode: give up after this many seconds (default 600)")
 
 

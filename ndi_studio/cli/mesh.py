@@ -29,6 +29,7 @@ from ..pipeline.clean import parse_roi
 from ..pipeline.importer import CalibrationWarning
 from ..pipeline.segmentation import MESH_SPACING, chain_params, scan_to_mesh
 from .plan import parse_mesh_spacing
+from .numbers import number
 
 NAME = "mesh"
 HELP = "import, clean and mesh a scan: the part alone as a surface mesh (mm, robot base frame)"
@@ -48,11 +49,11 @@ def add_arguments(parser) -> None:
                              "sets the data gaps filled: under w/2 across)")
     parser.add_argument("--hand-eye", metavar="hand_eye.json",
                         help="camera to base calibration (default: calibration/hand_eye.json if present)")
-    parser.add_argument("--mesh-spacing", "--spacing", dest="mesh_spacing", type=float, metavar="MM",
+    parser.add_argument("--mesh-spacing", "--spacing", dest="mesh_spacing", type=number(0, 20, True), metavar="MM",
                         default=MESH_SPACING,
                         help="thin a denser point cloud to this spacing first, as `ndi-studio plan` does; 0 keeps "
                              f"every point (default {MESH_SPACING:g})")
-    parser.add_argument("--max-slope", type=float, default=80.0, metavar="DEG",
+    parser.add_argument("--max-slope", type=number(0, 90, unit="deg"), default=80.0, metavar="DEG",
                         help="drop faces steeper than this to the vertical view (veils, fixture sides); 90 keeps all "
                              "(default 80)")
     parser.add_argument("--no-table", action="store_true", help="do not look for a table plane")
@@ -85,6 +86,10 @@ def run(args) -> int:
     out.write(res.clean.summary() + "\n")
     for r in res.clean.remnant_reasons:  # loud: the kept part may not be the part
         sys.stderr.write(f"WARNING: {r}\n")
+    for c in res.clean.dropped_clusters:
+        sys.stderr.write(f"WARNING: a separate {c['area_mm2']:.0f} mm² piece of the scan at ({c['centre'][0]:.0f}, "
+                         f"{c['centre'][1]:.0f}, {c['centre'][2]:.0f}) mm was removed: one part is meshed per scan "
+                         "(crop with --roi, or scan it on its own)\n")
     out.write(res.mesh_report.summary() + "\n")
     out.write(f"wrote {args.out}\n")
     if args.report:

@@ -8,6 +8,8 @@ from ..config import load_cell
 from ..errors import NdiError
 from ..pipeline.clean import parse_roi
 from ..pipeline.plan_job import PlanOptions, run_plan
+from ..transaction import final_path, output_folder
+from .numbers import number
 
 NAME = "plan"
 HELP = "plan a part: scan -> mesh -> segments -> coverage plan -> refined plan -> verified RAPID"
@@ -23,9 +25,9 @@ def add_arguments(p) -> None:
     p.add_argument("--roi", metavar="xmin,ymin,zmin,xmax,ymax,zmax", help="region of interest, mm, base frame")
     p.add_argument("--hand-eye", metavar="hand_eye.json", help="camera → base calibration "
                    "(default: calibration/hand_eye.json if present, else identity with a warning)")
-    p.add_argument("--scan-width", type=float, metavar="W", help="probe scan width w, mm (default: the cell's)")
-    p.add_argument("--breadth", type=float, metavar="B", help="probe footprint breadth b, mm (default: the cell's)")
-    p.add_argument("--spacing", type=float, metavar="D", help="pass point spacing d ≤ b, mm (default: b)")
+    p.add_argument("--scan-width", type=number(0, 500), metavar="W", help="probe scan width w, mm (default: the cell's)")
+    p.add_argument("--breadth", type=number(0, 200), metavar="B", help="probe footprint breadth b, mm (default: the cell's)")
+    p.add_argument("--spacing", type=number(0, 200), metavar="D", help="pass point spacing d ≤ b, mm (default: b)")
     p.add_argument("--no-refine", action="store_true", help="skip the potential-field refinement")
     p.add_argument("--no-redundancy", action="store_true", help="skip redundant-point elimination")
     p.add_argument("--no-fill", action="store_true", help="skip supplementary passes for uncovered area")
@@ -38,7 +40,7 @@ def add_arguments(p) -> None:
     p.add_argument("--accept-remnant", action="store_true",
                    help="write RAPID even if cleaning kept only a remnant of the part or found a second part")
     p.add_argument("--name", help="RAPID program name (default: the input file name)")
-    p.add_argument("--mesh-spacing", type=float, metavar="S", default=PlanOptions.mesh_spacing,
+    p.add_argument("--mesh-spacing", type=number(0, 20, True), metavar="S", default=PlanOptions.mesh_spacing,
                    help="thin a denser scan to S mm before meshing; 0 keeps every point "
                         f"(default: {PlanOptions.mesh_spacing:g})")
 
@@ -62,11 +64,13 @@ def run(args) -> int:
         mesh_spacing=parse_mesh_spacing(args.mesh_spacing), headlands=not args.no_headlands,
         notch_cuts=not args.no_notch_cuts, accept_remnant=args.accept_remnant,
     )
-    job = run_plan(args.input, args.out, load_cell(args.cell), options)
+    cell = load_cell(args.cell)
+    with output_folder(args.out, "plan") as stage:
+        job = run_plan(args.input, stage, cell, options)
     for w in job.warnings:
         print(f"note: {w}")
     print(json.dumps(job.figures))
     for k, v in job.files.items():
         for f in (v if isinstance(v, list) else [v]):
-            print(f"  {k}: {f}")
+            print(f"  {k}: {final_path(f, stage, args.out)}")
     return 0

@@ -30,7 +30,10 @@ def run(args: argparse.Namespace) -> int:
     from ..postproc.post import post_plan_file  # Pinocchio loads only when the command runs
 
     cell = load_cell(args.cell)
-    res = post_plan_file(args.plan, args.out, cell, args.name)
+    from ..transaction import final_path, output_folder
+
+    with output_folder(args.out, "post", carry=True) as stage:
+        res = post_plan_file(args.plan, stage, cell, args.name)
     s = res.summary
     print(f"post: {res.n_targets} robot targets in {res.n_passes} passes, all verified "
           f"(min |j5| {s['min_abs_j5_deg']:.1f} deg, peak axis speed {100 * s['max_axis_speed_ratio']:.0f}% of max)")
@@ -38,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"note: at {len(s['axis_speed_flags'])} target(s) an axis would exceed its speed at the planned TCP "
               f"speed; the controller slows down there (listed in {res.report})")
     for m in res.modules:
-        print(f"  wrote {m}")
-    print(f"  wrote {res.trajectory}")
-    print(f"  wrote {res.report}")
+        print(f"  wrote {final_path(m, stage, args.out)}")
+    print(f"  wrote {final_path(res.trajectory, stage, args.out)}")
+    print(f"  wrote {final_path(res.report, stage, args.out)}")
     return 0

@@ -24,6 +24,7 @@ from ..meshio import write_triangle_mesh
 from ..samples.parts import PART_NAMES, make_part
 from ..samples.random_parts import random_part
 from ..samples.scanner import LABEL_FIXTURE, LABEL_PART, LABEL_TABLE, ScanParams, simulate_scan
+from .numbers import number
 
 NAME = "sample"
 HELP = "make a sample part with a known true surface and a simulated scan of it"
@@ -36,12 +37,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="SCAN.ply", help="scan point cloud to write (binary PLY)")
     parser.add_argument("--truth", metavar="TRUTH.ply", help="also write the true surface mesh (binary PLY)")
     parser.add_argument("--spec", metavar="SPEC.json", help="also write what was drawn / the scan settings (JSON)")
-    parser.add_argument("--spacing", type=float, default=None,
+    parser.add_argument("--spacing", type=number(0, 20), default=None,
                         help=f"scanner ray spacing at the part's mid height, mm (default {ScanParams.spacing}; "
                              "random: drawn)")
-    parser.add_argument("--noise", type=float, default=None,
+    parser.add_argument("--noise", type=number(0, 5, True), default=None,
                         help=f"Gaussian noise sigma per axis, mm (default {ScanParams.noise}; random: drawn)")
-    parser.add_argument("--outliers", type=float, default=None,
+    parser.add_argument("--outliers", type=number(0, 0.5, True, unit=""), default=None,
                         help=f"fraction of points with a wrong depth, 4-40 mm off (default "
                              f"{ScanParams.outlier_fraction}; random: drawn)")
     parser.add_argument("--seed", type=int, default=None,
@@ -83,7 +84,17 @@ def run(args: argparse.Namespace) -> int:
                          "outlier_fraction": params.outlier_fraction, "seed": params.seed, "table": params.table}}
     scan = simulate_scan(part, params)
     pcd = scan.to_point_cloud()
-    write_with(out, lambda tmp: o3d.io.write_point_cloud(str(tmp), pcd, write_ascii=False))
+    def check(tmp):
+        from ..pipeline.importer import _ply_header
+
+        try:
+            n = _ply_header(tmp).get("vertex")
+        except NdiError as e:
+            return e.message
+        return None if n == len(pcd.points) else f"it holds {n} of {len(pcd.points)} points"
+
+    write_with(out, lambda tmp: o3d.io.write_point_cloud(str(tmp), pcd, write_ascii=False),
+               check if out.suffix.lower() == ".ply" else None)
     if truth is not None:
         write_triangle_mesh(part.mesh, truth)
     lo, hi = part.bounds()

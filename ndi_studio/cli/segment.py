@@ -27,6 +27,8 @@ from ..errors import NdiError
 from ..pipeline.importer import MESH_EXTENSIONS, load_scan
 from ..pipeline.segment_files import write_segments
 from ..pipeline.segmentation import chain_params, decompose
+from ..transaction import output_folder
+from .numbers import number
 
 NAME = "segment"
 HELP = "split a surface mesh into segments with no holes and a one-to-one projection (Morse decomposition)"
@@ -40,9 +42,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder for segment_NN.ply and segments.json")
     parser.add_argument("--units", choices=("mm", "m"), help="units of the mesh file (default: guessed from its size)")
     parser.add_argument("--cell", metavar="cell.toml", help="cell configuration (the probe's scan width)")
-    parser.add_argument("--min-cell-area", type=float, metavar="MM2",
+    parser.add_argument("--min-cell-area", type=number(0, 1e7, True, unit="mm²"), metavar="MM2",
                         help="merge cells smaller than this into a neighbour (default 2 x scan_width²)")
-    parser.add_argument("--step", type=float, default=1.0, metavar="MM", help="sweep station spacing (default 1 mm)")
+    parser.add_argument("--step", type=number(0, 50), default=1.0, metavar="MM", help="sweep station spacing (default 1 mm)")
     parser.add_argument("--no-notch-cuts", action="store_true",
                         help="do not split the part at the inner corners of its outline (the Morse sweep alone)")
 
@@ -66,7 +68,8 @@ def run(args) -> int:
         raise NdiError(f"--min-cell-area {args.min_cell_area} must be 0 or more")
     segments, report = decompose(scan.to_mesh(), params)
     out = Path(args.out)
-    write_segments(out, segments, report, str(path), params)
+    with output_folder(out, "segment") as stage:
+        write_segments(stage, segments, report, str(path), params)
     w = sys.stdout
     ok = sum(s.ok for s in segments)
     w.write(f"{len(segments)} segment(s), {ok} pass the planner's preconditions\n")

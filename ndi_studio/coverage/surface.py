@@ -38,10 +38,16 @@ class SurfaceModel:
       areas (T,) mm²; total_area mm²; tree: cKDTree on centroids;
       scene: o3d.t.geometry.RaycastingScene of the non-degenerate triangles;
       scene_to_triangle (K,) maps scene primitive ids to triangle indices;
-      boundary_edges (S, 2) vertex index pairs; boundary_segments (S, 2, 3) mm.
+      boundary_edges (S, 2) vertex index pairs; boundary_segments (S, 2, 3) mm;
+      support (T,) bool: triangles the water column may stand on.
+
+    ``support`` (optional, (T,) bool): triangles that count as area to inspect but not
+    as ground for the water column (the ray casts and the normal under the pose see
+    only supported triangles) — a filled data gap, which may be a hole in the part.
+    Default: every triangle supports.
     """
 
-    def __init__(self, vertices: np.ndarray, triangles: np.ndarray):
+    def __init__(self, vertices: np.ndarray, triangles: np.ndarray, support: np.ndarray | None = None):
         v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
         t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
         if len(t) == 0:
@@ -68,11 +74,21 @@ class SurfaceModel:
         self.normals[valid] = cross[valid] / norm[valid, None]
         self.centroids = (p0 + p1 + p2) / 3.0
         self.tree = cKDTree(self.centroids)
-        self.scene_to_triangle = np.flatnonzero(valid)
+        if support is None:
+            self.support = np.ones(len(t), dtype=bool)
+        else:
+            self.support = np.asarray(support, dtype=bool).reshape(-1)
+            if len(self.support) != len(t):
+                raise ValueError(f"support has {len(self.support)} entries for {len(t)} triangles")
+        ground = valid & self.support
+        if not ground.any():
+            raise NdiError("no triangle of the surface mesh can support the water column",
+                           "give a mesh with measured surface")
+        self.scene_to_triangle = np.flatnonzero(ground)
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(
             o3d.core.Tensor(self.vertices.astype(np.float32)),
-            o3d.core.Tensor(self.triangles[valid].astype(np.uint32)),
+            o3d.core.Tensor(self.triangles[ground].astype(np.uint32)),
         )
         self.boundary_edges = _boundary_edges(self.triangles)
         self.boundary_segments = self.vertices[self.boundary_edges]

@@ -438,8 +438,9 @@ class Session:
         if not (o.refine or o.redundancy or o.fill):
             raise NdiError("all three refinement switches are off", "switch on refine, redundancy or fill")
         meshes = {int(s.id): s.mesh for s in self.segments}
+        unmeasured = self.pipeline.mesh_report.repair.unmeasured_centroids if self.pipeline is not None else None
         plan, report = refine_plan(self.planned_plan, meshes, self.probe,
-                                   RefineParams(refine=o.refine, redundancy=o.redundancy, fill=o.fill))
+                                   RefineParams(refine=o.refine, redundancy=o.redundancy, fill=o.fill), unmeasured)
         self.export_files, self.post_error = {}, None
         self.plan, self.refine_report, self.refined = plan, report, True
         self._bump("plan")

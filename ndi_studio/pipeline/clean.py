@@ -114,6 +114,9 @@ class CleanParams:
     seed: int = 0
     remnant_fraction: float = 0.5
     second_part_fraction: float = 0.25
+    #: removed clusters (not the table, not a fixture under the part) at least this
+    #: large (mm², about a probe footprint w × b) are listed in ``dropped_clusters``
+    report_cluster_mm2: float = 320.0
 
 
 @dataclass
@@ -146,6 +149,10 @@ class CleanReport:
     removed_other_points: int = 0
     removed_other_size: float = 0.0
     second_cluster: dict[str, Any] | None = None
+    #: every removed cluster of at least ``report_cluster_mm2`` that is neither the
+    #: table nor a fixture under the part: {points, area_mm2 (estimated for a point
+    #: cloud: points × spacing²), centre, bounds}, largest first (at most 20)
+    dropped_clusters: list[dict[str, Any]] = field(default_factory=list)
     kept_points: int = 0
     kept_triangles: int = 0
     kept_area: float | None = None
@@ -515,6 +522,14 @@ def _removed_clusters(rep: CleanReport, points: np.ndarray, labels: np.ndarray, 
         big = int(np.argmax(np.where(other, size, -np.inf)))
         sel = vertex_sets(big)
         rep.second_cluster = {"points": int(len(sel)), "size": float(size[big]), "bounds": _bounds(sel)}
+    area = size if rep.kind == "mesh" else size * float(rep.spacing) ** 2
+    listed = np.flatnonzero(other & (area >= params.report_cluster_mm2))
+    rep.dropped_clusters = []
+    for k in listed[np.argsort(-area[listed], kind="stable")][:20]:
+        sel = vertex_sets(int(k))
+        b = _bounds(sel)
+        rep.dropped_clusters.append({"points": int(len(sel)), "area_mm2": round(float(area[k]), 1),
+                                     "centre": [round(float(x), 1) for x in np.mean(sel, axis=0)], "bounds": b})
 
 
 def _check_remnant(rep: CleanReport, params: CleanParams, kept_size: float) -> None:

@@ -84,7 +84,9 @@ class FillParams:
     patch is then listed as ``low_yield``); edge_weight: in that test, red area in the
     edge band (within w/2 of the boundary, where the flaws a missed edge hides sit)
     counts 1 + edge_weight times, so a pass closing an edge sliver is taken at a
-    lower yield than one in the middle of the part;
+    lower yield than one in the middle of the part (default 2: on the generated
+    corpus, seeds 0–39, it lifts the parts below 97 % coverage at the cost of more
+    area scanned twice; see docs/bench/corpus.md);
     join_max_mm:
     consecutive supplementary passes whose gap is at most this, over the part, are
     joined into one pass by skip-ahead points (one water-on/settle instead of two)."""
@@ -102,7 +104,7 @@ class FillParams:
     exact_candidates: int = 2
     pass_cost_mm: float = 20.0
     min_yield: float = 1.5
-    edge_weight: float = 0.0
+    edge_weight: float = 2.0
     join_max_mm: float = 200.0
 
     def to_dict(self) -> dict:

@@ -122,23 +122,69 @@ class Scan:
 # readers (native units, native frame)
 
 
-def _ply_header(path: Path) -> dict[str, int]:
-    """Element counts of a PLY header ({"vertex": N, "face": M, ...})."""
+_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
+              "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
+
+
+def ply_layout(path: Path) -> tuple[str, int, list[tuple[str, int, int, int]]]:
+    """The header of a PLY file: (format, header bytes, [(element, count, fixed row
+    bytes, list properties)]). For a list property the row size counts its length
+    byte(s) and three items (a triangle), the least a face row of a mesh holds."""
     with open(path, "rb") as fh:
         head = fh.read(65536)
     if not head.startswith(b"ply"):
         raise NdiError(f"{path} is not a PLY file (no 'ply' magic line)", "check the file or its extension")
     end = head.find(b"end_header")
     if end < 0:
-        raise NdiError(f"{path}: PLY header has no end_header line (truncated or corrupt file)")
-    counts: dict[str, int] = {}
+        raise NdiError(f"{path}: PLY header has no end_header line (truncated or corrupt file)",
+                       "re-export or copy the file again")
+    nl = head.find(b"\n", end)
+    header_bytes = (nl + 1) if nl >= 0 else len(head)
+    fmt, elems = "", []
     for line in head[:end].decode("ascii", errors="replace").splitlines():
         parts = line.split()
-        if len(parts) == 3 and parts[0] == "element":
+        if len(parts) >= 2 and parts[0] == "format":
+            fmt = parts[1]
+        elif len(parts) == 3 and parts[0] == "element":
             try:
-                counts[parts[1]] = int(parts[2])
+                n = int(parts[2])
             except ValueError:
-                raise NdiError(f"{path}: bad PLY header line {line!r}") from None
+                raise NdiError(f"{path}: bad PLY header line {line!r}", "re-export the file") from None
+            if n < 0:
+                raise NdiError(f"{path}: PLY header declares {n} {parts[1]}s", "re-export the file")
+            elems.append([parts[1], n, 0, 0])
+        elif parts and parts[0] == "property" and elems:
+            if len(parts) >= 5 and parts[1] == "list":
+                elems[-1][2] += _PLY_SIZES.get(parts[2], 1) + 3 * _PLY_SIZES.get(parts[3], 4)
+                elems[-1][3] += 1
+            elif len(parts) >= 3:
+                elems[-1][2] += _PLY_SIZES.get(parts[1], 4)
+    return fmt, header_bytes, [tuple(e) for e in elems]
+
+
+def _ply_header(path: Path) -> dict[str, int]:
+    """Element counts of a PLY header ({"vertex": N, "face": M, ...}), after checking
+    that the file holds as much data as its header declares (a copy cut off part-way
+    must not be planned as part of the part)."""
+    fmt, header_bytes, elems = ply_layout(path)
+    counts = {name: n for name, n, _, _ in elems}
+    size = path.stat().st_size
+    declared = ", ".join(f"{n:,} {name}s" for name, n, _, _ in elems)
+    if fmt.startswith("binary"):
+        need = header_bytes + sum(n * row for _, n, row, _ in elems)
+        if size < need:
+            raise NdiError(f"{path} is truncated: its header declares {declared} ({need:,} bytes), "
+                           f"the file holds {size:,} bytes ({100.0 * size / max(need, 1):.0f} %)",
+                           "copy or export the scan again; a cut-off file would be planned as part of the part")
+    elif fmt == "ascii":
+        with open(path, "rb") as fh:
+            fh.seek(header_bytes)
+            rows = sum(1 for ln in fh if ln.strip())
+        need_rows = sum(n for _, n, _, _ in elems)
+        if rows < need_rows:
+            raise NdiError(f"{path} is truncated: its header declares {declared} ({need_rows:,} rows), "
+                           f"the file holds {rows:,}",
+                           "copy or export the scan again; a cut-off file would be planned as part of the part")
     return counts
 
 

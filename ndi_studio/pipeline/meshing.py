@@ -324,9 +324,15 @@ class RepairStats:
     hole_vertices_added: int = 0
     max_gap_diameter: float = 0.0
     filled_gaps: list = field(default_factory=list)
+    #: (K, 3) mm, centroids of the triangles that fill data gaps (no scan point there):
+    #: the planner may cross them, but the refinement's judge does not count on surface
+    #: there (it may be a hole). Bridged triangles (long ones over sparse points) are
+    #: not in it: the points around them measured the surface. Not in to_dict (an
+    #: array; the report lists the gaps already).
+    unmeasured_centroids: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return {k: v for k, v in asdict(self).items() if k != "unmeasured_centroids"}
 
 
 @dataclass
@@ -818,6 +824,7 @@ def repair_mesh(mesh: o3d.geometry.TriangleMesh, params: MeshParams = MeshParams
         longest = np.max(np.linalg.norm(p - np.roll(p, -1, axis=1), axis=2), axis=1)
         unmeasured = unmeasured | (longest > params.bridge_factor * s)
     st.filled_gaps = _gap_records(v, tri, unmeasured, params.gap_report_factor * s) if max_d > 0 else []
+    st.unmeasured_centroids = v[tri[filled]].mean(axis=1) if filled.any() else np.zeros((0, 3))
     out = _mesh(v, tri)
     out.compute_triangle_normals()
     out.compute_vertex_normals()

@@ -109,12 +109,12 @@ def effective_cell(cell: CellConfig, options: PlanOptions) -> CellConfig:
     """The cell with the probe overrides of ``options`` applied."""
     probe = cell.probe
     if options.scan_width is not None:
-        if options.scan_width <= 0:
-            raise NdiError(f"--scan-width {options.scan_width} must be positive")
+        if not (0 < options.scan_width <= 500):
+            raise NdiError(f"--scan-width {options.scan_width} must be a finite number in (0, 500] mm")
         probe = dataclasses.replace(probe, scan_width=float(options.scan_width))
     if options.breadth is not None:
-        if options.breadth <= 0:
-            raise NdiError(f"--breadth {options.breadth} must be positive")
+        if not (0 < options.breadth <= 200):
+            raise NdiError(f"--breadth {options.breadth} must be a finite number in (0, 200] mm")
         probe = dataclasses.replace(probe, breadth=float(options.breadth))
     return dataclasses.replace(cell, probe=probe)
 
@@ -123,7 +123,8 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
              options: PlanOptions = PlanOptions()) -> PlanJobResult:
     """Run the whole job; raise NdiError on bad input or (after writing the plan) on an
     unsafe post-processing result."""
-    from ..coverage import SurfaceModel, judge
+    from ..coverage import judge
+    from .refine import measured_surface
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -157,6 +158,11 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
     sec.update({f"{k}_s": v for k, v in res.seconds.items()})
     notes.extend(res.scan.get("notes", []))
     remnant = bool(res.clean.remnant)
+    for c in res.clean.dropped_clusters:  # nothing larger than a footprint is dropped without a word
+        notes.append(f"a separate {c['area_mm2']:.0f} mm² piece of the scan at ({c['centre'][0]:.0f}, "
+                     f"{c['centre'][1]:.0f}, {c['centre'][2]:.0f}) mm was not planned: only one part is planned "
+                     "per scan (report.json: pipeline.clean.dropped_clusters); crop it out with --roi, or scan it "
+                     "on its own")
     for r in res.clean.remnant_reasons:  # loud: the kept part may not be the part
         notes.append(f"REMNANT: {r}")
         log.warning("REMNANT: %s", r)
@@ -203,7 +209,8 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
     # well-posed segments; the fallback's segments follow unrefined
     refine_report = None
     if plan is not None:
-        plan, refine_report = _modify(plan, [s.mesh for s in ok], ok, probe, options, sec)
+        plan, refine_report = _modify(plan, [s.mesh for s in ok], ok, probe, options, sec,
+                                      res.mesh_report.repair.unmeasured_centroids)
     if fb_plan is not None:
         if plan is None:
             plan = fb_plan
@@ -227,11 +234,16 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
             for c in fit.changes:
                 notes.append(f"segment {c['segment']} pass {c['pass']} ({', '.join(c['problems'])} as planned): "
                              f"{c['fix']}")
+            for c in fit.dropped_supplementary:
+                notes.append(f"segment {c['segment']}: a supplementary pass of {c['scan_mm']:.0f} mm at "
+                             f"({c['centre'][0]:.0f}, {c['centre'][1]:.0f}, {c['centre'][2]:.0f}) was left out: the "
+                             f"robot cannot run it safely ({', '.join(c['problems'])}); the figures are without it")
         sec["robot_fit_s"] = time.perf_counter() - t
 
     # 4. judge on the meshed scan
     t = time.perf_counter()
-    surface = SurfaceModel.from_mesh(res.mesh)
+    # on what the scan measured: a filled data gap may be a hole, so it is not claimed
+    surface = measured_surface(res.mesh, res.mesh_report.repair.unmeasured_centroids)
     result = judge(surface, plan, cell.speeds)
     sec["judge_s"] = time.perf_counter() - t
     figures = result.to_dict()
@@ -323,10 +335,10 @@ def _place(job: PlanJobResult, plan: Plan, cell: CellConfig, verifier, name: str
         d["scan_length_mm"] = round(st.scan_length_mm, 1)
         sub.extras.pop("metrics", None)  # the whole plan's figures, not this setup's
         sub.extras["setup"] = {k2: d[k2] for k2 in ("T", "instruction", "passes")}
-        d["plan"] = str(write_plan(sub, sdir / "plan.json"))
+        d["plan"] = str(write_plan(sub, sdir / "plan.json").relative_to(job.out_dir))
         try:
             pr = post_process(sub, cell, sdir, f"{name}_setup{k + 1}", source=f"setups/{k + 1:02d}/plan.json")
-            d["rapid"] = [str(m) for m in pr.modules]
+            d["rapid"] = [str(Path(m).relative_to(job.out_dir)) for m in pr.modules]
         except NdiError as e:
             d["rapid"] = None
             d["post_error"] = str(e)
@@ -350,38 +362,53 @@ def _program_name(source: str | Path) -> str:
     return Path(source).stem or "NdiScan"
 
 
-def _modify(plan, meshes, ok, probe, options, sec):
-    """The tool-path modifiers: potential field, redundancy, coverage fill (each switchable)."""
+def _modify(plan, meshes, ok, probe, options, sec, unmeasured=None):
+    """The tool-path modifiers: potential field, redundancy, coverage fill (each switchable);
+    the judge does not stand on the ``unmeasured`` triangles (filled data gaps)."""
     from .refine import RefineParams, refine_plan
 
     t = time.perf_counter()
     params = RefineParams(refine=options.refine, redundancy=options.redundancy, fill=options.fill)
-    plan, report = refine_plan(plan, {int(s.id): m for s, m in zip(ok, meshes)}, probe, params)
+    plan, report = refine_plan(plan, {int(s.id): m for s, m in zip(ok, meshes)}, probe, params, unmeasured)
     sec["refine_s"] = time.perf_counter() - t
     sec.update({f"refine_{k}_s": v for k, v in report.seconds.items()})
     return plan, report.to_dict()
 
 
+def _relative(files: dict, base: Path) -> dict:
+    """``files`` with paths relative to the output folder (the folder may be moved)."""
+    def rel(v):
+        if isinstance(v, list):
+            return [rel(x) for x in v]
+        try:
+            return str(Path(v).relative_to(base))
+        except ValueError:
+            return str(v)
+    return {k: rel(v) for k, v in files.items()}
+
+
 def _write_report(job: PlanJobResult, res, refine_report) -> None:
+    job.files["report"] = str(job.out_dir / "report.json")
+    files = _relative(job.files, job.out_dir)
     doc = {
         "schema": "ndi-studio/plan-report@1",
         "figures_on_scanned_mesh": job.figures,
         "warnings": job.warnings,
         "segments": [s.to_dict() for s in res.segments],
         "filled_gaps": res.mesh_report.filled_gaps,
+        "dropped_clusters": res.clean.dropped_clusters,
         "dropped_segments": res.segment_report.dropped if res.segment_report is not None else [],
         "pipeline": {k: v for k, v in res.to_dict().items() if k not in ("segments",)},
         "refinement": refine_report,
         "uncovered": [u for s in job.plan.segments for u in s.diagnostics.get("uncovered", [])],
-        "rapid": None if not job.files.get("rapid") else {"modules": job.files["rapid"],
-                                                          "trajectory": job.files.get("trajectory")},
+        "rapid": None if not files.get("rapid") else {"modules": files["rapid"],
+                                                      "trajectory": files.get("trajectory")},
         "post_error": job.post_error,
         "robot_fit": job.robot_fit,
         "suggested_placement": job.placement,
         "setups": job.setups,
         "unplaced_passes": job.unplaced_passes,
         "seconds": {k: round(v, 3) for k, v in job.seconds.items()},
-        "files": job.files,
+        "files": files,
     }
-    job.files["report"] = str(job.out_dir / "report.json")
     write_text(job.out_dir / "report.json", json.dumps(doc, indent=1, default=str) + "\n")

@@ -176,11 +176,33 @@ class _Seg:
     uncovered: list[dict[str, Any]] = field(default_factory=list)
 
 
-def _union_surface(meshes: list) -> tuple[SurfaceModel, np.ndarray]:
+def measured_surface(mesh, unmeasured: np.ndarray | None = None) -> SurfaceModel:
+    """The judge's surface of one mesh whose ``unmeasured`` triangles (centroids (K, 3)
+    mm, see :func:`_union_surface`) do not support the water column."""
+    model, _ = _union_surface([mesh], unmeasured)
+    return model
+
+
+def _union_surface(meshes: list, unmeasured: np.ndarray | None = None) -> tuple[SurfaceModel, np.ndarray]:
     """The judge's surface of all segments together (so that a footprint over a seam
-    finds the neighbouring segment) and the segment index of every triangle."""
+    finds the neighbouring segment) and the segment index of every triangle.
+
+    ``unmeasured`` (K, 3) mm: centroids of the triangles that fill data gaps
+    (:attr:`~.meshing.RepairStats.unmeasured_centroids`). The triangles whose centroid
+    is one of them stay area to inspect, but the water column is not counted on them
+    (``SurfaceModel.support``): the gap may be a hole in the part, and then a
+    footprint over it loses its water. Where the gap was only a dropout in the scan,
+    the plan is a little more careful than it had to be."""
     v, t, owner = union_arrays(meshes)
-    return SurfaceModel(v, t), owner
+    support = None
+    if unmeasured is not None and len(unmeasured) and len(t):
+        from scipy.spatial import cKDTree
+
+        d, _ = cKDTree(np.asarray(unmeasured, dtype=float).reshape(-1, 3)).query(v[t].mean(axis=1))
+        support = d > 1e-6
+        if not support.any():
+            support = None
+    return SurfaceModel(v, t, support=support), owner
 
 
 def _uncovered_entry(ctx: FillContext, patch, reason: str, detail: str) -> dict[str, Any]:
@@ -232,12 +254,15 @@ def _own_coverage(model: SurfaceModel, inspected: np.ndarray, own: np.ndarray) -
 
 
 def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec | None = None,
-                params: RefineParams | None = None) -> tuple[Plan, RefineReport]:
+                params: RefineParams | None = None, unmeasured: np.ndarray | None = None
+                ) -> tuple[Plan, RefineReport]:
     """Refine every segment of ``plan`` (module docstring).
 
     ``segment_meshes``: the meshes the plan was made on — a sequence indexed by segment
     id (as :func:`~.edgefit.plan_segments` numbers them) or a mapping id → mesh.
-    ``probe``: must be the plan's (None: the plan's). Returns the new plan and the report.
+    ``probe``: must be the plan's (None: the plan's). ``unmeasured``: centroids (K, 3) of
+    the triangles no scan point measured (see :func:`_union_surface`), which the judge
+    does not stand on. Returns the new plan and the report.
 
     The coverage judge runs on all segment meshes together (a footprint over a seam
     between two segments stands on the neighbour), each segment's passes are moved and
@@ -266,7 +291,7 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
         extras = dict(plan.extras, refinement={"params": rep.params, "totals": rep.totals()})
         return Plan(probe, out, extras), rep
     meshes = [_mesh_for(segment_meshes, int(seg.id)) for seg in plan.segments]
-    model, tri_seg = _union_surface(meshes)
+    model, tri_seg = _union_surface(meshes, unmeasured)
     segs: list[_Seg] = []
     for k, (seg, mesh) in enumerate(zip(plan.segments, meshes)):
         v, t = _mesh_arrays(mesh)

@@ -995,7 +995,8 @@ def chain_params(probe_width: float = 32.0, probe_breadth: float = 10.0, *, mesh
     """
     from .clean import CleanParams
 
-    clean = CleanParams(target_spacing=mesh_spacing, remove_table=remove_table, max_slope_deg=max_slope_deg)
+    clean = CleanParams(target_spacing=mesh_spacing, remove_table=remove_table, max_slope_deg=max_slope_deg,
+                        report_cluster_mm2=float(probe_width) * float(probe_breadth))
     mesh = MeshParams(probe_width=float(probe_width))
     seg = SegmentParams(station_step=station_step, probe_width=float(probe_width), probe_breadth=float(probe_breadth),
                         min_cell_area=min_cell_area, notch_cuts=notch_cuts)

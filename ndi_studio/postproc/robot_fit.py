@@ -41,11 +41,16 @@ from .post import Verifier
 class RobotFitParams:
     """tilts_deg: probe tilts tried, degrees from the pose normal (the coverage model
     holds the water column up to 5°); max_split_depth: bisection levels of a pass that
-    no variant saves (3: up to 8 pieces); min_piece_points: smallest piece kept."""
+    no variant saves (3: up to 8 pieces); min_piece_points: smallest piece kept;
+    drop_unsafe_supplementary: a supplementary pass of the coverage fill (the last
+    ``refinement.fill.supplementary_passes`` of a segment) that no variant makes safe
+    is left out, and listed, rather than refusing the whole program for a few mm² of
+    fill; a planned pass is never dropped."""
 
     tilts_deg: tuple[float, ...] = (1.5, 3.0)
     max_split_depth: int = 3
     min_piece_points: int = 3
+    drop_unsafe_supplementary: bool = True
 
 
 @dataclass
@@ -54,9 +59,11 @@ class FitReport:
 
     changes: list[dict[str, Any]] = field(default_factory=list)
     unsafe_passes: list[dict[str, Any]] = field(default_factory=list)
+    dropped_supplementary: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"changed_passes": self.changes, "unsafe_passes": self.unsafe_passes}
+        return {"changed_passes": self.changes, "unsafe_passes": self.unsafe_passes,
+                "dropped_supplementary": self.dropped_supplementary}
 
 
 def _axis_rotation(axis: int, angle_rad: float) -> np.ndarray:
@@ -159,6 +166,9 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
     q_ref = verifier.q_home
     for seg in plan.segments:
         passes: list[Pass] = []
+        fill = (seg.diagnostics.get("refinement") or {}).get("fill") or {}
+        n_sup = int(fill.get("supplementary_passes", 0) or 0)
+        dropped = 0
         for pi, p in enumerate(seg.passes):
             sp, off, _ = verifier.check_pass(seg.id, pi, p, q_ref)
             if not off:
@@ -167,6 +177,14 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
                 continue
             problems = sorted({name for o in off for name in o.problems})
             got = fitter.fix(seg.id, p, q_ref, offences=off)
+            if got is None and params.drop_unsafe_supplementary and pi >= len(seg.passes) - n_sup:
+                L = np.linalg.norm(np.diff(p.points, axis=0), axis=1)
+                report.dropped_supplementary.append({
+                    "segment": int(seg.id), "pass": pi, "problems": problems,
+                    "scan_mm": round(float(L[p.scan[:-1] & p.scan[1:]].sum()), 1),
+                    "centre": [round(float(x), 1) for x in p.points.mean(axis=0)]})
+                dropped += 1
+                continue
             if got is None:
                 passes.append(p)
                 report.unsafe_passes.append({"segment": int(seg.id), "pass": pi, "offences": len(off),
@@ -178,5 +196,10 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
             passes.extend(new)
             report.changes.append({"segment": int(seg.id), "pass": pi, "offences": len(off),
                                    "problems": problems, "fix": label, "pieces": len(new)})
-        segments.append(SegmentPlan(seg.id, passes, dict(seg.diagnostics)))
+        diag = dict(seg.diagnostics)
+        if dropped:
+            ref = dict(diag.get("refinement") or {})
+            ref["fill"] = dict(fill, supplementary_passes=n_sup - dropped, dropped_by_robot_fit=dropped)
+            diag["refinement"] = ref
+        segments.append(SegmentPlan(seg.id, passes, diag))
     return Plan(plan.probe, segments, dict(plan.extras)), report

@@ -1,0 +1,296 @@
+"""No partial program, no lost result: the output transaction (lock, staging, swap,
+OUT.failed/), signals and kills, truncated and unwritable files, exit codes."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from ndi_studio.atomic import write_with
+from ndi_studio.cli import main
+from ndi_studio.errors import NdiError
+from ndi_studio.pipeline.importer import load_scan
+from ndi_studio.transaction import _Lock, failed_folder, output_folder
+
+PLAN_FLAGS = ("--no-picture", "--mesh-spacing", "2")
+
+
+def _cli(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "ndi_studio", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _leftovers(parent: Path) -> list[str]:
+    return sorted(p.name for p in parent.iterdir() if ".staging." in p.name or ".old." in p.name
+                  or p.name.endswith(".lock") or ".tmp" in p.name)
+
+
+@pytest.fixture(scope="module")
+def done(tmp_path_factory):
+    """A plate scan, a cut-off copy of it, and one good plan run in ``good/``."""
+    d = tmp_path_factory.mktemp("tx")
+    p = _cli("sample", "plate", "--out", d / "scan.ply", "--spacing", "2.0")
+    assert p.wait(timeout=300) == 0, p.stderr.read()
+    raw = (d / "scan.ply").read_bytes()
+    (d / "cut.ply").write_bytes(raw[: int(0.8 * len(raw))])
+    assert main(["plan", str(d / "scan.ply"), "--out", str(d / "good"), *PLAN_FLAGS]) == 0
+    return d
+
+
+def test_a_failed_rerun_keeps_the_previous_result(done, capsys):
+    d, out = done, done / "good"
+    before = _tree(out)
+    assert "rapid/scan.mod" in before and "plan.json" in before
+    assert main(["plan", str(d / "cut.ply"), "--out", str(out), *PLAN_FLAGS]) == 2
+    err = capsys.readouterr().err
+    assert "truncated" in err and "80 %" in err and "previous result" in err and "Traceback" not in err
+    assert _tree(out) == before
+    rep = json.loads((failed_folder(out) / "failed_run.json").read_text())
+    assert rep["command"] == "plan" and "truncated" in rep["error"] and rep["kind"] == "user error"
+    assert _leftovers(d) == []
+    # a later good run replaces the result and clears the stale failure report
+    assert main(["plan", str(d / "scan.ply"), "--out", str(out), *PLAN_FLAGS]) == 0
+    after = _tree(out)
+    assert not failed_folder(out).exists() and after.keys() == before.keys()
+    # deterministic: the same bytes (report.json holds the run's timings)
+    assert {k: v for k, v in after.items() if k != "report.json"} == {k: v for k, v in before.items()
+                                                                      if k != "report.json"}
+
+
+def test_a_second_run_on_the_same_folder_is_refused(done, capsys):
+    out = done / "good"
+    before = _tree(out)
+    lock = _Lock(done / ".good.lock", out, "plan")   # another run holds it
+    try:
+        assert main(["plan", str(done / "scan.ply"), "--out", str(out), *PLAN_FLAGS]) == 2
+    finally:
+        lock.release()
+    err = capsys.readouterr().err
+    assert "another ndi-studio run is writing" in err and f"pid {os.getpid()}" in err
+    assert _tree(out) == before
+
+
+def _wait_for_staging(parent: Path, name: str, proc, timeout=120.0) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if list(parent.glob(f".{name}.staging.*")):
+            time.sleep(0.5)   # into the job
+            return
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.05)
+    raise AssertionError("the run never started staging")
+
+
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+def test_ctrl_c_and_sigterm_stop_cleanly(done, sig, code, word):
+    out = done / "good"
+    before = _tree(out)
+    p = _cli("plan", done / "scan.ply", "--out", out, *PLAN_FLAGS)
+    _wait_for_staging(done, "good", p)
+    p.send_signal(sig)
+    rc = p.wait(timeout=120)
+    err = p.stderr.read()
+    assert rc == code and word in err and "Traceback" not in err, err
+    assert _tree(out) == before and _leftovers(done) == [] and not failed_folder(out).exists()
+
+
+def test_kill_9_leaves_the_result_and_the_next_run_cleans_up(done, capsys):
+    out = done / "good"
+    before = _tree(out)
+    p = _cli("plan", done / "scan.ply", "--out", out, *PLAN_FLAGS)
+    _wait_for_staging(done, "good", p)
+    p.kill()
+    p.wait(timeout=60)
+    assert _tree(out) == before
+    assert any(".staging." in n for n in _leftovers(done))       # what a kill leaves …
+    assert main(["plan", str(done / "cut.ply"), "--out", str(out), *PLAN_FLAGS]) == 2
+    capsys.readouterr()
+    assert _leftovers(done) == [] and _tree(out) == before        # … the next run removes
+
+
+def test_a_swap_cut_between_its_renames_is_put_back(tmp_path):
+    out = tmp_path / "res"
+    with output_folder(out, "test") as st:
+        (st / "plan.json").write_text("{}")
+    os.rename(out, tmp_path / ".res.old.1.ab")                   # as if killed mid-swap
+    with pytest.raises(NdiError):
+        with output_folder(out, "test"):
+            raise NdiError("boom")
+    assert (out / "plan.json").read_text() == "{}" and _leftovers(tmp_path) == []
+
+
+def test_folders_that_cannot_take_the_result(tmp_path, capsys):
+    foreign = tmp_path / "docs"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    (tmp_path / "afile").write_text("x")
+    mesh = o3d.geometry.TriangleMesh.create_box(50, 50, 2)
+    o3d.io.write_triangle_mesh(str(tmp_path / "box.ply"), mesh)
+    capsys.readouterr()
+    for out, words in ((foreign, "did not write"), (tmp_path / "afile", "not a folder"),
+                       (tmp_path / "afile" / "sub", "cannot")):
+        assert main(["segment", str(tmp_path / "box.ply"), "--out", str(out), "--units", "mm"]) == 2
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err, err
+    assert (foreign / "notes.txt").read_text() == "mine" and sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
+
+
+def test_a_read_only_folder_is_a_clear_error(tmp_path, capsys):
+    if os.geteuid() == 0:
+        pytest.skip("root writes through read-only permissions")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        mesh = o3d.geometry.TriangleMesh.create_box(50, 50, 2)
+        o3d.io.write_triangle_mesh(str(tmp_path / "box.ply"), mesh)
+        assert main(["segment", str(tmp_path / "box.ply"), "--out", str(ro / "segs"), "--units", "mm"]) == 2
+        assert "cannot" in capsys.readouterr().err
+    finally:
+        ro.chmod(0o755)
+
+
+@pytest.mark.parametrize("ascii_", [False, True])
+def test_a_cut_off_ply_is_refused_not_planned_in_part(tmp_path, ascii_):
+    pts = np.random.default_rng(0).uniform(0, 100, (5000, 3))
+    f = tmp_path / "full.ply"
+    o3d.io.write_point_cloud(str(f), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)), write_ascii=ascii_)
+    assert load_scan(f, units="mm", hand_eye=np.eye(4)).n_points == 5000
+    raw = f.read_bytes()
+    for frac in (0.5, 0.8, 0.99):
+        cut = tmp_path / f"cut{frac}.ply"
+        cut.write_bytes(raw[: int(frac * len(raw))])
+        with pytest.raises(NdiError, match="truncated"):
+            load_scan(cut, units="mm", hand_eye=np.eye(4))
+
+
+def test_an_unverified_write_is_never_renamed_into_place(tmp_path):
+    dst = tmp_path / "mesh.ply"
+
+    def short_writer(tmp):          # a writer that "succeeds" with a cut-off file
+        tmp.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\n"
+                        b"property float y\nproperty float z\nend_header\n" + b"\0" * 40)
+        return True
+
+    from ndi_studio.pipeline.importer import _ply_header
+
+    def check(tmp):
+        try:
+            _ply_header(tmp)
+        except NdiError as e:
+            return e.message
+        return None
+
+    with pytest.raises(NdiError, match="could not write"):
+        write_with(dst, short_writer, check)
+    assert not dst.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("text, key", [
+    ("[speeds]\nscan = nan\n", "[speeds] scan"),
+    ("[speeds]\ntransit = inf\n", "[speeds] transit"),
+    ("[robot]\nreach_margin = -5.0\n", "[robot] reach_margin"),
+    ("[robot]\nwrist_singularity_deg = -1.0\n", "[robot] wrist_singularity_deg"),
+    ("[probe]\nbreadth = 1e9\n", "[probe] breadth"),
+    ("[motion]\nhome_deg = [0, 0, 0, 0, nan, 0]\n", "[motion] home_deg"),
+])
+def test_cell_numbers_are_finite_and_in_range(tmp_path, text, key):
+    from ndi_studio.config import load_cell
+
+    f = tmp_path / "cell.toml"
+    f.write_text(text)
+    with pytest.raises(NdiError, match=key.replace("[", r"\[").replace("]", r"\]")) as e:
+        load_cell(f)
+    assert "finite number" in str(e.value)
+
+
+def test_a_binary_cell_file_is_a_clear_error(tmp_path, capsys):
+    f = tmp_path / "cell.toml"
+    f.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe\x00\x00")
+    assert main(["post", str(tmp_path / "plan.json"), "--out", str(tmp_path / "o"), "--cell", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "not UTF-8" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("flag, value", [("--scan-width", "nan"), ("--scan-width", "inf"), ("--breadth", "1e9"),
+                                         ("--spacing", "-1"), ("--mesh-spacing", "-1")])
+def test_cli_numbers_are_checked_at_the_door(tmp_path, capsys, flag, value):
+    with pytest.raises(SystemExit) as e:
+        main(["plan", str(tmp_path / "scan.ply"), "--out", str(tmp_path / "o"), f"{flag}={value}"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert flag in err and "range" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("doc, words", [
+    ({"segments": [{"id": "a", "passes": []}]}, "id must be a whole number"),
+    ({"segments": [{"id": 0, "passes": [{"points": True, "quats": [[1, 0, 0, 0]], "scan": [True]}]}]}, "N×3"),
+    ({"segments": [{"id": 0, "passes": [{"points": [[1e12, 0, 0]], "quats": [[1, 0, 0, 0]], "scan": [True]}]}]},
+     "beyond"),
+    ({"segments": [{"id": 0, "passes": [{"points": [[1, 0, 0]], "quats": [[1, 0, 0, 0]], "scan": True}]}]},
+     "scan must be a list"),
+])
+def test_hostile_plan_files_are_user_errors(tmp_path, doc, words):
+    from ndi_studio.planio import SCHEMA, read_plan
+
+    f = tmp_path / "plan.json"
+    f.write_text(json.dumps({"schema": SCHEMA, "probe": {"scan_width": 32, "breadth": 10, "standoff": 10}, **doc}))
+    with pytest.raises(NdiError, match=words):
+        read_plan(f)
+    f.write_text("[" * 100000 + "]" * 100000)
+    with pytest.raises(NdiError, match="nested too deeply|not valid JSON"):
+        read_plan(f)
+
+
+@pytest.mark.parametrize("content", [b"[]", b'"views"', b"\xff\xfe\x00binary", b'{"schema": 1, "views": ["a.png"]}'])
+def test_hostile_capture_files_are_user_errors(tmp_path, capsys, content):
+    (tmp_path / "caps").mkdir()
+    (tmp_path / "caps" / "captures.json").write_bytes(content)
+    assert main(["calibrate", str(tmp_path / "caps"), "--out", str(tmp_path / "he.json")]) == 2
+    err = capsys.readouterr().err
+    assert "captures.json" in err and "Traceback" not in err
+    (tmp_path / "afile").write_text("x")
+    assert main(["calibrate", str(tmp_path / "afile"), "--out", str(tmp_path / "he.json")]) == 2
+    assert "not a capture folder" in capsys.readouterr().err and not (tmp_path / "he.json").exists()
+
+
+def test_views_at_one_pose_are_refused_with_a_reason():
+    from ndi_studio.calibration.hand_eye import HandEyeParams, make_transform, solve_hand_eye
+
+    T = make_transform(np.eye(3), np.array([300.0, 0.0, 400.0]))
+    board = make_transform(np.eye(3), np.array([0.0, 0.0, 600.0]))
+    with pytest.raises(NdiError, match="too little motion"):
+        solve_hand_eye([T, T.copy(), T.copy()], [board, board.copy(), board.copy()], HandEyeParams())
+
+
+def test_a_second_piece_of_the_scan_is_reported_not_dropped_silently(tmp_path, capsys):
+    def plate(x0, y0, w, h, z=20.0, step=2.0):
+        x, y = np.meshgrid(np.arange(x0, x0 + w, step), np.arange(y0, y0 + h, step))
+        return np.column_stack([x.ravel(), y.ravel(), np.full(x.size, z)])
+
+    # the part, and a 60 x 40 mm offcut beside it (18 % of it: below the remnant guard)
+    pts = np.vstack([plate(250.0, -80.0, 180.0, 110.0), plate(300.0, 60.0, 60.0, 40.0)])
+    f = tmp_path / "two.xyz"
+    np.savetxt(f, pts, fmt="%.3f")
+    out = tmp_path / "o"
+    assert main(["plan", str(f), "--out", str(out), "--units", "mm", "--no-rapid", "--no-refine", "--no-picture",
+                 "--mesh-spacing", "0"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    (c,) = rep["dropped_clusters"]
+    assert abs(c["centre"][0] - 329) < 3 and abs(c["centre"][1] - 79) < 3 and 1800 < c["area_mm2"] < 3000
+    assert "separate" in capsys.readouterr().out
+    assert all(not Path(v).is_absolute() for v in rep["files"].values() if isinstance(v, str))
