@@ -294,3 +294,11 @@ def test_a_second_piece_of_the_scan_is_reported_not_dropped_silently(tmp_path, c
     assert abs(c["centre"][0] - 329) < 3 and abs(c["centre"][1] - 79) < 3 and 1800 < c["area_mm2"] < 3000
     assert "separate" in capsys.readouterr().out
     assert all(not Path(v).is_absolute() for v in rep["files"].values() if isinstance(v, str))
+
+
+def test_a_noise_only_scan_is_refused_as_not_a_surface(tmp_path, capsys):
+    f = tmp_path / "noise.xyz"
+    np.savetxt(f, np.random.default_rng(0).uniform(0, 300, (3000, 3)), fmt="%.3f")
+    assert main(["plan", str(f), "--out", str(tmp_path / "o"), "--units", "mm", "--no-picture"]) == 2
+    err = capsys.readouterr().err
+    assert "do not lie on a surface" in err and "Traceback" not in err and not (tmp_path / "o").exists()

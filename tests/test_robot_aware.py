@@ -214,15 +214,19 @@ def test_a_part_scanned_far_out_of_reach_is_brought_into_it(verifier):
 
 
 def test_an_unsafe_supplementary_pass_is_left_out_a_planned_one_is_not(verifier):
-    safe = _rows(330, 400, -60, 60, 40.0, 3)
-    far = _rows(600, 640, -20, 20, 30.0, 1)[0]      # out of reach: no variant saves it
+    safe = _rows(330, 400, -60, 60, 40.0, 5)                   # 5 × 120 mm of scan
+    short = _rows(600, 640, -5, 5, 30.0, 1)[0]                 # 10 mm, out of reach: no variant saves it
     diag = {"refinement": {"fill": {"supplementary_passes": 1}}}
-    plan = Plan(ProbeSpec(), [SegmentPlan(0, safe + [far], diag)])
+    plan = Plan(ProbeSpec(), [SegmentPlan(0, safe + [short], diag)])
     new, rep = fit_plan(plan, verifier)
-    assert len(new.segments[0].passes) == 3 and verifier.verify(new).ok
+    assert len(new.segments[0].passes) == 5 and verifier.verify(new).ok
     (d,) = rep.dropped_supplementary
-    assert d["pass"] == 3 and d["scan_mm"] > 30 and not rep.unsafe_passes
+    assert d["pass"] == 5 and 5 < d["scan_mm"] < 15 and not rep.unsafe_passes
     assert new.segments[0].diagnostics["refinement"]["fill"] == {"supplementary_passes": 0, "dropped_by_robot_fit": 1}
     # the same pass as a planned one is kept and reported unsafe (the program is refused)
-    planned, rep2 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [far])]), verifier)
-    assert len(planned.segments[0].passes) == 4 and rep2.unsafe_passes and not rep2.dropped_supplementary
+    planned, rep2 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [short])]), verifier)
+    assert len(planned.segments[0].passes) == 6 and rep2.unsafe_passes and not rep2.dropped_supplementary
+    # too much fill to leave out (40 of 640 mm, over 3 %): kept, the program refused (a placement then)
+    long = _rows(600, 640, -20, 20, 30.0, 1)[0]
+    kept, rep3 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [long], diag)]), verifier)
+    assert len(kept.segments[0].passes) == 6 and rep3.unsafe_passes and not rep3.dropped_supplementary

@@ -297,7 +297,10 @@ class _ForwardStep:
         optimum (an ill-conditioned high-order fit): the caller then keeps a curve that
         already runs forward."""
         ridge = 1e-12 * max(float(np.trace(ata)), 1e-300)
-        L = np.linalg.cholesky(ata + ridge * np.eye(len(ata)))
+        try:
+            L = np.linalg.cholesky(ata + ridge * np.eye(len(ata)))
+        except np.linalg.LinAlgError:
+            return None
         self.M.value = L.T
         self.r.value = np.linalg.solve(L, atb)
         try:
@@ -355,7 +358,10 @@ def _fit_normal(data: np.ndarray, t: np.ndarray, ctrl: np.ndarray, tangent_weigh
     # normal equations of the stacked rows, assembled block-wise (small: (n−1)·D square)
     ata = np.einsum("ji,jk,jab->iakb", Bi, Bi, q).reshape(k * D, k * D)
     atb = -np.einsum("ji,jab,jb->ia", Bi, q, c).reshape(-1)
-    x = np.linalg.solve(ata, atb)
+    try:
+        x = np.linalg.solve(ata, atb)
+    except np.linalg.LinAlgError:  # too few distinct samples for the order: the least-norm step
+        x = np.linalg.lstsq(ata, atb, rcond=None)[0]
     out = np.vstack([ctrl[0], x.reshape(order - 1, D), ctrl[-1]])
     if step is not None and not runs_forward(out, forward, eps):
         x = step.solve(ata, atb)

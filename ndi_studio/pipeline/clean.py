@@ -117,6 +117,9 @@ class CleanParams:
     #: removed clusters (not the table, not a fixture under the part) at least this
     #: large (mm², about a probe footprint w × b) are listed in ``dropped_clusters``
     report_cluster_mm2: float = 320.0
+    #: a cloud whose median neighbourhood surface variation exceeds this is refused as
+    #: not a surface (None: no test); see :func:`_check_sheet`
+    max_surface_variation: float | None = 0.1
 
 
 @dataclass
@@ -579,6 +582,26 @@ def _roi_error(points: np.ndarray, roi) -> NdiError:
                     "check the ROI (mm, robot base frame), the units (--units) and the hand-eye calibration")
 
 
+def _check_sheet(pts: np.ndarray, idx: np.ndarray, params: CleanParams) -> None:
+    """Refuse a cloud whose points do not lie on sheets (a noise-only or volumetric
+    scan): the median surface variation λ3 / (λ1 + λ2 + λ3) of the neighbourhoods (k =
+    slope_neighbors, a deterministic sample of at most 4000 points) is near 0 on a
+    scanned surface, even a noisy or curved one (measured: at most 0.035, for 0.1 mm
+    noise at 0.3 mm spacing), and about 0.16 in a uniform cloud (k = 12)."""
+    if params.max_surface_variation is None or len(pts) < 50:
+        return
+    step = max(1, len(pts) // 4000)
+    nb = pts[np.clip(idx[::step], 0, len(pts) - 1)]
+    c = nb - nb.mean(axis=1, keepdims=True)
+    ev = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", c, c))
+    var = ev[:, 0] / np.maximum(ev.sum(axis=1), 1e-300)
+    med = float(np.median(var))
+    if med > params.max_surface_variation:
+        raise NdiError(f"the scan's points do not lie on a surface (median local surface variation {med:.2f}; a "
+                       f"scanned sheet gives under {params.max_surface_variation:g}): noise only, or not a scan",
+                       "check the scan file, its units and the ROI")
+
+
 def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d.geometry.PointCloud:
     pts = scan.points
     up = np.asarray(params.up, dtype=float)
@@ -600,6 +623,7 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
     rep.removed_outliers = int((~keep).sum())
     slope = params.max_slope_deg is not None and params.max_slope_deg < 90
     nrm = planes_from_neighbors(pts, idx[keep, :params.slope_neighbors])[1] if slope else None
+    _check_sheet(pts, idx[keep, :params.slope_neighbors + 1], params)
     pts = pts[keep]
     rep.spacing = measure_spacing(pts)
     if params.target_spacing and rep.spacing < params.target_spacing:

@@ -45,12 +45,16 @@ class RobotFitParams:
     drop_unsafe_supplementary: a supplementary pass of the coverage fill (the last
     ``refinement.fill.supplementary_passes`` of a segment) that no variant makes safe
     is left out, and listed, rather than refusing the whole program for a few mm² of
-    fill; a planned pass is never dropped."""
+    fill — but only while the passes so left out scan at most ``max_drop_fraction`` of
+    the plan's scan length; beyond that they are kept (the program is refused and the
+    placement search moves the part so that all of them run). A planned pass is never
+    dropped."""
 
     tilts_deg: tuple[float, ...] = (1.5, 3.0)
     max_split_depth: int = 3
     min_piece_points: int = 3
     drop_unsafe_supplementary: bool = True
+    max_drop_fraction: float = 0.03
 
 
 @dataclass
@@ -164,11 +168,12 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
     report = FitReport()
     segments = []
     q_ref = verifier.q_home
+    held: list[tuple[int, int, Pass]] = []   # (segment position, pass position, pass) left out
+    total = sum(_scan_mm(p) for p in plan.passes())
     for seg in plan.segments:
-        passes: list[Pass] = []
+        passes: list[Pass | None] = []
         fill = (seg.diagnostics.get("refinement") or {}).get("fill") or {}
         n_sup = int(fill.get("supplementary_passes", 0) or 0)
-        dropped = 0
         for pi, p in enumerate(seg.passes):
             sp, off, _ = verifier.check_pass(seg.id, pi, p, q_ref)
             if not off:
@@ -178,12 +183,11 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
             problems = sorted({name for o in off for name in o.problems})
             got = fitter.fix(seg.id, p, q_ref, offences=off)
             if got is None and params.drop_unsafe_supplementary and pi >= len(seg.passes) - n_sup:
-                L = np.linalg.norm(np.diff(p.points, axis=0), axis=1)
                 report.dropped_supplementary.append({
-                    "segment": int(seg.id), "pass": pi, "problems": problems,
-                    "scan_mm": round(float(L[p.scan[:-1] & p.scan[1:]].sum()), 1),
-                    "centre": [round(float(x), 1) for x in p.points.mean(axis=0)]})
-                dropped += 1
+                    "segment": int(seg.id), "pass": pi, "problems": problems, "scan_mm": round(_scan_mm(p), 1),
+                    "centre": [round(float(x), 1) for x in p.points.mean(axis=0)], "offences": len(off)})
+                held.append((len(segments), len(passes), p))
+                passes.append(None)
                 continue
             if got is None:
                 passes.append(p)
@@ -196,10 +200,34 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
             passes.extend(new)
             report.changes.append({"segment": int(seg.id), "pass": pi, "offences": len(off),
                                    "problems": problems, "fix": label, "pieces": len(new)})
-        diag = dict(seg.diagnostics)
-        if dropped:
+        segments.append(SegmentPlan(seg.id, passes, dict(seg.diagnostics)))
+    if held and sum(d["scan_mm"] for d in report.dropped_supplementary) > params.max_drop_fraction * total:
+        # too much of the fill to leave out: keep it; the program is refused for it
+        for (si, pj, p), d in zip(held, report.dropped_supplementary):
+            segments[si].passes[pj] = p
+            report.unsafe_passes.append({"segment": d["segment"], "pass": d["pass"], "offences": d["offences"],
+                                         "problems": d["problems"]})
+        report.dropped_supplementary = []
+    for seg in segments:
+        n_held = sum(1 for p in seg.passes if p is None)
+        if n_held:
+            seg.passes = [p for p in seg.passes if p is not None]
+            diag = dict(seg.diagnostics)
             ref = dict(diag.get("refinement") or {})
-            ref["fill"] = dict(fill, supplementary_passes=n_sup - dropped, dropped_by_robot_fit=dropped)
+            fill = dict(ref.get("fill") or {})
+            fill.update(supplementary_passes=int(fill.get("supplementary_passes", 0)) - n_held,
+                        dropped_by_robot_fit=n_held)
+            ref["fill"] = fill
             diag["refinement"] = ref
-        segments.append(SegmentPlan(seg.id, passes, diag))
+            seg.diagnostics = diag
+    for d in report.dropped_supplementary:
+        d.pop("offences", None)
     return Plan(plan.probe, segments, dict(plan.extras)), report
+
+
+def _scan_mm(p: Pass) -> float:
+    """Length of a pass's inspecting moves, mm."""
+    if len(p) < 2:
+        return 0.0
+    L = np.linalg.norm(np.diff(p.points, axis=0), axis=1)
+    return float(L[p.scan[:-1] & p.scan[1:]].sum())
