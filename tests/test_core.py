@@ -84,7 +84,7 @@ def test_cell_override_only_named_keys(tmp_path):
         ("[prob]\nscan_width = 3\n", "unknown section [prob]"),
         ('[probe]\nscan_width = "wide"\n', "[probe] scan_width must be a number"),
         ("[motion]\nhome_deg = [0, 0]\n", "[motion] home_deg must be a list of 6 numbers"),
-        ("[speeds]\nscan = -5\n", "[speeds] scan must be positive"),
+        ("[speeds]\nscan = -5\n", "[speeds] scan must be a finite number in (0, 1000]"),
         ("[probe\n", "not valid TOML"),
     ],
 )

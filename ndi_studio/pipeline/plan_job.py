@@ -110,11 +110,11 @@ def effective_cell(cell: CellConfig, options: PlanOptions) -> CellConfig:
     probe = cell.probe
     if options.scan_width is not None:
         if not (0 < options.scan_width <= 500):
-            raise NdiError(f"--scan-width {options.scan_width} must be a finite number in (0, 500] mm")
+            raise NdiError(f"--scan-width {options.scan_width} must be positive and finite, at most 500 mm")
         probe = dataclasses.replace(probe, scan_width=float(options.scan_width))
     if options.breadth is not None:
         if not (0 < options.breadth <= 200):
-            raise NdiError(f"--breadth {options.breadth} must be a finite number in (0, 200] mm")
+            raise NdiError(f"--breadth {options.breadth} must be positive and finite, at most 200 mm")
         probe = dataclasses.replace(probe, breadth=float(options.breadth))
     return dataclasses.replace(cell, probe=probe)
 
