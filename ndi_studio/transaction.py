@@ -34,6 +34,7 @@ import errno
 import fcntl
 import json
 import os
+import re
 import secrets
 import shutil
 import sys
@@ -60,12 +61,19 @@ def _os_error(e: OSError, what: str, path: Path) -> NdiError:
     return NdiError(f"cannot {what} {path}: {reason}", hint)
 
 
+#: names ndi-studio writes into an output folder (all of a folder's entries matching
+#: these also mark it as ndi-studio's)
+_OUTPUT_NAME = re.compile(r"^(segment_\d+\.ply|mesh\.ply|scanmap\.png|rapid|segments|setups|report\.html|"
+                          r"log\.txt|\..*\.tmp.*)$")
+
+
 def _is_ours(folder: Path) -> bool:
     try:
         names = {p.name for p in folder.iterdir()}
     except OSError:
         return False
-    return not names or MARKER in names or any(n in names for n in KNOWN_OUTPUTS)
+    return (not names or MARKER in names or any(n in names for n in KNOWN_OUTPUTS)
+            or all(_OUTPUT_NAME.match(n) for n in names))
 
 
 def _rmtree(p: Path) -> None:

@@ -228,9 +228,7 @@ def test_a_binary_cell_file_is_a_clear_error(tmp_path, capsys):
 @pytest.mark.parametrize("flag, value", [("--scan-width", "nan"), ("--scan-width", "inf"), ("--breadth", "1e9"),
                                          ("--spacing", "-1"), ("--mesh-spacing", "-1")])
 def test_cli_numbers_are_checked_at_the_door(tmp_path, capsys, flag, value):
-    with pytest.raises(SystemExit) as e:
-        main(["plan", str(tmp_path / "scan.ply"), "--out", str(tmp_path / "o"), f"{flag}={value}"])
-    assert e.value.code == 2
+    assert main(["plan", str(tmp_path / "scan.ply"), "--out", str(tmp_path / "o"), f"{flag}={value}"]) == 2
     err = capsys.readouterr().err
     assert flag in err and "range" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
