@@ -148,19 +148,28 @@ def test_folders_that_cannot_take_the_result(tmp_path, capsys):
     assert (foreign / "notes.txt").read_text() == "mine" and sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
 
 
-def test_a_read_only_folder_is_a_clear_error(tmp_path, capsys):
-    if os.geteuid() == 0:
-        pytest.skip("root writes through read-only permissions")
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(0o555)
-    try:
-        mesh = o3d.geometry.TriangleMesh.create_box(50, 50, 2)
-        o3d.io.write_triangle_mesh(str(tmp_path / "box.ply"), mesh)
-        assert main(["segment", str(tmp_path / "box.ply"), "--out", str(ro / "segs"), "--units", "mm"]) == 2
-        assert "cannot" in capsys.readouterr().err
-    finally:
-        ro.chmod(0o755)
+def test_a_read_only_disk_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    """The file system says EROFS (a read-only mount; as root, permissions alone never
+    refuse): exit 2, the reason and what to do, nothing written."""
+    import errno
+
+    import ndi_studio.transaction as tx
+
+    mesh = o3d.geometry.TriangleMesh.create_box(50, 50, 2)
+    o3d.io.write_triangle_mesh(str(tmp_path / "box.ply"), mesh)
+    real_open = os.open
+
+    def ro_open(path, flags, *a, **k):
+        if str(path).startswith(str(tmp_path / "ro")) and flags & os.O_CREAT:
+            raise OSError(errno.EROFS, "Read-only file system", str(path))
+        return real_open(path, flags, *a, **k)
+
+    (tmp_path / "ro").mkdir()
+    monkeypatch.setattr(tx.os, "open", ro_open)
+    assert main(["segment", str(tmp_path / "box.ply"), "--out", str(tmp_path / "ro" / "segs"), "--units", "mm"]) == 2
+    err = capsys.readouterr().err
+    assert "Read-only file system" in err and "read-only: give --out on a writable disk" in err
+    assert list((tmp_path / "ro").iterdir()) == []
 
 
 @pytest.mark.parametrize("ascii_", [False, True])
