@@ -179,7 +179,7 @@ def output_folder(out: str | os.PathLike, command: str, carry: bool = False) -> 
             raise _os_error(e, "write in", out.parent) from None
         try:
             yield stage
-        except (KeyboardInterrupt, Interrupted, GeneratorExit):
+        except (KeyboardInterrupt, Interrupted):
             _rmtree(stage)
             raise
         except NdiError as e:
