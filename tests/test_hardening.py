@@ -303,6 +303,35 @@ def test_a_second_piece_of_the_scan_is_reported_not_dropped_silently(tmp_path, c
     assert all(not Path(v).is_absolute() for v in rep["files"].values() if isinstance(v, str))
 
 
+def test_keep_all_plans_every_piece_as_a_part_of_its_own(tmp_path, capsys):
+    def plate(x0, y0, w, h, z=20.0, step=2.0):
+        x, y = np.meshgrid(np.arange(x0, x0 + w, step), np.arange(y0, y0 + h, step))
+        return np.column_stack([x.ravel(), y.ravel(), np.full(x.size, z)])
+
+    # two plates of comparable size side by side: without --keep-all the second one
+    # trips the second-part guard (no RAPID); with it both are planned, each alone
+    pts = np.vstack([plate(300.0, -140.0, 120.0, 90.0), plate(300.0, 20.0, 100.0, 80.0, z=25.0)])
+    f = tmp_path / "pair.xyz"
+    np.savetxt(f, pts, fmt="%.3f")
+    out = tmp_path / "o"
+    args = ["plan", str(f), "--out", str(out), "--units", "mm", "--no-refine", "--no-picture", "--mesh-spacing", "0"]
+    assert main(args) == 2
+    assert "second part" in capsys.readouterr().err
+    assert main(args + ["--keep-all"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    (part,) = rep["parts"]
+    assert part["status"] == "ok" and part["rapid"] and part["folder"] == "parts/part_02"
+    sub = json.loads((out / "parts" / "part_02" / "report.json").read_text())
+    lo, hi = sub["pipeline"]["clean"]["kept_bounds"]
+    assert 18 < hi[1] - lo[1] + 2 < 20 + 80 and lo[1] > 10  # the second plate, not the first
+    main_lo, main_hi = rep["pipeline"]["clean"]["kept_bounds"]
+    assert main_hi[1] < 0
+    mods = sorted(p.name for p in (out / "parts" / "part_02" / "rapid").glob("*.mod"))
+    assert mods and all("pair_p02" in m for m in mods)
+    assert part["figures"]["coverage"] > 0.95 and rep["figures_on_scanned_mesh"]["coverage"] > 0.95
+    assert "planned as a part of its own" in capsys.readouterr().out
+
+
 def test_a_noise_only_scan_is_refused_as_not_a_surface(tmp_path, capsys):
     f = tmp_path / "noise.xyz"
     np.savetxt(f, np.random.default_rng(0).uniform(0, 300, (3000, 3)), fmt="%.3f")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from ..config import load_cell
 from ..errors import NdiError
@@ -39,6 +40,9 @@ def add_arguments(p) -> None:
     p.add_argument("--no-picture", action="store_true", help="do not draw scanmap.png")
     p.add_argument("--accept-remnant", action="store_true",
                    help="write RAPID even if cleaning kept only a remnant of the part or found a second part")
+    p.add_argument("--keep-all", action="store_true",
+                   help="plan every separate piece of the scan larger than a footprint as a part of its own "
+                        "(in OUT/parts/part_NN/); default: the largest piece, the others listed in report.json")
     p.add_argument("--name", help="RAPID program name (default: the input file name)")
     p.add_argument("--mesh-spacing", type=number(0, 20, True), metavar="S", default=PlanOptions.mesh_spacing,
                    help="thin a denser scan to S mm before meshing; 0 keeps every point "
@@ -63,6 +67,7 @@ def run(args) -> int:
         rapid=not args.no_rapid, picture=not args.no_picture, name=args.name,
         mesh_spacing=parse_mesh_spacing(args.mesh_spacing), headlands=not args.no_headlands,
         notch_cuts=not args.no_notch_cuts, accept_remnant=args.accept_remnant,
+        keep_all=args.keep_all,
     )
     cell = load_cell(args.cell)
     with output_folder(args.out, "plan") as stage:
@@ -73,4 +78,7 @@ def run(args) -> int:
     for k, v in job.files.items():
         for f in (v if isinstance(v, list) else [v]):
             print(f"  {k}: {final_path(f, stage, args.out)}")
+    for part in job.parts:
+        print(f"  {part['name']}: {Path(args.out) / part['folder']} "
+              f"(coverage {100 * part['figures']['coverage']:.2f} %, RAPID {'yes' if part['rapid'] else 'no'})")
     return 0

@@ -120,6 +120,12 @@ class CleanParams:
     #: a cloud whose median neighbourhood surface variation exceeds this is refused as
     #: not a surface (None: no test); see :func:`_check_sheet`
     max_surface_variation: float | None = 0.1
+    #: keep the cluster with a point nearest this place (mm, base frame) instead of
+    #: the largest one: how ``--keep-all`` plans each listed piece as its own part
+    part_at: tuple[float, float, float] | None = None
+    #: the listed pieces (``dropped_clusters``) are planned as parts of their own, so
+    #: the remnant guard weighs only the smaller removed clusters
+    separate_parts: bool = False
 
 
 @dataclass
@@ -154,7 +160,8 @@ class CleanReport:
     second_cluster: dict[str, Any] | None = None
     #: every removed cluster of at least ``report_cluster_mm2`` that is neither the
     #: table nor a fixture under the part: {points, area_mm2 (estimated for a point
-    #: cloud: points × spacing²), centre, bounds}, largest first (at most 20)
+    #: cloud: points × spacing²), centre, at (a point of the piece: ``part_at`` selects
+    #: it), bounds}, largest first (at most 20)
     dropped_clusters: list[dict[str, Any]] = field(default_factory=list)
     kept_points: int = 0
     kept_triangles: int = 0
@@ -439,6 +446,13 @@ def _select(points: np.ndarray, labels: np.ndarray, weights: np.ndarray, roi, ta
     if not cand.any():
         raise NdiError("no cluster of the scan is large enough and above the table to be the part",
                        "check the ROI and that the part is in the scan")
+    if params.part_at is not None:
+        at = np.asarray(params.part_at, dtype=float)
+        sel_pts = np.flatnonzero(cand[labels])
+        d, j = cKDTree(points[sel_pts]).query(at)
+        rep.selection = (f"the cluster at ({at[0]:.0f}, {at[1]:.0f}, {at[2]:.0f}) mm "
+                         f"(its nearest point {d:.1f} mm away)")
+        return int(labels[sel_pts[j]])
     if roi is not None:
         c = 0.5 * (np.asarray(roi[:2]) + np.asarray(roi[3:5]))
         lo = np.full((n_cl, 2), np.inf)
@@ -519,20 +533,25 @@ def _removed_clusters(rep: CleanReport, points: np.ndarray, labels: np.ndarray, 
     other = np.ones(n_cl, dtype=bool)
     other[keep] = False
     other &= ~sup
-    rep.removed_other_points = int(count[other].sum())
-    rep.removed_other_size = float(size[other].sum())
-    if other.any():
-        big = int(np.argmax(np.where(other, size, -np.inf)))
+    area = size if rep.kind == "mesh" else size * float(rep.spacing) ** 2
+    big_piece = other & (area >= params.report_cluster_mm2)
+    weighed = other & ~big_piece if params.separate_parts else other  # pieces planned apart are not remnants
+    rep.removed_other_points = int(count[weighed].sum())
+    rep.removed_other_size = float(size[weighed].sum())
+    if weighed.any():
+        big = int(np.argmax(np.where(weighed, size, -np.inf)))
         sel = vertex_sets(big)
         rep.second_cluster = {"points": int(len(sel)), "size": float(size[big]), "bounds": _bounds(sel)}
-    area = size if rep.kind == "mesh" else size * float(rep.spacing) ** 2
-    listed = np.flatnonzero(other & (area >= params.report_cluster_mm2))
+    listed = np.flatnonzero(big_piece)
     rep.dropped_clusters = []
     for k in listed[np.argsort(-area[listed], kind="stable")][:20]:
         sel = vertex_sets(int(k))
         b = _bounds(sel)
+        centre = np.mean(sel, axis=0)
+        at = sel[int(np.argmin(np.linalg.norm(sel - centre, axis=1)))]  # on the piece, unlike a ring's centre
         rep.dropped_clusters.append({"points": int(len(sel)), "area_mm2": round(float(area[k]), 1),
-                                     "centre": [round(float(x), 1) for x in np.mean(sel, axis=0)], "bounds": b})
+                                     "centre": [round(float(x), 1) for x in centre],
+                                     "at": [float(x) for x in at], "bounds": b})
 
 
 def _check_remnant(rep: CleanReport, params: CleanParams, kept_size: float) -> None:

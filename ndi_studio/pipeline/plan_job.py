@@ -59,7 +59,10 @@ class PlanOptions:
     notch_cuts: split the part at the reflex corners of its outline before the
     Morse sweep (:mod:`.reflex_cuts`); accept_remnant: write RAPID even when cleaning
     flags the kept part as a remnant or finds a second part of comparable size
-    (:attr:`~.clean.CleanReport.remnant`; without it the plan is written but no RAPID).
+    (:attr:`~.clean.CleanReport.remnant`; without it the plan is written but no RAPID);
+    keep_all: every separate piece of the scan larger than a footprint is planned as a
+    part of its own in ``parts/part_NN/`` (see :func:`run_plan`); part_at: plan the
+    piece with a point nearest this place (mm, base frame) instead of the largest.
     """
 
     method: str = "edgefit"
@@ -79,6 +82,8 @@ class PlanOptions:
     headlands: bool = True
     notch_cuts: bool = True
     accept_remnant: bool = False
+    keep_all: bool = False
+    part_at: tuple[float, float, float] | None = None
 
 
 @dataclass
@@ -94,6 +99,10 @@ class PlanJobResult:
     placement: dict[str, Any] | None = None
     setups: list[dict[str, Any]] = field(default_factory=list)
     unplaced_passes: list[list[int]] = field(default_factory=list)
+    #: with keep_all: one entry per further piece planned on its own (name, folder, at, result)
+    parts: list[dict[str, Any]] = field(default_factory=list)
+    #: with keep_all: the listed pieces still to plan (clean's dropped_clusters)
+    parts_to_plan: list[dict[str, Any]] = field(default_factory=list)
 
 
 def planners() -> dict[str, Any]:
@@ -119,10 +128,59 @@ def effective_cell(cell: CellConfig, options: PlanOptions) -> CellConfig:
     return dataclasses.replace(cell, probe=probe)
 
 
+PARTS_DIR = "parts"
+
+
+def part_folder(index: int) -> str:
+    """Folder (relative to ``out_dir``) of the ``index``-th further piece (0-based):
+    ``parts/part_02`` for the first, the kept part being part 1."""
+    return f"{PARTS_DIR}/part_{index + 2:02d}"
+
+
 def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
              options: PlanOptions = PlanOptions()) -> PlanJobResult:
     """Run the whole job; raise NdiError on bad input or (after writing the plan) on an
-    unsafe post-processing result."""
+    unsafe post-processing result.
+
+    With ``options.keep_all`` the kept part is written to ``out_dir`` as always and
+    every listed further piece (``report.json: dropped_clusters``) is planned the same
+    way into ``out_dir/parts/part_NN/`` (its RAPID program named ``<name>_pNN``);
+    ``report.json: parts`` lists them. One piece failing fails the run (NdiError
+    naming each), as one part failing does.
+    """
+    job = _run_one(source, out_dir, cell, options)
+    if not options.keep_all:
+        return job
+    failures = []
+    base = options.name or _program_name(source)
+    for k, c in enumerate(job.parts_to_plan):
+        folder = part_folder(k)
+        sub = dataclasses.replace(options, keep_all=False, part_at=tuple(c["at"]), name=f"{base}_p{k + 2:02d}")
+        entry = {"name": f"part_{k + 2:02d}", "folder": folder, "at": c["at"], "area_mm2": c["area_mm2"]}
+        try:
+            part = _run_one(source, Path(out_dir) / folder, cell, sub)
+            entry.update(status="ok", figures=part.figures, rapid=bool(part.files.get("rapid")),
+                         warnings=len(part.warnings))
+        except NdiError as e:
+            entry.update(status="failed", reason=str(e))
+            failures.append(f"{entry['name']}: {e}")
+        job.parts.append(entry)
+    _add_parts_to_report(job)
+    if failures:
+        raise NdiError(f"{len(failures)} of {len(job.parts) + 1} parts of the scan failed: " + "; ".join(failures),
+                       f"see {Path(out_dir) / 'report.json'} (parts); plan a piece alone with --roi")
+    return job
+
+
+def _add_parts_to_report(job: PlanJobResult) -> None:
+    path = job.out_dir / "report.json"
+    doc = json.loads(path.read_text())
+    doc["parts"] = job.parts
+    write_text(path, json.dumps(doc, indent=1, default=str) + "\n")
+
+
+def _run_one(source: str | Path, out_dir: str | Path, cell: CellConfig, options: PlanOptions) -> PlanJobResult:
+    """One part of the scan through the whole job (see :func:`run_plan`)."""
     from ..coverage import judge
     from .refine import measured_surface
 
@@ -147,6 +205,8 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
     roi = options.roi if options.roi is not None else tuple(cell.roi.box)
     clean, mesh_params, seg_params = chain_params(probe.scan_width, probe.breadth, mesh_spacing=options.mesh_spacing,
                                                   notch_cuts=options.notch_cuts)
+    apart = options.keep_all or options.part_at is not None
+    clean = dataclasses.replace(clean, part_at=options.part_at, separate_parts=apart)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CalibrationWarning)
         res = scan_to_segments(source, units=options.units, hand_eye=options.hand_eye, roi=roi,
@@ -158,11 +218,18 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
     sec.update({f"{k}_s": v for k, v in res.seconds.items()})
     notes.extend(res.scan.get("notes", []))
     remnant = bool(res.clean.remnant)
-    for c in res.clean.dropped_clusters:  # nothing larger than a footprint is dropped without a word
+    for k, c in enumerate(res.clean.dropped_clusters):  # nothing larger than a footprint is dropped without a word
+        if options.part_at is not None:
+            continue  # planned as a piece of a --keep-all run: the others are parts of their own
+        if options.keep_all:
+            notes.append(f"a separate {c['area_mm2']:.0f} mm² piece of the scan at ({c['centre'][0]:.0f}, "
+                         f"{c['centre'][1]:.0f}, {c['centre'][2]:.0f}) mm is planned as a part of its own in "
+                         f"{part_folder(k)}/")
+            continue
         notes.append(f"a separate {c['area_mm2']:.0f} mm² piece of the scan at ({c['centre'][0]:.0f}, "
                      f"{c['centre'][1]:.0f}, {c['centre'][2]:.0f}) mm was not planned: only one part is planned "
                      "per scan (report.json: pipeline.clean.dropped_clusters); crop it out with --roi, or scan it "
-                     "on its own")
+                     "on its own, or pass --keep-all to plan every piece")
     for r in res.clean.remnant_reasons:  # loud: the kept part may not be the part
         notes.append(f"REMNANT: {r}")
         log.warning("REMNANT: %s", r)
@@ -269,6 +336,7 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
 
     notes = [n for i, n in enumerate(notes) if n not in notes[:i]]
     job = PlanJobResult(out, plan, figures, files, notes, sec)
+    job.parts_to_plan = list(res.clean.dropped_clusters) if options.keep_all else []
     # 5. post-processor (not for a remnant unless accepted)
     if options.rapid and remnant and not options.accept_remnant:
         job.post_error = ("cleaning kept what looks like a remnant of the part, or the scan holds a second part: "
