@@ -57,9 +57,32 @@ def write_with(path: str | os.PathLike, writer: Callable[[Path], object],
     with atomic_path(path) as tmp:
         ok = writer(tmp)
         if ok is False or not tmp.exists() or tmp.stat().st_size == 0:
-            raise NdiError(f"could not write {path}",
+            raise NdiError(f"could not write {path}{_disk_state(tmp)}",
                            "check that the folder is writable, the disk not full, and the format supported")
         problem = check(tmp) if check is not None else None
         if problem:
-            raise NdiError(f"could not write {path}: {problem}", "check that the disk is not full and try again")
+            raise NdiError(f"could not write {path}{_disk_state(tmp)}: {problem}",
+                           "free disk space and try again" if _disk_full(tmp) else
+                           "check that the disk is not full and try again")
     return Path(path)
+
+
+def _free_bytes(path: Path) -> int | None:
+    try:
+        st = os.statvfs(path.parent)
+    except OSError:
+        return None
+    return st.f_bavail * st.f_frsize
+
+
+def _disk_full(path: Path) -> bool:
+    free = _free_bytes(path)
+    return free is not None and free < 1 << 20
+
+
+def _disk_state(path: Path) -> str:
+    """' (No space left on device: 0 KB free)' when the disk is (nearly) full, else ''."""
+    free = _free_bytes(path)
+    if free is None or free >= 1 << 20:
+        return ""
+    return f" (No space left on device: {free // 1024} KB free)"

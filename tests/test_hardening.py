@@ -83,23 +83,30 @@ def test_a_second_run_on_the_same_folder_is_refused(done, capsys):
     assert _tree(out) == before
 
 
-def _wait_for_staging(parent: Path, name: str, proc, timeout=120.0) -> None:
+def _wait_for(parent: Path, name: str, proc, moment: str | None, timeout=120.0) -> None:
+    """Until the run's staging folder exists (``moment`` None: then 0.5 s into the
+    job) or holds the file ``moment`` (mesh.ply: meshed, planning under way)."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        if list(parent.glob(f".{name}.staging.*")):
-            time.sleep(0.5)   # into the job
+        st = list(parent.glob(f".{name}.staging.*"))
+        if st and (moment is None or (st[0] / moment).exists()):
+            time.sleep(0.5 if moment is None else 0.2)
             return
         assert proc.poll() is None, proc.stderr.read()
         time.sleep(0.05)
-    raise AssertionError("the run never started staging")
+    raise AssertionError(f"the run never reached {moment or 'staging'}")
 
 
+MOMENTS = [None, "mesh.ply"]   # at the start; after meshing, while it plans
+
+
+@pytest.mark.parametrize("moment", MOMENTS)
 @pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
-def test_ctrl_c_and_sigterm_stop_cleanly(done, sig, code, word):
+def test_ctrl_c_and_sigterm_stop_cleanly(done, sig, code, word, moment):
     out = done / "good"
     before = _tree(out)
     p = _cli("plan", done / "scan.ply", "--out", out, *PLAN_FLAGS)
-    _wait_for_staging(done, "good", p)
+    _wait_for(done, "good", p, moment)
     p.send_signal(sig)
     rc = p.wait(timeout=120)
     err = p.stderr.read()
@@ -107,11 +114,12 @@ def test_ctrl_c_and_sigterm_stop_cleanly(done, sig, code, word):
     assert _tree(out) == before and _leftovers(done) == [] and not failed_folder(out).exists()
 
 
-def test_kill_9_leaves_the_result_and_the_next_run_cleans_up(done, capsys):
+@pytest.mark.parametrize("moment", MOMENTS)
+def test_kill_9_leaves_the_result_and_the_next_run_cleans_up(done, capsys, moment):
     out = done / "good"
     before = _tree(out)
     p = _cli("plan", done / "scan.ply", "--out", out, *PLAN_FLAGS)
-    _wait_for_staging(done, "good", p)
+    _wait_for(done, "good", p, moment)
     p.kill()
     p.wait(timeout=60)
     assert _tree(out) == before
@@ -338,3 +346,72 @@ def test_a_noise_only_scan_is_refused_as_not_a_surface(tmp_path, capsys):
     assert main(["plan", str(f), "--out", str(tmp_path / "o"), "--units", "mm", "--no-picture"]) == 2
     err = capsys.readouterr().err
     assert "do not lie on a surface" in err and "Traceback" not in err and not (tmp_path / "o").exists()
+
+
+# --------------------------------------------------------------------------------------
+# real faults of the disk: a full tmpfs, a read-only mount, an immutable folder (root
+# with mount / chattr rights; skipped where the machine does not give them)
+
+@pytest.fixture
+def disk(tmp_path):
+    """A fresh 24 MB tmpfs mounted at ``tmp_path/disk`` (unmounted afterwards)."""
+    d = tmp_path / "disk"
+    d.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=24m", "tmpfs", str(d)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+    yield d
+    subprocess.run(["umount", "-l", str(d)], check=False)
+
+
+def _fill(d: Path, leave: int) -> None:
+    st = os.statvfs(d)
+    free = st.f_bavail * st.f_frsize
+    with open(d / "filler", "wb") as f:
+        f.write(b"\0" * max(free - leave, 0))
+
+
+def test_a_full_disk_keeps_the_previous_result(done, disk, capsys):
+    out = disk / "res"
+    assert main(["plan", str(done / "scan.ply"), "--out", str(out), *PLAN_FLAGS]) == 0
+    before = _tree(out)
+    _fill(disk, 96 * 1024)            # room for some of a new result, not all of it
+    capsys.readouterr()
+    assert main(["plan", str(done / "scan.ply"), "--out", str(out), *PLAN_FLAGS]) == 2
+    err = capsys.readouterr().err
+    assert "No space left" in err and "free disk space" in err and "Traceback" not in err, err
+    assert _tree(out) == before and _leftovers(disk) == []
+    # sample: no scan at all rather than a cut-off one under the final name
+    assert main(["sample", "plate", "--out", str(disk / "new.ply"), "--spacing", "2.0"]) == 2
+    assert not (disk / "new.ply").exists() and _leftovers(disk) == []
+    (disk / "filler").unlink()         # space again: the next run goes through
+    assert main(["plan", str(done / "scan.ply"), "--out", str(out), *PLAN_FLAGS]) == 0
+    assert not failed_folder(out).exists()
+
+
+def test_a_read_only_mount_is_a_clear_error(done, disk, capsys):
+    out = disk / "res"
+    assert main(["plan", str(done / "scan.ply"), "--out", str(out), *PLAN_FLAGS]) == 0
+    before = _tree(out)
+    subprocess.run(["mount", "-o", "remount,ro", str(disk)], check=True)
+    capsys.readouterr()
+    assert main(["plan", str(done / "scan.ply"), "--out", str(out), *PLAN_FLAGS]) == 2
+    err = capsys.readouterr().err
+    assert "Read-only file system" in err and "writable disk" in err and "Traceback" not in err, err
+    assert _tree(out) == before
+
+
+def test_an_immutable_folder_is_a_clear_error(done, tmp_path, capsys):
+    out = tmp_path / "res"
+    assert main(["plan", str(done / "scan.ply"), "--out", str(out), *PLAN_FLAGS]) == 0
+    before = _tree(out)
+    if subprocess.run(["chattr", "+i", str(tmp_path)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not possible here")
+    try:
+        capsys.readouterr()
+        assert main(["plan", str(done / "scan.ply"), "--out", str(out), *PLAN_FLAGS]) == 2
+        err = capsys.readouterr().err
+        assert "Operation not permitted" in err and "immutable" in err and "Traceback" not in err, err
+    finally:
+        subprocess.run(["chattr", "-i", str(tmp_path)], check=False)
+    assert _tree(out) == before

@@ -126,6 +126,10 @@ _PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort"
               "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
 
 
+def _plural(name: str) -> str:
+    return {"vertex": "vertices", "face": "faces"}.get(name, name + "s")
+
+
 def ply_layout(path: Path) -> tuple[str, int, list[tuple[str, int, int, int]]]:
     """The header of a PLY file: (format, header bytes, [(element, count, fixed row
     bytes, list properties)]). For a list property the row size counts its length
@@ -169,7 +173,7 @@ def _ply_header(path: Path) -> dict[str, int]:
     fmt, header_bytes, elems = ply_layout(path)
     counts = {name: n for name, n, _, _ in elems}
     size = path.stat().st_size
-    declared = ", ".join(f"{n:,} {name}s" for name, n, _, _ in elems)
+    declared = ", ".join(f"{n:,} {name if n == 1 else _plural(name)}" for name, n, _, _ in elems)
     if fmt.startswith("binary"):
         need = header_bytes + sum(n * row for _, n, row, _ in elems)
         if size < need:
