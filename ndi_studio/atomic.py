@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 import tempfile
 from pathlib import Path
 from typing import Callable, Iterator
@@ -65,6 +66,27 @@ def write_with(path: str | os.PathLike, writer: Callable[[Path], object],
                            "free disk space and try again" if _disk_full(tmp) else
                            "check that the disk is not full and try again")
     return Path(path)
+
+
+@contextlib.contextmanager
+def native_stderr_silenced() -> Iterator[None]:
+    """Send file descriptor 2 to /dev/null for the duration: Open3D's PLY writer (rply)
+    prints one line per failed element on a full disk, hundreds of lines the
+    read-back check of :func:`write_with` then sums up in one message."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        null = os.open(os.devnull, os.O_WRONLY)
+    except OSError:
+        yield
+        return
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
 
 
 def _free_bytes(path: Path) -> int | None:

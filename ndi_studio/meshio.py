@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 
-from .atomic import write_with
+from .atomic import native_stderr_silenced, write_with
 from .errors import NdiError
 
 MESH_EXTENSIONS = (".ply", ".stl", ".obj")
@@ -59,4 +59,8 @@ def write_triangle_mesh(mesh: o3d.geometry.TriangleMesh, path: str | Path) -> Pa
             back = o3d.io.read_triangle_mesh(str(tmp))
         return None if len(back.triangles) == nt else f"{len(back.triangles)} of {nt} triangles read back"
 
-    return write_with(path, lambda tmp: o3d.io.write_triangle_mesh(str(tmp), mesh, write_ascii=False), check)
+    def write(tmp: Path) -> bool:
+        with native_stderr_silenced():
+            return o3d.io.write_triangle_mesh(str(tmp), mesh, write_ascii=False)
+
+    return write_with(path, write, check)

@@ -162,6 +162,10 @@ def output_folder(out: str | os.PathLike, command: str, carry: bool = False) -> 
     if out.exists() and not _is_ours(out):
         raise NdiError(f"--out {out} holds files ndi-studio did not write; it would be replaced",
                        "give a new or empty folder, or one an earlier ndi-studio run wrote")
+    blocker = next((a for a in out.parents if a.exists()), None)
+    if blocker is not None and not blocker.is_dir():
+        raise NdiError(f"--out {out} lies under {blocker}, which is a file, not a folder",
+                       "give --out in a folder")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:

@@ -32,6 +32,7 @@ from ndi_studio.gui.session import (REFINE_UNAVAILABLE, Session, pass_geometry, 
                                     scanmap_meshes)
 from ndi_studio.planio import read_plan
 from ndi_studio.scanmap_render import triangle_colors
+from ndi_studio.transaction import failed_folder
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
 from test_calibration import _cell
 
@@ -106,7 +107,7 @@ def test_session_workflow_calibrate_to_export(plate, tmp_path):
         assert not r.ok and REFINE_UNAVAILABLE in r.error and not s.refined
 
     r = s.run("export", name="Plate")
-    out = tmp_path / "out"
+    out = tmp_path / "out" if r.ok else failed_folder(tmp_path / "out")  # a refused program: beside, kept apart
     back = read_plan(out / "plan.json")
     assert len(back.passes()) == len(s.plan.passes())
     assert back.extras["metrics"]["coverage"] == s.figures["coverage"]
@@ -120,6 +121,13 @@ def test_session_workflow_calibrate_to_export(plate, tmp_path):
         assert "no RAPID" in r.error and "unsafe" in r.error and not mods
         assert any(e.level == "error" and "no RAPID" in e.text for e in s.log)
         assert json.loads((out / "post_report.json").read_text())["n_offences"] > 0
+    assert s.export_files["plan"] == str(out / "plan.json")
+    # one transaction, as the commands: a new export replaces the whole folder
+    r2 = s.run("export", name="Plate", rapid=False)
+    assert r2.ok, r2.error
+    final = tmp_path / "out"
+    assert (final / "plan.json").is_file() and not (final / "rapid").exists()
+    assert not [p for p in tmp_path.iterdir() if ".staging." in p.name or p.name.endswith(".lock")]
 
 
 def test_session_bad_input_is_surfaced_and_session_recovers(plate, tmp_path):

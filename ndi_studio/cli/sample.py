@@ -18,7 +18,7 @@ from pathlib import Path
 
 import open3d as o3d
 
-from ..atomic import write_text, write_with
+from ..atomic import native_stderr_silenced, write_text, write_with
 from ..errors import NdiError
 from ..meshio import write_triangle_mesh
 from ..samples.parts import PART_NAMES, make_part
@@ -93,8 +93,11 @@ def run(args: argparse.Namespace) -> int:
             return e.message
         return None if n == len(pcd.points) else f"it holds {n} of {len(pcd.points)} points"
 
-    write_with(out, lambda tmp: o3d.io.write_point_cloud(str(tmp), pcd, write_ascii=False),
-               check if out.suffix.lower() == ".ply" else None)
+    def write(tmp):
+        with native_stderr_silenced():
+            return o3d.io.write_point_cloud(str(tmp), pcd, write_ascii=False)
+
+    write_with(out, write, check if out.suffix.lower() == ".ply" else None)
     if truth is not None:
         write_triangle_mesh(part.mesh, truth)
     lo, hi = part.bounds()

@@ -72,6 +72,15 @@ FIGURE_ROWS = (("coverage", "coverage", "pct"), ("edge_coverage", "edge coverage
                ("scan_length_mm", "scan length", "mm"))
 
 
+class _Refused(NdiError):
+    """The export's program was refused (``post_error`` says why); ``stage`` is the
+    staging folder the export was written to (kept as OUT.failed/)."""
+
+    def __init__(self, stage: Path, reason: str):
+        super().__init__(f"RAPID refused: {reason}")
+        self.stage = stage
+
+
 @dataclass
 class StepResult:
     """What one step did: ``ok``; a one-line ``summary``; the user-facing ``error``
@@ -468,7 +477,6 @@ class Session:
         picture = self.options.picture if picture is None else bool(picture)
         name = name or self.options.name or (self.scan_path.stem if self.scan_path else "NdiScan")
         self.out_dir = out
-        out.mkdir(parents=True, exist_ok=True)
         verifier, fit_note = None, ""
         if rapid:  # the plan job's robot fit: failing passes run reversed, tilted or split
             from ..postproc.post import Verifier
@@ -498,11 +506,37 @@ class Session:
             "refined": bool(self.refined),
             "corner_overrides": {str(k): [list(p) for p in v] for k, v in sorted(self.corners.items()) if v},
         }
-        files: dict[str, Any] = {"mesh": str(write_triangle_mesh(self.pipeline.mesh, out / "mesh.ply"))}
+        # one transaction, as the commands: ``out`` holds the previous complete export
+        # or this one; a refused program keeps the previous one and leaves this
+        # export (plan, report of the refusal) in OUT.failed/
+        from ..transaction import failed_folder, final_path, output_folder
+
+        self.export_files, self.post_error = {}, None
+        staged: dict[str, Any] = {}
+        try:
+            with output_folder(out, "gui export") as stage:
+                wrote = self._write_export(stage, plan, src, name, rapid, picture, verifier, staged)
+        except _Refused as r:
+            fold = failed_folder(out)
+            self.export_files = {k: ([final_path(x, r.stage, fold) for x in v] if isinstance(v, list)
+                                     else final_path(v, r.stage, fold)) for k, v in staged.items()}
+            return f"plan.json written to {fold} (the previous export in {out} is kept); RAPID refused{fit_note}"
+        self.export_files = {k: ([final_path(x, stage, out) for x in v] if isinstance(v, list)
+                                 else final_path(v, stage, out)) for k, v in staged.items()}
+        return f"{wrote} written to {out}{fit_note}"
+
+    def _write_export(self, out: Path, plan, src: str, name: str, rapid: bool, picture: bool, verifier,
+                      files: dict[str, Any]) -> str:
+        """Write the export into the staging folder ``out``; raise :class:`_Refused`
+        when the program is refused (``self.post_error`` says why)."""
+        from ..meshio import write_triangle_mesh
+        from ..pipeline.segment_files import write_segments
+        from ..planio import write_plan
+
+        files["mesh"] = str(write_triangle_mesh(self.pipeline.mesh, out / "mesh.ply"))
         files["segments"] = str(write_segments(out / "segments", self.segments, self.segment_report, src,
                                                self.segment_params))
         files["plan"] = str(write_plan(plan, out / "plan.json"))
-        self.export_files, self.post_error = files, None
         if picture:
             from ..scanmap_render import render_scan_map
 
@@ -514,27 +548,26 @@ class Session:
             self.post_error = ("cleaning kept what looks like a remnant of the part, or the scan holds a "
                                "second part: " + "; ".join(clean.remnant_reasons)
                                + " (check the scan and the ROI, or accept the remnant)")
-            return f"plan.json written to {out}; RAPID refused"
-        if rapid:
-            from ..postproc.post import post_process
+            raise _Refused(out, self.post_error)
+        if not rapid:
+            return "plan.json"
+        from ..postproc.post import post_process
 
-            try:
-                pr = post_process(plan, self.cell, out, name, source="plan.json")
-            except NdiError as e:
-                self.post_error = str(e)
-                if verifier is not None:
-                    from ..postproc.placement import search_placement
+        try:
+            pr = post_process(plan, self.cell, out, name, source="plan.json")
+        except NdiError as e:
+            self.post_error = str(e)
+            if verifier is not None:
+                from ..postproc.placement import search_placement
 
-                    found = search_placement(plan, verifier)
-                    if found is not None:
-                        self.post_error += f"\nsuggested placement: {found.sentence()}"
-                return f"plan.json written to {out}; RAPID refused{fit_note}"
-            files["rapid"] = [str(m) for m in pr.modules]
-            files["trajectory"] = str(pr.trajectory)
-            files["post_report"] = str(pr.report)
-            return (f"plan.json and RAPID ({len(pr.modules)} module(s), {pr.n_targets} targets) in {out}"
-                    f"{fit_note}")
-        return f"plan.json written to {out}"
+                found = search_placement(plan, verifier)
+                if found is not None:
+                    self.post_error += f"\nsuggested placement: {found.sentence()}"
+            raise _Refused(out, self.post_error) from None
+        files["rapid"] = [str(m) for m in pr.modules]
+        files["trajectory"] = str(pr.trajectory)
+        files["post_report"] = str(pr.report)
+        return f"plan.json and RAPID ({len(pr.modules)} module(s), {pr.n_targets} targets)"
 
     # ------------------------------------------------------------------ judge
     def surface(self):

@@ -51,6 +51,9 @@ MIN_POINTS = 300
 #: with no --units, a scan at most this many units across is taken to be in metres
 METRES_IF_EXTENT_BELOW = 10.0
 _SCALE = {"mm": 1.0, "m": 1000.0}
+#: a scan wider than this (mm, after units) is refused: no inspection cell is that
+#: large, the units are wrong (a file in mm read with --units m)
+MAX_EXTENT_MM = 50_000.0
 
 
 class CalibrationWarning(UserWarning):
@@ -324,6 +327,10 @@ def scan_from_arrays(points, triangles=None, normals=None, *, units: str | None 
         notes.append("no hand-eye calibration found: scan taken as already in the base frame")
     pts, nrm = apply_transform(T, pts, nrm)
     extent = float(np.ptp(pts, axis=0).max())
+    if extent > MAX_EXTENT_MM:
+        alt = " (the file may be in mm: --units mm)" if units == "m" else ""
+        raise NdiError(f"{source}: the scan is {extent / 1000:.0f} m across in {units}; no inspection cell is that "
+                       f"large{alt}", "check --units and the hand-eye calibration")
     if extent > 10000.0:
         notes.append(f"the scan is {extent / 1000:.1f} m across: check --units")
     if extent <= 0.0:

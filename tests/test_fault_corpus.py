@@ -1,0 +1,143 @@
+"""A generated corpus of broken inputs run against every command.
+
+Each case is one command line with one broken input (a scan cut off at several
+points or with a flipped header byte, a cell with NaN, a huge or a negative value or
+binary bytes, a plan.json cut off or with a wrong type, a captures folder that is
+wrong in shape, the wrong units). Every case must give exit 2, a message naming the
+problem and no traceback, and leave the command's previous ``--out`` byte-identical
+with nothing temporary beside it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from ndi_studio.cli import main
+
+FAST = ("--no-picture", "--mesh-spacing", "2")
+
+
+def _tree(p: Path) -> dict[str, bytes]:
+    if p.is_file():
+        return {p.name: p.read_bytes()}
+    return {str(f.relative_to(p)): f.read_bytes() for f in sorted(p.rglob("*")) if f.is_file()}
+
+
+def _temporaries(parent: Path) -> list[str]:
+    return sorted(p.name for p in parent.iterdir()
+                  if ".staging." in p.name or ".old." in p.name or p.name.endswith(".lock") or ".tmp" in p.name)
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    """Good inputs and one good previous result of every command."""
+    d = tmp_path_factory.mktemp("corpus")
+    assert main(["sample", "plate", "--out", str(d / "scan.ply"), "--spacing", "2.0"]) == 0
+    assert main(["plan", str(d / "scan.ply"), "--out", str(d / "plan_out"), *FAST]) == 0
+    assert main(["mesh", str(d / "scan.ply"), "--out", str(d / "mesh_out" / "mesh.ply"), "--mesh-spacing", "2"]) == 0
+    assert main(["segment", str(d / "mesh_out" / "mesh.ply"), "--out", str(d / "segment_out")]) == 0
+    assert main(["post", str(d / "plan_out" / "plan.json"), "--out", str(d / "post_out")]) == 0
+    (d / "hand_eye.json").write_text('{"kept": true}\n')
+    _broken(d)
+    return d
+
+
+def _broken(d: Path) -> None:
+    """Write the corpus of broken files into ``d/bad/``."""
+    bad = d / "bad"
+    bad.mkdir()
+    scan = (d / "scan.ply").read_bytes()
+    head = scan.index(b"end_header\n") + len(b"end_header\n")
+    for frac in (0.02, 0.3, 0.6, 0.95):            # cut off: in the header and in the data
+        (bad / f"scan_cut{int(100 * frac):02d}.ply").write_bytes(scan[: int(frac * len(scan))])
+    text = scan[:head].decode("ascii")
+    n = int(text.split("element vertex ")[1].split()[0])
+    (bad / "scan_count.ply").write_bytes(text.replace(f"element vertex {n}", f"element vertex {n * 2}").encode()
+                                         + scan[head:])     # the header claims twice the points
+    (bad / "scan_magic.ply").write_bytes(b"plx" + scan[3:])  # a flipped byte of the magic
+    (bad / "scan_empty.ply").write_bytes(b"")
+    (bad / "scan_text.ply").write_text("this is not a scan\n")
+    mesh = (d / "mesh_out" / "mesh.ply").read_bytes()
+    (bad / "mesh_cut.ply").write_bytes(mesh[: len(mesh) // 2])
+    cells = {
+        "cell_nan.toml": "[speeds]\nscan = nan\n",
+        "cell_inf.toml": "[probe]\nscan_width = inf\n",
+        "cell_huge.toml": "[probe]\nbreadth = 1e30\n",
+        "cell_negative.toml": "[robot]\nreach_margin = -5\n",
+        "cell_type.toml": '[motion]\nclearance = "high"\n',
+        "cell_syntax.toml": "[probe\nscan_width = 32\n",
+    }
+    for name, body in cells.items():
+        (bad / name).write_text(body)
+    (bad / "cell_binary.toml").write_bytes(bytes(range(256)))
+    plan = (d / "plan_out" / "plan.json").read_text()
+    for frac in (0.1, 0.5, 0.99):
+        (bad / f"plan_cut{int(100 * frac):02d}.json").write_text(plan[: int(frac * len(plan))])
+    doc = json.loads(plan)
+    doc["segments"][0]["id"] = "zero"
+    (bad / "plan_id.json").write_text(json.dumps(doc))
+    doc = json.loads(plan)
+    doc["segments"][0]["passes"][0]["points"][0][0] = 1e300
+    (bad / "plan_huge.json").write_text(json.dumps(doc))
+    doc = json.loads(plan)
+    doc["segments"] = True
+    (bad / "plan_bool.json").write_text(json.dumps(doc))
+    for name, body in (("list", "[1, 2]"), ("string", '"views"'), ("view", '{"schema": "ndi-studio/captures@1", '
+                                                                       '"views": ["a"]}')):
+        (bad / f"captures_{name}").mkdir()
+        (bad / f"captures_{name}" / "captures.json").write_text(body)
+    (bad / "captures_binary").mkdir()
+    (bad / "captures_binary" / "captures.json").write_bytes(b"\xff\xfe\x00" * 40)
+
+
+# (case id, argv template, the --out the command would write, words one of which the message holds)
+# {d}: the world folder, {b}: its bad/ folder
+CASES = [
+    *[(f"plan-{c}", ["plan", "{b}/" + c, "--out", "{d}/plan_out", *FAST], "plan_out", ("truncated", "PLY", "empty",
+                                                                                    "header", "not a"))
+      for c in ("scan_cut02.ply", "scan_cut30.ply", "scan_cut60.ply", "scan_cut95.ply", "scan_count.ply",
+                "scan_magic.ply", "scan_empty.ply", "scan_text.ply")],
+    *[(f"mesh-{c}", ["mesh", "{b}/" + c, "--out", "{d}/mesh_out/mesh.ply", "--mesh-spacing", "2"], "mesh_out",
+       ("truncated", "PLY", "empty", "header", "not a"))
+      for c in ("scan_cut30.ply", "scan_count.ply", "scan_empty.ply")],
+    ("segment-mesh_cut", ["segment", "{b}/mesh_cut.ply", "--out", "{d}/segment_out"], "segment_out", ("truncated",)),
+    *[(f"plan-{c}", ["plan", "{d}/scan.ply", "--cell", "{b}/" + c, "--out", "{d}/plan_out", *FAST], "plan_out",
+       (c.split("_")[1].split(".")[0], "finite", "range", "must", "TOML", "UTF-8", "number", "not a"))
+      for c in ("cell_nan.toml", "cell_inf.toml", "cell_huge.toml", "cell_negative.toml", "cell_type.toml",
+                "cell_syntax.toml", "cell_binary.toml")],
+    *[(f"post-{c}", ["post", "{b}/" + c, "--out", "{d}/post_out"], "post_out",
+       ("JSON", "truncated", "id", "coordinate", "list", "segments", "integer", "mm"))
+      for c in ("plan_cut10.json", "plan_cut50.json", "plan_cut99.json", "plan_id.json", "plan_huge.json",
+                "plan_bool.json")],
+    ("post-cell_nan", ["post", "{d}/plan_out/plan.json", "--cell", "{b}/cell_nan.toml", "--out", "{d}/post_out"],
+     "post_out", ("nan", "finite")),
+    *[(f"calibrate-{c}", ["calibrate", "{b}/" + c, "--out", "{d}/hand_eye.json"], "hand_eye.json",
+       ("captures.json", "view", "JSON", "UTF-8"))
+      for c in ("captures_list", "captures_string", "captures_view", "captures_binary")],
+    ("evaluate-plan_cut50", ["evaluate", "{d}/mesh_out/mesh.ply", "{b}/plan_cut50.json"], None, ("JSON",)),
+    ("segment-units", ["segment", "{d}/mesh_out/mesh.ply", "--units", "m", "--out", "{d}/segment_out"],
+     "segment_out", ("units", "mm", "reach", "large")),
+    ("plan-units", ["plan", "{d}/scan.ply", "--units", "m", "--out", "{d}/plan_out", *FAST], "plan_out",
+     ("units",)),
+    ("plan-scan-width-nan", ["plan", "{d}/scan.ply", "--scan-width", "nan", "--out", "{d}/plan_out"], "plan_out",
+     ("scan-width", "finite", "number")),
+]
+
+
+@pytest.mark.parametrize("case, argv, out, words", CASES, ids=[c[0] for c in CASES])
+def test_a_broken_input_is_a_clear_error_and_changes_nothing(world, capsys, case, argv, out, words):
+    d = world
+    argv = [a.format(d=d, b=d / "bad") for a in argv]
+    target = d / out if out else None
+    before = _tree(target) if target is not None else None
+    capsys.readouterr()
+    assert main(argv) == 2, case
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "error:" in err, err
+    assert any(w.lower() in err.lower() for w in words), (case, err)
+    if target is not None:
+        assert _tree(target) == before, case
+        assert _temporaries(target.parent) == [], case
