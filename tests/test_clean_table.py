@@ -252,7 +252,8 @@ def test_gui_session_refuses_rapid_for_two_parts_unless_accepted(tmp_path):
         assert s.run(step).ok, s.log[-1].line()
     r = s.run("export", name="Two", picture=False)
     assert not r.ok and "no RAPID" in r.error and "second part" in r.error
-    assert (tmp_path / "gui" / "plan.json").exists() and not (tmp_path / "gui" / "rapid").exists()
+    failed = tmp_path / "gui.failed"   # the refused export is kept apart; nothing was there before
+    assert (failed / "plan.json").exists() and not (failed / "rapid").exists() and not (tmp_path / "gui").exists()
     s.options = dataclasses.replace(s.options, accept_remnant=True)
     r = s.run("export", name="Two", picture=False)
     assert r.ok, r.error

@@ -73,12 +73,11 @@ FIGURE_ROWS = (("coverage", "coverage", "pct"), ("edge_coverage", "edge coverage
 
 
 class _Refused(NdiError):
-    """The export's program was refused (``post_error`` says why); ``stage`` is the
-    staging folder the export was written to (kept as OUT.failed/)."""
+    """The export's program was refused (``post_error`` says why): the export is kept
+    as OUT.failed/, the previous one in OUT."""
 
     def __init__(self, stage: Path, reason: str):
         super().__init__(f"RAPID refused: {reason}")
-        self.stage = stage
 
 
 @dataclass
@@ -513,13 +512,20 @@ class Session:
 
         self.export_files, self.post_error = {}, None
         staged: dict[str, Any] = {}
+        refused: list[_Refused] = []
         try:
             with output_folder(out, "gui export") as stage:
-                wrote = self._write_export(stage, plan, src, name, rapid, picture, verifier, staged)
-        except _Refused as r:
+                try:
+                    wrote = self._write_export(stage, plan, src, name, rapid, picture, verifier, staged)
+                except _Refused as r:
+                    refused.append(r)
+                    raise
+        except NdiError:
+            if not refused:
+                raise
             fold = failed_folder(out)
-            self.export_files = {k: ([final_path(x, r.stage, fold) for x in v] if isinstance(v, list)
-                                     else final_path(v, r.stage, fold)) for k, v in staged.items()}
+            self.export_files = {k: ([final_path(x, stage, fold) for x in v] if isinstance(v, list)
+                                     else final_path(v, stage, fold)) for k, v in staged.items()}
             return f"plan.json written to {fold} (the previous export in {out} is kept); RAPID refused{fit_note}"
         self.export_files = {k: ([final_path(x, stage, out) for x in v] if isinstance(v, list)
                                  else final_path(v, stage, out)) for k, v in staged.items()}
