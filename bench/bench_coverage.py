@@ -40,13 +40,13 @@ sys.path.insert(0, str(ROOT))
 from ndi_studio.atomic import write_text  # noqa: E402
 from ndi_studio.config import default_cell  # noqa: E402
 from ndi_studio.coverage import SurfaceModel, judge  # noqa: E402
-from ndi_studio.pipeline.clean import CleanParams  # noqa: E402
-from ndi_studio.pipeline.importer import scan_from_arrays  # noqa: E402
-from ndi_studio.pipeline.meshing import MeshParams  # noqa: E402
-from ndi_studio.pipeline.plan_job import PlanOptions  # noqa: E402
-from ndi_studio.pipeline.methods import METHODS  # noqa: E402
-from ndi_studio.pipeline.refine import RefineParams, refine_plan  # noqa: E402
-from ndi_studio.pipeline.segmentation import SegmentParams, scan_to_segments  # noqa: E402
+from ndi_studio.scan.clean import CleanParams  # noqa: E402
+from ndi_studio.scan.importer import scan_from_arrays  # noqa: E402
+from ndi_studio.scan.meshing import MeshParams  # noqa: E402
+from ndi_studio.job.plan_job import PlanOptions  # noqa: E402
+from ndi_studio.job.planners import METHODS  # noqa: E402
+from ndi_studio.refine.chain import RefineParams, refine_plan  # noqa: E402
+from ndi_studio.segment.decomposition import SegmentParams, scan_to_segments  # noqa: E402
 from ndi_studio.samples.parts import PART_NAMES, make_part  # noqa: E402
 from ndi_studio.samples.scanner import ScanParams, simulate_scan  # noqa: E402
 from ndi_studio.types import ProbeSpec  # noqa: E402
@@ -123,13 +123,13 @@ def speed_case(n_points: int = 5000) -> dict:
     from scipy.spatial import Delaunay
 
     from ndi_studio.coverage import SurfaceModel as SM
-    from ndi_studio.pipeline.directions import scan_axes
-    from ndi_studio.pipeline.potential_field import FieldParams, apply_potential_field
-    from ndi_studio.pipeline.poses import SurfaceQuery
-    from ndi_studio.pipeline.raster import RasterParams, plan_raster
-    from ndi_studio.pipeline.redundancy import decomposition_order, mark_redundant
-    from ndi_studio.pipeline.refine import edge_passes
-    from ndi_studio.pipeline.scan_map import ScanMap
+    from ndi_studio.edgefit.directions import scan_axes
+    from ndi_studio.refine.potential_field import FieldParams, apply_potential_field
+    from ndi_studio.edgefit.poses import SurfaceQuery
+    from ndi_studio.baselines.raster import RasterParams, plan_raster
+    from ndi_studio.refine.redundancy import decomposition_order, mark_redundant
+    from ndi_studio.refine.chain import edge_passes
+    from ndi_studio.refine.scan_map import ScanMap
 
     size, h, radius = 300.0, 0.95, 400.0
     n = int(math.ceil(size / h)) + 1

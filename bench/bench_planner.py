@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 
 from ndi_studio.atomic import write_text  # noqa: E402
 from ndi_studio.coverage import judge  # noqa: E402
-from ndi_studio.pipeline.edgefit import EdgeFitParams, plan_segment  # noqa: E402
+from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment  # noqa: E402
 from ndi_studio.samples.parts import make_part  # noqa: E402
 from ndi_studio.types import Plan, ProbeSpec  # noqa: E402
 

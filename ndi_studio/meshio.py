@@ -26,7 +26,7 @@ def read_triangle_mesh(path: str | Path) -> o3d.geometry.TriangleMesh:
     if path.stat().st_size == 0:
         raise NdiError(f"{path} is empty", "give a mesh file with vertices and triangles")
     if path.suffix.lower() == ".ply":
-        from .pipeline.importer import _ply_header
+        from .scan.importer import _ply_header
 
         _ply_header(path)  # a truncated copy is refused, not read in part
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
@@ -46,7 +46,7 @@ def write_triangle_mesh(mesh: o3d.geometry.TriangleMesh, path: str | Path) -> Pa
 
     def check(tmp: Path) -> str | None:
         if tmp.suffix.lower() == ".ply":
-            from .pipeline.importer import _ply_header
+            from .scan.importer import _ply_header
 
             try:
                 counts = _ply_header(tmp)

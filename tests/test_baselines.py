@@ -12,10 +12,10 @@ from _refine_testkit import grid_mesh, trapezoid
 from ndi_studio.coverage import judge
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import quat_to_matrix
-from ndi_studio.pipeline.methods import METHODS, PARAMS, plan_with
-from ndi_studio.pipeline.propagate import PropagateParams, plan_propagate, remove_loops
-from ndi_studio.pipeline.raster import RasterParams, plan_raster
-from ndi_studio.pipeline.refine import RefineParams, refine_plan
+from ndi_studio.job.planners import METHODS, PARAMS, plan_with
+from ndi_studio.baselines.propagate import PropagateParams, plan_propagate, remove_loops
+from ndi_studio.baselines.raster import RasterParams, plan_raster
+from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.planio import dumps_plan, plan_from_dict, plan_to_dict
 from ndi_studio.types import ProbeSpec
 
@@ -88,7 +88,7 @@ def test_baselines_lose_edges_on_a_taper_and_the_guarantee_recovers_them():
 
 
 def test_remove_loops_cuts_a_swallowtail():
-    from ndi_studio.pipeline.propagate import _first_crossing
+    from ndi_studio.baselines.propagate import _first_crossing
 
     t = np.linspace(0, 1, 41)
     # right to x = 14, back up-left to (6, 3), then down-right across the first stretch at x = 11

@@ -15,7 +15,7 @@ from ndi_studio.calibration.charuco import BoardSpec, detect, homography_error, 
 from ndi_studio.calibration.hand_eye import (Camera, HandEyeParams, calibrate_folder, make_transform,
                                              solve_hand_eye, synthesize_captures)
 from ndi_studio.errors import NdiError
-from ndi_studio.pipeline.handeye_frame import read_hand_eye
+from ndi_studio.scan.handeye_frame import read_hand_eye
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "charuco"
 SPEC = BoardSpec(5, 7, 20.0, 10.0, "DICT_6X6_250")

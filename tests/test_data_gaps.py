@@ -13,9 +13,9 @@ from scipy.spatial import Delaunay
 
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
-from ndi_studio.pipeline.importer import scan_from_arrays
-from ndi_studio.pipeline.meshing import MeshParams, mesh_quality, repair_mesh
-from ndi_studio.pipeline.segmentation import (SegmentParams, _absorb_slivers, _segment_from, chain_params, decompose,
+from ndi_studio.scan.importer import scan_from_arrays
+from ndi_studio.scan.meshing import MeshParams, mesh_quality, repair_mesh
+from ndi_studio.segment.decomposition import (SegmentParams, _absorb_slivers, _segment_from, chain_params, decompose,
                                               scan_to_segments, SegmentReport)
 from ndi_studio.samples.parts import make_part
 from ndi_studio.samples.scanner import ScanParams, simulate_scan
@@ -158,7 +158,7 @@ def test_a_sliver_is_merged_into_the_neighbour_with_the_longest_seam():
     x, y = c[:, 0] - 300.0, c[:, 1] + 20.0
     # 40 x 60 | a 60 x 3 sliver (180 mm²) along the top of a 60 x 57 piece: seams 3 and 60 mm
     parts = [t[x < 40], t[(x >= 40) & (y >= 57)], t[(x >= 40) & (y < 57)]]
-    from ndi_studio.pipeline.meshing import compact
+    from ndi_studio.scan.meshing import compact
 
     segs = [_segment_from(*compact(v, p), 0, 0, params) for p in parts]
     rep = SegmentReport()

@@ -144,7 +144,7 @@ def test_any_structure_as_captures_json(tmp_path, doc):
 def test_cut_off_binary_ply_anywhere(tmp_path, n):
     import open3d as o3d
 
-    from ndi_studio.pipeline.importer import load_scan
+    from ndi_studio.scan.importer import load_scan
 
     pts = np.random.default_rng(n).uniform(0, 100, (2000, 3))
     f = tmp_path / "full.ply"

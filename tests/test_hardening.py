@@ -18,7 +18,7 @@ import pytest
 from ndi_studio.atomic import write_with
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
-from ndi_studio.pipeline.importer import load_scan
+from ndi_studio.scan.importer import load_scan
 from ndi_studio.transaction import _Lock, failed_folder, output_folder
 
 PLAN_FLAGS = ("--no-picture", "--mesh-spacing", "2")
@@ -202,7 +202,7 @@ def test_an_unverified_write_is_never_renamed_into_place(tmp_path):
                         b"property float y\nproperty float z\nend_header\n" + b"\0" * 40)
         return True
 
-    from ndi_studio.pipeline.importer import _ply_header
+    from ndi_studio.scan.importer import _ply_header
 
     def check(tmp):
         try:

@@ -9,10 +9,10 @@ import pytest
 
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
-from ndi_studio.pipeline.importer import load_scan, scan_from_arrays
-from ndi_studio.pipeline.meshing import (MeshParams, Topology, measure_spacing, mesh_points, mesh_quality,
+from ndi_studio.scan.importer import load_scan, scan_from_arrays
+from ndi_studio.scan.meshing import (MeshParams, Topology, measure_spacing, mesh_points, mesh_quality,
                                          orient_up, repair_mesh, triangle_areas)
-from ndi_studio.pipeline.segmentation import scan_to_mesh
+from ndi_studio.segment.decomposition import scan_to_mesh
 from ndi_studio.samples.parts import PART_NAMES, make_part
 from ndi_studio.samples.scanner import ScanParams, simulate_scan
 
@@ -172,7 +172,7 @@ def test_cli_mesh_writes_the_part_mesh(tmp_path, capsys, monkeypatch):
 
 @pytest.mark.parametrize("name", PART_NAMES)
 def test_scanned_meshes_segment_as_the_true_parts(meshed, name):
-    from ndi_studio.pipeline.segmentation import decompose
+    from ndi_studio.segment.decomposition import decompose
 
     part, _, res = meshed[name]
     segs, rep = decompose(res.mesh)

@@ -1,4 +1,4 @@
-"""Scan direction (pipeline/scan_direction.py): PCA v1, or v2 where it needs a quarter
+"""Scan direction (edgefit/scan_direction.py): PCA v1, or v2 where it needs a quarter
 fewer passes or more."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ import pytest
 from test_planner_meshes import panel, rectangle
 
 from ndi_studio.errors import NdiError
-from ndi_studio.pipeline.directions import scan_axes, turned
-from ndi_studio.pipeline.edgefit import EdgeFitParams, plan_segment
-from ndi_studio.pipeline.scan_direction import choose_direction
+from ndi_studio.edgefit.directions import scan_axes, turned
+from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment
+from ndi_studio.edgefit.scan_direction import choose_direction
 from ndi_studio.types import ProbeSpec
 
 

@@ -11,9 +11,9 @@ from test_planner_meshes import cylinder_height, ellipse, panel, rectangle
 from ndi_studio.coverage import SurfaceModel, column_holds
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import quat_to_matrix
-from ndi_studio.pipeline.edgefit import EdgeFitParams, plan_segment, plan_segments
-from ndi_studio.pipeline.ordering import boustrophedon, order_segments, reverse_pass
-from ndi_studio.pipeline.poses import SurfaceQuery, pose_frames, travel_directions
+from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment, plan_segments
+from ndi_studio.edgefit.ordering import boustrophedon, order_segments, reverse_pass
+from ndi_studio.edgefit.poses import SurfaceQuery, pose_frames, travel_directions
 from ndi_studio.planio import dumps_plan
 from ndi_studio.types import Pass, ProbeSpec
 
@@ -322,7 +322,7 @@ def test_edges_mode_keeps_each_half_parallel_to_its_own_edge_pass():
 
 
 def test_auto_spacing_mode_follows_converging_edges_only():
-    from ndi_studio.pipeline.passes import resolve_spacing_mode
+    from ndi_studio.edgefit.passes import resolve_spacing_mode
 
     assert resolve_spacing_mode("auto", np.full(50, 150.0), 32.0) == "middle"
     assert resolve_spacing_mode("auto", np.linspace(160.0, 40.0, 50), 32.0) == "edges"

@@ -22,11 +22,11 @@ from test_planner_meshes import panel, rounded_rectangle
 
 from ndi_studio.coverage import judge
 from ndi_studio.geometry import quat_to_matrix
-from ndi_studio.pipeline import bezier as bz
-from ndi_studio.pipeline.edgefit import EdgeFitParams, plan_segment
-from ndi_studio.pipeline.ordering import boustrophedon
-from ndi_studio.pipeline.passes import PassCurve, PassParams, _surface_samples, turn_rates
-from ndi_studio.pipeline.poses import SurfaceQuery
+from ndi_studio.edgefit import bezier as bz
+from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment
+from ndi_studio.edgefit.ordering import boustrophedon
+from ndi_studio.edgefit.passes import PassCurve, PassParams, _surface_samples, turn_rates
+from ndi_studio.edgefit.poses import SurfaceQuery
 from ndi_studio.samples.parts import PART_NAMES
 from ndi_studio.types import Pass, Plan, ProbeSpec
 

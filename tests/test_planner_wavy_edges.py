@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from ndi_studio.pipeline import bezier as bz
-from ndi_studio.pipeline.edgefit import EdgeFitParams
-from ndi_studio.pipeline.plan_job import planners
+from ndi_studio.edgefit import bezier as bz
+from ndi_studio.edgefit.planner import EdgeFitParams
+from ndi_studio.job.plan_job import planners
 from ndi_studio.samples import parts as P
 from ndi_studio.types import ProbeSpec
 

@@ -10,10 +10,10 @@ import pytest
 
 from _refine_testkit import grid_mesh, line_pass
 from ndi_studio.coverage import SurfaceModel, judge
-from ndi_studio.pipeline.potential_field import FieldParams, apply_potential_field, correction_vectors
-from ndi_studio.pipeline.poses import SurfaceQuery
-from ndi_studio.pipeline.refine import RefineParams, refine_plan
-from ndi_studio.pipeline.scan_map import ScanMap
+from ndi_studio.refine.potential_field import FieldParams, apply_potential_field, correction_vectors
+from ndi_studio.edgefit.poses import SurfaceQuery
+from ndi_studio.refine.chain import RefineParams, refine_plan
+from ndi_studio.refine.scan_map import ScanMap
 from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
 
 PROBE = ProbeSpec()

@@ -9,11 +9,11 @@ import pytest
 
 from _refine_testkit import grid_mesh, line_pass, trapezoid
 from ndi_studio.coverage import SurfaceModel, judge
-from ndi_studio.pipeline.coverage_fill import join_passes
-from ndi_studio.pipeline.pass_atlas import PassAtlas
-from ndi_studio.pipeline.poses import SurfaceQuery
-from ndi_studio.pipeline.raster import plan_raster
-from ndi_studio.pipeline.refine import RefineParams, refine_plan
+from ndi_studio.refine.fill import join_passes
+from ndi_studio.refine.pass_atlas import PassAtlas
+from ndi_studio.edgefit.poses import SurfaceQuery
+from ndi_studio.baselines.raster import plan_raster
+from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.planio import dumps_plan, plan_from_dict, plan_to_dict
 from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
 
@@ -122,8 +122,8 @@ def test_joining_supplementary_passes_keeps_what_they_inspect():
 
 def test_bad_parameters_and_missing_meshes_are_user_errors(gap):
     from ndi_studio.errors import NdiError
-    from ndi_studio.pipeline.coverage_fill import FillParams
-    from ndi_studio.pipeline.potential_field import FieldParams
+    from ndi_studio.refine.fill import FillParams
+    from ndi_studio.refine.potential_field import FieldParams
 
     mesh, plan, _, _ = gap
     with pytest.raises(NdiError, match="no mesh for segment"):
@@ -143,7 +143,7 @@ def test_pieces_are_not_joined_into_a_pass_that_winds_round():
     pose x (and the robot's axis 6) through a full turn: the join stops before that."""
     from _refine_testkit import polyline_pass
 
-    from ndi_studio.pipeline.coverage_fill import heading_span_deg
+    from ndi_studio.refine.fill import heading_span_deg
 
     mesh = grid_mesh(-80.0, 80.0, -80.0, 80.0, h=2.0)
     model = SurfaceModel.from_mesh(mesh)
@@ -164,7 +164,7 @@ def test_pieces_are_not_joined_into_a_pass_that_winds_round():
 def test_edge_weight_takes_edge_slivers_at_a_lower_yield():
     mesh = trapezoid(length=120.0, wide=100.0, narrow=45.0, h=1.5)
     plan = plan_raster([mesh], PROBE)
-    from ndi_studio.pipeline.coverage_fill import FillParams
+    from ndi_studio.refine.fill import FillParams
 
     got = {}
     for w in (0.0, 20.0):
@@ -175,7 +175,7 @@ def test_edge_weight_takes_edge_slivers_at_a_lower_yield():
 
 
 def test_split_pass_ends_in_the_refinement_keep_coverage_and_only_shorten(gap):
-    from ndi_studio.pipeline.redundancy import RedundancyParams
+    from ndi_studio.refine.redundancy import RedundancyParams
 
     mesh, plan, full, _ = gap
     split, _ = refine_plan(plan, [mesh], PROBE, RefineParams(redundancy_params=RedundancyParams(prune_parts=4)))

@@ -7,12 +7,12 @@ import numpy as np
 
 from _refine_testkit import line_pass, polyline_pass, trapezoid
 from ndi_studio.coverage import SurfaceModel, judge
-from ndi_studio.pipeline.pass_atlas import PassAtlas
-from ndi_studio.pipeline.poses import SurfaceQuery
-from ndi_studio.pipeline.redundancy import (binary_order, decomposition_order, drop_isolated, mark_redundant,
+from ndi_studio.refine.pass_atlas import PassAtlas
+from ndi_studio.edgefit.poses import SurfaceQuery
+from ndi_studio.refine.redundancy import (binary_order, decomposition_order, drop_isolated, mark_redundant,
                                             restore_lost)
-from ndi_studio.pipeline.refine import RefineParams, refine_plan
-from ndi_studio.pipeline.scan_map import ScanMap
+from ndi_studio.refine.chain import RefineParams, refine_plan
+from ndi_studio.refine.scan_map import ScanMap
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
 
 PROBE = ProbeSpec()
@@ -91,7 +91,7 @@ def test_converging_passes_skip_where_they_overlap_and_coverage_stays():
 
 
 def test_prune_after_fill_skips_only_what_another_pass_inspects():
-    from ndi_studio.pipeline.redundancy import prune_overlap
+    from ndi_studio.refine.redundancy import prune_overlap
 
     mesh = trapezoid()
     model = SurfaceModel.from_mesh(mesh)
@@ -115,7 +115,7 @@ def test_prune_after_fill_skips_only_what_another_pass_inspects():
 
 
 def test_split_pass_ends_give_way_by_part_of_a_move_and_never_toggle():
-    from ndi_studio.pipeline.redundancy import densify_ends, drop_inserted_skips, prune_overlap
+    from ndi_studio.refine.redundancy import densify_ends, drop_inserted_skips, prune_overlap
 
     model = SurfaceModel.from_mesh(trapezoid())
     long_, cross = line_pass(20.0, 120.0, 0.0), line_pass(15.0, 21.0, 0.0)

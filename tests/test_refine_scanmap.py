@@ -8,9 +8,9 @@ import pytest
 
 from _refine_testkit import grid_mesh, line_pass
 from ndi_studio.coverage import SurfaceModel, judge_pass
-from ndi_studio.pipeline.pass_atlas import PassAtlas, pass_counts
-from ndi_studio.pipeline.poses import SurfaceQuery
-from ndi_studio.pipeline.scan_map import BLUE, GREEN, RED, ScanMap
+from ndi_studio.refine.pass_atlas import PassAtlas, pass_counts
+from ndi_studio.edgefit.poses import SurfaceQuery
+from ndi_studio.refine.scan_map import BLUE, GREEN, RED, ScanMap
 from ndi_studio.types import Pass, ProbeSpec
 
 PROBE = ProbeSpec()

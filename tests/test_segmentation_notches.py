@@ -1,4 +1,4 @@
-"""Notch cuts (pipeline/reflex_cuts.py): parts split at the reflex corners of their
+"""Notch cuts (segment/notch_cuts.py): parts split at the reflex corners of their
 outline before the Morse sweep, on constructed shapes with hand-worked answers and on
 a simulated scan."""
 
@@ -11,10 +11,10 @@ import pytest
 
 from ndi_studio.config import default_cell
 from ndi_studio.coverage import SurfaceModel, judge
-from ndi_studio.pipeline.edgefit import EdgeFitParams, plan_segments
-from ndi_studio.pipeline.importer import scan_from_arrays
-from ndi_studio.pipeline.reflex_cuts import NotchParams, reflex_corners
-from ndi_studio.pipeline.segmentation import SegmentParams, decompose, scan_to_segments, segment_mesh
+from ndi_studio.edgefit.planner import EdgeFitParams, plan_segments
+from ndi_studio.scan.importer import scan_from_arrays
+from ndi_studio.segment.notch_cuts import NotchParams, reflex_corners
+from ndi_studio.segment.decomposition import SegmentParams, decompose, scan_to_segments, segment_mesh
 from ndi_studio.samples import parts as P
 from ndi_studio.samples.scanner import ScanParams, simulate_scan
 from test_segmentation import _area, _grid_mesh

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..atomic import write_text
 from ..calibration.hand_eye import METHODS, HandEyeParams, calibrate_folder, load_captures
-from ..pipeline.handeye_frame import DEFAULT_PATH, hand_eye_to_dict
+from ..scan.handeye_frame import DEFAULT_PATH, hand_eye_to_dict
 
 NAME = "calibrate"
 HELP = "hand-eye calibration (OpenCV calibrateHandEye) from a folder of ChArUco captures"

@@ -7,7 +7,7 @@ there is none), cleans it (ROI, outliers, table plane, steep veils, fixture and 
 clusters), thins a denser cloud to ``--mesh-spacing`` (0.5 mm), meshes a point cloud by
 ball pivoting (a mesh input is repaired instead), fills the data gaps under w/2 across
 (listed as ``filled_gaps``) and writes MESH atomically: the same chain, with the same
-parameters (:func:`~ndi_studio.pipeline.segmentation.chain_params`), as ``ndi-studio
+parameters (:func:`~ndi_studio.segment.decomposition.chain_params`), as ``ndi-studio
 plan``, so ``ndi-studio segment`` on MESH gives the plan's segments. It prints what was assumed, removed and kept; ``--report``
 writes the same as JSON.
 
@@ -25,9 +25,9 @@ import warnings
 from ..atomic import write_text
 from ..config import load_cell
 from ..meshio import write_triangle_mesh
-from ..pipeline.clean import parse_roi
-from ..pipeline.importer import CalibrationWarning
-from ..pipeline.segmentation import MESH_SPACING, chain_params, scan_to_mesh
+from ..scan.clean import parse_roi
+from ..scan.importer import CalibrationWarning
+from ..segment.decomposition import MESH_SPACING, chain_params, scan_to_mesh
 from .plan import parse_mesh_spacing
 from .numbers import number
 

@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     scan = simulate_scan(part, params)
     pcd = scan.to_point_cloud()
     def check(tmp):
-        from ..pipeline.importer import _ply_header
+        from ..scan.importer import _ply_header
 
         try:
             n = _ply_header(tmp).get("vertex")

@@ -24,9 +24,9 @@ import numpy as np
 
 from ..config import load_cell
 from ..errors import NdiError
-from ..pipeline.importer import MESH_EXTENSIONS, load_scan
-from ..pipeline.segment_files import write_segments
-from ..pipeline.segmentation import chain_params, decompose
+from ..scan.importer import MESH_EXTENSIONS, load_scan
+from ..segment.files import write_segments
+from ..segment.decomposition import chain_params, decompose
 from ..transaction import output_folder
 from .numbers import number
 

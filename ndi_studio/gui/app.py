@@ -39,7 +39,7 @@ import open3d.visualization.rendering as rendering
 
 from ..atomic import atomic_path
 from ..errors import NdiError
-from ..pipeline.plan_job import planners
+from ..job.plan_job import planners
 from ..scanmap_render import BLUE, GREEN, ORANGE, RED
 from .session import REFINE_UNAVAILABLE, STEPS, Session, StepResult, refine_available
 

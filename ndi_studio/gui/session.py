@@ -4,12 +4,12 @@ A :class:`Session` holds what the technician has done so far — calibration, sc
 part mesh, segments, plan (as planned and as refined), the coverage judge's result
 and the export — and runs each step by calling the same pipeline functions the CLI
 calls (``ndi-studio calibrate`` / ``plan``): :func:`~ndi_studio.calibration.hand_eye.calibrate_folder`,
-:func:`~ndi_studio.pipeline.importer.load_scan`,
-:func:`~ndi_studio.pipeline.segmentation.scan_to_mesh` and
-:func:`~ndi_studio.pipeline.segmentation.decompose`,
-:func:`~ndi_studio.pipeline.plan_job.planners` (or
-:func:`~ndi_studio.pipeline.edgefit.plan_segments` when the operator picked corners),
-:func:`~ndi_studio.pipeline.refine.refine_plan`, :func:`~ndi_studio.coverage.judge`,
+:func:`~ndi_studio.scan.importer.load_scan`,
+:func:`~ndi_studio.segment.decomposition.scan_to_mesh` and
+:func:`~ndi_studio.segment.decomposition.decompose`,
+:func:`~ndi_studio.job.plan_job.planners` (or
+:func:`~ndi_studio.edgefit.planner.plan_segments` when the operator picked corners),
+:func:`~ndi_studio.refine.chain.refine_plan`, :func:`~ndi_studio.coverage.judge`,
 :func:`~ndi_studio.planio.write_plan` and :func:`~ndi_studio.postproc.post.post_process`.
 Nothing here re-implements an algorithm; this module only sequences the steps, keeps
 their results, and turns them into plain Open3D geometry for the 3-D view
@@ -46,7 +46,7 @@ from .. import __version__
 from ..atomic import write_text
 from ..config import CellConfig, load_cell
 from ..errors import NdiError
-from ..pipeline.plan_job import PlanOptions, effective_cell, planners
+from ..job.plan_job import PlanOptions, effective_cell, planners
 from ..types import Plan, ProbeSpec
 
 log = logging.getLogger(__name__)
@@ -297,7 +297,7 @@ class Session:
         """Hand-eye calibration from a ChArUco capture folder, written like
         ``ndi-studio calibrate`` does; an eye-to-hand result is used for the next scans."""
         from ..calibration.hand_eye import HandEyeParams, calibrate_folder, load_captures
-        from ..pipeline.handeye_frame import DEFAULT_PATH, hand_eye_to_dict
+        from ..scan.handeye_frame import DEFAULT_PATH, hand_eye_to_dict
 
         doc, _, _ = load_captures(captures)
         params = HandEyeParams(mode=mode or doc.get("mode", "eye_to_hand"), method=method, min_corners=int(min_corners))
@@ -325,7 +325,7 @@ class Session:
         ``units``: "mm" | "m" | "" (guess) | None (keep the option); ``hand_eye``: a
         hand_eye.json path | a 4 x 4 T_base_camera (mm) | "" (calibration/hand_eye.json
         if present, else identity) | None (keep)."""
-        from ..pipeline.importer import load_scan
+        from ..scan.importer import load_scan
 
         if units is not None:
             if units not in ("", "mm", "m"):
@@ -350,9 +350,9 @@ class Session:
     def _step_mesh(self, roi: Any = None) -> str:
         """Clean (ROI, outliers, table) and mesh the scan (ball pivoting). ``roi``:
         "xmin,ymin,zmin,xmax,ymax,zmax" mm or a 6-sequence | "" (the cell's) | None (keep)."""
-        from ..pipeline.clean import CleanParams, parse_roi
-        from ..pipeline.meshing import MeshParams
-        from ..pipeline.segmentation import scan_to_mesh
+        from ..scan.clean import CleanParams, parse_roi
+        from ..scan.meshing import MeshParams
+        from ..segment.decomposition import scan_to_mesh
 
         if roi is not None:
             self.options = dataclasses.replace(self.options, roi=parse_roi(roi) if len(roi) else None)
@@ -374,7 +374,7 @@ class Session:
 
     def _step_segment(self, min_cell_area: float | None = None) -> str:
         """Morse-style decomposition of the part mesh; failed segments keep their reason."""
-        from ..pipeline.segmentation import SegmentParams, decompose
+        from ..segment.decomposition import SegmentParams, decompose
 
         if self.pipeline is None:
             raise NdiError("mesh the scan first (Mesh step)")
@@ -394,7 +394,7 @@ class Session:
 
     def _step_plan(self, segment_id: int | None = None) -> str:
         """Plan every ok segment (``segment_id`` None) or re-plan one; then judge."""
-        from ..pipeline.edgefit import EdgeFitParams, plan_segments
+        from ..edgefit.planner import EdgeFitParams, plan_segments
 
         ok = self.ok_segments()
         if not self.segments:
@@ -464,7 +464,7 @@ class Session:
         An unsafe plan keeps plan.json; the post-processor's message is returned as the
         step's error (see :meth:`run`)."""
         from ..meshio import write_triangle_mesh
-        from ..pipeline.segment_files import write_segments
+        from ..segment.files import write_segments
         from ..planio import write_plan
 
         if self.plan is None:
@@ -536,7 +536,7 @@ class Session:
         """Write the export into the staging folder ``out``; raise :class:`_Refused`
         when the program is refused (``self.post_error`` says why)."""
         from ..meshio import write_triangle_mesh
-        from ..pipeline.segment_files import write_segments
+        from ..segment.files import write_segments
         from ..planio import write_plan
 
         files["mesh"] = str(write_triangle_mesh(self.pipeline.mesh, out / "mesh.ply"))
@@ -730,10 +730,10 @@ class Session:
 
 
 def _refine_api() -> tuple[Callable, type]:
-    """(refine_plan, RefineParams) of ndi_studio.pipeline.refine, or NdiError saying
+    """(refine_plan, RefineParams) of ndi_studio.refine.chain, or NdiError saying
     refinement is not available (module not there yet)."""
     try:
-        from ..pipeline.refine import RefineParams, refine_plan
+        from ..refine.chain import RefineParams, refine_plan
     except ModuleNotFoundError as e:
         raise NdiError(f"{REFINE_UNAVAILABLE}: this build has no {e.name} module",
                        "export the plan as planned, or update NDI Studio") from None

@@ -38,7 +38,7 @@ from scipy.spatial import cKDTree
 from ..errors import NdiError
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix
 from ..types import Pass
-from .poses import SurfaceQuery, travel_directions
+from ..edgefit.poses import SurfaceQuery, travel_directions
 from .scan_map import ScanMap, _flatten
 
 

@@ -14,9 +14,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 from ..errors import NdiError
 from ..types import Plan, ProbeSpec
-from .edgefit import EdgeFitParams, plan_segments
-from .propagate import PropagateParams, plan_propagate
-from .raster import RasterParams, plan_raster
+from ..edgefit.planner import EdgeFitParams, plan_segments
+from ..baselines.propagate import PropagateParams, plan_propagate
+from ..baselines.raster import RasterParams, plan_raster
 
 
 def plan_edgefit(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None) -> Plan:

@@ -50,12 +50,12 @@ import numpy as np
 from ..coverage import ModelConstants, SurfaceModel
 from ..errors import NdiError
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
-from .coverage_fill import FillContext, FillParams, fill_segment, join_passes, order_supplementary, red_patches
-from .directions import scan_axes
-from .edgefit import _mesh_arrays, union_arrays
+from .fill import FillContext, FillParams, fill_segment, join_passes, order_supplementary, red_patches
+from ..edgefit.directions import scan_axes
+from ..edgefit.planner import _mesh_arrays, union_arrays
 from .pass_atlas import PassAtlas, figures
 from .potential_field import FieldParams, apply_potential_field, verify_with_judge
-from .poses import SurfaceQuery
+from ..edgefit.poses import SurfaceQuery
 from .redundancy import (RedundancyParams, decomposition_order, densify_ends, drop_inserted_skips, drop_isolated,
                          mark_redundant, prune_overlap, restore_lost)
 from .scan_map import ScanMap

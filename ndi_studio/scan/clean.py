@@ -2,7 +2,7 @@
 
 Paper, Sec. III-A: the scan is "an as-manufactured, as-fixtured point cloud"; before
 meshing and planning the part must be separated from what it sits on. Input: a
-:class:`~ndi_studio.pipeline.importer.Scan` (mm, robot base frame). Steps, each
+:class:`~ndi_studio.scan.importer.Scan` (mm, robot base frame). Steps, each
 reported in :class:`CleanReport`:
 
 1. **Region of interest** — keep what lies inside an axis-aligned box of the base

@@ -65,8 +65,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..errors import NdiError
-from .meshing import MeshParams, Topology, compact, repair_mesh, triangle_areas
-from .reflex_cuts import NotchParams, notch_cuts, piece_frame
+from ..scan.meshing import MeshParams, Topology, compact, repair_mesh, triangle_areas
+from .notch_cuts import NotchParams, notch_cuts, piece_frame
 
 log = logging.getLogger(__name__)
 
@@ -993,7 +993,7 @@ def chain_params(probe_width: float = 32.0, probe_breadth: float = 10.0, *, mesh
     ``mesh_spacing`` (None keeps every point), data gaps under ``probe_width / 2``
     filled, cells and slivers sized from the probe's width and breadth (mm).
     """
-    from .clean import CleanParams
+    from ..scan.clean import CleanParams
 
     clean = CleanParams(target_spacing=mesh_spacing, remove_table=remove_table, max_slope_deg=max_slope_deg,
                         report_cluster_mm2=float(probe_width) * float(probe_breadth))
@@ -1005,14 +1005,14 @@ def chain_params(probe_width: float = 32.0, probe_breadth: float = 10.0, *, mesh
 
 def scan_to_mesh(source, *, units: str | None = None, hand_eye: Any = None, roi=None,
                  clean=None, mesh=None) -> PipelineResult:
-    """Import (path or :class:`~ndi_studio.pipeline.importer.Scan`), clean, mesh.
+    """Import (path or :class:`~ndi_studio.scan.importer.Scan`), clean, mesh.
 
     A point cloud is meshed by ball pivoting; a mesh input is cleaned and repaired.
     Returns a :class:`PipelineResult` without segments.
     """
-    from .clean import CleanParams, clean_scan
-    from .importer import Scan, load_scan
-    from .meshing import MeshParams, MeshReport, mesh_points, mesh_quality
+    from ..scan.clean import CleanParams, clean_scan
+    from ..scan.importer import Scan, load_scan
+    from ..scan.meshing import MeshParams, MeshReport, mesh_points, mesh_quality
 
     clean = clean if clean is not None else CleanParams()
     mesh = mesh if mesh is not None else MeshParams()
@@ -1041,7 +1041,7 @@ def scan_to_segments(source, *, units: str | None = None, hand_eye: Any = None, 
     """Import, clean, mesh and segment a scan: the convenience the ``plan`` step calls.
 
     ``source``: a scan file (PLY / PCD / XYZ / PTS cloud, PLY / STL / OBJ mesh) or a
-    :class:`~ndi_studio.pipeline.importer.Scan`. Raises NdiError on bad input.
+    :class:`~ndi_studio.scan.importer.Scan`. Raises NdiError on bad input.
     """
     res = scan_to_mesh(source, units=units, hand_eye=hand_eye, roi=roi, clean=clean, mesh=mesh)
     t = time.perf_counter()

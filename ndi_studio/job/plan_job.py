@@ -36,9 +36,9 @@ from ..errors import NdiError
 from ..meshio import write_triangle_mesh
 from ..planio import write_plan
 from ..types import Plan, ProbeSpec
-from .importer import CalibrationWarning
-from .segment_files import write_segments
-from .segmentation import FALLBACK_PLANNER, MESH_SPACING, chain_params, scan_to_segments
+from ..scan.importer import CalibrationWarning
+from ..segment.files import write_segments
+from ..segment.decomposition import FALLBACK_PLANNER, MESH_SPACING, chain_params, scan_to_segments
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +108,7 @@ class PlanJobResult:
 def planners() -> dict[str, Any]:
     """Planner name → function(meshes, probe, spacing, **params) -> Plan (see
     :mod:`.methods`; params: fields of the method's parameter dataclass)."""
-    from .methods import METHODS, plan_with
+    from .planners import METHODS, plan_with
 
     return {name: (lambda meshes, probe, spacing, _n=name, **kw: plan_with(_n, meshes, probe, spacing, **kw))
             for name in METHODS}
@@ -182,7 +182,7 @@ def _add_parts_to_report(job: PlanJobResult) -> None:
 def _run_one(source: str | Path, out_dir: str | Path, cell: CellConfig, options: PlanOptions) -> PlanJobResult:
     """One part of the scan through the whole job (see :func:`run_plan`)."""
     from ..coverage import judge
-    from .refine import measured_surface
+    from ..refine.chain import measured_surface
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -433,7 +433,7 @@ def _program_name(source: str | Path) -> str:
 def _modify(plan, meshes, ok, probe, options, sec, unmeasured=None):
     """The tool-path modifiers: potential field, redundancy, coverage fill (each switchable);
     the judge does not stand on the ``unmeasured`` triangles (filled data gaps)."""
-    from .refine import RefineParams, refine_plan
+    from ..refine.chain import RefineParams, refine_plan
 
     t = time.perf_counter()
     params = RefineParams(refine=options.refine, redundancy=options.redundancy, fill=options.fill)

@@ -26,12 +26,12 @@ import numpy as np
 
 from ..geometry import matrix_to_quat, true_runs
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
-from .boundary import clean_topology
-from .directions import scan_axes
-from .edgefit import _mesh_arrays
-from .ordering import boustrophedon, plan_each
-from .pass_count import pass_count
-from .poses import SurfaceQuery, pose_frames
+from ..edgefit.boundary import clean_topology
+from ..edgefit.directions import scan_axes
+from ..edgefit.planner import _mesh_arrays
+from ..edgefit.ordering import boustrophedon, plan_each
+from ..edgefit.pass_count import pass_count
+from ..edgefit.poses import SurfaceQuery, pose_frames
 
 
 @dataclass(frozen=True)

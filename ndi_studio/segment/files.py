@@ -16,7 +16,7 @@ from pathlib import Path
 from ..atomic import write_text
 from ..errors import NdiError
 from ..meshio import write_triangle_mesh
-from .segmentation import SegmentParams
+from .decomposition import SegmentParams
 
 SCHEMA = "ndi-studio/segments@1"
 _SEGMENT_FILE = re.compile(r"^segment_\d{2,}\.ply$")

@@ -62,9 +62,9 @@ from ..coverage import ModelConstants, SurfaceModel, column_holds, point_segment
 from ..errors import NdiError
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix, true_runs, unique_rows
 from ..types import Pass, ProbeSpec
-from .ordering import reverse_pass
+from ..edgefit.ordering import reverse_pass
 from .pass_atlas import PassAtlas
-from .poses import SurfaceQuery, travel_directions
+from ..edgefit.poses import SurfaceQuery, travel_directions
 from .scan_map import footprint_members, half_lengths
 
 

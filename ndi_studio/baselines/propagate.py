@@ -33,12 +33,12 @@ from scipy.spatial import cKDTree
 from ..errors import NdiError
 from ..geometry import normalize, resample
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
-from .boundary import clean_topology, outer_loop
-from .directions import scan_axes
-from .edgefit import EdgeFitParams, _find_corners, _mesh_arrays
-from .ordering import boustrophedon, plan_each
-from .passes import shift_over_surface
-from .poses import SurfaceQuery, travel_directions
+from ..edgefit.boundary import clean_topology, outer_loop
+from ..edgefit.directions import scan_axes
+from ..edgefit.planner import EdgeFitParams, _find_corners, _mesh_arrays
+from ..edgefit.ordering import boustrophedon, plan_each
+from ..edgefit.passes import shift_over_surface
+from ..edgefit.poses import SurfaceQuery, travel_directions
 from .raster import pieces_from_samples
 
 

@@ -1,0 +1,1 @@
+"""The baseline planners the paper compares against: raster and edge propagation."""

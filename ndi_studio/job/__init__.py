@@ -1,0 +1,1 @@
+"""The one composition of the stages: the plan job and the planner registry."""
