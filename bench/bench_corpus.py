@@ -39,7 +39,8 @@ from ndi_studio.atomic import write_text  # noqa: E402
 from ndi_studio.config import default_cell  # noqa: E402
 from ndi_studio.coverage import SurfaceModel, judge  # noqa: E402
 from ndi_studio.errors import NdiError  # noqa: E402
-from ndi_studio.job.plan_job import PlanOptions, run_plan  # noqa: E402
+from ndi_studio.job.options import PlanOptions  # noqa: E402
+from ndi_studio.job.run import run_plan  # noqa: E402
 from ndi_studio.planio import read_plan  # noqa: E402
 from ndi_studio.samples.parts import PART_NAMES, make_part  # noqa: E402
 from ndi_studio.samples.random_parts import random_part  # noqa: E402

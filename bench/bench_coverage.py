@@ -43,10 +43,11 @@ from ndi_studio.coverage import SurfaceModel, judge  # noqa: E402
 from ndi_studio.scan.clean import CleanParams  # noqa: E402
 from ndi_studio.scan.importer import scan_from_arrays  # noqa: E402
 from ndi_studio.scan.meshing import MeshParams  # noqa: E402
-from ndi_studio.job.plan_job import PlanOptions  # noqa: E402
+from ndi_studio.job.options import PlanOptions  # noqa: E402
 from ndi_studio.job.planners import METHODS  # noqa: E402
 from ndi_studio.refine.chain import RefineParams, refine_plan  # noqa: E402
-from ndi_studio.segment.decomposition import SegmentParams, scan_to_segments  # noqa: E402
+from ndi_studio.job.chain import scan_to_segments  # noqa: E402
+from ndi_studio.segment.decomposition import SegmentParams  # noqa: E402
 from ndi_studio.samples.parts import PART_NAMES, make_part  # noqa: E402
 from ndi_studio.samples.scanner import ScanParams, simulate_scan  # noqa: E402
 from ndi_studio.types import ProbeSpec  # noqa: E402

@@ -34,7 +34,7 @@ N_POINTS = 200_000
 def child(path: str) -> int:
     import numpy as np
 
-    from ndi_studio.segment.decomposition import scan_to_segments
+    from ndi_studio.job.chain import scan_to_segments
 
     t = time.perf_counter()
     res = scan_to_segments(path, units="mm", hand_eye=np.eye(4))

@@ -9,7 +9,7 @@ Per sample part: ``sample`` (seed 0), then ``plan`` with the default options and
 ``--no-picture``; for the plate also the standalone ``mesh``, ``segment`` and
 ``post``. Hashed: plan.json, trajectory.csv, rapid/*.mod, segments/segments.json,
 post_report.json, every mesh written, and report.json without its ``seconds`` (the
-run's timings). Exit 1 when ``--compare`` finds a difference.
+run's timings, at any depth). Exit 1 when ``--compare`` finds a difference.
 """
 
 from __future__ import annotations
@@ -29,12 +29,19 @@ def _cli(*args) -> int:
     return subprocess.run([sys.executable, "-m", "ndi_studio", *map(str, args)], capture_output=True, text=True).returncode
 
 
+def _timeless(x):
+    """``x`` without its ``seconds`` keys (the run's timings), at any depth."""
+    if isinstance(x, dict):
+        return {k: _timeless(v) for k, v in x.items() if k != "seconds"}
+    if isinstance(x, list):
+        return [_timeless(v) for v in x]
+    return x
+
+
 def _digest(path: Path) -> str:
     data = path.read_bytes()
     if path.name == "report.json":
-        doc = json.loads(data)
-        doc.pop("seconds", None)
-        data = json.dumps(doc, sort_keys=True).encode()
+        data = json.dumps(_timeless(json.loads(data)), sort_keys=True).encode()
     return hashlib.sha256(data).hexdigest()
 
 

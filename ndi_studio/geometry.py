@@ -177,3 +177,20 @@ def resample(points: np.ndarray, step: float) -> np.ndarray:
     n = max(2, int(math.ceil(s[-1] / step)) + 1)
     t = np.linspace(0.0, s[-1], n)
     return np.stack([np.interp(t, s, points[:, k]) for k in range(3)], axis=1)
+
+
+def jsonable(x):
+    """``x`` with numpy scalars and arrays made plain Python (for json.dumps)."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x)
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    return x

@@ -15,8 +15,8 @@ from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
 from ndi_studio.scan.importer import scan_from_arrays
 from ndi_studio.scan.meshing import MeshParams, mesh_quality, repair_mesh
-from ndi_studio.segment.decomposition import (SegmentParams, _absorb_slivers, _segment_from, chain_params, decompose,
-                                              scan_to_segments, SegmentReport)
+from ndi_studio.segment.decomposition import SegmentParams, _absorb_slivers, _segment_from, decompose, SegmentReport
+from ndi_studio.job.chain import chain_params, scan_to_segments
 from ndi_studio.samples.parts import make_part
 from ndi_studio.samples.scanner import ScanParams, simulate_scan
 

@@ -111,7 +111,7 @@ def test_session_workflow_calibrate_to_export(plate, tmp_path):
     back = read_plan(out / "plan.json")
     assert len(back.passes()) == len(s.plan.passes())
     assert back.extras["metrics"]["coverage"] == s.figures["coverage"]
-    assert back.extras["provenance"]["refined"] == s.refined
+    assert ("refinement" in back.extras) == s.refined   # as `plan` writes it
     assert (out / "mesh.ply").is_file() and (out / "segments" / "segments.json").is_file()
     mods = sorted((out / "rapid").glob("*.mod")) if (out / "rapid").is_dir() else []
     if r.ok:

@@ -12,7 +12,7 @@ import pytest
 
 from ndi_studio.edgefit import bezier as bz
 from ndi_studio.edgefit.planner import EdgeFitParams
-from ndi_studio.job.plan_job import planners
+from ndi_studio.job.planners import plan_with
 from ndi_studio.samples import parts as P
 from ndi_studio.types import ProbeSpec
 
@@ -74,7 +74,7 @@ def _wavy_strip(length=240.0, width=64.0, amp=8.0, period=96.0):
 
 def _edge_pass_distances(part, **params):
     probe = ProbeSpec()
-    plan = planners()["edgefit"]([part.mesh], probe, None, **params)
+    plan = plan_with("edgefit", [part.mesh], probe, None, **params)
     seg = plan.segments[0]
     mid = [p.points[np.abs(p.points[:, 1]) < 80.0] for p in seg.passes]
     d = [part.boundary_distance(m) for m in mid if len(m)]

@@ -61,7 +61,7 @@ def _size(text: str) -> tuple[int, int]:
 def run(args) -> int:
     from ..gui.app import run_window
     from ..gui.session import STEPS, Session
-    from ..job.plan_job import PlanOptions
+    from ..job.options import PlanOptions
 
     width, height = _size(args.size)
     steps = [s.strip() for s in (args.script or "").split(",") if s.strip()]

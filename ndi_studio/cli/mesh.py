@@ -27,7 +27,7 @@ from ..config import load_cell
 from ..meshio import write_triangle_mesh
 from ..scan.clean import parse_roi
 from ..scan.importer import CalibrationWarning
-from ..segment.decomposition import MESH_SPACING, chain_params, scan_to_mesh
+from ..job.chain import MESH_SPACING, chain_params, scan_to_mesh
 from .plan import parse_mesh_spacing
 from .numbers import number
 

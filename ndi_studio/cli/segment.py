@@ -26,7 +26,8 @@ from ..config import load_cell
 from ..errors import NdiError
 from ..scan.importer import MESH_EXTENSIONS, load_scan
 from ..segment.files import write_segments
-from ..segment.decomposition import chain_params, decompose
+from ..segment.decomposition import decompose
+from ..job.chain import chain_params
 from ..transaction import output_folder
 from .numbers import number
 

@@ -39,7 +39,7 @@ import open3d.visualization.rendering as rendering
 
 from ..atomic import atomic_path
 from ..errors import NdiError
-from ..job.plan_job import planners
+from ..job.planners import METHODS
 from ..scanmap_render import BLUE, GREEN, ORANGE, RED
 from .session import REFINE_UNAVAILABLE, STEPS, Session, StepResult, refine_available
 
@@ -230,7 +230,7 @@ class StudioWindow:
         # 5 Plan
         c = self._section("Plan")
         self.method = gui.Combobox()
-        for m in planners():
+        for m in METHODS:
             self.method.add_item(m)
         self.method.set_on_selection_changed(lambda text, i: self._set(method=text))
         c.add_child(self._row("method", self.method))

@@ -46,7 +46,11 @@ from .. import __version__
 from ..atomic import write_text
 from ..config import CellConfig, load_cell
 from ..errors import NdiError
-from ..job.plan_job import PlanOptions, effective_cell, planners
+from ..job.export import export
+from ..job.options import PlanOptions, effective_cell
+from ..job.planners import METHODS
+from ..job.steps import Job, with_fallback, judge, load, mesh, new_job, plan, refine, segment, surface
+from ..scan.clean import parse_roi
 from ..types import Plan, ProbeSpec
 
 log = logging.getLogger(__name__)
@@ -70,14 +74,6 @@ FIGURE_ROWS = (("coverage", "coverage", "pct"), ("edge_coverage", "edge coverage
                ("redundant", "redundant", "pct"), ("efficiency", "efficiency", "pct"),
                ("inspection_time_s", "inspection time", "s"), ("passes", "passes", "int"),
                ("scan_length_mm", "scan length", "mm"))
-
-
-class _Refused(NdiError):
-    """The export's program was refused (``post_error`` says why): the export is kept
-    as OUT.failed/, the previous one in OUT."""
-
-    def __init__(self, stage: Path, reason: str):
-        super().__init__(f"RAPID refused: {reason}")
 
 
 @dataclass
@@ -152,25 +148,71 @@ class Session:
         self.calibration: Any = None          # HandEyeResult
         self.calibration_path: Path | None = None
         self.scan_path: Path | None = None
-        self.scan = None                      # importer.Scan
-        self.pipeline = None                  # segmentation.PipelineResult (mesh + reports)
-        self.segments: list = []              # segmentation.Segment
-        self.segment_report = None
-        self.segment_params = None
-        self.planned_plan: Plan | None = None  # as the planner made it
-        self.plan: Plan | None = None          # planned, or refined
-        self.refine_report: Any = None
+        self.job: Job = Job("(no scan)", self.cell, self.options)   # the one job (ndi_studio.job)
         self.refined = False
-        self.coverage: Any = None             # coverage.CoverageResult on the meshed scan
-        self.figures: dict[str, Any] | None = None
         self.export_files: dict[str, Any] = {}
         self.post_error: str | None = None
         self.corners: dict[int, list[tuple[float, float, float]]] = {}
         self.view_version = 0                 # bumped whenever what the 3-D view shows may change
         self._generation: dict[str, int] = {}  # per result kind, for the layers' keys
-        self._surface = None
         self._raycaster = None
         self._lock = threading.Lock()
+
+    # ------------------------------------------------------------------ the job's state
+    @property
+    def options(self) -> PlanOptions:
+        """The plan options (the job's): set them through :meth:`set_options` to check them."""
+        return self._options
+
+    @options.setter
+    def options(self, value: PlanOptions) -> None:
+        self._options = value
+        if getattr(self, "job", None) is not None:
+            self.job.options = value
+
+    @property
+    def scan(self):
+        """The imported scan (:class:`~ndi_studio.scan.importer.Scan`) or None."""
+        return self.job.scan
+
+    @property
+    def pipeline(self):
+        """The part mesh and its reports (:class:`~ndi_studio.job.chain.PipelineResult`) or None."""
+        return self.job.part
+
+    @property
+    def segments(self) -> list:
+        return self.job.segments
+
+    @property
+    def segment_report(self):
+        return self.job.segment_report
+
+    @property
+    def segment_params(self):
+        return self.job.segment_params
+
+    @property
+    def planned_plan(self) -> Plan | None:
+        """The plan as the planners made it (well-posed segments and fallback)."""
+        return with_fallback(self.job.planned, self.job.fallback)
+
+    @property
+    def plan(self) -> Plan | None:
+        """The plan to judge and export: as planned, or refined."""
+        return self.job.plan
+
+    @property
+    def refine_report(self) -> dict | None:
+        return self.job.refine_report
+
+    @property
+    def coverage(self):
+        return self.job.coverage
+
+    @property
+    def figures(self) -> dict[str, Any] | None:
+        return self.job.figures
 
     # ------------------------------------------------------------------ settings
     @property
@@ -189,14 +231,15 @@ class Session:
         if unknown:
             raise NdiError(f"unknown option(s) {sorted(unknown)}")
         new = dataclasses.replace(self.options, **changes)
-        if new.method not in planners():
-            raise NdiError(f"unknown planning method {new.method!r}", f"use one of {', '.join(planners())}")
+        if new.method not in METHODS:
+            raise NdiError(f"unknown planning method {new.method!r}", f"use one of {', '.join(METHODS)}")
         cell = effective_cell(self.base_cell, new)
         if new.spacing is not None and not (0 < new.spacing <= cell.probe.breadth):
             raise NdiError(f"spacing {new.spacing} must be in (0, breadth = {cell.probe.breadth:g}] mm",
                            "pass points no further apart than the probe breadth")
         probe_changed = cell.probe_spec() != self.probe or new.spacing != self.options.spacing
         self.options, self.cell = new, cell
+        self.job.cell = cell
         if probe_changed and self.plan is not None:
             self._drop_from("plan")
             self.note("plan", "info", "probe or spacing changed: plan again")
@@ -205,8 +248,8 @@ class Session:
         """Load another cell file (None: the built-in cell); later results are dropped."""
         cell = load_cell(path)
         self.base_cell = cell
-        self.cell = effective_cell(cell, self.options)
-        self._drop_from("segment")
+        self.cell = self.job.cell = effective_cell(cell, self.options)
+        self._drop_from("mesh")
 
     # ------------------------------------------------------------------ running
     def run(self, step: str, **kwargs) -> StepResult:
@@ -265,21 +308,22 @@ class Session:
 
     def _drop_from(self, step: str) -> None:
         """Forget the results of ``step`` and every later step."""
-        k = STEPS.index(step)
+        k, job = STEPS.index(step), self.job
         if k <= STEPS.index("mesh"):
-            self.pipeline, self._surface = None, None
+            job.part, job.model = None, None
             self._bump("mesh")
         if k <= STEPS.index("segment"):
-            self.segments, self.segment_report, self._raycaster = [], None, None
+            job.segments, job.segment_report, self._raycaster = [], None, None
             self.corners = {}
             self._bump("segment", "corners")
         if k <= STEPS.index("plan"):
-            self.planned_plan = None
+            job.planned = job.fallback = None
         if k <= STEPS.index("refine"):
             self._bump("plan")
-            self.plan, self.refine_report, self.refined = self.planned_plan, None, False
-            self.coverage = self.figures = None
-            if self.plan is not None:
+            job.plan, job.refine_report, job.fit_report, job.verifier = self.planned_plan, None, None, None
+            self.refined = False
+            job.coverage = job.figures = None
+            if job.plan is not None:
                 self._judge()
         self.export_files, self.post_error = {}, None
 
@@ -320,13 +364,12 @@ class Session:
 
     def _step_scan(self, path: str | Path | None = None, units: str | None = None,
                    hand_eye: str | Path | None = None) -> str:
-        """Import a scan (cloud or mesh) into mm, base frame; drops every later result.
+        """Import a scan (cloud or mesh) into mm, base frame (:func:`ndi_studio.job.steps.load`);
+        drops every later result.
 
         ``units``: "mm" | "m" | "" (guess) | None (keep the option); ``hand_eye``: a
         hand_eye.json path | a 4 x 4 T_base_camera (mm) | "" (calibration/hand_eye.json
         if present, else identity) | None (keep)."""
-        from ..scan.importer import load_scan
-
         if units is not None:
             if units not in ("", "mm", "m"):
                 raise NdiError(f"unknown units {units!r}", "use mm, m, or leave empty to guess")
@@ -337,55 +380,46 @@ class Session:
         p = Path(path) if path else self.scan_path
         if p is None:
             raise NdiError("no scan file given", "choose a scan (PLY, PCD, XYZ, PTS cloud or PLY, STL, OBJ mesh)")
-        scan = load_scan(p, units=self.options.units, hand_eye=self.options.hand_eye)
-        for n in scan.notes:
+        job = new_job(p, self.base_cell, self.options)
+        load(job)
+        self.job, self.scan_path = job, p
+        for n in job.notes:
             self.note("scan", "info", n)
-        self.scan_path, self.scan = p, scan
         self._bump("scan")
         self._drop_from("mesh")
+        scan = job.scan
         lo, hi = scan.bounds()
         kind = f"mesh of {len(scan.triangles)} faces" if scan.is_mesh else f"{scan.n_points} points"
         return f"{p.name}: {kind}, {np.round(hi - lo).astype(int).tolist()} mm, frame: {scan.frame_source}"
 
     def _step_mesh(self, roi: Any = None) -> str:
-        """Clean (ROI, outliers, table) and mesh the scan (ball pivoting). ``roi``:
-        "xmin,ymin,zmin,xmax,ymax,zmax" mm or a 6-sequence | "" (the cell's) | None (keep)."""
-        from ..scan.clean import CleanParams, parse_roi
-        from ..scan.meshing import MeshParams
-        from ..segment.decomposition import scan_to_mesh
-
+        """Clean (ROI, outliers, table) and mesh the scan as ``ndi-studio plan`` does
+        (:func:`ndi_studio.job.steps.mesh`). ``roi``: "xmin,ymin,zmin,xmax,ymax,zmax" mm
+        or a 6-sequence | "" (the cell's) | None (keep)."""
         if roi is not None:
             self.options = dataclasses.replace(self.options, roi=parse_roi(roi) if len(roi) else None)
         if self.scan is None:
             if self.scan_path is None:
                 raise NdiError("load a scan first (Scan step)")
             self._step_scan()
-        box = self.options.roi if self.options.roi is not None else tuple(self.cell.roi.box)
-        res = scan_to_mesh(self.scan, roi=box, clean=CleanParams(), mesh=MeshParams())
         self._drop_from("segment")
-        self.pipeline = res
+        mesh(self.job)
         self._bump("mesh")
-        m = res.mesh
+        m = self.job.part.mesh
         text = f"{len(m.vertices)} vertices, {len(m.triangles)} triangles, {m.get_surface_area():.0f} mm²"
-        for r in res.clean.remnant_reasons:  # loud: the kept part may not be the part
-            log.warning("REMNANT: %s", r)
+        for r in self.job.part.clean.remnant_reasons:  # loud: the kept part may not be the part
             text += f"; WARNING: {r}"
         return text
 
     def _step_segment(self, min_cell_area: float | None = None) -> str:
-        """Morse-style decomposition of the part mesh; failed segments keep their reason."""
-        from ..segment.decomposition import SegmentParams, decompose
-
+        """Morse-style decomposition of the part mesh (:func:`ndi_studio.job.steps.segment`);
+        failed segments keep their reason."""
         if self.pipeline is None:
             raise NdiError("mesh the scan first (Mesh step)")
-        if min_cell_area is not None and min_cell_area < 0:
-            raise NdiError(f"minimum cell area {min_cell_area} must be 0 or more")
-        params = SegmentParams(probe_width=self.probe.scan_width, min_cell_area=min_cell_area)
-        segs, rep = decompose(self.pipeline.mesh, params)
         self._drop_from("plan")
-        self.segments, self.segment_report, self.segment_params = segs, rep, params
+        segment(self.job, min_cell_area)
         self._bump("segment")
-        self.pipeline.segments, self.pipeline.segment_report = segs, rep
+        segs = self.segments
         ok = sum(s.ok for s in segs)
         return f"{len(segs)} segment(s), {ok} ok" + ("" if ok == len(segs) else f", {len(segs) - ok} failed")
 
@@ -393,204 +427,94 @@ class Session:
         return [s for s in self.segments if s.ok]
 
     def _step_plan(self, segment_id: int | None = None) -> str:
-        """Plan every ok segment (``segment_id`` None) or re-plan one; then judge."""
-        from ..edgefit.planner import EdgeFitParams, plan_segments
-
-        ok = self.ok_segments()
+        """Plan every segment (``segment_id`` None) or re-plan one, with the picked
+        corners (:func:`ndi_studio.job.steps.plan`); then judge."""
         if not self.segments:
             raise NdiError("segment the mesh first (Segment step)")
-        if not ok:
+        if not self.ok_segments() and segment_id is None and not any(s.fallback for s in self.segments):
             raise NdiError("no segment passes the planner's preconditions", "see the segment list for the reasons")
-        if segment_id is not None:
-            chosen = [s for s in self.segments if s.id == int(segment_id)]
-            if not chosen:
-                raise NdiError(f"there is no segment {segment_id}")
-            if not chosen[0].ok:
-                raise NdiError(f"segment {segment_id} cannot be planned: {chosen[0].reason}")
-            todo = chosen
-        else:
-            todo = ok
-        method, probe, spacing = self.options.method, self.probe, self.options.spacing
-        picked = {k: self.corners[s.id] for k, s in enumerate(todo) if self.corners.get(s.id)}
-        if picked and method == "edgefit":
-            new = plan_segments([s.mesh for s in todo], probe, EdgeFitParams(spacing=spacing), corner_overrides=picked)
-        else:
-            if picked:
-                self.note("plan", "warning", f"picked corners are used by edgefit only, not {method}")
-            new = planners()[method]([s.mesh for s in todo], probe, spacing)
-        for seg in new.segments:  # planner ids are list positions -> segment ids
-            seg.id = int(todo[seg.id].id)
-        if segment_id is None or self.planned_plan is None:
-            plan = new
-        else:  # replace (or add) that segment's plan, keep the others and their order
-            segs = list(self.planned_plan.segments)
-            ids = [int(s.id) for s in segs]
-            if int(segment_id) in ids:
-                segs[ids.index(int(segment_id))] = new.segments[0]
-            else:
-                segs.append(new.segments[0])
-            plan = Plan(probe, segs, dict(self.planned_plan.extras))
-        self._drop_from("plan")
-        self.planned_plan = plan
+        if self.corners and self.options.method != "edgefit":
+            self.note("plan", "warning", f"picked corners are used by edgefit only, not {self.options.method}")
+        plan(self.job, segment_id, self.corners)
         self._drop_from("refine")
-        n = sum(len(s.passes) for s in plan.segments)
-        return f"{method}: {len(plan.segments)} segment(s), {n} passes; {self._figure_line()}"
+        p = self.plan
+        n = sum(len(s.passes) for s in p.segments)
+        return f"{self.options.method}: {len(p.segments)} segment(s), {n} passes; {self._figure_line()}"
 
     def _step_refine(self) -> str:
         """Refinement, redundancy elimination and coverage fill (each switchable) on the
-        planned plan; then judge. Says "refinement not available" without the module."""
+        planned plan (:func:`ndi_studio.job.steps.refine`); then judge. Says
+        "refinement not available" without the module."""
         if self.planned_plan is None:
             raise NdiError("plan first (Plan step)")
-        refine_plan, RefineParams = _refine_api()
+        _refine_api()
         o = self.options
         if not (o.refine or o.redundancy or o.fill):
             raise NdiError("all three refinement switches are off", "switch on refine, redundancy or fill")
-        meshes = {int(s.id): s.mesh for s in self.segments}
-        unmeasured = self.pipeline.mesh_report.repair.unmeasured_centroids if self.pipeline is not None else None
-        plan, report = refine_plan(self.planned_plan, meshes, self.probe,
-                                   RefineParams(refine=o.refine, redundancy=o.redundancy, fill=o.fill), unmeasured)
+        self.job.plan = self.planned_plan
+        refine(self.job)
         self.export_files, self.post_error = {}, None
-        self.plan, self.refine_report, self.refined = plan, report, True
+        self.refined = True
         self._bump("plan")
         self._judge()
-        tot = report.totals() if hasattr(report, "totals") else {}
+        tot = (self.refine_report or {}).get("totals", {})
         bits = [f"{tot[k]} {k.replace('_', ' ')}" for k in ("moved_points", "skip_points", "supplementary_passes")
                 if k in tot]
         return f"{', '.join(bits) or 'done'}; {self._figure_line()}"
 
     def _step_export(self, out_dir: str | Path | None = None, name: str | None = None,
                      rapid: bool | None = None, picture: bool | None = None) -> str:
-        """Write plan.json (+ mesh, segments, optional scan map) and post-process to RAPID.
-        An unsafe plan keeps plan.json; the post-processor's message is returned as the
+        """Write what ``ndi-studio plan`` writes (:func:`ndi_studio.job.export.export`),
+        as one transaction on the folder: ``out`` holds the previous complete export or
+        this one. A refused program keeps the previous export and leaves this one (the
+        plan, the report with a suggested placement) in OUT.failed/; its reason is the
         step's error (see :meth:`run`)."""
-        from ..meshio import write_triangle_mesh
-        from ..segment.files import write_segments
-        from ..planio import write_plan
+        from ..transaction import failed_folder, final_path, output_folder
 
         if self.plan is None:
             raise NdiError("plan first (Plan step)")
         out = Path(out_dir) if out_dir else self.out_dir
         if out.exists() and not out.is_dir():
             raise NdiError(f"{out} exists and is not a folder", "give a folder for the results")
-        rapid = self.options.rapid if rapid is None else bool(rapid)
-        picture = self.options.picture if picture is None else bool(picture)
-        name = name or self.options.name or (self.scan_path.stem if self.scan_path else "NdiScan")
         self.out_dir = out
-        verifier, fit_note = None, ""
-        if rapid:  # the plan job's robot fit: failing passes run reversed, tilted or split
-            from ..postproc.post import Verifier
-            from ..postproc.robot_fit import fit_plan
-
-            try:
-                verifier = Verifier(self.cell)
-            except NdiError:
-                verifier = None  # the post-processor says why below
-            if verifier is not None:
-                fitted, fit = fit_plan(self.plan, verifier)
-                if fit.changes:
-                    self.plan = fitted
-                    self._judge()
-                    fit_note = f"; robot fit changed {len(fit.changes)} pass(es): " + "; ".join(
-                        f"segment {c['segment']} pass {c['pass']}: {c['fix']}" for c in fit.changes)
-        plan = self.plan
-        src = self.scan_path.name if self.scan_path else "(in memory)"
-        plan.extras["metrics"] = {"judged_on": "scanned mesh", **(self.figures or {})}
-        plan.extras["provenance"] = {
-            "tool": f"ndi-studio {__version__} (gui)",
-            "input": src,
-            "method": self.options.method,
-            "options": {k: (list(v) if isinstance(v, tuple) else v)
-                        for k, v in dataclasses.asdict(self.options).items() if k not in ("hand_eye", "name")},
-            "probe": self.probe.to_dict(),
-            "refined": bool(self.refined),
-            "corner_overrides": {str(k): [list(p) for p in v] for k, v in sorted(self.corners.items()) if v},
-        }
-        # one transaction, as the commands: ``out`` holds the previous complete export
-        # or this one; a refused program keeps the previous one and leaves this
-        # export (plan, report of the refusal) in OUT.failed/
-        from ..transaction import failed_folder, final_path, output_folder
-
+        job = self.job
+        if name:
+            job.options = dataclasses.replace(self.options, name=name)
+        job.files, job.post_error, job.placement, job.setups, job.out_dir = {}, None, None, [], None
+        extra = {"corner_overrides": {str(k): [list(p) for p in v] for k, v in sorted(self.corners.items()) if v}}
         self.export_files, self.post_error = {}, None
-        staged: dict[str, Any] = {}
-        refused: list[_Refused] = []
+        stage = None
         try:
             with output_folder(out, "gui export") as stage:
-                try:
-                    wrote = self._write_export(stage, plan, src, name, rapid, picture, verifier, staged)
-                except _Refused as r:
-                    refused.append(r)
-                    raise
-        except NdiError:
-            if not refused:
-                raise
-            fold = failed_folder(out)
-            self.export_files = {k: ([final_path(x, stage, fold) for x in v] if isinstance(v, list)
-                                     else final_path(v, stage, fold)) for k, v in staged.items()}
-            return f"plan.json written to {fold} (the previous export in {out} is kept); RAPID refused{fit_note}"
-        self.export_files = {k: ([final_path(x, stage, out) for x in v] if isinstance(v, list)
-                                 else final_path(v, stage, out)) for k, v in staged.items()}
-        return f"{wrote} written to {out}{fit_note}"
-
-    def _write_export(self, out: Path, plan, src: str, name: str, rapid: bool, picture: bool, verifier,
-                      files: dict[str, Any]) -> str:
-        """Write the export into the staging folder ``out``; raise :class:`_Refused`
-        when the program is refused (``self.post_error`` says why)."""
-        from ..meshio import write_triangle_mesh
-        from ..segment.files import write_segments
-        from ..planio import write_plan
-
-        files["mesh"] = str(write_triangle_mesh(self.pipeline.mesh, out / "mesh.ply"))
-        files["segments"] = str(write_segments(out / "segments", self.segments, self.segment_report, src,
-                                               self.segment_params))
-        files["plan"] = str(write_plan(plan, out / "plan.json"))
-        if picture:
-            from ..scanmap_render import render_scan_map
-
-            render_scan_map(self.surface(), self.coverage, plan, out / "scanmap.png",
-                            title=f"{src}: {self.options.method}")
-            files["scanmap"] = str(out / "scanmap.png")
-        clean = getattr(self.pipeline, "clean", None)
-        if rapid and clean is not None and clean.remnant and not self.options.accept_remnant:
-            self.post_error = ("cleaning kept what looks like a remnant of the part, or the scan holds a "
-                               "second part: " + "; ".join(clean.remnant_reasons)
-                               + " (check the scan and the ROI, or accept the remnant)")
-            raise _Refused(out, self.post_error)
-        if not rapid:
-            return "plan.json"
-        from ..postproc.post import post_process
-
-        try:
-            pr = post_process(plan, self.cell, out, name, source="plan.json")
+                export(job, stage, rapid=rapid, picture=picture,
+                       extra_provenance=extra if extra["corner_overrides"] else None)
         except NdiError as e:
-            self.post_error = str(e)
-            if verifier is not None:
-                from ..postproc.placement import search_placement
-
-                found = search_placement(plan, verifier)
-                if found is not None:
-                    self.post_error += f"\nsuggested placement: {found.sentence()}"
-            raise _Refused(out, self.post_error) from None
-        files["rapid"] = [str(m) for m in pr.modules]
-        files["trajectory"] = str(pr.trajectory)
-        files["post_report"] = str(pr.report)
-        return f"plan.json and RAPID ({len(pr.modules)} module(s), {pr.n_targets} targets)"
+            if job.post_error is None or stage is None:
+                raise
+            self.post_error = job.post_error
+            if job.placement is not None:
+                self.post_error += f"\nsuggested placement: {job.placement['instruction']}"
+            fold = failed_folder(out)
+            self.export_files = _final(job.files, stage, fold)
+            log.debug("export refused: %s", e)
+            return f"plan.json written to {fold} (the previous export in {out} is kept); RAPID refused"
+        finally:
+            if name:
+                job.options = self.options
+        self.export_files = _final(job.files, stage, out)
+        self._bump("plan")
+        if job.files.get("rapid"):
+            return (f"plan.json and RAPID ({len(job.files['rapid'])} module(s), {job.post.n_targets} targets) "
+                    f"written to {out}")
+        return f"plan.json written to {out}"
 
     # ------------------------------------------------------------------ judge
     def surface(self):
-        """The coverage model's surface of the meshed scan (built once per mesh)."""
-        from ..coverage import SurfaceModel
-
-        if self._surface is None:
-            if self.pipeline is None:
-                raise NdiError("mesh the scan first (Mesh step)")
-            self._surface = SurfaceModel.from_mesh(self.pipeline.mesh)
-        return self._surface
+        """The coverage model's surface of what the scan measured (built once per mesh)."""
+        return surface(self.job)
 
     def _judge(self) -> None:
-        from ..coverage import judge
-
-        self.coverage = judge(self.surface(), self.plan, self.cell.speeds)
-        self.figures = self.coverage.to_dict()
+        judge(self.job)
 
     def _figure_line(self) -> str:
         f = self.figures or {}
@@ -727,6 +651,14 @@ class Session:
         else:
             return None
         return v.min(axis=0), v.max(axis=0)
+
+
+def _final(files: dict[str, Any], stage: Path, folder: Path) -> dict[str, Any]:
+    """The job's file paths, from the staging folder to where they ended up."""
+    from ..transaction import final_path
+
+    return {k: ([final_path(x, stage, folder) for x in v] if isinstance(v, list) else final_path(v, stage, folder))
+            for k, v in files.items()}
 
 
 def _refine_api() -> tuple[Callable, type]:

@@ -1,0 +1,180 @@
+"""The export step: what a job writes into its output folder.
+
+:func:`write_part` writes the part (``mesh.ply``, ``segments/``) as soon as it is
+segmented, so a job that cannot plan still leaves what it found; :func:`export`
+writes ``plan.json`` (the contract of shared/coverage-model.md plus ``metrics``,
+``provenance`` and ``refinement``), ``scanmap.png``, the RAPID program with
+``trajectory.csv`` and ``post_report.json`` (or, when it is refused, a suggested
+placement or setups) and ``report.json``. The folder is the staging folder of the
+caller's transaction (:mod:`ndi_studio.transaction`). Same job, same bytes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..atomic import write_text
+from ..errors import NdiError
+from ..meshio import write_triangle_mesh
+from ..planio import write_plan
+from ..segment.files import write_segments
+from .steps import Job, fit, judge, program_name, surface
+
+log = logging.getLogger(__name__)
+
+
+def write_part(job: Job, out: str | Path) -> Job:
+    """``mesh.ply`` and ``segments/`` (segment_NN.ply, segments.json) into ``out``."""
+    if job.part is None:
+        raise NdiError("mesh the scan first (Mesh step)")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise NdiError(f"--out {out} exists and is not a folder", "give a folder for the results")
+    out.mkdir(parents=True, exist_ok=True)
+    job.out_dir = out
+    job.files["mesh"] = str(write_triangle_mesh(job.part.mesh, out / "mesh.ply"))
+    if job.segment_report is not None:
+        job.files["segments"] = str(write_segments(out / "segments", job.segments, job.segment_report,
+                                                   Path(str(job.source)).name, job.segment_params))
+    return job
+
+
+def provenance(job: Job, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """plan.json ``provenance``: tool, input, method, options (without the hand-eye
+    and the name), probe; ``extra`` (the window's picked corners) after them."""
+    o = job.options
+    doc = {
+        "tool": f"ndi-studio {__version__}",
+        "input": Path(str(job.source)).name,
+        "method": o.method,
+        "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(o).items()
+                    if k not in ("hand_eye", "name")},
+        "probe": job.probe.to_dict(),
+    }
+    doc.update(extra or {})
+    return doc
+
+
+def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: bool | None = None,
+           extra_provenance: dict[str, Any] | None = None) -> Job:
+    """Write the plan, its picture, the verified RAPID program and the report into
+    ``out`` (after :func:`write_part`). Raises NdiError after writing plan.json and
+    report.json when no RAPID can be written (a remnant, unsafe targets): the report
+    then holds the suggested placement or setups."""
+    if job.plan is None:
+        raise NdiError("plan first (Plan step)")
+    out = Path(out)
+    if job.out_dir != out or "mesh" not in job.files:
+        write_part(job, out)
+    o = job.options
+    rapid = o.rapid if rapid is None else bool(rapid)
+    picture = o.picture if picture is None else bool(picture)
+    if rapid and job.fit_report is None and job.verifier is None:
+        fit(job)
+        job.figures = None
+    if job.figures is None:
+        judge(job)
+    plan = job.plan
+    plan.extras["metrics"] = {"judged_on": "scanned mesh", **job.figures}
+    plan.extras["provenance"] = provenance(job, extra_provenance)
+    if job.refine_report is not None:
+        plan.extras["refinement"] = job.refine_report
+    job.files["plan"] = str(write_plan(plan, out / "plan.json"))
+    if picture:
+        from ..scanmap_render import render_scan_map
+
+        t = time.perf_counter()
+        render_scan_map(surface(job), job.coverage, plan, out / "scanmap.png",
+                        title=f"{Path(str(job.source)).name}: {o.method}")
+        job.files["scanmap"] = str(out / "scanmap.png")
+        job.seconds["picture_s"] = time.perf_counter() - t
+    clean = job.part.clean
+    if rapid and clean.remnant and not o.accept_remnant:
+        job.post_error = ("cleaning kept what looks like a remnant of the part, or the scan holds a second part: "
+                          + "; ".join(clean.remnant_reasons))
+        write_report(job)
+        raise NdiError(f"the plan was written ({out / 'plan.json'}) but no RAPID: {job.post_error}",
+                       "check the scan and the ROI (--roi, the cell's [roi] box); if the kept part is right, "
+                       "pass --accept-remnant")
+    if rapid:
+        _post(job, out)
+    write_report(job)
+    if job.post_error:
+        hint = ""
+        if job.placement is not None:
+            hint = f"suggested placement: {job.placement['instruction']} (report.json: suggested_placement)"
+        elif job.setups:
+            hint = (f"no single placement reaches the whole part: {len(job.setups)} setups proposed in report.json "
+                    f"(setups), " + "; ".join(f"setup {k + 1}: {s['instruction']}" for k, s in enumerate(job.setups)))
+        raise NdiError(f"the plan was written ({out / 'plan.json'}) but no RAPID: {job.post_error}", hint or None)
+    return job
+
+
+def _post(job: Job, out: Path) -> None:
+    from ..postproc.post import post_process
+    from .placement import place
+
+    t = time.perf_counter()
+    job.post_error = None
+    try:
+        pr = post_process(job.plan, job.cell, out, program_name(job), source="plan.json")
+        job.files["rapid"] = [str(m) for m in pr.modules]
+        job.files["trajectory"] = str(pr.trajectory)
+        job.files["post_report"] = str(pr.report)
+        job.post = pr
+    except NdiError as e:
+        job.post_error = str(e)
+    job.seconds["post_s"] = time.perf_counter() - t
+    if job.post_error and job.verifier is not None:
+        t = time.perf_counter()
+        place(job, out)
+        job.seconds["placement_s"] = time.perf_counter() - t
+
+
+def _relative(files: dict, base: Path) -> dict:
+    def rel(v):
+        if isinstance(v, list):
+            return [rel(x) for x in v]
+        try:
+            return str(Path(v).relative_to(base))
+        except ValueError:
+            return str(v)
+    return {k: rel(v) for k, v in files.items()}
+
+
+def write_report(job: Job) -> None:
+    """``report.json`` (schema ``ndi-studio/plan-report@1``; README: the keys)."""
+    out = job.out_dir
+    job.files["report"] = str(out / "report.json")
+    files = _relative(job.files, out)
+    res = job.part
+    doc = {
+        "schema": "ndi-studio/plan-report@1",
+        "figures_on_scanned_mesh": job.figures,
+        "warnings": job.warnings,
+        "segments": [s.to_dict() for s in res.segments],
+        "filled_gaps": res.mesh_report.filled_gaps,
+        "dropped_clusters": res.clean.dropped_clusters,
+        "dropped_segments": res.segment_report.dropped if res.segment_report is not None else [],
+        "pipeline": {k: v for k, v in res.to_dict().items() if k not in ("segments",)},
+        "refinement": job.refine_report,
+        "uncovered": [u for s in job.plan.segments for u in s.diagnostics.get("uncovered", [])],
+        "rapid": None if not files.get("rapid") else {"modules": files["rapid"],
+                                                      "trajectory": files.get("trajectory")},
+        "post_error": job.post_error,
+        "robot_fit": job.fit_report,
+        "suggested_placement": job.placement,
+        "setups": job.setups,
+        "unplaced_passes": job.unplaced_passes,
+        "seconds": {k: round(v, 3) for k, v in job.seconds.items()},
+        "files": files,
+    }
+    if job.parts:
+        doc["parts"] = job.parts
+    write_text(out / "report.json", json.dumps(doc, indent=1, default=str) + "\n")

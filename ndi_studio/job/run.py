@@ -1,0 +1,75 @@
+"""``ndi-studio plan`` as one composition of the job's steps: scan in, verified plan
+(and RAPID) out.
+
+In noether's shape: mesh modifiers (``load``, ``mesh``, ``segment``), a planner
+(``plan``: edgefit, the paper's method, or a baseline), tool-path modifiers
+(``refine``: potential field, redundancy, fill; ``fit``: the robot-aware one), the
+judge (``judge``) and the post-processor (``export``). See :mod:`.steps` and
+:mod:`.export`; outputs in README "File formats". Units mm, base frame. The same
+input and configuration give byte-identical plan.json and RAPID.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from ..atomic import write_text
+from ..config import CellConfig
+from ..errors import NdiError
+from .export import export, write_part
+from .options import PlanOptions
+from .steps import Job, fit, judge, load, mesh, new_job, part_folder, plan, program_name, refine, segment
+
+def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: PlanOptions = PlanOptions()) -> Job:
+    """One part of the scan through every step into ``out_dir``."""
+    job = new_job(source, cell, options)
+    load(job)
+    mesh(job)
+    segment(job)
+    write_part(job, out_dir)      # what was found is kept even when nothing can be planned
+    plan(job)
+    refine(job)
+    if options.rapid:
+        fit(job)
+    judge(job)
+    return export(job, out_dir)
+
+
+def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
+             options: PlanOptions = PlanOptions()) -> Job:
+    """The whole job; NdiError on bad input or (after writing the plan) on an unsafe
+    post-processing result.
+
+    With ``options.keep_all`` the kept part is written to ``out_dir`` as always and
+    every listed further piece (``report.json: dropped_clusters``) is planned the same
+    way into ``out_dir/parts/part_NN/`` (its RAPID program named ``<name>_pNN``);
+    ``report.json: parts`` lists them. One piece failing fails the run (NdiError
+    naming each), as one part failing does.
+    """
+    job = run_job(source, out_dir, cell, options)
+    if not options.keep_all:
+        return job
+    failures = []
+    base = program_name(job)
+    for k, c in enumerate(job.part.clean.dropped_clusters):
+        folder = part_folder(k)
+        sub = dataclasses.replace(options, keep_all=False, part_at=tuple(c["at"]), name=f"{base}_p{k + 2:02d}")
+        entry = {"name": f"part_{k + 2:02d}", "folder": folder, "at": c["at"], "area_mm2": c["area_mm2"]}
+        try:
+            piece = run_job(source, Path(out_dir) / folder, cell, sub)
+            entry.update(status="ok", figures=piece.figures, rapid=bool(piece.files.get("rapid")),
+                         warnings=len(piece.warnings))
+        except NdiError as e:
+            entry.update(status="failed", reason=str(e))
+            failures.append(f"{entry['name']}: {e}")
+        job.parts.append(entry)
+    path = Path(out_dir) / "report.json"
+    doc = json.loads(path.read_text())
+    doc["parts"] = job.parts
+    write_text(path, json.dumps(doc, indent=1, default=str) + "\n")
+    if failures:
+        raise NdiError(f"{len(failures)} of {len(job.parts) + 1} parts of the scan failed: " + "; ".join(failures),
+                       f"see {path} (parts); plan a piece alone with --roi")
+    return job

@@ -1,0 +1,358 @@
+"""The one job: its typed state (:class:`Job`) and one function per step.
+
+``load`` → ``mesh`` → ``segment`` → ``plan`` → ``refine`` (→ ``fit``) → ``judge`` →
+``export``. ``ndi-studio plan`` (:func:`.run.run_plan`), the standalone ``mesh`` and
+``segment`` commands, the window's session and the benchmarks all call these; the
+window adds only viewing and deciding (picked corners, one segment re-planned).
+Each step reads what the earlier ones left in the job and writes its own fields;
+``notes`` collect what the user must read, in the order the steps ran. Units mm,
+robot base frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..config import CellConfig
+from ..errors import NdiError
+from ..scan.importer import CalibrationWarning, Scan, load_scan
+from ..segment.decomposition import FALLBACK_PLANNER, Segment, SegmentReport, decompose
+from ..types import Plan, ProbeSpec
+from .chain import PipelineResult, chain_params, mesh_scan
+from .options import PlanOptions, effective_cell
+from .planners import METHODS, plan_with
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Job:
+    """One part's job, step by step.
+
+    ``source``: the scan file (or a name, when ``scan`` was given in memory); ``cell``:
+    the cell with the options' probe overrides applied; ``part``: the cleaned part mesh
+    and the import, clean and mesh reports; ``planned``: the plan of the well-posed
+    segments as the planner made it; ``fallback``: the raster plan of the segments
+    that fail the preconditions; ``plan``: the plan to judge and export (after the
+    tool-path modifiers and the robot fit); ``figures``: the coverage model's figures
+    on the measured part; the rest is what the export wrote or refused.
+    """
+
+    source: str | Path
+    cell: CellConfig
+    options: PlanOptions = PlanOptions()
+    scan: Scan | None = None
+    part: PipelineResult | None = None
+    segments: list[Segment] = field(default_factory=list)
+    segment_report: SegmentReport | None = None
+    planned: Plan | None = None
+    fallback: Plan | None = None
+    plan: Plan | None = None
+    refine_report: dict[str, Any] | None = None
+    fit_report: dict[str, Any] | None = None
+    verifier: Any = None
+    coverage: Any = None
+    figures: dict[str, Any] | None = None
+    notes: list[str] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)
+    out_dir: Path | None = None
+    files: dict[str, Any] = field(default_factory=dict)
+    post_error: str | None = None
+    placement: dict[str, Any] | None = None
+    setups: list[dict[str, Any]] = field(default_factory=list)
+    unplaced_passes: list[list[int]] = field(default_factory=list)
+    post: Any = None
+    segment_params: Any = None
+    #: the coverage model's surface of the measured part (built once per mesh)
+    model: Any = None
+    #: with keep_all: one entry per further piece planned on its own (name, folder, at, result)
+    parts: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def probe(self) -> ProbeSpec:
+        return self.cell.probe_spec()
+
+    @property
+    def params(self):
+        """(CleanParams, MeshParams, SegmentParams) of this job's chain."""
+        o = self.options
+        clean, mesh, seg = chain_params(self.cell.probe.scan_width, self.cell.probe.breadth,
+                                        mesh_spacing=o.mesh_spacing, notch_cuts=o.notch_cuts)
+        clean = dataclasses.replace(clean, part_at=o.part_at, separate_parts=o.keep_all or o.part_at is not None)
+        return clean, mesh, seg
+
+    @property
+    def warnings(self) -> list[str]:
+        """The notes, each once, in the order they were made."""
+        return [n for i, n in enumerate(self.notes) if n not in self.notes[:i]]
+
+    def note(self, text: str, loud: bool = False) -> None:
+        self.notes.append(text)
+        if loud:
+            log.warning("%s", text)
+
+
+PARTS_DIR = "parts"
+
+
+def part_folder(index: int) -> str:
+    """Folder (relative to the output folder) of the ``index``-th further piece of a
+    ``keep_all`` job (0-based): ``parts/part_02`` for the first, the kept part being 1."""
+    return f"{PARTS_DIR}/part_{index + 2:02d}"
+
+
+def program_name(job: Job) -> str:
+    """The RAPID program name: the option, else the scan file's stem."""
+    return job.options.name or Path(str(job.source)).stem or "NdiScan"
+
+
+def new_job(source: str | Path, cell: CellConfig, options: PlanOptions = PlanOptions()) -> Job:
+    """A job with its options checked at the door (NdiError naming the option)."""
+    if options.method not in METHODS:
+        raise NdiError(f"unknown planning method {options.method!r}", f"use one of {', '.join(METHODS)}")
+    if not options.headlands and options.method != "edgefit":
+        raise NdiError(f"--no-headlands applies to the edgefit method, not {options.method!r}",
+                       "drop --no-headlands, or plan with --method edgefit")
+    cell = effective_cell(cell, options)
+    probe = cell.probe_spec()
+    if options.spacing is not None and not (0 < options.spacing <= probe.breadth):
+        raise NdiError(f"--spacing {options.spacing} must be in (0, breadth = {probe.breadth:g}] mm",
+                       "pass points no further apart than the probe breadth")
+    return Job(source, cell, options)
+
+
+# ------------------------------------------------------------------------------ load
+def load(job: Job, scan: Scan | None = None) -> Job:
+    """Import the scan (units, hand-eye frame) — or take ``scan`` already imported."""
+    t = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibrationWarning)
+        job.scan = scan if scan is not None else load_scan(job.source, units=job.options.units,
+                                                          hand_eye=job.options.hand_eye)
+    for w in caught:
+        if issubclass(w.category, CalibrationWarning):
+            job.note(str(w.message), loud=True)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    job.seconds["import_s"] = time.perf_counter() - t
+    job.notes.extend(job.scan.notes)
+    job.part, job.model, job.segments, job.segment_report = None, None, [], None
+    job.planned = job.fallback = job.plan = None
+    return job
+
+
+# ------------------------------------------------------------------------------ mesh
+def mesh(job: Job) -> Job:
+    """Clean (ROI, outliers, table, fixtures, other pieces) and mesh the scan."""
+    if job.scan is None:
+        raise NdiError("load a scan first (Scan step)")
+    roi = job.options.roi if job.options.roi is not None else tuple(job.cell.roi.box)
+    clean, mesh_params, _ = job.params
+    job.part = mesh_scan(job.scan, roi, clean, mesh_params, import_s=job.seconds.get("import_s", 0.0))
+    job.seconds.update({f"{k}_s": v for k, v in job.part.seconds.items() if k != "import"})
+    for k, c in enumerate(job.part.clean.dropped_clusters):  # nothing larger than a footprint dropped silently
+        where = f"({c['centre'][0]:.0f}, {c['centre'][1]:.0f}, {c['centre'][2]:.0f}) mm"
+        if job.options.part_at is not None:
+            continue  # a piece of a --keep-all run: the others are parts of their own
+        if job.options.keep_all:
+            job.note(f"a separate {c['area_mm2']:.0f} mm² piece of the scan at {where} is planned as a part of "
+                     f"its own in {part_folder(k)}/")
+            continue
+        job.note(f"a separate {c['area_mm2']:.0f} mm² piece of the scan at {where} was not planned: only one part "
+                 "is planned per scan (report.json: pipeline.clean.dropped_clusters); crop it out with --roi, or "
+                 "scan it on its own, or pass --keep-all to plan every piece")
+    for r in job.part.clean.remnant_reasons:  # loud: the kept part may not be the part
+        job.note(f"REMNANT: {r}", loud=True)
+    job.model = None
+    job.segments, job.segment_report = [], None
+    job.planned = job.fallback = job.plan = None
+    return job
+
+
+# ------------------------------------------------------------------------------ segment
+def segment(job: Job, min_cell_area: float | None = None) -> Job:
+    """The Morse-style decomposition; a failed segment keeps its reason (and is planned
+    by the fallback planner where it can be). ``min_cell_area``: mm², None: 2 w²."""
+    if job.part is None:
+        raise NdiError("mesh the scan first (Mesh step)")
+    if min_cell_area is not None and not min_cell_area >= 0:
+        raise NdiError(f"minimum cell area {min_cell_area} must be 0 or more")
+    params = job.params[2]
+    if min_cell_area is not None:
+        params = dataclasses.replace(params, min_cell_area=float(min_cell_area))
+    t = time.perf_counter()
+    job.segments, job.segment_report = decompose(job.part.mesh, params)
+    job.seconds["segment_s"] = job.part.seconds["segment"] = time.perf_counter() - t
+    job.part.segments, job.part.segment_report = job.segments, job.segment_report
+    job.segment_params = params
+    for s in job.segments:
+        if s.split:
+            job.note(f"segment {s.id} ({s.area:.0f} mm²) comes from a re-split: {s.split}")
+        if not s.ok and not s.fallback:
+            job.note(f"segment {s.id} ({s.area:.0f} mm²) is not planned: {s.reason}")
+    for d in job.segment_report.dropped:
+        job.note(f"a {d['area_mm2']:.0f} mm² sliver at {d['centroid']} is not planned: {d['reason']}")
+    for g in job.part.mesh_report.filled_gaps:
+        job.note(f"data gap {g['diameter_mm']:.1f} mm across ({g['area']:.0f} mm²) at {g['centre']} was filled: "
+                 "the surface there was not measured")
+    job.planned = job.fallback = job.plan = None
+    return job
+
+
+# ------------------------------------------------------------------------------ plan
+def plan(job: Job, segment_id: int | None = None,
+         corners: dict[int, list[tuple[float, float, float]]] | None = None) -> Job:
+    """Plan every well-posed segment with the job's method and the others with the
+    fallback planner; or, with ``segment_id``, re-plan that one segment and keep the
+    others. ``corners``: segment id → four picked corners (mm), edge-fit only."""
+    if not job.segments:
+        raise NdiError("segment the mesh first (Segment step)")
+    ok = [s for s in job.segments if s.ok]
+    fb = [s for s in job.segments if not s.ok and s.fallback]
+    if not ok and not fb:
+        where = f"see {job.out_dir / 'segments' / 'segments.json'}; " if job.out_dir is not None else ""
+        raise NdiError(f"no segment of {job.source} passes the planner's preconditions or can be planned by the "
+                       f"{FALLBACK_PLANNER} fallback", f"{where}check the scan, ROI and units")
+    o, probe = job.options, job.probe
+    t = time.perf_counter()
+    if segment_id is not None:
+        chosen = [s for s in job.segments if s.id == int(segment_id)]
+        if not chosen:
+            raise NdiError(f"there is no segment {segment_id}")
+        if not chosen[0].ok:
+            raise NdiError(f"segment {segment_id} cannot be planned: {chosen[0].reason}")
+        new = _plan_segments(job, chosen, corners)
+        segs = list(job.planned.segments) if job.planned is not None else []
+        ids = [int(s.id) for s in segs]
+        if int(segment_id) in ids:
+            segs[ids.index(int(segment_id))] = new.segments[0]
+        else:
+            segs.append(new.segments[0])
+        job.planned = Plan(probe, segs, dict(job.planned.extras) if job.planned is not None else {})
+    else:
+        job.planned = _plan_segments(job, ok, corners) if ok else None
+        job.fallback = None
+        if fb:
+            job.fallback = plan_with(FALLBACK_PLANNER, [s.mesh for s in fb], probe, o.spacing)
+            for seg in job.fallback.segments:
+                seg.id = int(fb[seg.id].id)
+            for s in fb:
+                job.note(f"segment {s.id} ({s.area:.0f} mm²) fails the preconditions ({s.fallback['reason']}): "
+                         f"planned by the {FALLBACK_PLANNER} baseline, not refined")
+    job.seconds["plan_s"] = time.perf_counter() - t
+    job.refine_report, job.fit_report = None, None
+    job.plan = with_fallback(job.planned, job.fallback)
+    return job
+
+
+def _plan_segments(job: Job, todo: list[Segment], corners) -> Plan:
+    o = job.options
+    picked = {k: corners[s.id] for k, s in enumerate(todo) if corners and corners.get(s.id)}
+    extra: dict[str, Any] = {} if o.headlands else {"headlands": False}
+    if picked:
+        if o.method != "edgefit":
+            log.warning("picked corners are used by edgefit only, not %s", o.method)
+        else:
+            from ..edgefit.planner import EdgeFitParams, plan_segments
+
+            new = plan_segments([s.mesh for s in todo], job.probe,
+                                EdgeFitParams(spacing=o.spacing, **extra), corner_overrides=picked)
+            return _renumber(new, todo)
+    return _renumber(plan_with(o.method, [s.mesh for s in todo], job.probe, o.spacing, **extra), todo)
+
+
+def _renumber(p: Plan, todo: list[Segment]) -> Plan:
+    for seg in p.segments:  # planner ids are list positions -> the segment file ids
+        seg.id = int(todo[seg.id].id)
+    return p
+
+
+def with_fallback(planned: Plan | None, fallback: Plan | None) -> Plan | None:
+    if planned is None:
+        return fallback
+    if fallback is None:
+        return planned
+    return Plan(planned.probe, list(planned.segments) + list(fallback.segments), planned.extras)
+
+
+# ------------------------------------------------------------------------------ refine
+def refine(job: Job) -> Job:
+    """The tool-path modifiers on the well-posed segments' plan — potential field,
+    redundancy elimination, coverage fill, each switched by the options — the
+    fallback's segments following unrefined. Filled data gaps are not stood on."""
+    from ..refine.chain import RefineParams, refine_plan
+
+    if job.planned is None and job.fallback is None:
+        raise NdiError("plan first (Plan step)")
+    o = job.options
+    if job.planned is not None:
+        t = time.perf_counter()
+        meshes = {int(s.id): s.mesh for s in job.segments if s.ok}
+        unmeasured = job.part.mesh_report.repair.unmeasured_centroids if job.part is not None else None
+        params = RefineParams(refine=o.refine, redundancy=o.redundancy, fill=o.fill)
+        refined, report = refine_plan(job.planned, meshes, job.probe, params, unmeasured)
+        job.seconds["refine_s"] = time.perf_counter() - t
+        job.seconds.update({f"refine_{k}_s": v for k, v in report.seconds.items()})
+        job.refine_report = report.to_dict()
+        job.plan = with_fallback(refined, job.fallback)
+    job.fit_report = None
+    return job
+
+
+def fit(job: Job) -> Job:
+    """The robot-aware tool-path modifier (:mod:`ndi_studio.postproc.robot_fit`): a
+    pass the robot cannot run as planned is run reversed, tilted or split; an unsafe
+    supplementary pass within the budget is left out. Needs the cell's robot."""
+    from ..postproc.post import Verifier
+    from ..postproc.robot_fit import fit_plan
+
+    if job.plan is None:
+        raise NdiError("plan first (Plan step)")
+    t = time.perf_counter()
+    try:
+        job.verifier = Verifier(job.cell)
+    except NdiError:  # a cell the post-processor refuses: the export says why
+        job.verifier = None
+    if job.verifier is not None:
+        job.plan, result = fit_plan(job.plan, job.verifier)
+        job.fit_report = result.to_dict()
+        for c in result.changes:
+            job.note(f"segment {c['segment']} pass {c['pass']} ({', '.join(c['problems'])} as planned): {c['fix']}")
+        for c in result.dropped_supplementary:
+            job.note(f"segment {c['segment']}: a supplementary pass of {c['scan_mm']:.0f} mm at "
+                     f"({c['centre'][0]:.0f}, {c['centre'][1]:.0f}, {c['centre'][2]:.0f}) was left out: the "
+                     f"robot cannot run it safely ({', '.join(c['problems'])}); the figures are without it")
+    job.seconds["robot_fit_s"] = time.perf_counter() - t
+    return job
+
+
+# ------------------------------------------------------------------------------ judge
+def surface(job: Job):
+    """The coverage model's surface of what the scan measured (a filled data gap may
+    be a hole: it is area to inspect, never ground for the water column)."""
+    from ..refine.chain import measured_surface
+
+    if job.part is None:
+        raise NdiError("mesh the scan first (Mesh step)")
+    if job.model is None:
+        job.model = measured_surface(job.part.mesh, job.part.mesh_report.repair.unmeasured_centroids)
+    return job.model
+
+
+def judge(job: Job, model=None) -> Job:
+    """The coverage figures of ``job.plan`` on the measured part (or on ``model``)."""
+    from ..coverage import judge as judge_plan
+
+    if job.plan is None:
+        raise NdiError("plan first (Plan step)")
+    t = time.perf_counter()
+    job.coverage = judge_plan(model if model is not None else surface(job), job.plan, job.cell.speeds)
+    job.figures = job.coverage.to_dict()
+    job.seconds["judge_s"] = time.perf_counter() - t
+    return job
