@@ -24,6 +24,7 @@ surface). Usage: ``python bench/bench_coverage.py [--parts a,b] [--table]
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import platform
@@ -40,14 +41,9 @@ sys.path.insert(0, str(ROOT))
 from ndi_studio.atomic import write_text  # noqa: E402
 from ndi_studio.config import default_cell  # noqa: E402
 from ndi_studio.coverage import SurfaceModel, judge  # noqa: E402
-from ndi_studio.scan.clean import CleanParams  # noqa: E402
-from ndi_studio.scan.importer import scan_from_arrays  # noqa: E402
-from ndi_studio.scan.meshing import MeshParams  # noqa: E402
 from ndi_studio.job.options import PlanOptions  # noqa: E402
-from ndi_studio.job.planners import METHODS  # noqa: E402
-from ndi_studio.refine.chain import RefineParams, refine_plan  # noqa: E402
-from ndi_studio.job.chain import scan_to_segments  # noqa: E402
-from ndi_studio.segment.decomposition import SegmentParams  # noqa: E402
+from ndi_studio.job.steps import Job, judge, load, mesh, new_job, plan, refine, segment  # noqa: E402
+from ndi_studio.scan.importer import scan_from_arrays  # noqa: E402
 from ndi_studio.samples.parts import PART_NAMES, make_part  # noqa: E402
 from ndi_studio.samples.scanner import ScanParams, simulate_scan  # noqa: E402
 from ndi_studio.types import ProbeSpec  # noqa: E402
@@ -75,43 +71,55 @@ def pct(v) -> str:
     return "n/a" if v is None else f"{100 * v:.2f} %"
 
 
+def _fork(job: Job, **options) -> Job:
+    """A copy of ``job`` with other options, its own notes and timings."""
+    return dataclasses.replace(job, options=dataclasses.replace(job.options, **options), notes=list(job.notes),
+                               seconds=dict(job.seconds), files={})
+
+
 def run_part(name: str, probe: ProbeSpec, table: bool, speeds, pictures: dict) -> dict:
+    """The six variants of one sample through the job's own steps (as `plan` runs
+    them: the same mesh, segments, planners and modifiers), judged on the true surface."""
     part = make_part(name)
     truth = SurfaceModel.from_mesh(part.mesh)
     t = time.perf_counter()
     sim = simulate_scan(part, ScanParams(table=table))
-    # meshed as `ndi-studio plan` meshes a scan (thinned to PlanOptions.mesh_spacing)
-    res = scan_to_segments(scan_from_arrays(sim.points, source=name),
-                           clean=CleanParams(target_spacing=PlanOptions().mesh_spacing), mesh=MeshParams(),
-                           segment=SegmentParams(probe_width=probe.scan_width))
+    cell = dataclasses.replace(default_cell(), speeds=speeds)
+    cell = dataclasses.replace(cell, probe=dataclasses.replace(cell.probe, scan_width=probe.scan_width,
+                                                               breadth=probe.breadth))
+    job = new_job(name, cell, PlanOptions(picture=False, rapid=False))
+    load(job, scan=scan_from_arrays(sim.points, source=name))
+    mesh(job)
+    segment(job)
     t_seg = time.perf_counter() - t
-    ok = [s for s in res.segments if s.ok]
-    meshes = [s.mesh for s in ok]
-    out = {"part": name, "scan_points": len(sim.points), "segments": len(res.segments), "segments_ok": len(ok),
+    ok = [s for s in job.segments if s.ok]
+    out = {"part": name, "scan_points": len(sim.points), "segments": len(job.segments), "segments_ok": len(ok),
            "scan_to_segments_s": t_seg, "rows": []}
-    base: dict[str, tuple] = {}
+    planned: dict[str, Job] = {}
     for method in ("edgefit", "raster", "propagate"):
-        t = time.perf_counter()
-        plan = METHODS[method](meshes, probe)
-        base[method] = (plan, time.perf_counter() - t)
+        j = _fork(job, method=method)
+        plan(j)
+        planned[method] = j
     for label, method, steps in VARIANTS:
-        plan, t_plan = base[method]
+        base = planned[method]
+        t_plan = base.seconds["plan_s"]
         t_ref = 0.0
         unc = 0.0
         supp = 0
+        j = _fork(base, **(steps or {}))
         if steps is not None:
-            t = time.perf_counter()
-            plan, rep = refine_plan(plan, meshes, probe, RefineParams(**steps))
-            t_ref = time.perf_counter() - t
-            unc = rep.totals()["uncovered_area_mm2"]
-            supp = rep.totals()["supplementary_passes"]
-        r = judge(truth, plan, speeds)
+            refine(j)
+            t_ref = j.seconds["refine_s"]
+            unc = j.refine_report["totals"]["uncovered_area_mm2"]
+            supp = j.refine_report["totals"]["supplementary_passes"]
+        judge(j, model=truth)
+        r = j.coverage
         d = r.to_dict()
         row = dict(label=label, method=method, plan_s=t_plan, refine_s=t_ref, uncovered_seg_mm2=unc,
                    supplementary=supp, **d)
         out["rows"].append(row)
         if name in pictures and label in ("edgefit", FULL):
-            pictures[name][label] = (plan, r)
+            pictures[name][label] = (j.plan, r)
         print(f"  {name:10s} {label:32s} cov {pct(d['coverage'])}  edge {pct(d['edge_coverage'])}  "
               f"red {pct(d['redundant'])}  eff {d['efficiency']:.3f}  passes {d['passes']}  "
               f"time {d['inspection_time_s']:.1f} s  plan {t_plan:.1f} s  refine {t_ref:.1f} s", flush=True)
@@ -128,6 +136,7 @@ def speed_case(n_points: int = 5000) -> dict:
     from ndi_studio.refine.potential_field import FieldParams, apply_potential_field
     from ndi_studio.edgefit.poses import SurfaceQuery
     from ndi_studio.baselines.raster import RasterParams, plan_raster
+    from ndi_studio.refine.chain import RefineParams, refine_plan
     from ndi_studio.refine.redundancy import decomposition_order, mark_redundant
     from ndi_studio.refine.chain import edge_passes
     from ndi_studio.refine.scan_map import ScanMap

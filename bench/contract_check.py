@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -74,9 +75,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, help="JSON of the hashes to write")
     ap.add_argument("--compare", help="an earlier --out to compare with")
     ap.add_argument("--samples", default=",".join(SAMPLES))
+    ap.add_argument("--work", default=str(Path(tempfile.gettempdir()) / "ndi-contract-check"),
+                    help="work folder, emptied first: the same for both runs (paths are part of report.json)")
     a = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        hashes = run(Path(tmp), a.samples.split(","))
+    work = Path(a.work)
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
+    hashes = run(work, a.samples.split(","))
     Path(a.out).write_text(json.dumps(hashes, indent=1, sort_keys=True) + "\n")
     if not a.compare:
         return 0

@@ -20,14 +20,14 @@ from __future__ import annotations
 import json
 import logging
 import sys
-import warnings
 
 from ..atomic import write_text
 from ..config import load_cell
 from ..meshio import write_triangle_mesh
+from ..job.chain import MESH_SPACING
+from ..job.options import PlanOptions
+from ..job.steps import load, mesh, new_job
 from ..scan.clean import parse_roi
-from ..scan.importer import CalibrationWarning
-from ..job.chain import MESH_SPACING, chain_params, scan_to_mesh
 from .plan import parse_mesh_spacing
 from .numbers import number
 
@@ -61,23 +61,13 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    roi = parse_roi(args.roi)
     cell = load_cell(args.cell)  # the built-in cell without --cell
-    if roi is None and args.cell:
-        roi = tuple(cell.roi.box)
-    clean, mesh_params, _ = chain_params(cell.probe.scan_width, cell.probe.breadth,
-                                         mesh_spacing=parse_mesh_spacing(args.mesh_spacing),
-                                         remove_table=not args.no_table,
-                                         max_slope_deg=None if args.max_slope >= 90 else args.max_slope)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", CalibrationWarning)
-        res = scan_to_mesh(args.scan, units=args.units, hand_eye=args.hand_eye, roi=roi, clean=clean,
-                           mesh=mesh_params)
-    for w in caught:
-        if issubclass(w.category, CalibrationWarning):
-            log.warning("%s", w.message)
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    options = PlanOptions(units=args.units, hand_eye=args.hand_eye, roi=parse_roi(args.roi),
+                          mesh_spacing=parse_mesh_spacing(args.mesh_spacing))
+    job = new_job(args.scan, cell, options)
+    load(job)
+    mesh(job, remove_table=not args.no_table, max_slope_deg=None if args.max_slope >= 90 else args.max_slope)
+    res = job.part
     write_triangle_mesh(res.mesh, args.out)
     out = sys.stdout
     for note in res.scan["notes"]:

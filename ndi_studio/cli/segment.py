@@ -24,10 +24,10 @@ import numpy as np
 
 from ..config import load_cell
 from ..errors import NdiError
-from ..scan.importer import MESH_EXTENSIONS, load_scan
+from ..job.options import PlanOptions
+from ..job.steps import load, new_job, segment, take_mesh
+from ..scan.importer import MESH_EXTENSIONS
 from ..segment.files import write_segments
-from ..segment.decomposition import decompose
-from ..job.chain import chain_params
 from ..transaction import output_folder
 from .numbers import number
 
@@ -51,26 +51,21 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    if args.step <= 0:
-        raise NdiError(f"--step {args.step} must be positive")
     path = Path(args.mesh)
     if path.suffix.lower() not in MESH_EXTENSIONS and path.exists():
         raise NdiError(f"{path}: {path.suffix!r} is not a mesh format", f"give a mesh ({', '.join(MESH_EXTENSIONS)}); "
                        "mesh a scan first with `ndi-studio mesh`")
-    scan = load_scan(path, units=args.units, hand_eye=np.eye(4))
-    if not scan.is_mesh:
-        raise NdiError(f"{path} holds points but no faces", "mesh the scan first with `ndi-studio mesh`")
-    for note in scan.notes:
-        (log.warning if scan.units_read == "m" else log.info)("%s: %s", path, note)
     cell = load_cell(args.cell)
-    params = chain_params(cell.probe.scan_width, cell.probe.breadth, station_step=args.step,
-                          min_cell_area=args.min_cell_area, notch_cuts=not args.no_notch_cuts)[2]
-    if args.min_cell_area is not None and args.min_cell_area < 0:
-        raise NdiError(f"--min-cell-area {args.min_cell_area} must be 0 or more")
-    segments, report = decompose(scan.to_mesh(), params)
+    job = new_job(path, cell, PlanOptions(units=args.units, hand_eye=np.eye(4), notch_cuts=not args.no_notch_cuts))
+    load(job)
+    for note in job.scan.notes:
+        (log.warning if job.scan.units_read == "m" else log.info)("%s: %s", path, note)
+    take_mesh(job)
+    segment(job, args.min_cell_area, args.step)
+    segments = job.segments
     out = Path(args.out)
     with output_folder(out, "segment") as stage:
-        write_segments(stage, segments, report, str(path), params)
+        write_segments(stage, segments, job.segment_report, str(path), job.segment_params)
     w = sys.stdout
     ok = sum(s.ok for s in segments)
     w.write(f"{len(segments)} segment(s), {ok} pass the planner's preconditions\n")

@@ -148,12 +148,15 @@ def load(job: Job, scan: Scan | None = None) -> Job:
 
 
 # ------------------------------------------------------------------------------ mesh
-def mesh(job: Job) -> Job:
-    """Clean (ROI, outliers, table, fixtures, other pieces) and mesh the scan."""
+def mesh(job: Job, *, remove_table: bool = True, max_slope_deg: float | None = 80.0) -> Job:
+    """Clean (ROI, outliers, table, fixtures, other pieces) and mesh the scan.
+    ``remove_table``: look for the table plane; ``max_slope_deg``: drop what is steeper
+    to the vertical view (None keeps all)."""
     if job.scan is None:
         raise NdiError("load a scan first (Scan step)")
     roi = job.options.roi if job.options.roi is not None else tuple(job.cell.roi.box)
     clean, mesh_params, _ = job.params
+    clean = dataclasses.replace(clean, remove_table=remove_table, max_slope_deg=max_slope_deg)
     job.part = mesh_scan(job.scan, roi, clean, mesh_params, import_s=job.seconds.get("import_s", 0.0))
     job.seconds.update({f"{k}_s": v for k, v in job.part.seconds.items() if k != "import"})
     for k, c in enumerate(job.part.clean.dropped_clusters):  # nothing larger than a footprint dropped silently
@@ -175,17 +178,38 @@ def mesh(job: Job) -> Job:
     return job
 
 
+def take_mesh(job: Job) -> Job:
+    """Take the imported scan, a mesh, as the part mesh as it is (``ndi-studio
+    segment``: a mesh ``ndi-studio mesh`` wrote): no cleaning, no repair."""
+    from ..scan.clean import CleanReport
+    from ..scan.meshing import mesh_quality
+
+    if job.scan is None or not job.scan.is_mesh:
+        raise NdiError(f"{job.source} holds points but no faces", "mesh the scan first with `ndi-studio mesh`")
+    m = job.scan.to_mesh()
+    n = len(m.vertices)
+    job.part = PipelineResult(m, [], job.scan.to_dict(), CleanReport(kind="mesh", input_points=n, kept_points=n),
+                              mesh_quality(m))
+    job.model, job.segments, job.segment_report = None, [], None
+    return job
+
+
 # ------------------------------------------------------------------------------ segment
-def segment(job: Job, min_cell_area: float | None = None) -> Job:
+def segment(job: Job, min_cell_area: float | None = None, station_step: float | None = None) -> Job:
     """The Morse-style decomposition; a failed segment keeps its reason (and is planned
-    by the fallback planner where it can be). ``min_cell_area``: mm², None: 2 w²."""
+    by the fallback planner where it can be). ``min_cell_area``: mm², None: 2 w²;
+    ``station_step``: sweep stations, mm (None: the default 1 mm)."""
     if job.part is None:
         raise NdiError("mesh the scan first (Mesh step)")
     if min_cell_area is not None and not min_cell_area >= 0:
         raise NdiError(f"minimum cell area {min_cell_area} must be 0 or more")
+    if station_step is not None and not station_step > 0:
+        raise NdiError(f"--step {station_step} must be positive")
     params = job.params[2]
     if min_cell_area is not None:
         params = dataclasses.replace(params, min_cell_area=float(min_cell_area))
+    if station_step is not None:
+        params = dataclasses.replace(params, station_step=float(station_step))
     t = time.perf_counter()
     job.segments, job.segment_report = decompose(job.part.mesh, params)
     job.seconds["segment_s"] = job.part.seconds["segment"] = time.perf_counter() - t
