@@ -40,7 +40,7 @@ sys.path.insert(0, str(ROOT))
 
 from ndi_studio.atomic import write_text  # noqa: E402
 from ndi_studio.config import default_cell  # noqa: E402
-from ndi_studio.coverage import SurfaceModel, judge  # noqa: E402
+from ndi_studio.coverage import SurfaceModel  # noqa: E402
 from ndi_studio.job.options import PlanOptions  # noqa: E402
 from ndi_studio.job.steps import Job, judge, load, mesh, new_job, plan, refine, segment  # noqa: E402
 from ndi_studio.scan.importer import scan_from_arrays  # noqa: E402

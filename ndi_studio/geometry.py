@@ -194,3 +194,43 @@ def jsonable(x):
     if isinstance(x, np.ndarray):
         return jsonable(x.tolist())
     return x
+
+
+def pca_axes(points: np.ndarray, toward, fallback=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The project's one PCA (paper Sec. III-B, eq. 1–2) with its one sign rule.
+
+    points (N, 3) mm. Returns (origin (3,) the mean, axes (3, 3) rows v1 v2 v3 unit,
+    eigenvalues (3,) mm², λ1 ≥ λ2 ≥ λ3 ≥ 0). v1 is the direction of largest spread,
+    v3 the normal of the best-fit plane. Signs: v3 points along ``toward`` (the side
+    the probe comes from, or the surface's area normal) — when v3 is nearly
+    perpendicular to it (|cos| < 0.1), along ``fallback`` instead, if given; v1's first
+    base component (x, then y, then z) that is not ~0 is positive; v2 = v3 × v1.
+    """
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    origin = p.mean(axis=0)
+    pc = p - origin
+    lam, vec = np.linalg.eigh(pc.T @ pc / len(p))          # ascending
+    lam = np.clip(lam[::-1], 0.0, None)
+    vec = vec[:, ::-1]
+    v1, v3 = vec[:, 0].copy(), vec[:, 2].copy()
+    t = np.asarray(toward, dtype=float)
+    s = float(v3 @ t) / (float(np.linalg.norm(t)) or 1.0)
+    if abs(s) < 0.1 and fallback is not None:
+        f = np.asarray(fallback, dtype=float)
+        if abs(float(f @ v3)) > 1e-9 * float(np.abs(f).sum() + 1e-300):
+            s = float(f @ v3)
+    if abs(s) < 1e-12:
+        s = float(v3[np.argmax(np.abs(v3))])
+    if s < 0:
+        v3 = -v3
+    v1 = positive_first(normalize(v1 - (v1 @ v3) * v3))
+    v2 = normalize(np.cross(v3, v1))
+    return origin, np.vstack([v1, v2, v3]), lam
+
+
+def positive_first(v: np.ndarray) -> np.ndarray:
+    """``v`` or ``-v``: the one whose first base component (x, y, z) not ~0 is positive."""
+    for c in v:
+        if abs(float(c)) > 1e-9:
+            return v if c > 0 else -v
+    return v

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import NdiError
+from ..geometry import pca_axes, positive_first
 
 
 @dataclass(frozen=True)
@@ -79,46 +80,25 @@ def scan_axes(vertices: np.ndarray, triangles: np.ndarray | None = None, *,
     if len(p) < 3 or not np.all(np.isfinite(p)):
         raise NdiError("a segment needs at least three finite vertices to find its scan directions",
                        "check the segment mesh (empty or NaN coordinates)")
-    origin = p.mean(axis=0)
-    pc = p - origin                       # eq. 1
-    C = pc.T @ pc / len(p)                # eq. 2
-    lam, vec = np.linalg.eigh(C)          # ascending
-    lam = np.clip(lam[::-1], 0.0, None)   # λ1 ≥ λ2 ≥ λ3 ≥ 0 (PSD: ≥, not >)
-    vec = vec[:, ::-1]
+    n_sum = None
+    if triangles is not None and len(triangles):
+        t = np.asarray(triangles, dtype=np.int64)
+        n_sum = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]).sum(axis=0)
+    # eq. 1-2, v3 out of the part towards the probe (the area normal when v3 is
+    # nearly horizontal), v1 signed along the base axes: the one PCA
+    origin, axes, lam = pca_axes(p, up, fallback=n_sum)
     if lam[1] <= 1e-12 * max(lam[0], 1e-300):
         raise NdiError("the segment's vertices are collinear; it has no surface to inspect",
                        "check the segment mesh")
-    v1, v3 = vec[:, 0].copy(), vec[:, 2].copy()
-    up_v = _unit(np.asarray(up, dtype=float))
-
-    # v3: out of the part, towards the probe
-    s = float(v3 @ up_v)
-    if abs(s) < 0.1 and triangles is not None and len(triangles):
-        t = np.asarray(triangles, dtype=np.int64)
-        n_sum = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]).sum(axis=0)
-        if abs(float(n_sum @ v3)) > 1e-9 * float(np.abs(n_sum).sum() + 1e-300):
-            s = float(n_sum @ v3)
-    if abs(s) < 1e-12:
-        s = float(v3[np.argmax(np.abs(v3))])
-    if s < 0:
-        v3 = -v3
+    v1, v3 = axes[0], axes[2]
 
     # v1: along base +x when ambiguous
     ambiguous = (lam[0] - lam[1]) <= isotropy_tol * lam[0]
-    base = np.eye(3)
     if ambiguous:
-        for e in base:
+        for e in np.eye(3):
             cand = e - (e @ v3) * v3
             if np.linalg.norm(cand) > 1e-6:
                 v1 = _unit(cand)
-                break
-    else:
-        v1 = _unit(v1 - (v1 @ v3) * v3)
-        for e in base:
-            c = float(v1 @ e)
-            if abs(c) > 1e-9:
-                if c < 0:
-                    v1 = -v1
                 break
     v2 = np.cross(v3, v1)
     return ScanAxes(origin, v1, _unit(v2), v3, lam, bool(ambiguous))
@@ -127,12 +107,6 @@ def scan_axes(vertices: np.ndarray, triangles: np.ndarray | None = None, *,
 def turned(axes: ScanAxes) -> ScanAxes:
     """The same frame with the in-plane directions swapped: v1' = ±v2 (signed along base
     +x, then +y, then +z, as :func:`scan_axes` signs v1), v2' = v3 × v1'."""
-    v1 = axes.v2.copy()
-    for e in np.eye(3):
-        c = float(v1 @ e)
-        if abs(c) > 1e-9:
-            if c < 0:
-                v1 = -v1
-            break
+    v1 = positive_first(axes.v2.copy())
     v2 = _unit(np.cross(axes.v3, v1))
     return ScanAxes(axes.origin, v1, v2, axes.v3, axes.eigenvalues, axes.in_plane_ambiguous)

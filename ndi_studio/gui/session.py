@@ -42,7 +42,6 @@ from typing import Any, Callable
 import numpy as np
 import open3d as o3d
 
-from .. import __version__
 from ..atomic import write_text
 from ..config import CellConfig, load_cell
 from ..errors import NdiError
@@ -469,7 +468,7 @@ class Session:
         this one. A refused program keeps the previous export and leaves this one (the
         plan, the report with a suggested placement) in OUT.failed/; its reason is the
         step's error (see :meth:`run`)."""
-        from ..transaction import failed_folder, final_path, output_folder
+        from ..transaction import failed_folder, output_folder
 
         if self.plan is None:
             raise NdiError("plan first (Plan step)")

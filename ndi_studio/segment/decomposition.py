@@ -65,9 +65,12 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..errors import NdiError
-from ..geometry import jsonable
+from ..geometry import jsonable, pca_axes
 from ..scan.meshing import MeshParams, Topology, compact, repair_mesh, triangle_areas
 from .notch_cuts import NotchParams, notch_cuts, piece_frame
+from .cells import Cells, merge_small, reeb_merge
+from .preconditions import check_segment
+from .sweep import cut_counts, drop_short_runs, split_along
 
 log = logging.getLogger(__name__)
 
@@ -184,328 +187,7 @@ class SegmentReport:
 
 
 # --------------------------------------------------------------------------------------
-# PCA and the preconditions
-
-
-def pca_frame(points: np.ndarray, area_vector: np.ndarray | None = None):
-    """(centroid, axes rows v1 v2 v3, eigenvalues desc) of points, sign-fixed.
-
-    v3 points along ``area_vector`` (the sum of triangle area normals: the side the
-    surface faces), v1's largest component is positive, v2 = v3 x v1.
-    """
-    c = points.mean(axis=0)
-    x = points - c
-    cov = x.T @ x / len(points)
-    w, vec = np.linalg.eigh(cov)
-    order = np.argsort(w)[::-1]
-    w, vec = np.maximum(w[order], 0.0), vec[:, order]
-    v1, v3 = vec[:, 0], vec[:, 2]
-    if area_vector is not None and float(v3 @ area_vector) < 0:
-        v3 = -v3
-    if v1[np.argmax(np.abs(v1))] < 0:
-        v1 = -v1
-    v2 = np.cross(v3, v1)
-    return c, np.vstack([v1, v2, v3]), w
-
-
-def _segments_cross(a0, a1, b0, b1) -> np.ndarray:
-    """(M,) bool: 2-D segments a0-a1 and b0-b1 properly intersect."""
-    def orient(p, q, r):
-        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
-    d1, d2 = orient(b0, b1, a0), orient(b0, b1, a1)
-    d3, d4 = orient(a0, a1, b0), orient(a0, a1, b1)
-    return (d1 * d2 < 0) & (d3 * d4 < 0)
-
-
-def _polygon_crossings(p2: np.ndarray) -> np.ndarray:
-    """(K,) boundary-arc lengths, in edges, between the crossing edge pairs of the closed
-    2-D polygon p2 (M, 2): a short arc is a local twist of the outline, a long one an
-    overlap of two distant parts of the segment."""
-    m = len(p2)
-    if m < 4:
-        return np.zeros(0, dtype=np.int64)
-    a0, a1 = p2, np.roll(p2, -1, axis=0)
-    mid = 0.5 * (a0 + a1)
-    ln = np.linalg.norm(a1 - a0, axis=1)
-    pairs = cKDTree(mid).query_pairs(float(ln.max()) + 1e-12, output_type="ndarray")
-    if len(pairs) == 0:
-        return np.zeros(0, dtype=np.int64)
-    i, j = pairs[:, 0], pairs[:, 1]
-    adjacent = (np.abs(i - j) == 1) | (np.abs(i - j) == m - 1)
-    i, j = i[~adjacent], j[~adjacent]
-    hit = _segments_cross(a0[i], a1[i], a0[j], a1[j])
-    d = np.abs(i[hit] - j[hit])
-    return np.minimum(d, m - d)
-
-
-def check_segment(v: np.ndarray, tri: np.ndarray, max_flip_fraction: float = 1e-3,
-                  topo: Topology | None = None, local_twist_edges: int = 8) -> dict[str, Any]:
-    """Measure the planner's preconditions on a segment (vertices ``v`` all used by
-    ``tri``); returns the figures, ``boundary_length`` and ``ok`` / ``reason``.
-
-    Fold-overs are measured as the flipped share of the projected area (allowed up to
-    ``max_flip_fraction``: a scanned mesh has the odd noisy sliver); the outline may
-    cross itself only in local twists (the two crossing edges at most
-    ``local_twist_edges`` apart along the outline, which such a sliver makes), never
-    between distant parts (an overlap).
-    """
-    out: dict[str, Any] = {"ok": False, "reason": None}
-    if len(tri) == 0:
-        out["reason"] = "empty segment (no triangles)"
-        return out
-    topo = topo if topo is not None else Topology(tri, len(v))
-    n_comp, _ = topo.components()
-    loops, simple = topo.boundary_loop_count()
-    used = np.unique(tri.ravel())
-    euler = int(len(used) - len(topo.edges) + len(tri))
-    oriented = bool(np.all(topo.consistent_pairs())) and bool(np.all(topo.counts <= 2))
-    p = v[tri]
-    av = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])  # 2 x area x normal
-    c, axes, _ = pca_frame(v[used], av.sum(axis=0))
-    proj = av @ axes[2]
-    total = float(np.abs(proj).sum())
-    flipped = float(-proj[proj < 0].sum()) / total + 0.0 if total > 0 else 1.0  # (+ 0.0: no "-0.0")
-    n_flipped = int((proj < 0).sum())
-    crossings = overlaps = 0
-    if loops == 1 and simple:
-        lp = topo.boundary_loops()
-        if len(lp) == 1:
-            arcs = _polygon_crossings((v[lp[0]] - c) @ axes[:2].T)
-            crossings = int(len(arcs))
-            overlaps = int((arcs > local_twist_edges).sum())
-    bhe = topo.boundary_he()
-    blen = float(np.linalg.norm(v[bhe[:, 0]] - v[bhe[:, 1]], axis=1).sum()) if len(bhe) else 0.0
-    out.update(boundary_length=blen, area=0.5 * float(np.linalg.norm(av, axis=1).sum()),
-               components=n_comp, boundary_loops=loops, boundary_simple=simple, euler=euler,
-               oriented=oriented, flipped_area_fraction=flipped, flipped_triangles=n_flipped,
-               outline_crossings=crossings, outline_overlaps=overlaps)
-    if n_comp != 1:
-        out["reason"] = f"segment is in {n_comp} disconnected pieces"
-    elif not oriented:
-        out["reason"] = "triangles are not consistently oriented (or an edge has more than two triangles)"
-    elif loops == 0:
-        out["reason"] = "closed surface: no boundary loop"
-    elif loops > 1:
-        out["reason"] = f"{loops - 1} interior hole(s): {loops} boundary loops"
-    elif not simple or euler != 1:
-        out["reason"] = f"not a disc (Euler characteristic {euler}, boundary simple: {simple})"
-    elif flipped > max_flip_fraction:
-        out["reason"] = (f"projection onto its PCA v1-v2 plane folds over: {100 * flipped:.2f} % of the projected "
-                         f"area ({n_flipped} triangles) is flipped")
-    elif overlaps:
-        out["reason"] = (f"projection onto its PCA v1-v2 plane overlaps itself: distant parts of the outline "
-                         f"cross {overlaps} time(s)")
-    else:
-        out["ok"] = True
-    return out
-
-
-# --------------------------------------------------------------------------------------
-# the sweep
-
-
-def _cut_counts(v, tri, topo: Topology, h, stations, min_len):
-    """Pieces (longer than min_len) of the cut at every station; (S,) ints."""
-    S = len(stations)
-    edges = topo.edges
-    ha, hb = h[edges[:, 0]], h[edges[:, 1]]
-    lo_h, hi_h = np.minimum(ha, hb), np.maximum(ha, hb)
-    k_lo = np.searchsorted(stations, lo_h, side="right")
-    k_hi = np.searchsorted(stations, hi_h, side="right") - 1
-    n_e = np.maximum(k_hi - k_lo + 1, 0)
-    offset = np.concatenate([[0], np.cumsum(n_e)])
-    n_nodes = int(offset[-1])
-    if n_nodes == 0:
-        return np.zeros(S, dtype=np.int64)
-    node_edge = np.repeat(np.arange(len(edges)), n_e)
-    node_k = k_lo[node_edge] + (np.arange(n_nodes) - offset[node_edge])
-    # cut point of every node
-    a, b = edges[node_edge, 0], edges[node_edge, 1]
-    t = (stations[node_k] - h[a]) / (h[b] - h[a])
-    pts = v[a] + t[:, None] * (v[b] - v[a])
-    # crossing triangles: (triangle, station) pairs, each joining its two crossing edges
-    ht = h[tri]
-    t_lo = np.searchsorted(stations, ht.min(axis=1), side="right")
-    t_hi = np.searchsorted(stations, ht.max(axis=1), side="right") - 1
-    n_t = np.maximum(t_hi - t_lo + 1, 0)
-    toff = np.concatenate([[0], np.cumsum(n_t)])
-    n_links = int(toff[-1])
-    link_tri = np.repeat(np.arange(len(tri)), n_t)
-    link_k = t_lo[link_tri] + (np.arange(n_links) - toff[link_tri])
-    te = topo.he_edge.reshape(-1, 3)[link_tri]  # (L, 3) edge ids
-    crosses = (k_lo[te] <= link_k[:, None]) & (link_k[:, None] <= k_hi[te])
-    # exactly two of the three edges cross (parity); take them in order
-    first = np.argmax(crosses, axis=1)
-    crosses2 = crosses.copy()
-    crosses2[np.arange(n_links), first] = False
-    second = np.argmax(crosses2, axis=1)
-    e1, e2 = te[np.arange(n_links), first], te[np.arange(n_links), second]
-    n1 = offset[e1] + (link_k - k_lo[e1])
-    n2 = offset[e2] + (link_k - k_lo[e2])
-    g = coo_matrix((np.ones(n_links), (n1, n2)), shape=(n_nodes, n_nodes))
-    n_comp, lab = connected_components(g, directed=False)
-    seg_len = np.linalg.norm(pts[n1] - pts[n2], axis=1)
-    comp_len = np.bincount(lab[n1], weights=seg_len, minlength=n_comp)
-    comp_k = np.zeros(n_comp, dtype=np.int64)
-    comp_k[lab] = node_k
-    keep = comp_len >= min_len
-    return np.bincount(comp_k[keep], minlength=S)
-
-
-def _split_along(v, tri, h, q):
-    """Cut every triangle crossing the plane h = q into three; new vertices shared."""
-    scale = max(1.0, float(np.abs(h).max()))
-    while np.any(np.abs(h - q) <= 1e-9 * scale):  # no vertex exactly on the plane
-        q += 1e-7 * scale
-    side = h[tri] >= q
-    n_hi = side.sum(axis=1)
-    cross = (n_hi == 1) | (n_hi == 2)
-    if not cross.any():
-        return v, tri, h
-    ct = tri[cross]
-    cs = side[cross]
-    # the lone vertex: the one whose side differs from the other two
-    lone = np.where(cs.sum(axis=1) == 1, np.argmax(cs, axis=1), np.argmax(~cs, axis=1))
-    r = np.arange(len(ct))
-    a = ct[r, lone]
-    b = ct[r, (lone + 1) % 3]
-    c = ct[r, (lone + 2) % 3]
-    # new vertices on edges ab and ac, unique per undirected edge
-    nv = len(v)
-    e_ab = np.column_stack([np.minimum(a, b), np.maximum(a, b)])
-    e_ac = np.column_stack([np.minimum(a, c), np.maximum(a, c)])
-    keys = np.concatenate([e_ab[:, 0] * nv + e_ab[:, 1], e_ac[:, 0] * nv + e_ac[:, 1]])
-    uk, inv = np.unique(keys, return_inverse=True)
-    p0, p1 = uk // nv, uk % nv
-    t = (q - h[p0]) / (h[p1] - h[p0])
-    new_pts = v[p0] + t[:, None] * (v[p1] - v[p0])
-    new_idx = nv + inv
-    pab, pac = new_idx[: len(ct)], new_idx[len(ct):]
-    add = np.vstack([np.column_stack([a, pab, pac]), np.column_stack([pab, b, c]), np.column_stack([pab, c, pac])])
-    v2 = np.vstack([v, new_pts])
-    h2 = np.concatenate([h, np.full(len(uk), q)])
-    return v2, np.vstack([tri[~cross], add]), h2
-
-
-# --------------------------------------------------------------------------------------
 # cells and merging
-
-
-class _Cells:
-    """Union-find over cells; a union is accepted only if it is a disc that projects one-to-one.
-
-    The Euler characteristic of a union is exact and cheap: the cells' own V - E + F,
-    less the vertices and edges they share (only those on the cut planes can be
-    shared). The union's PCA comes from per-cell vertex moments.
-    """
-
-    def __init__(self, v, tri, cell, n_cells, max_flip):
-        self.v, self.tri, self.cell = v, tri, cell
-        self.n = n_cells
-        self.parent = np.arange(n_cells)
-        self.max_flip = max_flip
-        p = v[tri]
-        self.av = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-        self.area = np.bincount(cell, weights=0.5 * np.linalg.norm(self.av, axis=1), minlength=n_cells)
-        faces = np.bincount(cell, minlength=n_cells)
-        corner_cell = np.repeat(cell, 3)
-        vc = np.unique(tri.ravel() * n_cells + corner_cell)
-        vc_v, vc_c = vc // n_cells, vc % n_cells
-        he = tri[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-        ek = np.minimum(he[:, 0], he[:, 1]) * len(v) + np.maximum(he[:, 0], he[:, 1])
-        ec = np.unique(ek * n_cells + corner_cell)
-        ec_e, ec_c = ec // n_cells, ec % n_cells
-        self.chi = np.bincount(vc_c, minlength=n_cells) - np.bincount(ec_c, minlength=n_cells) + faces
-        # incidences of shared vertices / edges (in more than one cell); vc / ec are sorted by element
-        sv = np.flatnonzero(np.bincount(vc_v) > 1)
-        m = np.isin(vc_v, sv)
-        self.sv_id, self.sv_c = np.searchsorted(sv, vc_v[m]), vc_c[m]
-        self.n_sv = len(sv)
-        ue, cnt = np.unique(ec_e, return_counts=True)
-        se = ue[cnt > 1]
-        m = np.isin(ec_e, se)
-        self.se_id, self.se_c = np.searchsorted(se, ec_e[m]), ec_c[m]
-        self.n_se = len(se)
-        # vertex moments per cell (for the union's PCA)
-        pv = v[vc_v]
-        self.m0 = np.bincount(vc_c, minlength=n_cells).astype(float)
-        self.m1 = np.column_stack([np.bincount(vc_c, weights=pv[:, a], minlength=n_cells) for a in range(3)])
-        self.m2 = np.zeros((n_cells, 3, 3))
-        for a in range(3):
-            for b in range(a, 3):
-                self.m2[:, a, b] = self.m2[:, b, a] = np.bincount(vc_c, weights=pv[:, a] * pv[:, b], minlength=n_cells)
-        self.tri_order = np.argsort(cell, kind="stable")
-        self.tri_start = np.searchsorted(cell[self.tri_order], np.arange(n_cells + 1))
-
-    def find(self, c: int) -> int:
-        while self.parent[c] != c:
-            self.parent[c] = self.parent[self.parent[c]]
-            c = self.parent[c]
-        return int(c)
-
-    def groups(self) -> np.ndarray:
-        return np.array([self.find(c) for c in range(self.n)], dtype=np.int64)
-
-    def _members(self, groups: tuple[int, ...]) -> np.ndarray:
-        return np.flatnonzero(np.isin(self.groups(), groups))
-
-    def euler(self, members: np.ndarray) -> int:
-        inm = np.zeros(self.n, dtype=bool)
-        inm[members] = True
-        mv = np.bincount(self.sv_id[inm[self.sv_c]], minlength=self.n_sv)
-        me = np.bincount(self.se_id[inm[self.se_c]], minlength=self.n_se)
-        return int(self.chi[members].sum() - np.maximum(mv - 1, 0).sum() + np.maximum(me - 1, 0).sum())
-
-    def flip_fraction(self, members: np.ndarray) -> float:
-        n0 = self.m0[members].sum()
-        mean = self.m1[members].sum(axis=0) / n0
-        cov = self.m2[members].sum(axis=0) / n0 - np.outer(mean, mean)
-        tris = np.concatenate([self.tri_order[self.tri_start[m]:self.tri_start[m + 1]] for m in members])
-        av = self.av[tris]
-        w, vec = np.linalg.eigh(cov)
-        n3 = vec[:, 0]
-        proj = av @ n3
-        if proj.sum() < 0:
-            proj = -proj
-        total = float(np.abs(proj).sum())
-        return float(-proj[proj < 0].sum()) / total if total > 0 else 1.0
-
-    def union_ok(self, g1: int, g2: int, topology_only: bool = False) -> bool:
-        """Would the union of groups g1 and g2 be a disc (Euler 1) that projects one-to-one?
-
-        ``topology_only``: check the disc only (used to absorb slivers).
-        """
-        members = self._members((g1, g2))
-        if self.euler(members) != 1:
-            return False
-        return topology_only or self.flip_fraction(members) <= self.max_flip
-
-    def union(self, g1: int, g2: int) -> None:
-        a, b = sorted((self.find(g1), self.find(g2)))
-        self.parent[b] = a
-
-
-def _drop_short_runs(counts: np.ndarray, min_run: int) -> np.ndarray:
-    """Counts with runs shorter than ``min_run`` stations (flicker) set to the previous run's."""
-    counts = counts.copy()
-    if min_run <= 1 or len(counts) == 0:
-        return counts
-    nz = np.flatnonzero(counts > 0)
-    if not len(nz):
-        return counts
-    a, b = nz[0], nz[-1] + 1
-    seg = counts[a:b]
-    starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
-    ends = np.r_[starts[1:], len(seg)]
-    prev = None
-    for s0, e0 in zip(starts, ends):
-        if e0 - s0 < min_run:
-            fill = prev if prev is not None else (seg[e0] if e0 < len(seg) else seg[s0])
-            seg[s0:e0] = fill
-        else:
-            prev = seg[s0]
-    counts[a:b] = seg
-    return counts
 
 
 def _place_planes(v, tri, topo: Topology, h, stations, counts, change, params: SegmentParams) -> list[float]:
@@ -532,7 +214,7 @@ def _place_planes(v, tri, topo: Topology, h, stations, counts, change, params: S
         cands.append(bh[lo:hi])
     allc = np.concatenate(cands) if cands else np.zeros(0)
     tests = np.unique(np.concatenate([allc - delta, allc + delta])) if len(allc) else np.zeros(0)
-    tc = _cut_counts(v, tri, topo, h, tests, params.min_piece_length) if len(tests) else np.zeros(0, dtype=np.int64)
+    tc = cut_counts(v, tri, topo, h, tests, params.min_piece_length) if len(tests) else np.zeros(0, dtype=np.int64)
     planes = []
     for k, cand in zip(change, cands):
         before, after = counts[k], counts[k + 1]
@@ -554,7 +236,7 @@ def _decompose_component(v, tri, params: SegmentParams, info: dict[str, Any], to
     used = np.unique(tri.ravel())
     p = v[tri]
     av = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    c, axes, w = pca_frame(v[used], av.sum(axis=0))
+    c, axes, w = pca_axes(v[used], av.sum(axis=0))
     h = (v - c) @ axes[axis]
     h_lo, h_hi = float(h[used].min()), float(h[used].max())
     span = h_hi - h_lo
@@ -562,8 +244,8 @@ def _decompose_component(v, tri, params: SegmentParams, info: dict[str, Any], to
     n_st = max(1, int(np.ceil(span / step)))
     stations = h_lo + (np.arange(n_st) + 0.5) * (span / n_st)
     topo = topo if topo is not None else Topology(tri, len(v))
-    raw = _cut_counts(v, tri, topo, h, stations, params.min_piece_length)
-    counts = _drop_short_runs(raw, int(round(params.min_feature / (span / n_st))) if span > 0 else 1)
+    raw = cut_counts(v, tri, topo, h, stations, params.min_piece_length)
+    counts = drop_short_runs(raw, int(round(params.min_feature / (span / n_st))) if span > 0 else 1)
     nz = np.flatnonzero(counts > 0)
     info.update(axis=[float(x) for x in axes[axis]], stations=int(n_st), station_step=float(span / n_st),
                 max_pieces=int(counts.max()) if len(counts) else 0, max_raw_pieces=int(raw.max()) if len(raw) else 0)
@@ -578,7 +260,7 @@ def _decompose_component(v, tri, params: SegmentParams, info: dict[str, Any], to
         return v, tri, [np.arange(len(tri))]
     planes = sorted(planes)
     for q in planes:
-        v, tri, h = _split_along(v, tri, h, q)
+        v, tri, h = split_along(v, tri, h, q)
     planes_a = np.asarray(planes)
     hc = h[tri].mean(axis=1)
     slab = np.searchsorted(planes_a, hc)
@@ -606,93 +288,17 @@ def _decompose_component(v, tri, params: SegmentParams, info: dict[str, Any], to
     lens = np.bincount(inv, weights=blen)
     border = {(int(k // n_cells), int(k % n_cells)): float(L) for k, L in zip(uk, lens)}
     info["cells"] = int(n_cells)
-    cells = _Cells(v, tri, cell, n_cells, params.max_flip_fraction)
-    reeb = _reeb_merge(cells, cell_slab, border)
-    small = _merge_small(cells, border, params.cell_area_threshold())
+    cells = Cells(v, tri, cell, n_cells, params.max_flip_fraction)
+    reeb = reeb_merge(cells, cell_slab, border)
+    small = merge_small(cells, border, params.cell_area_threshold())
     if small:
-        reeb += _reeb_merge(cells, cell_slab, border)
+        reeb += reeb_merge(cells, cell_slab, border)
     info.update(reeb_merges=reeb, small_merges=small)
     grp = cells.groups()
     out = []
     for gid in np.unique(grp):
         out.append(np.flatnonzero(grp[cell] == gid))
     return v, tri, out
-
-
-def _reeb_merge(cells: _Cells, cell_slab: np.ndarray, border: dict) -> int:
-    """Merge groups that just continue each other across a critical plane."""
-    merges = 0
-    while True:
-        grp = cells.groups()
-        # neighbours across each plane j: left cell in slab j, right in slab j + 1
-        right: dict[tuple[int, int], set] = {}
-        left: dict[tuple[int, int], set] = {}
-        for (a, b) in sorted(border):
-            if cell_slab[a] > cell_slab[b]:
-                a, b = b, a
-            j = int(cell_slab[a])
-            ga, gb = int(grp[a]), int(grp[b])
-            if ga == gb:
-                continue
-            right.setdefault((ga, j), set()).add(gb)
-            left.setdefault((gb, j), set()).add(ga)
-        done = False
-        for (ga, j) in sorted(right):
-            rs = right[(ga, j)]
-            if len(rs) != 1:
-                continue
-            gb = next(iter(rs))
-            if left.get((gb, j)) != {ga}:
-                continue
-            if cells.union_ok(ga, gb):
-                cells.union(ga, gb)
-                merges += 1
-                done = True
-                break
-        if not done:
-            return merges
-
-
-def _merge_small(cells: _Cells, border: dict, min_area: float, sliver_fraction: float = 0.1) -> int:
-    """Merge groups below ``min_area`` into the neighbour sharing the longest border.
-
-    The union must be a disc that projects one-to-one; a sliver (below
-    ``sliver_fraction x min_area``, typically cut off in a folded or ragged region) that
-    fits nowhere so is absorbed by the longest-border neighbour that already folds over
-    and whose union with it is still a disc (a sliver cannot be planned alone, and a
-    good segment is never spoilt by one).
-    """
-    merges = 0
-    failed: set[int] = set()
-    while True:
-        grp = cells.groups()
-        g_area: dict[int, float] = {}
-        for c, a in enumerate(cells.area):
-            g_area[int(grp[c])] = g_area.get(int(grp[c]), 0.0) + float(a)
-        small = sorted((a, g) for g, a in g_area.items() if a < min_area and g not in failed)
-        if not small:
-            return merges
-        area, g = small[0]
-        nb: dict[int, float] = {}
-        for (a, b), L in border.items():
-            ga, gb = int(grp[a]), int(grp[b])
-            if ga == gb:
-                continue
-            if ga == g:
-                nb[gb] = nb.get(gb, 0.0) + L
-            elif gb == g:
-                nb[ga] = nb.get(ga, 0.0) + L
-        order = [o for o, _L in sorted(nb.items(), key=lambda kv: (-kv[1], kv[0]))]
-        target = next((o for o in order if cells.union_ok(g, o)), None)
-        if target is None and area < sliver_fraction * min_area:
-            # only into a neighbour that folds already: never spoil a good segment
-            target = next((o for o in order if cells.flip_fraction(cells._members((o,))) > cells.max_flip
-                           and cells.union_ok(g, o, topology_only=True)), None)
-        if target is None:
-            failed.add(g)
-            continue
-        cells.union(g, target)
-        merges += 1
 
 
 # --------------------------------------------------------------------------------------
@@ -704,7 +310,7 @@ def _segment_from(vv, tt, sid, comp, params: SegmentParams, topo: Topology | Non
     chk = check_segment(vv, tt, params.max_flip_fraction, topo)
     p = vv[tt]
     av = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    c, axes, w = pca_frame(vv, av.sum(axis=0))
+    c, axes, w = pca_axes(vv, av.sum(axis=0))
     local = (vv - c) @ axes.T
     m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(vv), o3d.utility.Vector3iVector(tt.astype(np.int32)))
     m.compute_triangle_normals()

@@ -35,9 +35,11 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..geometry import boundary_edges
+from ..geometry import boundary_edges, pca_axes
 from ..edgefit.boundary import chain_loops, signed_area
 from ..scan.meshing import Topology, compact, triangle_areas
+from .preconditions import check_segment
+from .sweep import split_along
 
 
 PLANE_OFFSET_MM = 1e-3
@@ -105,12 +107,10 @@ class Cut:
 
 def piece_frame(v: np.ndarray, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(centroid, axes rows v1 v2 v3) of a piece, v3 along its area normal."""
-    from .decomposition import pca_frame   # segmentation imports this module
-
     p = v[tri]
     av = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]).sum(axis=0)
     used = np.unique(tri.ravel())
-    c, axes, _ = pca_frame(v[used], av)
+    c, axes, _ = pca_axes(v[used], av)
     return c, axes
 
 
@@ -200,7 +200,6 @@ def cut_candidates(corners: list[Corner], seg_a: np.ndarray, seg_b: np.ndarray, 
 def cut_piece(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list[np.ndarray], np.ndarray, np.ndarray, dict | None]:
     """One notch cut of the piece (v, tri) if one is worth making: (triangle index
     arrays of the two sides, new v, new tri, record) or ([all], v, tri, None)."""
-    from .decomposition import _split_along
 
     c, axes = piece_frame(v, tri)
     loops = [lp for lp in chain_loops(boundary_edges(tri)) if len(lp) >= 3]
@@ -228,7 +227,7 @@ def cut_piece(v: np.ndarray, tri: np.ndarray, params: NotchParams) -> tuple[list
         n3 = left[0] * axes[0] + left[1] * axes[1]            # the cut plane's normal
         t3 = d[0] * axes[0] + d[1] * axes[1]
         p0 = c + o[0] * axes[0] + o[1] * axes[1]               # a point of the line, in space
-        vs, ts, _ = _split_along(v, tri, (v - p0) @ n3, 0.0)
+        vs, ts, _ = split_along(v, tri, (v - p0) @ n3, 0.0)
         topo = Topology(ts, len(vs))
         hp, e_ids = topo.manifold_pairs()
         fp = hp // 3
@@ -275,7 +274,6 @@ def _components(pairs: np.ndarray, n_tri: int) -> tuple[int, np.ndarray]:
 
 def _plannable(v: np.ndarray, tri: np.ndarray, max_flip: float) -> bool:
     """One piece whose projection on its own PCA plane neither folds over nor overlaps."""
-    from .decomposition import check_segment
 
     chk = check_segment(v, tri, max_flip)
     return (chk.get("components") == 1 and chk.get("flipped_area_fraction", 1.0) <= max_flip
