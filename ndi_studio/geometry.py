@@ -199,7 +199,8 @@ def jsonable(x):
 def pca_axes(points: np.ndarray, toward, fallback=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The project's one PCA (paper Sec. III-B, eq. 1–2) with its one sign rule.
 
-    points (N, 3) mm. Returns (origin (3,) the mean, axes (3, 3) rows v1 v2 v3 unit,
+    points (N, 3) mm. Returns (origin (3,) the mean, axes (3, 3) rows v1 v2 v3 (the
+    eigenvectors, orthonormal to rounding),
     eigenvalues (3,) mm², λ1 ≥ λ2 ≥ λ3 ≥ 0). v1 is the direction of largest spread,
     v3 the normal of the best-fit plane. Signs: v3 points along ``toward`` (the side
     the probe comes from, or the surface's area normal) — when v3 is nearly
@@ -223,9 +224,8 @@ def pca_axes(points: np.ndarray, toward, fallback=None) -> tuple[np.ndarray, np.
         s = float(v3[np.argmax(np.abs(v3))])
     if s < 0:
         v3 = -v3
-    v1 = positive_first(normalize(v1 - (v1 @ v3) * v3))
-    v2 = normalize(np.cross(v3, v1))
-    return origin, np.vstack([v1, v2, v3]), lam
+    v1 = positive_first(v1)
+    return origin, np.vstack([v1, np.cross(v3, v1), v3]), lam
 
 
 def positive_first(v: np.ndarray) -> np.ndarray:

@@ -14,7 +14,9 @@ from scipy.spatial import Delaunay
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
 from ndi_studio.scan.importer import scan_from_arrays
-from ndi_studio.scan.meshing import MeshParams, mesh_quality, repair_mesh
+from ndi_studio.scan.meshing import mesh_quality
+from ndi_studio.scan.mesh_params import MeshParams
+from ndi_studio.scan.repair import repair_mesh
 from ndi_studio.segment.decomposition import SegmentParams, _absorb_slivers, _segment_from, decompose, SegmentReport
 from ndi_studio.job.chain import chain_params, scan_to_segments
 from ndi_studio.samples.parts import make_part
@@ -158,7 +160,7 @@ def test_a_sliver_is_merged_into_the_neighbour_with_the_longest_seam():
     x, y = c[:, 0] - 300.0, c[:, 1] + 20.0
     # 40 x 60 | a 60 x 3 sliver (180 mm²) along the top of a 60 x 57 piece: seams 3 and 60 mm
     parts = [t[x < 40], t[(x >= 40) & (y >= 57)], t[(x >= 40) & (y < 57)]]
-    from ndi_studio.scan.meshing import compact
+    from ndi_studio.scan.topology import compact
 
     segs = [_segment_from(*compact(v, p), 0, 0, params) for p in parts]
     rep = SegmentReport()

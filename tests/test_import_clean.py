@@ -16,7 +16,7 @@ from ndi_studio.errors import NdiError
 from ndi_studio.scan.clean import CleanParams, clean_scan, find_table, parse_roi, ransac_plane
 from ndi_studio.scan.handeye_frame import SCHEMA, hand_eye_to_dict, read_hand_eye
 from ndi_studio.scan.importer import CalibrationWarning, MIN_POINTS, load_scan, scan_from_arrays
-from ndi_studio.scan.meshing import triangle_normals
+from ndi_studio.scan.topology import triangle_normals
 from ndi_studio.samples.parts import make_part
 from ndi_studio.samples.scanner import LABEL_PART, ScanParams, simulate_scan
 

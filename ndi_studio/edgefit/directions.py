@@ -90,7 +90,7 @@ def scan_axes(vertices: np.ndarray, triangles: np.ndarray | None = None, *,
     if lam[1] <= 1e-12 * max(lam[0], 1e-300):
         raise NdiError("the segment's vertices are collinear; it has no surface to inspect",
                        "check the segment mesh")
-    v1, v3 = axes[0], axes[2]
+    v1, v3 = positive_first(_unit(axes[0] - (axes[0] @ axes[2]) * axes[2])), axes[2]
 
     # v1: along base +x when ambiguous
     ambiguous = (lam[0] - lam[1]) <= isotropy_tol * lam[0]

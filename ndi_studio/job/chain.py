@@ -20,7 +20,9 @@ import open3d as o3d
 from ..geometry import jsonable
 from ..scan.clean import CleanParams, clean_scan
 from ..scan.importer import Scan, load_scan
-from ..scan.meshing import MeshParams, MeshReport, mesh_points, mesh_quality, repair_mesh
+from ..scan.meshing import MeshReport, mesh_points, mesh_quality
+from ..scan.mesh_params import MeshParams
+from ..scan.repair import repair_mesh
 from ..segment.decomposition import Segment, SegmentParams, SegmentReport, decompose
 
 log = logging.getLogger(__name__)

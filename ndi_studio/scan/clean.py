@@ -80,7 +80,8 @@ from scipy.spatial import cKDTree
 from ..errors import NdiError
 from ..geometry import unique_rows
 from .importer import MIN_POINTS, Scan
-from .meshing import Topology, compact, local_planes, measure_spacing, planes_from_neighbors, triangle_areas
+from .meshing import local_planes, measure_spacing, planes_from_neighbors
+from .topology import Topology, compact, triangle_areas
 
 log = logging.getLogger(__name__)
 

@@ -66,7 +66,9 @@ from scipy.spatial import cKDTree
 
 from ..errors import NdiError
 from ..geometry import jsonable, pca_axes
-from ..scan.meshing import MeshParams, Topology, compact, repair_mesh, triangle_areas
+from ..scan.mesh_params import MeshParams
+from ..scan.repair import repair_mesh
+from ..scan.topology import Topology, compact, triangle_areas
 from .notch_cuts import NotchParams, notch_cuts, piece_frame
 from .cells import Cells, merge_small, reeb_merge
 from .preconditions import check_segment

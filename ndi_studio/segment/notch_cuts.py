@@ -37,7 +37,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ..geometry import boundary_edges, pca_axes
 from ..edgefit.boundary import chain_loops, signed_area
-from ..scan.meshing import Topology, compact, triangle_areas
+from ..scan.topology import Topology, compact, triangle_areas
 from .preconditions import check_segment
 from .sweep import split_along
 
