@@ -234,3 +234,11 @@ def positive_first(v: np.ndarray) -> np.ndarray:
         if abs(float(c)) > 1e-9:
             return v if c > 0 else -v
     return v
+
+
+def plane_frame(n: np.ndarray) -> np.ndarray:
+    """(3, 2): two unit vectors spanning the plane with normal ``n``."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(n, a)
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(n, e1)])

@@ -26,9 +26,9 @@ def read_triangle_mesh(path: str | Path) -> o3d.geometry.TriangleMesh:
     if path.stat().st_size == 0:
         raise NdiError(f"{path} is empty", "give a mesh file with vertices and triangles")
     if path.suffix.lower() == ".ply":
-        from .scan.importer import _ply_header
+        from .scan.importer import ply_header
 
-        _ply_header(path)  # a truncated copy is refused, not read in part
+        ply_header(path)  # a truncated copy is refused, not read in part
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         mesh = o3d.io.read_triangle_mesh(str(path))  # Open3D's own warnings go to stdout
     if len(mesh.triangles) == 0:
@@ -46,10 +46,10 @@ def write_triangle_mesh(mesh: o3d.geometry.TriangleMesh, path: str | Path) -> Pa
 
     def check(tmp: Path) -> str | None:
         if tmp.suffix.lower() == ".ply":
-            from .scan.importer import _ply_header
+            from .scan.importer import ply_header
 
             try:
-                counts = _ply_header(tmp)
+                counts = ply_header(tmp)
             except NdiError as e:
                 return e.message
             if counts.get("vertex") != nv or counts.get("face", 0) != nt:

@@ -21,10 +21,11 @@ from scipy.spatial import cKDTree
 
 from ndi_studio.cli import main
 from ndi_studio.transaction import failed_folder
-from ndi_studio.scan.clean import CleanParams, clean_scan, find_table
+from ndi_studio.scan.clean import CleanParams, clean_scan
+from ndi_studio.scan.table import find_table
 from ndi_studio.scan.handeye_frame import hand_eye_to_dict
 from ndi_studio.scan.importer import scan_from_arrays
-from ndi_studio.samples.parts import PART_NAMES, ParamSurface, _build, line, make_part, rounded_rectangle
+from ndi_studio.samples.parts import PART_NAMES, ParamSurface, build_part, line, make_part, rounded_rectangle
 from ndi_studio.samples.scanner import LABEL_PART, ScanParams, simulate_scan
 
 SPACING = 1.0
@@ -48,19 +49,19 @@ def kite(rng) -> object:
     loop = [line((-125, 0), (tip, -90)), line((tip, -90), (125, 0)), line((125, 0), (tip, 90)),
             line((tip, 90), (-125, 0))]
     surf = _placed(lambda u, v: 40.0 + a * np.maximum(u - u0, 0.0) ** 2 + k * u * v, rng.uniform(0, 2 * math.pi))
-    return _build("kite", "twisted kite panel", [loop], surf, 1.0)
+    return build_part("kite", "twisted kite panel", [loop], surf, 1.0)
 
 
 def near_flat_plate(rng) -> object:
     """A plate whose top sags by 3-10 mm across (a plane through it holds most of it)."""
     sag = rng.uniform(3.0, 10.0)
     surf = _placed(lambda u, v: 30.0 + sag * (u / 100.0) ** 2, rng.uniform(0, 2 * math.pi))
-    return _build("plate", "nearly flat plate", [rounded_rectangle(200, 150, 10)], surf, 1.0)
+    return build_part("plate", "nearly flat plate", [rounded_rectangle(200, 150, 10)], surf, 1.0)
 
 
 def flat_plate(rng) -> object:
     surf = _placed(lambda u, v: np.full(len(u), 30.0), rng.uniform(0, 2 * math.pi))
-    return _build("flat", "flat plate", [rounded_rectangle(rng.uniform(150, 250), 150, 10)], surf, 1.0)
+    return build_part("flat", "flat plate", [rounded_rectangle(rng.uniform(150, 250), 150, 10)], surf, 1.0)
 
 
 def cylinder_panel(rng) -> object:
@@ -77,7 +78,7 @@ def cylinder_panel(rng) -> object:
         return np.column_stack([350 + c * x - s * y, s * x + c * y, 40.0 - R * (1.0 - np.cos(a))])
 
     loop = rounded_rectangle(L, 150, 5, centre=(L / 2, 0))
-    return _build("cylinder", "cylinder section", [loop], ParamSurface(fn), 1.0)
+    return build_part("cylinder", "cylinder section", [loop], ParamSurface(fn), 1.0)
 
 
 def flat_then_steep(rng) -> object:
@@ -85,7 +86,7 @@ def flat_then_steep(rng) -> object:
     top, u0 = rng.uniform(40.0, 100.0), rng.uniform(-60.0, -20.0)
     a = top / (120.0 - u0) ** 2
     surf = _placed(lambda u, v: 30.0 + a * np.maximum(u - u0, 0.0) ** 2, rng.uniform(0, 2 * math.pi))
-    return _build("flatup", "flat, then rising", [rounded_rectangle(240, 160, 10)], surf, 1.0)
+    return build_part("flatup", "flat, then rising", [rounded_rectangle(240, 160, 10)], surf, 1.0)
 
 
 SHAPES = {"kite": kite, "near_flat_plate": near_flat_plate, "flat_plate": flat_plate,
@@ -203,7 +204,7 @@ def _two_plates(tmp_path):
     for name, (w, h, cy) in {"a": (120.0, 90.0, -50.0), "b": (72.0, 60.0, 60.0)}.items():
         surf = ParamSurface(lambda uv, cy=cy: np.column_stack([330.0 + uv[:, 0], cy + uv[:, 1],
                                                               np.full(len(uv), 40.0)]))
-        part = _build(name, name, [rounded_rectangle(w, h, 8)], surf, w * h)
+        part = build_part(name, name, [rounded_rectangle(w, h, 8)], surf, w * h)
         pts.append(simulate_scan(part, ScanParams(spacing=2.0, seed=5)).points)
     f = tmp_path / "two.xyz"
     np.savetxt(f, np.vstack(pts), fmt="%.5f")
@@ -268,7 +269,7 @@ def test_a_fixture_under_a_small_part_is_not_a_second_part(seed):
     rng = np.random.default_rng(seed)
     w, h = rng.uniform(50.0, 70.0), rng.uniform(35.0, 45.0)
     surf = _placed(lambda u, v: np.full(len(u), 30.0), rng.uniform(0, 2 * math.pi))
-    part = _build("small", "small plate", [rounded_rectangle(w, h, 5)], surf, 1.0)
+    part = build_part("small", "small plate", [rounded_rectangle(w, h, 5)], surf, 1.0)
     sim = simulate_scan(part, ScanParams(spacing=SPACING, seed=seed, table=True, table_margin=30.0))
     kept, good, rep = _clean(sim)
     assert rep.removed_support_clusters >= 1 and rep.removed_support_points > 0.25 * rep.kept_points

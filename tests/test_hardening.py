@@ -202,11 +202,11 @@ def test_an_unverified_write_is_never_renamed_into_place(tmp_path):
                         b"property float y\nproperty float z\nend_header\n" + b"\0" * 40)
         return True
 
-    from ndi_studio.scan.importer import _ply_header
+    from ndi_studio.scan.importer import ply_header
 
     def check(tmp):
         try:
-            _ply_header(tmp)
+            ply_header(tmp)
         except NdiError as e:
             return e.message
         return None

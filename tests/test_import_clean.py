@@ -13,7 +13,8 @@ import pytest
 
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
-from ndi_studio.scan.clean import CleanParams, clean_scan, find_table, parse_roi, ransac_plane
+from ndi_studio.scan.clean import CleanParams, clean_scan, parse_roi
+from ndi_studio.scan.table import find_table, ransac_plane
 from ndi_studio.scan.handeye_frame import SCHEMA, hand_eye_to_dict, read_hand_eye
 from ndi_studio.scan.importer import CalibrationWarning, MIN_POINTS, load_scan, scan_from_arrays
 from ndi_studio.scan.topology import triangle_normals

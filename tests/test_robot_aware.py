@@ -127,12 +127,12 @@ def test_the_plan_job_suggests_a_placement_and_the_moved_scan_writes_rapid(tmp_p
     import open3d as o3d
 
     from ndi_studio.cli import main
-    from ndi_studio.samples.parts import ParamSurface, _build, rounded_rectangle
+    from ndi_studio.samples.parts import ParamSurface, build_part, rounded_rectangle
     from ndi_studio.samples.scanner import ScanParams, simulate_scan
 
     def plate(x0):
         surf = ParamSurface(lambda uv: np.column_stack([x0 + uv[:, 0], uv[:, 1], np.full(len(uv), 20.0)]))
-        return _build("far plate", "", [rounded_rectangle(70.0, 60.0, 8.0)], surf, 70.0 * 60.0 - (4 - math.pi) * 64)
+        return build_part("far plate", "", [rounded_rectangle(70.0, 60.0, 8.0)], surf, 70.0 * 60.0 - (4 - math.pi) * 64)
 
     def scan_to(part, path):
         pts = simulate_scan(part, ScanParams(spacing=0.7, seed=3)).points

@@ -35,7 +35,7 @@ from ..geometry import normalize, resample
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from ..edgefit.boundary import clean_topology, outer_loop
 from ..edgefit.directions import scan_axes
-from ..edgefit.planner import EdgeFitParams, _find_corners, _mesh_arrays
+from ..edgefit.planner import EdgeFitParams, find_corners, mesh_arrays
 from ..edgefit.ordering import boustrophedon, plan_each
 from ..edgefit.passes import shift_over_surface
 from ..edgefit.poses import SurfaceQuery, travel_directions
@@ -139,12 +139,12 @@ def plan_propagate_segment(mesh, probe: ProbeSpec, params: PropagateParams, segm
     pieces, all along +v1."""
     params.check()
     d = params.spacing_for(probe)
-    v_in, t_in = _mesh_arrays(mesh)
+    v_in, t_in = mesh_arrays(mesh)
     cm = clean_topology(v_in, t_in)
     V, T = cm.vertices, cm.triangles
     axes = scan_axes(V, T, up=params.up)
     loop = outer_loop(V, T, axes.project)
-    corners, edges, fallback = _find_corners(loop, EdgeFitParams(up=params.up), (), cm.inverse)
+    corners, edges, fallback = find_corners(loop, EdgeFitParams(up=params.up), (), cm.inverse)
     ids = edges.e1 if params.start_edge == "E1" else edges.e2
     side = 1.0 if params.start_edge == "E1" else -1.0
     edge = loop.points[ids]

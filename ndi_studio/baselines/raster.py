@@ -28,7 +28,7 @@ from ..geometry import matrix_to_quat, true_runs
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from ..edgefit.boundary import clean_topology
 from ..edgefit.directions import scan_axes
-from ..edgefit.planner import _mesh_arrays
+from ..edgefit.planner import mesh_arrays
 from ..edgefit.ordering import boustrophedon, plan_each
 from ..edgefit.pass_count import pass_count
 from ..edgefit.poses import SurfaceQuery, pose_frames
@@ -100,7 +100,7 @@ def plan_raster_segment(mesh, probe: ProbeSpec, params: RasterParams, segment_id
     """One segment: the plan (passes boustrophedon from the −v2 side) and the per-line
     pieces, all along +v1."""
     d = params.spacing_for(probe)
-    v_in, t_in = _mesh_arrays(mesh)
+    v_in, t_in = mesh_arrays(mesh)
     cm = clean_topology(v_in, t_in)
     V, T = cm.vertices, cm.triangles
     axes = scan_axes(V, T, up=params.up)

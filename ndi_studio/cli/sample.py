@@ -85,10 +85,10 @@ def run(args: argparse.Namespace) -> int:
     scan = simulate_scan(part, params)
     pcd = scan.to_point_cloud()
     def check(tmp):
-        from ..scan.importer import _ply_header
+        from ..scan.importer import ply_header
 
         try:
-            n = _ply_header(tmp).get("vertex")
+            n = ply_header(tmp).get("vertex")
         except NdiError as e:
             return e.message
         return None if n == len(pcd.points) else f"it holds {n} of {len(pcd.points)} points"

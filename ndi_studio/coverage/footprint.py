@@ -29,7 +29,7 @@ import numpy as np
 import open3d as o3d
 
 from ..types import ProbeSpec
-from .surface import SurfaceModel, _flatten
+from .surface import SurfaceModel, flatten_rows
 
 # numerical slack on the model's inclusive bounds (mm, and on cosines); far below any
 # physical meaning, it only keeps points exactly on a bound from flipping on rounding
@@ -160,7 +160,7 @@ def inspected_by(surface: SurfaceModel, points: np.ndarray, rotations: np.ndarra
     for s in range(0, len(points), chunk):
         P = points[s:s + chunk]
         R = rotations[s:s + chunk]
-        owner, tri = _flatten(surface.tree.query_ball_point(P, radius, workers=-1, return_sorted=False))
+        owner, tri = flatten_rows(surface.tree.query_ball_point(P, radius, workers=-1, return_sorted=False))
         fresh = ~mask[tri]  # already inspected triangles need no second look
         owner, tri = owner[fresh], tri[fresh]
         if len(tri) == 0:

@@ -136,7 +136,7 @@ class SurfaceModel:
         half = 0.5 * np.linalg.norm(pb - pa, axis=1)
         search = radius + float(half.max()) + 1e-9
         cand = self.tree.query_ball_point(mid, search, workers=-1, return_sorted=True)
-        piece, tri = _flatten(cand)
+        piece, tri = flatten_rows(cand)
         if len(tri) == 0:
             return dist
         d = point_segment_distance(self.centroids[tri], pa[piece], pb[piece])
@@ -166,7 +166,7 @@ def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
     return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
 
 
-def _flatten(lists) -> tuple[np.ndarray, np.ndarray]:
+def flatten_rows(lists) -> tuple[np.ndarray, np.ndarray]:
     """Object array of index lists (a ball query) → (owner index, member index) arrays."""
     lens = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
     total = int(lens.sum())

@@ -47,7 +47,8 @@ from .directions import ScanAxes, scan_axes
 from .headlands import HeadlandParams, StripCover, boundary_points, end_edges, headland_pass, off_seams, trim_to_cover
 from .ordering import boustrophedon, ordered_plan, with_headlands
 from .pass_count import pass_count, slice_widths
-from .passes import ColumnTest, PassParams, edge_range, pass_curves, sample_passes
+from .passes import PassParams, edge_range, pass_curves
+from .pass_sampling import ColumnTest, sample_passes
 from .poses import SurfaceQuery
 from .scan_direction import MODES as SCAN_DIRECTION_MODES, choose_direction
 from .primary_edges import PrimaryEdges, loop_edges, primary_edges
@@ -224,7 +225,7 @@ class EdgeFitParams:
 
 
 # --------------------------------------------------------------------------- helpers
-def _mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
+def mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
     if isinstance(mesh, o3d.geometry.TriangleMesh):
         return np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.triangles, dtype=np.int64)
     if isinstance(mesh, o3d.t.geometry.TriangleMesh):
@@ -239,7 +240,7 @@ def union_arrays(meshes: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     meets, where the water column holds on the neighbouring segment."""
     vs, ts, owner, off = [], [], [], 0
     for k, m in enumerate(meshes):
-        v, t = _mesh_arrays(m)
+        v, t = mesh_arrays(m)
         vs.append(v)
         ts.append(t + off)
         owner.append(np.full(len(t), k, dtype=np.int64))
@@ -247,7 +248,7 @@ def union_arrays(meshes: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.concatenate(vs), np.concatenate(ts), np.concatenate(owner)
 
 
-def _find_corners(loop: BoundaryLoop, params: EdgeFitParams, overrides: Sequence[Override],
+def find_corners(loop: BoundaryLoop, params: EdgeFitParams, overrides: Sequence[Override],
                   cleaned_ids: np.ndarray) -> tuple[Corners, PrimaryEdges, bool]:
     """Corners and E1/E2 with the documented fallbacks; returns (corners, edges, fallback)."""
     w = params.corner_window_mm
@@ -352,7 +353,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
         tm[name] = tm.get(name, 0.0) + (t - t0)
         t0 = t
 
-    v_in, t_in = _mesh_arrays(mesh)
+    v_in, t_in = mesh_arrays(mesh)
     clean = clean_topology(v_in, t_in)
     V, T = clean.vertices, clean.triangles
     warnings: list[str] = []
@@ -366,7 +367,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     loop = outer_loop(V, T, axes.project)
     warnings += loop.warnings
     lap("boundary")
-    corners, edges, fallback = _find_corners(loop, params, params.corner_overrides, clean.inverse)
+    corners, edges, fallback = find_corners(loop, params, params.corner_overrides, clean.inverse)
     warnings += corners.warnings
     lap("corners")
     e1_pts, e2_pts = loop.points[edges.e1], loop.points[edges.e2]
@@ -494,7 +495,7 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
         else:
             bounds = []
             for m in meshes:
-                v, t = _mesh_arrays(m)
+                v, t = mesh_arrays(m)
                 c = clean_topology(v, t)
                 ax = scan_axes(c.vertices, c.triangles, up=params.up)
                 bounds.append(outer_loop(c.vertices, c.triangles, ax.project).points)

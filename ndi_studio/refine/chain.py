@@ -50,9 +50,10 @@ import numpy as np
 from ..coverage import ModelConstants, SurfaceModel
 from ..errors import NdiError
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
-from .fill import FillContext, FillParams, fill_segment, join_passes, order_supplementary, red_patches
+from .fill import FillParams, fill_segment, join_passes, order_supplementary
+from .patches import FillContext, red_patches
 from ..edgefit.directions import scan_axes
-from ..edgefit.planner import _mesh_arrays, union_arrays
+from ..edgefit.planner import mesh_arrays, union_arrays
 from .pass_atlas import PassAtlas, figures
 from .potential_field import FieldParams, apply_potential_field, verify_with_judge
 from ..edgefit.poses import SurfaceQuery
@@ -294,7 +295,7 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
     model, tri_seg = _union_surface(meshes, unmeasured)
     segs: list[_Seg] = []
     for k, (seg, mesh) in enumerate(zip(plan.segments, meshes)):
-        v, t = _mesh_arrays(mesh)
+        v, t = mesh_arrays(mesh)
         axes = scan_axes(v, t, up=prm.up)
         query = SurfaceQuery(v, t, axes.v3, prm.normal_radius_mm)
         segs.append(_Seg(k, seg, query, axes, tri_seg == k, [p.copy() for p in seg.passes], {"steps": steps}))

@@ -54,18 +54,17 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from ..coverage import ModelConstants, SurfaceModel, column_holds, point_segment_distance
+from ..coverage import SurfaceModel
 from ..errors import NdiError
-from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix, true_runs, unique_rows
-from ..types import Pass, ProbeSpec
+from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix
+from ..types import Pass
 from ..edgefit.ordering import reverse_pass
 from .pass_atlas import PassAtlas
 from ..edgefit.poses import SurfaceQuery, travel_directions
-from .scan_map import footprint_members, half_lengths
+from .fill_candidates import screen_candidates, candidates
+from .patches import FillContext, Patch, make_patch, red_patches
 
 
 @dataclass(frozen=True)
@@ -127,19 +126,6 @@ class FillParams:
 
 
 @dataclass
-class Patch:
-    """A red patch: triangle ids, area mm², centroid, unit normal (towards the probe),
-    principal tangent directions e1 (long) and e2, bounding box."""
-
-    tris: np.ndarray
-    area: float
-    centroid: np.ndarray
-    normal: np.ndarray
-    e1: np.ndarray
-    e2: np.ndarray
-
-
-@dataclass
 class FillReport:
     supplementary_passes: int = 0
     attempts: int = 0
@@ -158,262 +144,10 @@ class FillReport:
                 "unlisted_area_mm2": round(self.unlisted_area_mm2, 3), "passes": list(self.passes)}
 
 
-class FillContext:
-    """What the fill needs about one segment: the judge's surface, the ray-casting
-    query, oriented triangle normals, and the boundary for distances to the edge."""
-
-    def __init__(self, model: SurfaceModel, query: SurfaceQuery, probe: ProbeSpec,
-                 constants: ModelConstants | None = None):
-        self.model = model
-        self.query = query
-        self.probe = probe
-        self.constants = constants or ModelConstants()
-        n = model.normals.copy()
-        n[n @ query.v3 < 0] *= -1.0
-        self.normals = n
-        seg = model.boundary_segments
-        self._seg = seg
-        self._seg_tree = cKDTree(seg.mean(axis=1)) if len(seg) else None
-
-    def edge_distance(self, points: np.ndarray) -> np.ndarray:
-        """(P,) 3-D distance to the nearest boundary edge (inf without a boundary)."""
-        points = np.asarray(points, dtype=float).reshape(-1, 3)
-        if self._seg_tree is None or len(points) == 0:
-            return np.full(len(points), np.inf)
-        k = int(min(8, len(self._seg)))
-        _, idx = self._seg_tree.query(points, k=k, workers=-1)
-        idx = np.asarray(idx).reshape(len(points), k)
-        a = self._seg[idx.ravel(), 0]
-        b = self._seg[idx.ravel(), 1]
-        d = point_segment_distance(np.repeat(points, k, axis=0), a, b).reshape(len(points), k)
-        return d.min(axis=1)
-
-
 # ----------------------------------------------------------------------------- patches
-def red_patches(ctx: FillContext, red: np.ndarray, link_mm: float) -> list[Patch]:
-    """Red triangles (mask (T,)) grouped into patches, largest area first."""
-    m = ctx.model
-    ids = np.flatnonzero(red & (m.areas > 0))
-    if len(ids) == 0:
-        return []
-    cen = m.centroids[ids]
-    # link representatives (one per voxel of link/4) instead of every triangle: the
-    # pair count stays small for long link distances; grouping error < a voxel diagonal
-    vox = max(link_mm / 4.0, 0.25)
-    cell = np.floor(cen / vox).astype(np.int64)
-    _, rep_first, rep_of = unique_rows(cell, return_index=True, return_inverse=True)
-    rep_of = rep_of.reshape(-1)
-    reps = cen[rep_first]
-    pairs = cKDTree(reps).query_pairs(link_mm, output_type="ndarray")
-    n = len(reps)
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) \
-        else coo_matrix((n, n))
-    nc, lab_rep = connected_components(g, directed=False)
-    lab = lab_rep[rep_of]
-    out = []
-    order = np.argsort(lab, kind="stable")
-    cuts = np.searchsorted(lab[order], np.arange(1, nc))
-    for grp in np.split(order, cuts):
-        tris = ids[grp]
-        out.append(_patch(ctx, tris))
-    out.sort(key=lambda p: (-p.area, int(p.tris[0])))
-    return out
-
-
-def _patch(ctx: FillContext, tris: np.ndarray) -> Patch:
-    m = ctx.model
-    a = m.areas[tris]
-    A = float(a.sum())
-    c = (m.centroids[tris] * a[:, None]).sum(axis=0) / A
-    n = normalize((ctx.normals[tris] * a[:, None]).sum(axis=0))
-    if not np.all(np.isfinite(n)) or np.linalg.norm(n) < 0.5:
-        n = ctx.query.v3.copy()
-    d = m.centroids[tris] - c
-    d = d - np.outer(d @ n, n)
-    C = (d * a[:, None]).T @ d / A
-    lam, vec = np.linalg.eigh(C)
-    e1 = vec[:, 2] - (vec[:, 2] @ n) * n
-    if np.linalg.norm(e1) < 1e-9:
-        e1 = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
-    e1 = normalize(e1)
-    big = int(np.argmax(np.abs(e1)))
-    if e1[big] < 0:                      # deterministic sign
-        e1 = -e1
-    e2 = normalize(np.cross(n, e1))
-    return Patch(tris, A, c, n, e1, e2)
 
 
 # ----------------------------------------------------------------------------- candidates
-@dataclass
-class _Candidate:
-    points: np.ndarray
-    quats: np.ndarray
-    rot: np.ndarray
-    family: str
-
-
-def candidates(ctx: FillContext, patch: Patch, spacing: float, offsets: int) -> list[_Candidate]:
-    """Short passes that could inspect ``patch`` (module docstring, step 2)."""
-    m = ctx.model
-    w, b = ctx.probe.scan_width, ctx.probe.breadth
-    cen = m.centroids[patch.tris]
-    lines: list[tuple[str, np.ndarray]] = []
-    for fam, u in (("long", patch.e1), ("short", patch.e2)):
-        v = normalize(np.cross(patch.normal, u))
-        su = (cen - patch.centroid) @ u
-        sv = (cen - patch.centroid) @ v
-        lo_u, hi_u = float(su.min()), float(su.max())
-        s = along_positions(lo_u, hi_u, b, spacing)
-        ns = len(s)
-        spines = [("straight", np.zeros(ns))]
-        if fam == "long" and hi_u - lo_u > 2.0 * b:
-            # the patch's spine: area-weighted mean of sv per station, smoothed
-            area = m.areas[patch.tris]
-            edges = np.linspace(lo_u, hi_u, max(3, int(math.ceil((hi_u - lo_u) / spacing)) + 1))
-            k = np.clip(np.searchsorted(edges, su, side="right") - 1, 0, len(edges) - 2)
-            wsum = np.bincount(k, weights=area, minlength=len(edges) - 1)
-            vsum = np.bincount(k, weights=area * sv, minlength=len(edges) - 1)
-            mids = 0.5 * (edges[:-1] + edges[1:])
-            okb = wsum > 0
-            if okb.sum() >= 2:
-                sp = np.interp(mids, mids[okb], vsum[okb] / wsum[okb])
-                if len(sp) >= 3:
-                    sp = np.convolve(np.pad(sp, 1, mode="edge"), np.ones(3) / 3.0, mode="valid")
-                spine = np.interp(s, mids, sp)
-                if float(np.ptp(spine)) > 0.5:
-                    spines.append(("spine", spine))
-        for shape, spine in spines:
-            resid = sv - np.interp(su, s, spine)
-            for o in lateral_offsets(float(resid.min()), float(resid.max()), w, offsets):
-                base = patch.centroid + s[:, None] * u + (spine + o)[:, None] * v
-                lines.append((f"{fam}-{shape}", base))
-    if not lines:
-        return []
-    # one batched projection for every candidate line
-    sizes = [len(b_) for _, b_ in lines]
-    hp, nrm, hit = ctx.query.project(np.concatenate([b_ for _, b_ in lines]))
-    out: list[_Candidate] = []
-    for (fam, _), lo, hi in zip(lines, np.cumsum([0] + sizes[:-1]), np.cumsum(sizes)):
-        h = hit[lo:hi]
-        if h.sum() < 2:
-            continue
-        pts, nn = hp[lo:hi][h], nrm[lo:hi][h]
-        rot = frames_from_x_z(travel_directions(pts), nn)
-        out.append(_Candidate(pts, matrix_to_quat(rot), rot, fam))
-    return out
-
-
-#: how far short of the patch's far side (mm) the footprint's side is placed: near an
-#: edge the footprint must stay a little inside the part to keep 95 % on it
-_SHORT_OF_SIDE = (0.0, 0.3, 0.6, 1.0, 1.5, 2.5, 4.0)
-
-
-def along_positions(lo_u: float, hi_u: float, b: float, spacing: float, reach: float = 4.0) -> np.ndarray:
-    """Positions (mm) along a candidate for a patch spanning [lo_u, hi_u] along it:
-    from where the footprint's back reaches the patch's start to where its front
-    reaches the patch's end, ``reach`` mm further on both sides (trimmed later where
-    the water column fails), every ``spacing`` mm, with extra positions stepped in
-    from both ends by ``_SHORT_OF_SIDE`` so that the trimmed ends sit close to an edge."""
-    mid = 0.5 * (lo_u + hi_u)
-    s0 = min(lo_u + 0.5 * b, mid - 0.5) - reach
-    s1 = max(hi_u - 0.5 * b, mid + 0.5) + reach
-    n = max(2, int(math.ceil((s1 - s0) / spacing)) + 1)
-    steps = np.asarray(_SHORT_OF_SIDE)
-    s = np.concatenate([np.linspace(s0, s1, n), s0 + steps, s1 - steps])
-    return np.unique(np.round(s, 6))
-
-
-def lateral_offsets(lo_v: float, hi_v: float, w: float, count: int) -> np.ndarray:
-    """Lateral positions (mm, across the candidate) of the footprint centre for a patch
-    spanning [lo_v, hi_v] across: the footprint's side at the patch's far side on one
-    side or the other, then stepped back by ``_SHORT_OF_SIDE``, plus positions in
-    between, at least ``count`` − 2 and at most w/2 apart."""
-    a, b = hi_v - 0.5 * w, lo_v + 0.5 * w        # footprint [hi−w, hi] and [lo, lo+w]
-    steps = np.asarray(_SHORT_OF_SIDE)
-    # at least every w/2 in between: across a long patch, each position is a stamp
-    n_mid = max(count, int(math.ceil(abs(b - a) / (0.5 * w))) + 1, 3)
-    mid = np.linspace(min(a, b), max(a, b), n_mid)[1:-1]
-    raw = np.concatenate([a - steps, b + steps, mid])
-    raw = np.round(raw, 6)
-    return np.unique(raw)
-
-
-@dataclass
-class _Screen:
-    """Per candidate: best run of holding points (start, stop), its red area (mm²),
-    length (mm) and score (red area per mm of scan plus the per-pass cost)."""
-
-    run: tuple[int, int] | None
-    gain: float
-    length: float = 0.0
-    score: float = 0.0
-
-
-def _screen(ctx: FillContext, cands: list[_Candidate], red_tree: cKDTree, red_ids: np.ndarray,
-            pass_cost_mm: float = 20.0) -> tuple[list[_Screen], dict]:
-    """Water-column test and red area in the footprint boxes of every candidate point."""
-    m = ctx.model
-    probe, c = ctx.probe, ctx.constants
-    if not cands:
-        return [], {}
-    pts = np.concatenate([cd.points for cd in cands])
-    rot = np.concatenate([cd.rot for cd in cands])
-    hold = column_holds(m, pts, rot, probe, c)
-    backs, aheads = zip(*(half_lengths(cd.points, probe.breadth) for cd in cands))
-    back, ahead = np.concatenate(backs), np.concatenate(aheads)
-    reach_c = ModelConstants(**{**asdict(c), "inspect_angle_deg": 90.0})
-    own, mem = footprint_members(red_tree, m.centroids[red_ids], ctx.normals[red_ids], pts, rot, probe,
-                                 back, ahead, reach_c)
-    reach = np.zeros(len(pts), dtype=bool)
-    reach[own] = True
-    cosang = np.einsum("ij,ij->i", ctx.normals[red_ids][mem], rot[own][:, :, 2])
-    if c.two_sided:
-        cosang = np.abs(cosang)
-    in_angle = cosang >= math.cos(math.radians(c.inspect_angle_deg)) - 1e-12
-    own, mem = own[in_angle], mem[in_angle]
-    angle_ok = np.zeros(len(pts), dtype=bool)
-    angle_ok[own] = True
-    info = {
-        "reach": int(reach.sum()),
-        "reach_hold": int((reach & hold.holds).sum()),
-        "reach_hold_angle": int((angle_ok & hold.holds).sum()),
-        "max_fraction": float(hold.fraction[reach].max()) if reach.any() else 0.0,
-        "fraction_ok_axis_bad": int((reach & (hold.fraction >= c.hold_fraction - 1e-9) &
-                                     (hold.axis_angle_deg > c.hold_angle_deg)).sum()),
-    }
-    keep = hold.holds[own]
-    own, mem = own[keep], mem[keep]
-    area = m.areas[red_ids]
-    out = []
-    starts = np.concatenate([[0], np.cumsum([len(cd.points) for cd in cands])])
-    for i, cd in enumerate(cands):
-        lo, hi = starts[i], starts[i + 1]
-        h = hold.holds[lo:hi]
-        sel = (own >= lo) & (own < hi)
-        o_i, m_i = own[sel] - lo, mem[sel]
-        best = _Screen(None, 0.0)
-        seg_len = np.linalg.norm(np.diff(cd.points, axis=0), axis=1)
-        for a, z in ((a, b - 1) for a, b in true_runs(h)):   # inclusive
-            if z - a < 1:              # a single point inspects nothing
-                continue
-            in_run = (o_i >= a) & (o_i <= z)
-            if not in_run.any():
-                continue
-            tri = np.unique(m_i[in_run])
-            g = float(area[tri].sum())
-            used = o_i[in_run]
-            ra, rz = int(used.min()), int(used.max())
-            if rz == ra:               # keep a move: add a holding neighbour
-                if ra + 1 <= z:
-                    rz = ra + 1
-                else:
-                    ra = ra - 1
-            length = float(seg_len[ra:rz].sum())
-            score = g / (length + pass_cost_mm)
-            if score > best.score:
-                best = _Screen((ra, rz), g, length, score)
-        out.append(best)
-    return out, info
 
 
 # ----------------------------------------------------------------------------- the fill
@@ -465,7 +199,7 @@ def _split(ctx: FillContext, p: Patch, prm: FillParams) -> list[Patch]:
         if float(np.ptp(su)) <= ctx.probe.breadth:
             return []
         cut = float(np.median(su))
-        parts = [_patch(ctx, p.tris[su <= cut]), _patch(ctx, p.tris[su > cut])]
+        parts = [make_patch(ctx, p.tris[su <= cut]), make_patch(ctx, p.tris[su > cut])]
         parts = [q for q in parts if len(q.tris)]
         parts.sort(key=lambda q: (-q.area, int(q.tris[0])))
     return [q for q in parts if q.area >= prm.min_patch_mm2]
@@ -565,11 +299,11 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
                 if float(m.areas[red_now].sum()) < prm.min_patch_mm2:
                     continue
                 if len(red_now) != len(sub.tris):
-                    sub = _patch(ctx, red_now)
+                    sub = make_patch(ctx, red_now)
                 cands = candidates(ctx, sub, d, prm.offsets)
                 rep.attempts += 1
                 tree = cKDTree(m.centroids[red_now])
-                screens, _ = _screen(ctx, cands, tree, red_now, prm.pass_cost_mm)
+                screens, _ = screen_candidates(ctx, cands, tree, red_now, prm.pass_cost_mm)
                 ranked = sorted((i for i, sc in enumerate(screens) if sc.run is not None and sc.gain > 0),
                                 key=lambda i: (-screens[i].score, i))[:prm.exact_candidates]
                 # exact: each of the best screened candidates judged whole (one call),
@@ -632,7 +366,7 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
         info = None
         if patch.area >= prm.min_patch_mm2:
             cands = candidates(ctx, patch, d, prm.offsets)
-            _, info = _screen(ctx, cands, cKDTree(m.centroids[patch.tris]), patch.tris)
+            _, info = screen_candidates(ctx, cands, cKDTree(m.centroids[patch.tris]), patch.tris)
         code, why = _reason(ctx, patch, info, prm, budget_hit, bool(low_yield[patch.tris].any()))
         lo = m.vertices[m.triangles[patch.tris]].reshape(-1, 3).min(axis=0)
         hi = m.vertices[m.triangles[patch.tris]].reshape(-1, 3).max(axis=0)

@@ -39,7 +39,7 @@ from ..errors import NdiError
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix
 from ..types import Pass
 from ..edgefit.poses import SurfaceQuery, travel_directions
-from .scan_map import ScanMap, _flatten
+from .scan_map import ScanMap, flatten_rows
 
 
 @dataclass(frozen=True)
@@ -104,7 +104,7 @@ def correction_vectors(points: np.ndarray, red_points: np.ndarray, sigma: float,
     if len(points) == 0 or len(red_points) == 0:
         return delta
     tree = tree if tree is not None else cKDTree(red_points)
-    own, mem = _flatten(tree.query_ball_point(points, radius, workers=-1, return_sorted=True))
+    own, mem = flatten_rows(tree.query_ball_point(points, radius, workers=-1, return_sorted=True))
     if len(mem) == 0:
         return delta
     diff = red_points[mem] - points[own]
@@ -176,8 +176,8 @@ def point_gains(scan_map: ScanMap, k: int, prop) -> np.ndarray:
     if len(idx) == 0:
         return out
     V = np.int64(len(counts))
-    o_own, o_mem = _flatten([old[i] for i in idx])
-    n_own, n_mem = _flatten([new[i] for i in idx])
+    o_own, o_mem = flatten_rows([old[i] for i in idx])
+    n_own, n_mem = flatten_rows([new[i] for i in idx])
     m = len(idx)
     gained = np.bincount(n_own, weights=np.where(counts[n_mem] == 0, areas[n_mem], 0.0), minlength=m)
     # marks are sorted ids per point, so both key arrays are sorted: a binary search

@@ -40,7 +40,7 @@ RED, GREEN, BLUE = (0.86, 0.13, 0.13), (0.16, 0.66, 0.27), (0.16, 0.38, 0.86)
 _EPS = 1e-6
 
 
-def _flatten(lists) -> tuple[np.ndarray, np.ndarray]:
+def flatten_rows(lists) -> tuple[np.ndarray, np.ndarray]:
     """Index lists (a ball query's object array) or int arrays → (owner, member) int64 arrays."""
     lens = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
     owners = np.repeat(np.arange(len(lists), dtype=np.int64), lens)
@@ -95,7 +95,7 @@ def footprint_members(tree: cKDTree, targets: np.ndarray, target_normals: np.nda
         workers = -1 if len(P) >= 256 else 1      # threads pay off only for big batches
         for side in (1.0, -1.0):
             centres = P + (side * 0.5 * hy) * R[:, :, 1]
-            own, mem = _flatten(tree.query_ball_point(centres, radius, workers=workers, return_sorted=True))
+            own, mem = flatten_rows(tree.query_ball_point(centres, radius, workers=workers, return_sorted=True))
             if len(mem) == 0:
                 continue
             Ro = R[own]

@@ -231,12 +231,12 @@ def _sample_loop(loop: Sequence[Piece], surface: ParamSurface, spacing: float, a
     return np.vstack([piece(_sample_piece(piece, surface, spacing, at_most=at_most)[:-1]) for piece in loop])
 
 
-def _dense_polygon(loop: Sequence[Piece], n_per_piece: int = 2049) -> np.ndarray:
+def dense_polygon(loop: Sequence[Piece], n_per_piece: int = 2049) -> np.ndarray:
     t = np.linspace(0.0, 1.0, n_per_piece)[:-1]
     return np.vstack([p(t) for p in loop])
 
 
-def _inside(polygons: Sequence[np.ndarray], uv: np.ndarray) -> np.ndarray:
+def inside_outline(polygons: Sequence[np.ndarray], uv: np.ndarray) -> np.ndarray:
     """True where uv lies inside the outer polygon and outside every hole polygon."""
     inside = _MplPath(polygons[0]).contains_points(uv)
     for hole in polygons[1:]:
@@ -263,15 +263,15 @@ def _triangulate(loops, surface: ParamSurface, h: float = EDGE_LENGTH, keep_away
     grid = np.column_stack([gu.ravel(), gv.ravel()])
     # the boundary samples themselves form the polygons: every polygon edge becomes a
     # mesh edge, so a triangle is inside iff its centroid is inside these polygons
-    grid = grid[_inside(bnd, grid)]
-    dense = np.vstack([_dense_polygon(loop, 8193) for loop in loops])
+    grid = grid[inside_outline(bnd, grid)]
+    dense = np.vstack([dense_polygon(loop, 8193) for loop in loops])
     d, _ = cKDTree(dense).query(grid, distance_upper_bound=keep_away * h, workers=-1)
     grid = grid[d >= keep_away * h]
     uv = np.vstack([bnd_uv, grid])
 
     tri = Delaunay(uv).simplices.astype(np.int64)
     cen = uv[tri].mean(axis=1)
-    tri = tri[_inside(bnd, cen)]
+    tri = tri[inside_outline(bnd, cen)]
     a = uv[tri]
     signed = 0.5 * ((a[:, 1, 0] - a[:, 0, 0]) * (a[:, 2, 1] - a[:, 0, 1])
                     - (a[:, 2, 0] - a[:, 0, 0]) * (a[:, 1, 1] - a[:, 0, 1]))
@@ -316,7 +316,7 @@ def _triangulate(loops, surface: ParamSurface, h: float = EDGE_LENGTH, keep_away
     return uv, tri, nb
 
 
-def _build(name: str, description: str, loops, surface: ParamSurface, area: float) -> SamplePart:
+def build_part(name: str, description: str, loops, surface: ParamSurface, area: float) -> SamplePart:
     t0 = time.perf_counter()
     loops = tuple(tuple(loop) for loop in loops)
     uv, tri, _ = _triangulate(loops, surface)
@@ -390,7 +390,7 @@ def _plate() -> SamplePart:
     W, H, r, centre, z0 = 260.0, 180.0, 25.0, (350.0, 0.0), 40.0
     surf = ParamSurface(lambda uv: np.column_stack([centre[0] + uv[:, 0], centre[1] + uv[:, 1], np.full(len(uv), z0)]))
     area = W * H - (4.0 - math.pi) * r * r
-    return _build("plate", f"flat {W:g} x {H:g} mm plate, {r:g} mm corner radii, top at z = {z0:g} mm",
+    return build_part("plate", f"flat {W:g} x {H:g} mm plate, {r:g} mm corner radii, top at z = {z0:g} mm",
                   [rounded_rectangle(W, H, r)], surf, area)
 
 
@@ -399,7 +399,7 @@ def _plate_hole() -> SamplePart:
     hole_c, hole_r = (35.0, 15.0), 30.0
     surf = ParamSurface(lambda uv: np.column_stack([centre[0] + uv[:, 0], centre[1] + uv[:, 1], np.full(len(uv), z0)]))
     area = W * H - (4.0 - math.pi) * r * r - math.pi * hole_r ** 2
-    return _build("plate_hole", f"flat {W:g} x {H:g} mm plate, {r:g} mm corner radii, {2 * hole_r:g} mm hole "
+    return build_part("plate_hole", f"flat {W:g} x {H:g} mm plate, {r:g} mm corner radii, {2 * hole_r:g} mm hole "
                   f"off centre, at z = {z0:g} mm", [rounded_rectangle(W, H, r), circle_hole(hole_c, hole_r)], surf, area)
 
 
@@ -411,7 +411,7 @@ def _taper() -> SamplePart:
     surf = ParamSurface(lambda uv: origin[None, :] + uv[:, :1] * e1[None, :] + uv[:, 1:2] * e2[None, :])
     loop = [line((0, -wide / 2), (L, -narrow / 2)), line((L, -narrow / 2), (L, narrow / 2)),
             line((L, narrow / 2), (0, wide / 2)), line((0, wide / 2), (0, -wide / 2))]
-    return _build("taper", f"flat trapezoid panel {L:g} mm long, {wide:g} mm wide near the robot tapering to "
+    return build_part("taper", f"flat trapezoid panel {L:g} mm long, {wide:g} mm wide near the robot tapering to "
                   f"{narrow:g} mm, rising {math.degrees(tilt):g}° away from the robot",
                   [loop], surf, 0.5 * (wide + narrow) * L)
 
@@ -424,7 +424,7 @@ def _stiffener() -> SamplePart:
         return np.column_stack([x0 + uv[:, 0], bend * np.sin(a), z0 - bend + bend * np.cos(a)])
 
     area = width * length - (4.0 - math.pi) * r_corner ** 2
-    return _build("stiffener", f"stiffener flange {width:g} x {length:g} mm (arc length) along y, bent over a "
+    return build_part("stiffener", f"stiffener flange {width:g} x {length:g} mm (arc length) along y, bent over a "
                   f"{bend:g} mm radius about x (crest at z = {z0:g} mm), {r_corner:g} mm corner radii",
                   [rounded_rectangle(width, length, r_corner)], ParamSurface(fn), area)
 
@@ -465,7 +465,7 @@ def _nosecone(Rb=120.0, L_ogive=320.0, R_wide=105.0, R_narrow=40.0, x_wide=175.0
     ]
     x, w = _gauss(0.0, M, 400)
     area = float(np.sum(2.0 * half_width(x) * w))
-    return _build("nosecone", f"upper band of a tangent ogive (base R {Rb:g}, length {L_ogive:g} mm) lying along x, "
+    return build_part("nosecone", f"upper band of a tangent ogive (base R {Rb:g}, length {L_ogive:g} mm) lying along x, "
                   f"radius {R_wide:g} → {R_narrow:g} mm over {M:.0f} mm of meridian, normals within "
                   f"{math.degrees(max_tilt):g}° of +z; doubly curved, near-degenerate PCA",
                   [loop], ParamSurface(fn), area)
@@ -537,7 +537,7 @@ def _airfoil(x0=215.0, y_mid=35.0, z0=55.0, span=240.0, c_root=180.0, c_tip=140.
         fx = (exact(S, X + hx) - exact(S, X - hx)) / (2 * hx)
         dA = np.linalg.norm(np.cross(fs, fx), axis=1)
         area += float(np.sum(dA * np.outer(ws, wx).ravel()))
-    return _build("airfoil", f"upper skin of a NACA 4412 wing panel, span {span:g} mm along x, chord {c_root:g} → "
+    return build_part("airfoil", f"upper skin of a NACA 4412 wing panel, span {span:g} mm along x, chord {c_root:g} → "
                   f"{c_tip:g} mm along y (leading edge towards -y), from {xi0:g} chord to the trailing edge",
                   [loop], ParamSurface(fn), area)
 

@@ -36,7 +36,7 @@ from scipy.interpolate import PchipInterpolator
 from scipy.spatial import cKDTree
 
 from ..errors import NdiError
-from .parts import ParamSurface, Piece, SamplePart, _build, _dense_polygon, _inside, arc, circle_hole, line
+from .parts import ParamSurface, Piece, SamplePart, build_part, dense_polygon, inside_outline, arc, circle_hole, line
 from .scanner import ScanParams
 
 #: default probe scan width w (``[probe] scan_width`` of cell_default.toml), mm
@@ -380,14 +380,14 @@ def _draw_holes(rng: np.random.Generator, outer: list[Piece], clearance: float =
     want = int(rng.choice(4, p=[0.4, 0.3, 0.2, 0.1]))
     if want == 0:
         return [], []
-    poly = _dense_polygon(outer, 513)
+    poly = dense_polygon(outer, 513)
     tree = cKDTree(poly)
     lo, hi = poly.min(axis=0), poly.max(axis=0)
     holes: list[tuple[np.ndarray, float]] = []
     for _ in range(want):
         d = rng.uniform(10.0, 70.0)
         cand = rng.uniform(lo, hi, size=(200, 2))
-        ok = _inside([poly], cand)
+        ok = inside_outline([poly], cand)
         dist, _ = tree.query(cand)
         ok &= dist >= d / 2 + clearance
         for c, r in holes:
@@ -548,11 +548,11 @@ def _draw_surface(rng: np.random.Generator, U: float, V: float) -> tuple[ParamSu
 
 def _domain_samples(loops, n_grid: int = 40) -> np.ndarray:
     """uv samples (N, 2) covering the domain: a grid inside plus the dense boundary."""
-    polys = [_dense_polygon(loop, 65) for loop in loops]
+    polys = [dense_polygon(loop, 65) for loop in loops]
     bnd = np.vstack(polys)
     lo, hi = bnd.min(axis=0), bnd.max(axis=0)
     g = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], n_grid), np.linspace(lo[1], hi[1], n_grid)), -1).reshape(-1, 2)
-    return np.vstack([bnd, g[_inside(polys, g)]])
+    return np.vstack([bnd, g[inside_outline(polys, g)]])
 
 
 def _rot_z(a: float) -> np.ndarray:
@@ -581,13 +581,13 @@ def _attempt(seed: int, attempt: int, rng: np.random.Generator, w: float) -> Ran
     outer, o_spec = _draw_outline(rng, w)
     # rotate the outline in the parameter plane (the surface's axes vs the outline), centre it
     gamma = rng.uniform(0.0, 2 * math.pi)
-    poly = _dense_polygon(transform_loop(outer, gamma, (0.0, 0.0)), 257)
+    poly = dense_polygon(transform_loop(outer, gamma, (0.0, 0.0)), 257)
     _, centroid = _polygon_area_centroid(poly)
     outer = transform_loop(outer, gamma, -centroid)
     holes, h_spec = _draw_holes(rng, outer)
     loops = [outer] + holes
     o_spec.update(uv_rotation_deg=round(math.degrees(gamma), 2), n_holes=len(holes), holes=h_spec)
-    poly = _dense_polygon(outer, 257)
+    poly = dense_polygon(outer, 257)
     U, V = float(np.abs(poly[:, 0]).max()), float(np.abs(poly[:, 1]).max())
     surf, s_spec = _draw_surface(rng, U, V)
 
@@ -609,7 +609,7 @@ def _attempt(seed: int, attempt: int, rng: np.random.Generator, w: float) -> Ran
             f"{' ' + str(o_spec.get('variant')) if o_spec.get('variant') else ''} outline, {len(holes)} hole(s), "
             f"{s_spec['kind']}{' ' + s_spec['variant'] if s_spec.get('variant') else ''} surface")
     try:
-        part = _build(name, desc, loops, surface, area)
+        part = build_part(name, desc, loops, surface, area)
     except RuntimeError as e:
         raise _Reject(f"mesh construction: {e}") from None
     n = part.normal_at(part.uv)

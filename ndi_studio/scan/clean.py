@@ -73,8 +73,6 @@ from typing import Any, Sequence
 
 import numpy as np
 import open3d as o3d
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..errors import NdiError
@@ -82,6 +80,9 @@ from ..geometry import unique_rows
 from .importer import MIN_POINTS, Scan
 from .meshing import local_planes, measure_spacing, planes_from_neighbors
 from .topology import Topology, compact, triangle_areas
+from .table import find_table, plane_cuts_part
+from .clusters import (bounds_of, cluster_points, record_planes, record_removed, record_removed_clusters,
+                       select_part)
 
 log = logging.getLogger(__name__)
 
@@ -226,364 +227,12 @@ def parse_roi(text: str | Sequence[float] | None) -> tuple[float, ...] | None:
     return tuple(vals)
 
 
-def ransac_plane(points: np.ndarray, threshold: float, iterations: int = 400, seed: int = 0,
-                 max_sample: int = 30000) -> tuple[np.ndarray, float] | None:
-    """Best plane (unit normal n, offset d: n . p + d = 0) by seeded RANSAC, refined by
-    least squares on its inliers. Scoring runs on a fixed random subsample."""
-    n_pts = len(points)
-    if n_pts < 3:
-        return None
-    rng = np.random.default_rng(seed)
-    sample = points[np.sort(rng.choice(n_pts, size=min(max_sample, n_pts), replace=False))]
-    tri = rng.integers(0, len(sample), size=(iterations, 3))
-    a, b, c = sample[tri[:, 0]], sample[tri[:, 1]], sample[tri[:, 2]]
-    nrm = np.cross(b - a, c - a)
-    ln = np.linalg.norm(nrm, axis=1)
-    ok = ln > 1e-12
-    if not ok.any():
-        return None
-    nrm, a = nrm[ok] / ln[ok, None], a[ok]
-    d = -np.einsum("ij,ij->i", nrm, a)
-    best, best_count = 0, -1
-    for s in range(0, len(nrm), 64):
-        cnt = (np.abs(sample @ nrm[s:s + 64].T + d[s:s + 64]) < threshold).sum(axis=0)
-        j = int(np.argmax(cnt))
-        if cnt[j] > best_count:
-            best, best_count = s + j, int(cnt[j])
-    n, off = nrm[best], d[best]
-    for _ in range(3):  # least-squares refinement on all inliers
-        inl = np.abs(points @ n + off) < threshold
-        if inl.sum() < 3:
-            break
-        q = points[inl]
-        c0 = q.mean(axis=0)
-        _, _, vt = np.linalg.svd(q - c0, full_matrices=False)
-        n = vt[2]
-        off = -float(n @ c0)
-    return n / np.linalg.norm(n), float(off)
-
-
-def _plane_frame(n: np.ndarray) -> np.ndarray:
-    """(3, 2): two unit vectors spanning the plane with normal ``n``."""
-    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(n, a)
-    e1 /= np.linalg.norm(e1)
-    return np.column_stack([e1, np.cross(n, e1)])
-
-
-def _plan_area(xy: np.ndarray, cell: float) -> float:
-    """Plan-view area (mm²) of the cells of size ``cell`` that hold a point of ``xy``."""
-    if len(xy) == 0:
-        return 0.0
-    return float(len(unique_rows(np.floor(xy / cell).astype(np.int64)))) * cell * cell
-
-
-def plane_support(points: np.ndarray, n: np.ndarray, off: float, spacing: float,
-                  params: CleanParams) -> dict[str, float]:
-    """How a candidate plane meets what lies above it (see step 4 of the module docstring).
-
-    ``band``: the points between ``table_tolerance`` and the clear height above the
-    plane; ``linked``: band points joined to the plane's inliers by single linkage at
-    the cluster gap (through other band points). ``rise_fraction``: the plan-view area
-    of the linked points over that of everything above the plane. ``climb_area`` (mm²):
-    the plan-view area of the *climbing* points — linked, more than 2 x tolerance up, at
-    least their height less the tolerance away in plan from the nearest inlier, and with
-    a local plane (``slope_neighbors`` nearest) within 45° of the plane: a surface rising
-    out of the plane at 45° or less, as a part does and a wall, a veil or a fixture side
-    does not — taken as the smaller of the band's lower and upper halves, so only a
-    surface that climbs through the whole band counts (a slightly raised patch of the
-    table does not).
-    """
-    tol = params.table_tolerance
-    clear = params.table_clear_height if params.table_clear_height else 4.0 * tol
-    gap = params.cluster_gap if params.cluster_gap else params.cluster_gap_factor * spacing
-    dist = points @ n + off
-    on = np.abs(dist) <= tol
-    above = dist > tol
-    band = above & (dist <= clear)
-    frame = _plane_frame(n)
-    cell = 2.0 * spacing
-    a_above = _plan_area(points[above] @ frame, cell)
-    out = {"rise_fraction": 0.0, "climb_area": 0.0, "linked_points": 0, "band_points": int(band.sum()),
-           "above_area": a_above, "clear_height": float(clear)}
-    if not band.any() or not on.any():
-        return out
-    # only the inliers near a band point can link to it
-    kb = np.floor(points[band] / gap).astype(np.int64)
-    shifts = np.stack(np.meshgrid(*([np.arange(-1, 2)] * 3), indexing="ij"), -1).reshape(-1, 3)
-    near_keys = unique_rows((kb[:, None, :] + shifts[None, :, :]).reshape(-1, 3))
-    on_idx = np.flatnonzero(on)
-    ko = np.floor(points[on_idx] / gap).astype(np.int64)
-    lo = np.minimum(near_keys.min(axis=0), ko.min(axis=0))
-    dims = np.maximum(near_keys.max(axis=0), ko.max(axis=0)) - lo + 1
-    enc = lambda k: np.ravel_multi_index((k - lo).T, dims)  # noqa: E731
-    on_idx = on_idx[np.isin(enc(ko), enc(near_keys))]
-    if len(on_idx) == 0:
-        return out
-    band_idx = np.flatnonzero(band)
-    sub = np.concatenate([on_idx, band_idx])
-    lab = cluster_points(points[sub], gap)
-    has_on = np.zeros(int(lab.max()) + 1, dtype=bool)
-    has_on[lab[:len(on_idx)]] = True
-    linked = band_idx[has_on[lab[len(on_idx):]]]
-    out["linked_points"] = int(len(linked))
-    if len(linked) == 0:
-        return out
-    out["rise_fraction"] = _plan_area(points[linked] @ frame, cell) / max(a_above, cell * cell)
-    up = linked[dist[linked] > 2.0 * tol]
-    if len(up):
-        d_plan, _ = cKDTree(points[on_idx] @ frame).query(points[up] @ frame, workers=-1)
-        up = up[d_plan >= dist[up] - tol]
-    if len(up):  # and locally no steeper than 45° (a wall next to a shadow is far from inliers too)
-        k = int(min(params.slope_neighbors, len(sub)))
-        _, nb = cKDTree(points[sub]).query(points[up], k=k, workers=-1)
-        nrm = planes_from_neighbors(points[sub], nb.reshape(len(up), -1))[1]
-        climb = up[np.abs(nrm @ n) >= math.cos(math.radians(45.0))]
-        # through the whole band: the smaller of its lower and upper halves
-        mid = 0.5 * (2.0 * tol + clear)
-        out["climb_area"] = min(_plan_area(points[climb[dist[climb] <= mid]] @ frame, cell),
-                                _plan_area(points[climb[dist[climb] > mid]] @ frame, cell))
-    return out
-
-
-def _plane_cuts_part(support: dict[str, float], spacing: float, params: CleanParams, scale: float = 1.0) -> bool:
-    """The plane cuts through the part (``scale`` < 1: "nearly", for a weak plane)."""
-    return (support["rise_fraction"] >= scale * params.table_max_rise_fraction
-            or support["climb_area"] >= scale * params.table_max_climb_area * spacing * spacing)
-
-
-def find_table(points: np.ndarray, params: CleanParams, spacing: float | None = None,
-               info: dict[str, Any] | None = None) -> tuple[np.ndarray, float, float] | None:
-    """(unit normal pointing up, offset, tilt degrees) of the table plane, or None.
-
-    ``spacing``: the point spacing (measured if None). ``info`` (a dict, optional)
-    receives ``support`` (:func:`plane_support` of the accepted plane) and
-    ``rejected`` (one record per plane tried and turned down).
-    """
-    up = np.asarray(params.up, dtype=float)
-    up = up / np.linalg.norm(up)
-    info = info if info is not None else {}
-    info.setdefault("rejected", [])
-    remaining = np.ones(len(points), dtype=bool)
-    for attempt in range(4):
-        cand = points[remaining]
-        if len(cand) < max(3, params.table_min_fraction * len(points)):
-            return None
-        fit = ransac_plane(cand, params.table_tolerance, params.ransac_iterations, params.seed + attempt)
-        if fit is None:
-            return None
-        n, off = fit
-        if n @ up < 0:
-            n, off = -n, -off
-        dist = points @ n + off
-        on = np.abs(dist) < params.table_tolerance
-        if on.sum() < params.table_min_fraction * len(points):
-            return None
-        tilt = math.degrees(math.acos(min(1.0, float(n @ up))))
-        above = int((dist > params.table_tolerance).sum())
-        below = int((dist < -params.table_tolerance).sum())
-        record = {"tilt_deg": round(tilt, 3), "on": int(on.sum()), "above": above, "below": below}
-        if (tilt <= params.table_max_tilt_deg and above >= MIN_POINTS
-                and below <= params.table_max_below_fraction * (above + below)):
-            if spacing is None:
-                spacing = measure_spacing(points)
-            support = plane_support(points, n, off, spacing, params)
-            if not _plane_cuts_part(support, spacing, params):
-                info["support"] = support
-                return n, off, tilt
-            record.update(reason="the surface above it rises continuously out of it: it cuts through the part",
-                          **{k: support[k] for k in ("rise_fraction", "climb_area", "linked_points")})
-        else:
-            record["reason"] = "not a table under the part (tilt, points above, or points below)"
-        info["rejected"].append(record)
-        log.info("plane %d (tilt %.1f°, %d on, %d above, %d below) is not a table: %s",
-                 attempt, tilt, int(on.sum()), above, below, record["reason"])
-        remaining &= ~on
-    return None
-
-
 def _voxel_average(points: np.ndarray, size: float) -> np.ndarray:
     keys = np.floor(points / size).astype(np.int64)
     _, inv = unique_rows(keys, return_inverse=True)
     inv = inv.ravel()
     cnt = np.bincount(inv)
     return np.column_stack([np.bincount(inv, weights=points[:, a]) / cnt for a in range(3)])
-
-
-def cluster_points(points: np.ndarray, gap: float) -> np.ndarray:
-    """Single-linkage clusters at distance ~``gap`` (voxels of gap/2 joined within gap);
-    labels (N,) numbered by first point."""
-    h = gap / 2.0
-    keys = np.floor(points / h).astype(np.int64)
-    _, first, inv = unique_rows(keys, return_index=True, return_inverse=True)
-    inv = inv.ravel()
-    cnt = np.bincount(inv)
-    reps = np.column_stack([np.bincount(inv, weights=points[:, a]) / cnt for a in range(3)])
-    pairs = cKDTree(reps).query_pairs(gap, output_type="ndarray")
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(reps), len(reps)))
-    _, lab = connected_components(g, directed=False)
-    lab = lab[inv]
-    uniq, firsts = np.unique(lab, return_index=True)
-    remap = np.empty(len(uniq), dtype=np.int64)
-    remap[np.argsort(firsts, kind="stable")] = np.arange(len(uniq))
-    return remap[np.searchsorted(uniq, lab)]
-
-
-def _bounds(p: np.ndarray) -> list[list[float]]:
-    return [[float(x) for x in p.min(axis=0)], [float(x) for x in p.max(axis=0)]]
-
-
-def _select(points: np.ndarray, labels: np.ndarray, weights: np.ndarray, roi, table, params: CleanParams,
-            rep: CleanReport) -> int:
-    """Label of the part cluster (see the module docstring)."""
-    n_cl = int(labels.max()) + 1
-    size = np.bincount(labels, weights=weights, minlength=n_cl)
-    count = np.bincount(labels, minlength=n_cl)
-    cand = count >= min(MIN_POINTS, count.max())
-    if table is not None:
-        n, off, _ = table
-        height = np.bincount(labels, weights=points @ n + off, minlength=n_cl) / np.maximum(count, 1)
-        cand &= height > params.table_tolerance
-    if not cand.any():
-        raise NdiError("no cluster of the scan is large enough and above the table to be the part",
-                       "check the ROI and that the part is in the scan")
-    if params.part_at is not None:
-        at = np.asarray(params.part_at, dtype=float)
-        sel_pts = np.flatnonzero(cand[labels])
-        d, j = cKDTree(points[sel_pts]).query(at)
-        rep.selection = (f"the cluster at ({at[0]:.0f}, {at[1]:.0f}, {at[2]:.0f}) mm "
-                         f"(its nearest point {d:.1f} mm away)")
-        return int(labels[sel_pts[j]])
-    if roi is not None:
-        c = 0.5 * (np.asarray(roi[:2]) + np.asarray(roi[3:5]))
-        lo = np.full((n_cl, 2), np.inf)
-        hi = np.full((n_cl, 2), -np.inf)
-        np.minimum.at(lo, labels, points[:, :2])
-        np.maximum.at(hi, labels, points[:, :2])
-        inside = cand & np.all((lo <= c) & (c <= hi), axis=1)
-        if inside.any():
-            sel_pts = np.flatnonzero(inside[labels])
-            _, j = cKDTree(points[sel_pts, :2]).query(c)
-            best = int(labels[sel_pts[j]])
-            rep.selection = f"the cluster at the ROI centre ({c[0]:.0f}, {c[1]:.0f})"
-            return best
-    best = int(np.argmax(np.where(cand, size, -np.inf)))
-    rep.selection = "the largest cluster above the table" if table is not None else "the largest cluster"
-    return best
-
-
-def _removed_info(points: np.ndarray, labels: np.ndarray, keep: int, weights: np.ndarray, rep: CleanReport):
-    other = labels != keep
-    rep.removed_clusters = int(len(np.unique(labels[other])))
-    rep.removed_cluster_points = int(other.sum())
-    if rep.removed_clusters:
-        size = np.bincount(labels[other], weights=weights[other], minlength=int(labels.max()) + 1)
-        big = int(np.argmax(size))
-        sel = labels == big
-        rep.largest_removed_cluster = {"points": int(sel.sum()), "bounds": _bounds(points[sel])}
-
-
-def _record_planes(rep: CleanReport, info: dict[str, Any]) -> None:
-    rep.rejected_planes = list(info.get("rejected", []))
-    sup = info.get("support")
-    rep.table_support = None if sup is None else {k: (round(v, 4) if isinstance(v, float) else v)
-                                                  for k, v in sup.items()}
-    for r in rep.rejected_planes:
-        if "rise_fraction" in r:
-            rep.notes.append(f"a plane (tilt {r['tilt_deg']:.1f}°, {r['on']} points on it) was not taken for the "
-                             f"table: the surface above it rises continuously out of it "
-                             f"(rise {r['rise_fraction']:.2f}, "
-                             f"climb {r['climb_area']:.0f} mm²), so it cuts through the part")
-
-
-def _supports(points: np.ndarray, labels: np.ndarray, keep: int, up: np.ndarray, margin: float,
-              tol: float) -> np.ndarray:
-    """(n_clusters,) bool: the clusters that hold the part up (a fixture): wholly lower
-    than the kept part's lowest point (along ``up``, within ``tol``) and, in plan view,
-    overlapping the kept part's box grown by ``margin``. A second part lying beside the
-    part, or standing as high, is not one."""
-    n_cl = int(labels.max()) + 1
-    h = points @ up
-    top = np.full(n_cl, -np.inf)
-    np.maximum.at(top, labels, h)
-    frame = _plane_frame(up)
-    xy = points @ frame
-    lo = np.full((n_cl, 2), np.inf)
-    hi = np.full((n_cl, 2), -np.inf)
-    np.minimum.at(lo, labels, xy)
-    np.maximum.at(hi, labels, xy)
-    kept = labels == keep
-    low = float(h[kept].min())
-    overlap = np.all((lo <= hi[keep] + margin) & (hi >= lo[keep] - margin), axis=1)
-    out = (top <= low + tol) & overlap
-    out[keep] = False
-    return out
-
-
-def _removed_clusters(rep: CleanReport, points: np.ndarray, labels: np.ndarray, keep: int, weights: np.ndarray,
-                      vertex_sets, params: CleanParams, margin: float) -> None:
-    """Record the fixture (support) clusters removed and the largest other one, the
-    candidate second part the remnant guard weighs (``second_cluster``)."""
-    up = np.asarray(params.up, float) / np.linalg.norm(params.up)
-    sup = _supports(points, labels, keep, up, margin, params.table_tolerance)
-    n_cl = len(sup)
-    size = np.bincount(labels, weights=weights, minlength=n_cl)
-    count = np.bincount(labels, minlength=n_cl)
-    rep.removed_support_clusters = int(sup.sum())
-    rep.removed_support_points = int(count[sup].sum())
-    other = np.ones(n_cl, dtype=bool)
-    other[keep] = False
-    other &= ~sup
-    area = size if rep.kind == "mesh" else size * float(rep.spacing) ** 2
-    big_piece = other & (area >= params.report_cluster_mm2)
-    weighed = other & ~big_piece if params.separate_parts else other  # pieces planned apart are not remnants
-    rep.removed_other_points = int(count[weighed].sum())
-    rep.removed_other_size = float(size[weighed].sum())
-    if weighed.any():
-        big = int(np.argmax(np.where(weighed, size, -np.inf)))
-        sel = vertex_sets(big)
-        rep.second_cluster = {"points": int(len(sel)), "size": float(size[big]), "bounds": _bounds(sel)}
-    listed = np.flatnonzero(big_piece)
-    rep.dropped_clusters = []
-    for k in listed[np.argsort(-area[listed], kind="stable")][:20]:
-        sel = vertex_sets(int(k))
-        b = _bounds(sel)
-        centre = np.mean(sel, axis=0)
-        at = sel[int(np.argmin(np.linalg.norm(sel - centre, axis=1)))]  # on the piece, unlike a ring's centre
-        rep.dropped_clusters.append({"points": int(len(sel)), "area_mm2": round(float(area[k]), 1),
-                                     "centre": [round(float(x), 1) for x in centre],
-                                     "at": [float(x) for x in at], "bounds": b})
-
-
-def _check_remnant(rep: CleanReport, params: CleanParams, kept_size: float) -> None:
-    """Flag a kept part that is only a remnant of what was removed (step 7)."""
-    unit = "mm²" if rep.kind == "mesh" else "points"
-    reasons = []
-    if kept_size < params.remnant_fraction * rep.removed_other_size:
-        reasons.append(f"the part kept ({kept_size:.0f} {unit}) is less than {params.remnant_fraction:g} of the "
-                       f"other clusters removed ({rep.removed_other_size:.0f} {unit}, fixtures under the part not "
-                       f"counted): it may be a remnant of the part")
-    sup = rep.table_support
-    if (sup is not None and rep.removed_table > rep.kept_points
-            and _plane_cuts_part(sup, rep.spacing, params, scale=0.5)):
-        reasons.append(f"the table plane removed {rep.removed_table} points, more than the {rep.kept_points} kept, and "
-                       f"it is a weak table (rise {sup['rise_fraction']:.2f}, climb {sup['climb_area']:.0f} mm²): it "
-                       f"may run through the part")
-    big = rep.second_cluster
-    if big is not None:
-        size = float(big["size"])
-        if kept_size and size >= params.second_part_fraction * kept_size:
-            lo, hi = big["bounds"]
-            reasons.append(f"a second part? a removed cluster of {size:.0f} {unit} is {size / kept_size:.0%} "
-                           f"of the kept "
-                           f"part ({kept_size:.0f} {unit}); it spans [{lo[0]:.0f}, {lo[1]:.0f}, {lo[2]:.0f}] to "
-                           f"[{hi[0]:.0f}, {hi[1]:.0f}, {hi[2]:.0f}] mm")
-    if reasons:
-        rep.remnant = True
-        rep.remnant_reasons = reasons
-        for r in reasons:
-            rep.notes.append(f"REMNANT: {r}")
-            log.warning("REMNANT: %s", r)
 
 
 # --------------------------------------------------------------------------------------
@@ -656,7 +305,7 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
     # table
     info: dict[str, Any] = {}
     table = find_table(pts, params, rep.spacing, info) if params.remove_table else None
-    _record_planes(rep, info)
+    record_planes(rep, info)
     if table is not None:
         n, off, tilt = table
         dist = pts @ n + off
@@ -682,16 +331,16 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
     labels = cluster_points(pts, gap)
     rep.clusters = int(labels.max()) + 1
     w = np.ones(len(pts))
-    best = _select(pts, labels, w, roi, table, params, rep)
-    _removed_info(pts, labels, best, w, rep)
-    _removed_clusters(rep, pts, labels, best, w, lambda k: pts[labels == k], params, 2.0 * gap)
+    best = select_part(pts, labels, w, roi, table, params, rep)
+    record_removed(pts, labels, best, w, rep)
+    record_removed_clusters(rep, pts, labels, best, w, lambda k: pts[labels == k], params, 2.0 * gap)
     pts = pts[labels == best]
     if len(pts) < MIN_POINTS:
         raise NdiError(f"the part is only {len(pts)} points after cleaning; at least {MIN_POINTS} are needed",
                        "check the ROI, the units and that the part is in the scan")
     rep.kept_points = int(len(pts))
-    rep.kept_bounds = _bounds(pts)
-    _check_remnant(rep, params, float(rep.kept_points))
+    rep.kept_bounds = bounds_of(pts)
+    check_remnant(rep, params, float(rep.kept_points))
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
 
 
@@ -713,7 +362,7 @@ def _clean_mesh(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d.g
     rep.spacing = float(np.median(np.linalg.norm(v[tri[:, 0]] - v[tri[:, 1]], axis=1)))
     info: dict[str, Any] = {}
     table = find_table(v[used], params, rep.spacing, info) if params.remove_table else None
-    _record_planes(rep, info)
+    record_planes(rep, info)
     if table is not None:
         n, off, tilt = table
         dist = v @ n + off
@@ -746,7 +395,7 @@ def _clean_mesh(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d.g
     rep.clusters = n_comp
     area = triangle_areas(v2, tri2)
     cen = v2[tri2].mean(axis=1)
-    best = _select(cen, labels, area, roi, table, params, rep)
+    best = select_part(cen, labels, area, roi, table, params, rep)
     other = labels != best
     rep.removed_clusters = int(len(np.unique(labels[other])))
     keep_v = np.zeros(len(v2), dtype=bool)
@@ -759,15 +408,15 @@ def _clean_mesh(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d.g
         big = int(np.argmax(size))
         sel = np.unique(tri2[labels == big].ravel())
         rep.largest_removed_cluster = {"points": int(len(sel)), "area": float(size[big]),
-                                       "bounds": _bounds(v2[sel])}
+                                       "bounds": bounds_of(v2[sel])}
     if rep.removed_clusters:
-        _removed_clusters(rep, cen, labels, best, area, lambda k: v2[np.unique(tri2[labels == k].ravel())], params,
+        record_removed_clusters(rep, cen, labels, best, area, lambda k: v2[np.unique(tri2[labels == k].ravel())], params,
                           5.0 * rep.spacing)
     v3, tri3 = compact(v2, tri2[~other])
     rep.kept_points, rep.kept_triangles = int(len(v3)), int(len(tri3))
     rep.kept_area = float(area[~other].sum())
-    rep.kept_bounds = _bounds(v3)
-    _check_remnant(rep, params, rep.kept_area)
+    rep.kept_bounds = bounds_of(v3)
+    check_remnant(rep, params, rep.kept_area)
     return o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v3), o3d.utility.Vector3iVector(tri3.astype(np.int32)))
 
 
@@ -782,3 +431,34 @@ def clean_scan(scan: Scan, params: CleanParams = CleanParams(), roi=None):
     out = _clean_mesh(scan, params, roi, rep) if scan.is_mesh else _clean_points(scan, params, roi, rep)
     log.info(rep.summary())
     return out, rep
+
+
+def check_remnant(rep: CleanReport, params: CleanParams, kept_size: float) -> None:
+    """Flag a kept part that is only a remnant of what was removed (step 7)."""
+    unit = "mm²" if rep.kind == "mesh" else "points"
+    reasons = []
+    if kept_size < params.remnant_fraction * rep.removed_other_size:
+        reasons.append(f"the part kept ({kept_size:.0f} {unit}) is less than {params.remnant_fraction:g} of the "
+                       f"other clusters removed ({rep.removed_other_size:.0f} {unit}, fixtures under the part not "
+                       f"counted): it may be a remnant of the part")
+    sup = rep.table_support
+    if (sup is not None and rep.removed_table > rep.kept_points
+            and plane_cuts_part(sup, rep.spacing, params, scale=0.5)):
+        reasons.append(f"the table plane removed {rep.removed_table} points, more than the {rep.kept_points} kept, and "
+                       f"it is a weak table (rise {sup['rise_fraction']:.2f}, climb {sup['climb_area']:.0f} mm²): it "
+                       f"may run through the part")
+    big = rep.second_cluster
+    if big is not None:
+        size = float(big["size"])
+        if kept_size and size >= params.second_part_fraction * kept_size:
+            lo, hi = big["bounds"]
+            reasons.append(f"a second part? a removed cluster of {size:.0f} {unit} is {size / kept_size:.0%} "
+                           f"of the kept "
+                           f"part ({kept_size:.0f} {unit}); it spans [{lo[0]:.0f}, {lo[1]:.0f}, {lo[2]:.0f}] to "
+                           f"[{hi[0]:.0f}, {hi[1]:.0f}, {hi[2]:.0f}] mm")
+    if reasons:
+        rep.remnant = True
+        rep.remnant_reasons = reasons
+        for r in reasons:
+            rep.notes.append(f"REMNANT: {r}")
+            log.warning("REMNANT: %s", r)

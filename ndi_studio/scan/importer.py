@@ -169,7 +169,7 @@ def ply_layout(path: Path) -> tuple[str, int, list[tuple[str, int, int, int]]]:
     return fmt, header_bytes, [tuple(e) for e in elems]
 
 
-def _ply_header(path: Path) -> dict[str, int]:
+def ply_header(path: Path) -> dict[str, int]:
     """Element counts of a PLY header ({"vertex": N, "face": M, ...}), after checking
     that the file holds as much data as its header declares (a copy cut off part-way
     must not be planned as part of the part)."""
@@ -233,7 +233,7 @@ def _obj_has_vertices_only(path: Path) -> bool:
 def _read_native(path: Path) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     """(points, normals or None, triangles or None) in the file's units and frame."""
     ext = path.suffix.lower()
-    is_mesh = ext in (".stl", ".obj") or (ext == ".ply" and _ply_header(path).get("face", 0) > 0)
+    is_mesh = ext in (".stl", ".obj") or (ext == ".ply" and ply_header(path).get("face", 0) > 0)
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         if is_mesh:
             mesh = o3d.io.read_triangle_mesh(str(path), enable_post_processing=False)

@@ -1,0 +1,110 @@
+"""The red patches of a segment (beyond the paper): what the plan leaves uncovered, split into connected patches, each with its area, centroid, normal and long axis; and the context the coverage fill works in (surface, atlas, probe). Units mm, mm², robot base frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+from ..coverage import ModelConstants, SurfaceModel, point_segment_distance
+from ..geometry import normalize, unique_rows
+from ..types import ProbeSpec
+from ..edgefit.poses import SurfaceQuery
+
+
+@dataclass
+class Patch:
+    """A red patch: triangle ids, area mm², centroid, unit normal (towards the probe),
+    principal tangent directions e1 (long) and e2, bounding box."""
+
+    tris: np.ndarray
+    area: float
+    centroid: np.ndarray
+    normal: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+
+
+class FillContext:
+    """What the fill needs about one segment: the judge's surface, the ray-casting
+    query, oriented triangle normals, and the boundary for distances to the edge."""
+
+    def __init__(self, model: SurfaceModel, query: SurfaceQuery, probe: ProbeSpec,
+                 constants: ModelConstants | None = None):
+        self.model = model
+        self.query = query
+        self.probe = probe
+        self.constants = constants or ModelConstants()
+        n = model.normals.copy()
+        n[n @ query.v3 < 0] *= -1.0
+        self.normals = n
+        seg = model.boundary_segments
+        self._seg = seg
+        self._seg_tree = cKDTree(seg.mean(axis=1)) if len(seg) else None
+
+    def edge_distance(self, points: np.ndarray) -> np.ndarray:
+        """(P,) 3-D distance to the nearest boundary edge (inf without a boundary)."""
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        if self._seg_tree is None or len(points) == 0:
+            return np.full(len(points), np.inf)
+        k = int(min(8, len(self._seg)))
+        _, idx = self._seg_tree.query(points, k=k, workers=-1)
+        idx = np.asarray(idx).reshape(len(points), k)
+        a = self._seg[idx.ravel(), 0]
+        b = self._seg[idx.ravel(), 1]
+        d = point_segment_distance(np.repeat(points, k, axis=0), a, b).reshape(len(points), k)
+        return d.min(axis=1)
+
+
+def red_patches(ctx: FillContext, red: np.ndarray, link_mm: float) -> list[Patch]:
+    """Red triangles (mask (T,)) grouped into patches, largest area first."""
+    m = ctx.model
+    ids = np.flatnonzero(red & (m.areas > 0))
+    if len(ids) == 0:
+        return []
+    cen = m.centroids[ids]
+    # link representatives (one per voxel of link/4) instead of every triangle: the
+    # pair count stays small for long link distances; grouping error < a voxel diagonal
+    vox = max(link_mm / 4.0, 0.25)
+    cell = np.floor(cen / vox).astype(np.int64)
+    _, rep_first, rep_of = unique_rows(cell, return_index=True, return_inverse=True)
+    rep_of = rep_of.reshape(-1)
+    reps = cen[rep_first]
+    pairs = cKDTree(reps).query_pairs(link_mm, output_type="ndarray")
+    n = len(reps)
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) \
+        else coo_matrix((n, n))
+    nc, lab_rep = connected_components(g, directed=False)
+    lab = lab_rep[rep_of]
+    out = []
+    order = np.argsort(lab, kind="stable")
+    cuts = np.searchsorted(lab[order], np.arange(1, nc))
+    for grp in np.split(order, cuts):
+        tris = ids[grp]
+        out.append(make_patch(ctx, tris))
+    out.sort(key=lambda p: (-p.area, int(p.tris[0])))
+    return out
+
+
+def make_patch(ctx: FillContext, tris: np.ndarray) -> Patch:
+    m = ctx.model
+    a = m.areas[tris]
+    A = float(a.sum())
+    c = (m.centroids[tris] * a[:, None]).sum(axis=0) / A
+    n = normalize((ctx.normals[tris] * a[:, None]).sum(axis=0))
+    if not np.all(np.isfinite(n)) or np.linalg.norm(n) < 0.5:
+        n = ctx.query.v3.copy()
+    d = m.centroids[tris] - c
+    d = d - np.outer(d @ n, n)
+    C = (d * a[:, None]).T @ d / A
+    lam, vec = np.linalg.eigh(C)
+    e1 = vec[:, 2] - (vec[:, 2] @ n) * n
+    if np.linalg.norm(e1) < 1e-9:
+        e1 = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
+    e1 = normalize(e1)
+    big = int(np.argmax(np.abs(e1)))
+    if e1[big] < 0:                      # deterministic sign
+        e1 = -e1
+    e2 = normalize(np.cross(n, e1))
+    return Patch(tris, A, c, n, e1, e2)
