@@ -42,15 +42,10 @@ from .atomic import atomic_path
 from .coverage import CoverageResult, SurfaceModel, as_surface
 from .errors import NdiError
 from .types import Plan
+from .palette import BLUE, GREEN, ORANGE, RED, SCAN_LINE, TRANSIT_LINE, triangle_colors  # noqa: F401
 
 log = logging.getLogger(__name__)
 
-GREEN = (0.16, 0.66, 0.27)
-BLUE = (0.16, 0.38, 0.86)
-RED = (0.86, 0.13, 0.13)
-ORANGE = (1.0, 0.55, 0.0)
-SCAN_LINE = (0.08, 0.08, 0.08)
-TRANSIT_LINE = (0.55, 0.55, 0.55)
 RENDERERS = ("auto", "open3d", "matplotlib")
 _CHILD_TIMEOUT_S = 60          # hard limit on the render child, s, on top of the watchdog
 _WATCHDOG_BASE_S = 20.0        # the child's render must finish within base + per 100k triangles
@@ -77,15 +72,6 @@ class View:
         """(N, 3) → (N, 3): view-plane u, v and depth (larger = nearer the viewer)."""
         d = np.asarray(pts, dtype=float) - self.center
         return np.stack([d @ self.right, d @ self.up, d @ self.toward], axis=1)
-
-
-def triangle_colors(pass_count: np.ndarray) -> np.ndarray:
-    """(T, 3) RGB in [0, 1]: red never, green exactly one pass, blue several."""
-    c = np.empty((len(pass_count), 3))
-    c[:] = RED
-    c[pass_count == 1] = GREEN
-    c[pass_count >= 2] = BLUE
-    return c
 
 
 def choose_view(surface: SurfaceModel, plan: Plan, aspect_limits=(0.5, 2.0)) -> View:

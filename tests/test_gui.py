@@ -28,10 +28,10 @@ from ndi_studio.cli import gui as gui_cli
 from ndi_studio.cli import main as cli_main
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import frames_from_x_z, matrix_to_quat
-from ndi_studio.gui.session import (REFINE_UNAVAILABLE, Session, pass_geometry, refine_available,
-                                    scanmap_meshes)
+from ndi_studio.gui.session import REFINE_UNAVAILABLE, Session, refine_available
+from ndi_studio.gui.view import pass_geometry, scanmap_meshes
 from ndi_studio.planio import read_plan
-from ndi_studio.scanmap_render import triangle_colors
+from ndi_studio.palette import triangle_colors
 from ndi_studio.transaction import failed_folder
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
 from test_calibration import _cell

@@ -48,9 +48,12 @@ from ..errors import NdiError
 from ..job.export import export
 from ..job.options import PlanOptions, effective_cell
 from ..job.planners import METHODS
-from ..job.steps import Job, with_fallback, judge, load, mesh, new_job, plan, refine, segment, surface
+from ..job import steps
+from ..job.steps import Job
+from ..palette import CORNER_POINT, FAILED_COLOR, MESH_COLOR, SCAN_COLOR, SEGMENT_COLORS
 from ..scan.clean import parse_roi
 from ..types import Plan, ProbeSpec
+from .view import Layer, VIEW_POINTS, painted, pass_geometry, scanmap_meshes
 
 log = logging.getLogger(__name__)
 
@@ -58,17 +61,6 @@ STEPS = ("calibrate", "scan", "mesh", "segment", "plan", "refine", "export")
 REFINE_UNAVAILABLE = "refinement not available"
 
 # distinct segment colours (RGB 0..1), cycled by segment id; failed segments are grey
-SEGMENT_COLORS = ((0.27, 0.51, 0.71), (0.87, 0.56, 0.20), (0.35, 0.63, 0.35), (0.62, 0.42, 0.70),
-                  (0.76, 0.38, 0.38), (0.36, 0.66, 0.70), (0.74, 0.70, 0.30), (0.55, 0.45, 0.35))
-FAILED_COLOR = (0.55, 0.55, 0.55)
-MESH_COLOR = (0.72, 0.74, 0.77)
-SCAN_COLOR = (0.30, 0.35, 0.42)
-SCAN_LINE = (0.08, 0.08, 0.08)
-TRANSIT_LINE = (0.55, 0.55, 0.55)
-PASS_POINT = (0.10, 0.10, 0.10)
-SKIP_POINT = (1.0, 0.55, 0.0)
-CORNER_POINT = (0.85, 0.0, 0.85)
-
 FIGURE_ROWS = (("coverage", "coverage", "pct"), ("edge_coverage", "edge coverage", "pct"),
                ("redundant", "redundant", "pct"), ("efficiency", "efficiency", "pct"),
                ("inspection_time_s", "inspection time", "s"), ("passes", "passes", "int"),
@@ -98,20 +90,6 @@ class LogEntry:
     def line(self) -> str:
         tag = {"info": "", "warning": "warning: ", "error": "ERROR: "}[self.level]
         return f"[{self.step}] {tag}{self.text}"
-
-
-@dataclass
-class Layer:
-    """One piece of the 3-D view: ``kind`` "mesh" | "lines" | "points"; ``size``: line
-    width or point size in pixels; ``group``: the view switch it belongs to; ``key``:
-    changes when the content does (an unchanged layer need not be uploaded again)."""
-
-    name: str
-    geometry: Any
-    kind: str
-    group: str
-    size: float = 1.0
-    key: str = ""
 
 
 class _Capture(logging.Handler):
@@ -194,7 +172,7 @@ class Session:
     @property
     def planned_plan(self) -> Plan | None:
         """The plan as the planners made it (well-posed segments and fallback)."""
-        return with_fallback(self.job.planned, self.job.fallback)
+        return steps.with_fallback(self.job.planned, self.job.fallback)
 
     @property
     def plan(self) -> Plan | None:
@@ -379,8 +357,8 @@ class Session:
         p = Path(path) if path else self.scan_path
         if p is None:
             raise NdiError("no scan file given", "choose a scan (PLY, PCD, XYZ, PTS cloud or PLY, STL, OBJ mesh)")
-        job = new_job(p, self.base_cell, self.options)
-        load(job)
+        job = steps.new_job(p, self.base_cell, self.options)
+        steps.load(job)
         self.job, self.scan_path = job, p
         for n in job.notes:
             self.note("scan", "info", n)
@@ -402,7 +380,7 @@ class Session:
                 raise NdiError("load a scan first (Scan step)")
             self._step_scan()
         self._drop_from("segment")
-        mesh(self.job)
+        steps.mesh(self.job)
         self._bump("mesh")
         m = self.job.part.mesh
         text = f"{len(m.vertices)} vertices, {len(m.triangles)} triangles, {m.get_surface_area():.0f} mm²"
@@ -416,7 +394,7 @@ class Session:
         if self.pipeline is None:
             raise NdiError("mesh the scan first (Mesh step)")
         self._drop_from("plan")
-        segment(self.job, min_cell_area)
+        steps.segment(self.job, min_cell_area)
         self._bump("segment")
         segs = self.segments
         ok = sum(s.ok for s in segs)
@@ -434,7 +412,7 @@ class Session:
             raise NdiError("no segment passes the planner's preconditions", "see the segment list for the reasons")
         if self.corners and self.options.method != "edgefit":
             self.note("plan", "warning", f"picked corners are used by edgefit only, not {self.options.method}")
-        plan(self.job, segment_id, self.corners)
+        steps.plan(self.job, segment_id, self.corners)
         self._drop_from("refine")
         p = self.plan
         n = sum(len(s.passes) for s in p.segments)
@@ -451,7 +429,7 @@ class Session:
         if not (o.refine or o.redundancy or o.fill):
             raise NdiError("all three refinement switches are off", "switch on refine, redundancy or fill")
         self.job.plan = self.planned_plan
-        refine(self.job)
+        steps.refine(self.job)
         self.export_files, self.post_error = {}, None
         self.refined = True
         self._bump("plan")
@@ -510,10 +488,10 @@ class Session:
     # ------------------------------------------------------------------ judge
     def surface(self):
         """The coverage model's surface of what the scan measured (built once per mesh)."""
-        return surface(self.job)
+        return steps.surface(self.job)
 
     def _judge(self) -> None:
-        judge(self.job)
+        steps.judge(self.job)
 
     def _figure_line(self) -> str:
         f = self.figures or {}
@@ -610,7 +588,7 @@ class Session:
         out: list[Layer] = []
         if self.scan is not None and self.pipeline is None:
             if self.scan.is_mesh:
-                out.append(Layer("scan", _painted(self.scan.to_mesh(), SCAN_COLOR), "mesh", "scan",
+                out.append(Layer("scan", painted(self.scan.to_mesh(), SCAN_COLOR), "mesh", "scan",
                                  key=self._key("scan")))
             else:
                 step = max(1, int(np.ceil(self.scan.n_points / VIEW_POINTS)))   # display only
@@ -618,11 +596,11 @@ class Session:
                 pc.paint_uniform_color(SCAN_COLOR)
                 out.append(Layer("scan", pc, "points", "scan", 2.0, self._key("scan")))
         if self.pipeline is not None and not self.segments:
-            out.append(Layer("mesh", _painted(self.pipeline.mesh, MESH_COLOR), "mesh", "mesh", key=self._key("mesh")))
+            out.append(Layer("mesh", painted(self.pipeline.mesh, MESH_COLOR), "mesh", "mesh", key=self._key("mesh")))
         if self.segments:
             for s in self.segments:
                 color = SEGMENT_COLORS[int(s.id) % len(SEGMENT_COLORS)] if s.ok else FAILED_COLOR
-                out.append(Layer(f"segment_{s.id}", _painted(s.mesh, color), "mesh", "segments",
+                out.append(Layer(f"segment_{s.id}", painted(s.mesh, color), "mesh", "segments",
                                  key=self._key("segment")))
         if self.coverage is not None and self.pipeline is not None:
             for name, m in scanmap_meshes(self.pipeline.mesh, self.coverage.tri_pass_count):
@@ -682,106 +660,3 @@ def refine_available() -> bool:
         return False
 
 
-VIEW_TRIANGLES = 25000     # triangles drawn per mesh at most (see for_view)
-VIEW_POINTS = 30000        # scan points drawn at most
-LIGHT = np.array([0.3, 0.4, 1.0]) / np.linalg.norm([0.3, 0.4, 1.0])
-
-
-def shade(mesh: o3d.geometry.TriangleMesh, color) -> o3d.geometry.TriangleMesh:
-    """Paint ``mesh`` ``color`` (RGB 0..1) with simple diffuse lighting baked into the
-    vertex colours (60 % ambient + 40 % |n · light|, light from above and in front),
-    so the view can draw it with an unlit shader — cheap on a software renderer — and
-    still show the shape. A surface facing straight up keeps 96 % of its colour."""
-    if not mesh.has_vertex_normals():
-        mesh.compute_vertex_normals()
-    n = np.asarray(mesh.vertex_normals)
-    k = 0.6 + 0.4 * np.abs(n @ LIGHT)
-    mesh.vertex_colors = o3d.utility.Vector3dVector(np.clip(k[:, None] * np.asarray(color, dtype=float)[None], 0, 1))
-    return mesh
-
-
-def for_view(mesh: o3d.geometry.TriangleMesh, max_triangles: int = VIEW_TRIANGLES) -> o3d.geometry.TriangleMesh:
-    """A copy of ``mesh`` for drawing: as is up to ``max_triangles``, else simplified by
-    vertex clustering (voxel from the area per allowed triangle) — the software renderer
-    stalls on large buffers. Display only: every figure is computed on the full mesh."""
-    m = o3d.geometry.TriangleMesh(mesh.vertices, mesh.triangles)
-    n = len(m.triangles)
-    if n > max_triangles:
-        voxel = float(np.sqrt(2.0 * m.get_surface_area() / max_triangles))
-        m = m.simplify_vertex_clustering(voxel, o3d.geometry.SimplificationContraction.Average)
-        m.remove_degenerate_triangles()
-        m.remove_unreferenced_vertices()
-    return m
-
-
-def _painted(mesh: o3d.geometry.TriangleMesh, color) -> o3d.geometry.TriangleMesh:
-    m = for_view(mesh)
-    m.compute_vertex_normals()
-    return shade(m, color)
-
-
-SCANMAP_CLASSES = (("uninspected", 0, 0), ("once", 1, 1), ("several", 2, None))
-
-
-def scanmap_meshes(mesh: o3d.geometry.TriangleMesh, pass_count: np.ndarray
-                   ) -> list[tuple[str, o3d.geometry.TriangleMesh]]:
-    """The scan map as one mesh per class of :func:`ndi_studio.scanmap_render.triangle_colors`
-    — never inspected (red), by one pass (green), by several (blue) — each painted its
-    colour (lighting baked in, :func:`shade`); together they hold every triangle once. (Three compact meshes, not one with
-    unshared vertices: a software renderer takes minutes to present the latter.)"""
-    from ..scanmap_render import triangle_colors
-
-    v = np.asarray(mesh.vertices, dtype=float)
-    t = np.asarray(mesh.triangles, dtype=np.int64)
-    count = np.asarray(pass_count)
-    if len(count) != len(t):
-        raise ValueError(f"{len(count)} pass counts for {len(t)} triangles")
-    out = []
-    for name, lo, hi in SCANMAP_CLASSES:
-        sel = (count >= lo) if hi is None else ((count >= lo) & (count <= hi))
-        if not sel.any():
-            continue
-        used, inv = np.unique(t[sel].ravel(), return_inverse=True)
-        m = for_view(o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v[used]),
-                                               o3d.utility.Vector3iVector(inv.reshape(-1, 3).astype(np.int32))),
-                     max(1000, int(VIEW_TRIANGLES * sel.mean())))
-        m.compute_vertex_normals()
-        out.append((name, shade(m, triangle_colors(np.array([lo]))[0])))
-    return out
-
-
-def pass_geometry(plan: Plan, lift: float = 0.5):
-    """(inspecting moves LineSet, other moves LineSet, pass points, skip-ahead points):
-    the plan's poses lifted ``lift`` mm along each pose's z (off the surface). A move
-    inspects when both its ends have ``scan`` true; moves between passes never do."""
-    pts, scan_flags, pass_start = [], [], []
-    n = 0
-    for p in plan.passes():
-        if not len(p):
-            continue
-        pts.append(p.points + lift * p.rotations()[:, :, 2])
-        scan_flags.append(p.scan)
-        pass_start.append(n)
-        n += len(p)
-    P = np.concatenate(pts) if pts else np.zeros((0, 3))
-    S = np.concatenate(scan_flags) if scan_flags else np.zeros(0, bool)
-    if n > 1:
-        a = np.arange(n - 1)
-        same_pass = ~np.isin(a + 1, np.asarray(pass_start))
-        inspecting = same_pass & S[:-1] & S[1:]
-        lines = np.stack([a, a + 1], axis=1)
-    else:
-        lines, inspecting = np.zeros((0, 2), np.int64), np.zeros(0, bool)
-
-    def lineset(mask, color):
-        ls = o3d.geometry.LineSet(o3d.utility.Vector3dVector(P), o3d.utility.Vector2iVector(lines[mask].astype(np.int32)))
-        ls.paint_uniform_color(color)
-        return ls
-
-    def cloud(mask, color):
-        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P[mask]))
-        pc.paint_uniform_color(color)
-        return pc
-
-    return (lineset(inspecting, SCAN_LINE), lineset(~inspecting, TRANSIT_LINE), cloud(S, PASS_POINT),
-            cloud(~S, SKIP_POINT))

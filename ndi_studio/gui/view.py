@@ -1,0 +1,133 @@
+"""What the window's 3-D view draws: plain Open3D geometry made from the session's results — meshes shaded with the light baked into vertex colours, decimated for a software renderer, the scan map one mesh per coverage class, the passes as lines and points. Colours from :mod:`ndi_studio.palette`. Units mm, robot base frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+import numpy as np
+import open3d as o3d
+from ..types import Plan
+from ..palette import PASS_POINT, SCAN_LINE, SKIP_POINT, TRANSIT_LINE
+
+
+@dataclass
+class Layer:
+    """One piece of the 3-D view: ``kind`` "mesh" | "lines" | "points"; ``size``: line
+    width or point size in pixels; ``group``: the view switch it belongs to; ``key``:
+    changes when the content does (an unchanged layer need not be uploaded again)."""
+
+    name: str
+    geometry: Any
+    kind: str
+    group: str
+    size: float = 1.0
+    key: str = ""
+
+
+VIEW_TRIANGLES = 25000     # triangles drawn per mesh at most (see for_view)
+
+
+VIEW_POINTS = 30000        # scan points drawn at most
+
+
+LIGHT = np.array([0.3, 0.4, 1.0]) / np.linalg.norm([0.3, 0.4, 1.0])
+
+
+def shade(mesh: o3d.geometry.TriangleMesh, color) -> o3d.geometry.TriangleMesh:
+    """Paint ``mesh`` ``color`` (RGB 0..1) with simple diffuse lighting baked into the
+    vertex colours (60 % ambient + 40 % |n · light|, light from above and in front),
+    so the view can draw it with an unlit shader — cheap on a software renderer — and
+    still show the shape. A surface facing straight up keeps 96 % of its colour."""
+    if not mesh.has_vertex_normals():
+        mesh.compute_vertex_normals()
+    n = np.asarray(mesh.vertex_normals)
+    k = 0.6 + 0.4 * np.abs(n @ LIGHT)
+    mesh.vertex_colors = o3d.utility.Vector3dVector(np.clip(k[:, None] * np.asarray(color, dtype=float)[None], 0, 1))
+    return mesh
+
+
+def for_view(mesh: o3d.geometry.TriangleMesh, max_triangles: int = VIEW_TRIANGLES) -> o3d.geometry.TriangleMesh:
+    """A copy of ``mesh`` for drawing: as is up to ``max_triangles``, else simplified by
+    vertex clustering (voxel from the area per allowed triangle) — the software renderer
+    stalls on large buffers. Display only: every figure is computed on the full mesh."""
+    m = o3d.geometry.TriangleMesh(mesh.vertices, mesh.triangles)
+    n = len(m.triangles)
+    if n > max_triangles:
+        voxel = float(np.sqrt(2.0 * m.get_surface_area() / max_triangles))
+        m = m.simplify_vertex_clustering(voxel, o3d.geometry.SimplificationContraction.Average)
+        m.remove_degenerate_triangles()
+        m.remove_unreferenced_vertices()
+    return m
+
+
+def painted(mesh: o3d.geometry.TriangleMesh, color) -> o3d.geometry.TriangleMesh:
+    m = for_view(mesh)
+    m.compute_vertex_normals()
+    return shade(m, color)
+
+
+SCANMAP_CLASSES = (("uninspected", 0, 0), ("once", 1, 1), ("several", 2, None))
+
+
+def scanmap_meshes(mesh: o3d.geometry.TriangleMesh, pass_count: np.ndarray
+                   ) -> list[tuple[str, o3d.geometry.TriangleMesh]]:
+    """The scan map as one mesh per class of :func:`ndi_studio.palette.triangle_colors`
+    — never inspected (red), by one pass (green), by several (blue) — each painted its
+    colour (lighting baked in, :func:`shade`); together they hold every triangle once. (Three compact meshes, not one with
+    unshared vertices: a software renderer takes minutes to present the latter.)"""
+    from ..palette import triangle_colors
+
+    v = np.asarray(mesh.vertices, dtype=float)
+    t = np.asarray(mesh.triangles, dtype=np.int64)
+    count = np.asarray(pass_count)
+    if len(count) != len(t):
+        raise ValueError(f"{len(count)} pass counts for {len(t)} triangles")
+    out = []
+    for name, lo, hi in SCANMAP_CLASSES:
+        sel = (count >= lo) if hi is None else ((count >= lo) & (count <= hi))
+        if not sel.any():
+            continue
+        used, inv = np.unique(t[sel].ravel(), return_inverse=True)
+        m = for_view(o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v[used]),
+                                               o3d.utility.Vector3iVector(inv.reshape(-1, 3).astype(np.int32))),
+                     max(1000, int(VIEW_TRIANGLES * sel.mean())))
+        m.compute_vertex_normals()
+        out.append((name, shade(m, triangle_colors(np.array([lo]))[0])))
+    return out
+
+
+def pass_geometry(plan: Plan, lift: float = 0.5):
+    """(inspecting moves LineSet, other moves LineSet, pass points, skip-ahead points):
+    the plan's poses lifted ``lift`` mm along each pose's z (off the surface). A move
+    inspects when both its ends have ``scan`` true; moves between passes never do."""
+    pts, scan_flags, pass_start = [], [], []
+    n = 0
+    for p in plan.passes():
+        if not len(p):
+            continue
+        pts.append(p.points + lift * p.rotations()[:, :, 2])
+        scan_flags.append(p.scan)
+        pass_start.append(n)
+        n += len(p)
+    P = np.concatenate(pts) if pts else np.zeros((0, 3))
+    S = np.concatenate(scan_flags) if scan_flags else np.zeros(0, bool)
+    if n > 1:
+        a = np.arange(n - 1)
+        same_pass = ~np.isin(a + 1, np.asarray(pass_start))
+        inspecting = same_pass & S[:-1] & S[1:]
+        lines = np.stack([a, a + 1], axis=1)
+    else:
+        lines, inspecting = np.zeros((0, 2), np.int64), np.zeros(0, bool)
+
+    def lineset(mask, color):
+        ls = o3d.geometry.LineSet(o3d.utility.Vector3dVector(P), o3d.utility.Vector2iVector(lines[mask].astype(np.int32)))
+        ls.paint_uniform_color(color)
+        return ls
+
+    def cloud(mask, color):
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P[mask]))
+        pc.paint_uniform_color(color)
+        return pc
+
+    return (lineset(inspecting, SCAN_LINE), lineset(~inspecting, TRANSIT_LINE), cloud(S, PASS_POINT),
+            cloud(~S, SKIP_POINT))
