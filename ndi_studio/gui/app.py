@@ -22,12 +22,8 @@ the 3-D view alone) and the application quits. Units: mm, base frame.
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import logging
-import os
 import threading
-import time
 import traceback
 from pathlib import Path
 from typing import Any, Callable
@@ -37,11 +33,15 @@ import open3d as o3d
 import open3d.visualization.gui as gui
 import open3d.visualization.rendering as rendering
 
-from ..atomic import atomic_path
 from ..errors import NdiError
 from ..job.planners import METHODS
-from ..scanmap_render import BLUE, GREEN, ORANGE, RED
-from .session import REFINE_UNAVAILABLE, STEPS, Session, StepResult, refine_available
+from ..palette import BLUE, GREEN, ORANGE, RED
+from .session import REFINE_UNAVAILABLE, STEPS, Session, refine_available
+from .steplog import StepResult
+from .screen import has_display
+from .frames import STATUS_RGB
+from .frames import FramePump
+from .widgets import PanelWidgets
 
 log = logging.getLogger(__name__)
 
@@ -49,16 +49,6 @@ TITLE = "NDI Studio"
 PANEL_EM = 25            # side panel width, in font heights
 LOG_LINES = 7
 LOG_CHARS = 64
-REDRAW_PERIOD_S = 0.15   # while pumping frames, redraw at most this often (a software
-                          # renderer falls ever further behind when asked for every tick)
-PUMP_S = 2.0              # keep pumping this long after a change
-UPLOAD_PERIOD_S = 0.15    # at most one geometry uploaded per this many seconds
-SETTLE_STEP_S = 0.2       # seconds between screen grabs while waiting for the final frame
-UPLOAD_MAX_S = 120.0      # scripted end: give up waiting for the last uploads after this
-SETTLE_MAX_S = 120.0      # ... and for the final frame to reach the screen after this (an
-                          # overloaded software renderer has been seen to need over 30 s)
-STATUS_RGB = (41, 43, 48)   # status bar, 8-bit
-MARKER_RGB = (41, 43, 51)   # the status bar's shade once the scripted steps are done
 # the default UI font covers Latin-1 only: spell the pipeline's other symbols in ASCII
 _ASCII = str.maketrans({"\u2192": "->", "\u2190": "<-", "\u2264": "<=", "\u2265": ">=", "\u2248": "~",
                         "\u2026": "...", "\u2014": "-", "\u2013": "-", "\u2212": "-", "\u03bb": "l",
@@ -82,7 +72,7 @@ def _short(message: str, max_lines: int = 14) -> str:
     return "\n".join(keep + [f"  ... {len(body) - len(keep)} more line(s): see the log and the report files"] + hint)
 
 
-class StudioWindow:
+class StudioWindow(FramePump, PanelWidgets):
     """The window around a :class:`Session`. ``script``: (step, kwargs) pairs run in
     order at start; ``screenshot``: PNG path captured after the script, then quit;
     ``on_finish(results, screenshot_note)`` is called before quitting."""
@@ -144,43 +134,10 @@ class StudioWindow:
         elif self.screenshot is not None:
             self._begin_settle()
 
-    # ------------------------------------------------------------------ layout
-    def _section(self, title: str, open_: bool = True) -> gui.CollapsableVert:
-        c = gui.CollapsableVert(title, int(0.25 * self.em), gui.Margins(int(0.5 * self.em), 0, 0, 0))
-        c.set_is_open(open_)
-        self.panel.add_child(c)
-        return c
 
-    def _button(self, text: str, fn: Callable[[], None], tooltip: str = "") -> gui.Button:
-        b = gui.Button(text)
-        b.set_on_clicked(fn)
-        b.tooltip = tooltip
-        self._buttons.append(b)
-        return b
 
-    @staticmethod
-    def _text(value: str = "", placeholder: str = "", tooltip: str = "") -> gui.TextEdit:
-        t = gui.TextEdit()
-        t.text_value = value
-        t.placeholder_text = placeholder
-        t.tooltip = tooltip
-        return t
 
-    def _row(self, label: str, widget) -> gui.Horiz:
-        h = gui.Horiz(int(0.25 * self.em))
-        lab = gui.Label(label)
-        h.add_child(lab)
-        h.add_child(widget)
-        return h
 
-    def _number(self, value: float, lo: float, hi: float, fn: Callable[[float], None], tooltip: str) -> gui.NumberEdit:
-        n = gui.NumberEdit(gui.NumberEdit.DOUBLE)
-        n.set_limits(lo, hi)
-        n.decimal_precision = 1
-        n.set_value(value)
-        n.set_on_value_changed(fn)
-        n.tooltip = tooltip
-        return n
 
     def _build_panel(self, captures: str | None, calibration_out: str | None) -> None:
         s, o, em = self.session, self.session.options, self.em
@@ -312,32 +269,7 @@ class StudioWindow:
         self.log_label = gui.Label("")
         self.log_box.add_child(self.log_label)
 
-    def _check(self, text: str, value: bool, option: str) -> gui.Checkbox:
-        cb = gui.Checkbox(text)
-        cb.checked = bool(value)
-        cb.set_on_checked(lambda on: self._set(**{option: bool(on)}))
-        return cb
 
-    def _with_browse(self, edit: gui.TextEdit, mode, title: str) -> gui.Horiz:
-        h = gui.Horiz(int(0.25 * self.em))
-        h.add_child(edit)
-
-        def browse():
-            dlg = gui.FileDialog(mode, title, self.window.theme)
-            if mode == gui.FileDialog.OPEN:
-                dlg.add_filter(".ply .pcd .xyz .pts .stl .obj", "scans and meshes")
-                dlg.add_filter("", "all files")
-            dlg.set_on_cancel(self.window.close_dialog)
-
-            def done(path):
-                edit.text_value = path
-                self.window.close_dialog()
-            dlg.set_on_done(done)
-            self.window.show_dialog(dlg)
-        b = gui.Button("...")
-        b.set_on_clicked(browse)
-        h.add_child(b)
-        return h
 
     def _on_layout(self, ctx) -> None:
         r = self.window.content_rect
@@ -587,90 +519,10 @@ class StudioWindow:
             return gui.Widget.EventCallbackResult.CONSUMED
         return gui.Widget.EventCallbackResult.IGNORED
 
-    # ------------------------------------------------------------------ scripted end
-    def _begin_settle(self) -> None:
-        """Wait for the final frame to reach the screen before the screenshot: the status
-        bar turns a marker shade (invisible to the eye), drawn in the same frame as
-        everything else; once a screen grab shows it, that frame is the final state.
-        (A software renderer presents frames late when the CPU is busy.)"""
-        self._settle = {"t0": time.monotonic(), "t_grab": time.monotonic(), "marked": False}
-        self._kick()
 
-    def _marker_shown(self, img: np.ndarray) -> bool:
-        f, r = self.window.os_frame, self.status_bar.frame
-        scale = img.shape[1] / max(f.width, 1)
-        x = int((r.get_right() - 3) * scale)
-        y = int((r.get_bottom() - 3) * scale)
-        if not (0 <= y < img.shape[0] and 0 <= x < img.shape[1]):
-            return True
-        return bool(np.all(np.abs(img[y, x].astype(int) - np.asarray(MARKER_RGB)) <= 1))
 
-    def _kick(self, seconds: float = PUMP_S) -> None:
-        """Keep redrawing for a while: Filament presents a frame only as later frames are
-        drawn, so one redraw would leave the last change off the screen."""
-        self._pump_until = max(self._pump_until, time.monotonic() + seconds)
-        self.window.post_redraw()
 
-    def _on_tick(self) -> bool:
-        now = time.monotonic()
-        if self._pending and self._running is None and now - self._last_upload >= UPLOAD_PERIOD_S:
-            # not while a step runs: the renderer then competes with the step for the CPU
-            self._last_upload = now
-            self._upload_next()
-        redraw = False
-        if now < self._pump_until and now - self._last_redraw >= REDRAW_PERIOD_S:
-            self._last_redraw = now
-            redraw = True
-        if self._settle is None:
-            return redraw
-        try:
-            return self._settle_tick() or redraw
-        except Exception as e:  # noqa: BLE001 - never hang a scripted run on a bug here
-            log.error("%s", traceback.format_exc())
-            self._settle = None
-            self._shot_note = f"screenshot failed: {type(e).__name__}: {e}"
-            if self.on_finish is not None:
-                self.on_finish(self.session.results, self._shot_note)
-            self.app.post_to_main_thread(self.window, self.app.quit)
-            return False
 
-    def _settle_tick(self) -> bool:
-        st = self._settle
-        now = time.monotonic()
-        if not st["marked"]:
-            if self._pending and now - st["t0"] <= UPLOAD_MAX_S:
-                return False
-            # everything is uploaded (or waiting is over): the next frames show the final state
-            st["marked"] = True
-            st["t_mark"] = now
-            self.status_bar.background_color = gui.Color(*(c / 255.0 for c in MARKER_RGB))
-            self._kick()
-            return True
-        timed_out = now - st["t_mark"] > SETTLE_MAX_S
-        if now - st["t_grab"] < SETTLE_STEP_S and not timed_out:
-            return False
-        st["t_grab"] = now
-        st["grabs"] = st.get("grabs", 0) + 1
-        self._kick()
-        img, what = grab_window(self)
-        x11 = not what.startswith("3-D view")
-        shown = not x11 or self._marker_shown(img)
-        if not shown and not timed_out:
-            return True
-        self._settle = None
-        log.info("screenshot after %.1f s of uploads and %.1f s (%d grabs) waiting for the final frame%s",
-                 st["t_mark"] - st["t0"], now - st["t_mark"], st["grabs"], "" if shown else ": not shown")
-        try:
-            write_png(self.screenshot, img)
-            waited = now - st["t0"]
-            self._shot_note = what + (f", after {waited:.1f} s" if shown else
-                                      f" (the final frame did not reach the screen within {SETTLE_MAX_S:g} s)")
-        except Exception as e:  # noqa: BLE001 - reported by the caller, then quit
-            self._shot_note = f"screenshot failed: {e}"
-        if self.on_finish is not None:
-            self.on_finish(self.session.results, self._shot_note)
-        self.app.post_to_main_thread(self.window, self.app.quit)
-        return False
 
 
 def view_ray(camera, x: float, y: float, width: float, height: float) -> tuple[np.ndarray, np.ndarray]:
@@ -689,82 +541,6 @@ def view_ray(camera, x: float, y: float, width: float, height: float) -> tuple[n
 
 
 # ---------------------------------------------------------------------- screenshots
-class _XImage(ctypes.Structure):
-    _fields_ = [("width", ctypes.c_int), ("height", ctypes.c_int), ("xoffset", ctypes.c_int),
-                ("format", ctypes.c_int), ("data", ctypes.POINTER(ctypes.c_ubyte)),
-                ("byte_order", ctypes.c_int), ("bitmap_unit", ctypes.c_int), ("bitmap_bit_order", ctypes.c_int),
-                ("bitmap_pad", ctypes.c_int), ("depth", ctypes.c_int), ("bytes_per_line", ctypes.c_int),
-                ("bits_per_pixel", ctypes.c_int), ("red_mask", ctypes.c_ulong), ("green_mask", ctypes.c_ulong),
-                ("blue_mask", ctypes.c_ulong)]
-
-
-def grab_x11(x: int, y: int, width: int, height: int) -> np.ndarray | None:
-    """(H, W, 3) uint8 RGB of a screen rectangle from the X server of $DISPLAY (what is
-    on screen there: the window and its widgets), or None when there is no X11."""
-    if not os.environ.get("DISPLAY"):
-        return None
-    name = ctypes.util.find_library("X11")
-    if not name:
-        return None
-    xl = ctypes.CDLL(name)
-    xl.XOpenDisplay.restype = ctypes.c_void_p
-    xl.XOpenDisplay.argtypes = [ctypes.c_char_p]
-    xl.XDefaultRootWindow.restype = ctypes.c_ulong
-    xl.XDefaultRootWindow.argtypes = [ctypes.c_void_p]
-    xl.XGetImage.restype = ctypes.POINTER(_XImage)
-    xl.XGetImage.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.c_int, ctypes.c_int, ctypes.c_uint,
-                             ctypes.c_uint, ctypes.c_ulong, ctypes.c_int]
-    xl.XFree.argtypes = [ctypes.c_void_p]
-    xl.XCloseDisplay.argtypes = [ctypes.c_void_p]
-    d = xl.XOpenDisplay(None)
-    if not d:
-        return None
-    try:
-        ptr = xl.XGetImage(d, xl.XDefaultRootWindow(d), int(x), int(y), int(width), int(height),
-                           ctypes.c_ulong(0xFFFFFFFF), 2)  # ZPixmap
-        if not ptr:
-            return None
-        im = ptr.contents
-        if im.bits_per_pixel != 32:
-            return None
-        raw = np.ctypeslib.as_array(im.data, shape=(im.height * im.bytes_per_line,)).copy()
-        px = raw.reshape(im.height, im.bytes_per_line)[:, : 4 * im.width].reshape(im.height, im.width, 4)
-        # 24-bit TrueColor, little-endian: bytes are B, G, R, pad
-        rgb = px[:, :, [2, 1, 0]].copy()
-        xl.XFree(ctypes.cast(im.data, ctypes.c_void_p))
-        xl.XFree(ctypes.cast(ptr, ctypes.c_void_p))
-        return rgb
-    finally:
-        xl.XCloseDisplay(d)
-
-
-def grab_window(win: StudioWindow) -> tuple[np.ndarray, str]:
-    """(H, W, 3) RGB of the whole window from the X server, or of the 3-D view alone
-    (rendered offscreen) where there is no X11; and a note saying which."""
-    f = win.window.os_frame
-    img = grab_x11(f.x, f.y, f.width, f.height)
-    if img is not None:
-        return img, f"window {img.shape[1]}x{img.shape[0]} (X11)"
-    r = win.scene.frame
-    img = np.asarray(win.app.render_to_image(win.scene.scene, r.width, r.height))[:, :, :3]
-    return img, f"3-D view only {img.shape[1]}x{img.shape[0]} (no X11 capture)"
-
-
-def write_png(path: str | Path, rgb: np.ndarray) -> Path:
-    """Write an RGB image as PNG, atomically."""
-    import cv2
-
-    with atomic_path(path) as tmp:
-        if not cv2.imwrite(str(tmp), np.ascontiguousarray(rgb[:, :, ::-1])):
-            raise NdiError(f"could not write {path}", "check the folder")
-    return Path(path)
-
-
-def has_display() -> bool:
-    """True when a window can be opened (a display server is named in the environment)."""
-    if os.name == "nt" or os.uname().sysname == "Darwin":
-        return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def run_window(session: Session, *, script: list[tuple[str, dict]] | None = None,

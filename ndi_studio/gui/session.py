@@ -35,7 +35,6 @@ import logging
 import threading
 import time
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -54,58 +53,16 @@ from ..palette import CORNER_POINT, FAILED_COLOR, MESH_COLOR, SCAN_COLOR, SEGMEN
 from ..scan.clean import parse_roi
 from ..types import Plan, ProbeSpec
 from .view import Layer, VIEW_POINTS, painted, pass_geometry, scanmap_meshes
+from .steplog import LogEntry, StepResult, StepCapture
+from .texts import PanelText
 
 log = logging.getLogger(__name__)
 
 STEPS = ("calibrate", "scan", "mesh", "segment", "plan", "refine", "export")
 REFINE_UNAVAILABLE = "refinement not available"
 
-# distinct segment colours (RGB 0..1), cycled by segment id; failed segments are grey
-FIGURE_ROWS = (("coverage", "coverage", "pct"), ("edge_coverage", "edge coverage", "pct"),
-               ("redundant", "redundant", "pct"), ("efficiency", "efficiency", "pct"),
-               ("inspection_time_s", "inspection time", "s"), ("passes", "passes", "int"),
-               ("scan_length_mm", "scan length", "mm"))
 
-
-@dataclass
-class StepResult:
-    """What one step did: ``ok``; a one-line ``summary``; the user-facing ``error``
-    (the NdiError message) when it failed; ``notes`` (warnings the pipeline raised);
-    wall-clock ``seconds``."""
-
-    step: str
-    ok: bool
-    summary: str = ""
-    error: str | None = None
-    notes: list[str] = field(default_factory=list)
-    seconds: float = 0.0
-
-
-@dataclass(frozen=True)
-class LogEntry:
-    level: str     # "info" | "warning" | "error"
-    step: str
-    text: str
-
-    def line(self) -> str:
-        tag = {"info": "", "warning": "warning: ", "error": "ERROR: "}[self.level]
-        return f"[{self.step}] {tag}{self.text}"
-
-
-class _Capture(logging.Handler):
-    """Collects the pipeline's warnings (logging and warnings.warn) during one step."""
-
-    def __init__(self):
-        super().__init__(logging.WARNING)
-        self.messages: list[str] = []
-
-    def emit(self, record: logging.LogRecord) -> None:
-        msg = record.getMessage()
-        if msg not in self.messages:
-            self.messages.append(msg)
-
-
-class Session:
+class Session(PanelText):
     """One technician's session (see the module docstring).
 
     ``cell``: the cell configuration (or ``cell_path`` to load one; default: the
@@ -238,7 +195,7 @@ class Session:
             return res
         if not self._lock.acquire(blocking=False):
             return StepResult(step, False, error="another step is still running; wait for it to finish")
-        cap = _Capture()
+        cap = StepCapture()
         root = logging.getLogger("ndi_studio")
         root.addHandler(cap)
         t0 = time.perf_counter()
@@ -493,12 +450,6 @@ class Session:
     def _judge(self) -> None:
         steps.judge(self.job)
 
-    def _figure_line(self) -> str:
-        f = self.figures or {}
-        if not f:
-            return "not judged"
-        edge = "n/a" if f.get("edge_coverage") is None else f"{100 * f['edge_coverage']:.1f} %"
-        return f"coverage {100 * f['coverage']:.1f} %, edge {edge}, {f['inspection_time_s']:.0f} s"
 
     # ------------------------------------------------------------------ picking corners
     def pick(self, origin, direction) -> tuple[int, np.ndarray] | None:
@@ -542,45 +493,6 @@ class Session:
         else:
             self.corners.pop(int(segment_id), None)
 
-    # ------------------------------------------------------------------ text for the panels
-    def segment_rows(self) -> list[str]:
-        """One line per segment: id, ok / FAILED with the reason, area, extent."""
-        rows = []
-        for s in self.segments:
-            planned = self.plan is not None and any(p.id == s.id for p in self.plan.segments)
-            state = ("planned" if planned else "ok") if s.ok else f"FAILED: {s.reason}"
-            c = len(self.corners.get(int(s.id), []))
-            rows.append(f"#{s.id}  {s.area:.0f} mm²  {s.extent[0]:.0f}×{s.extent[1]:.0f} mm  {state}"
-                        + (f"  ({c} corners)" if c else ""))
-        return rows
-
-    def figure_rows(self) -> list[tuple[str, str]]:
-        """(label, value) for the figures panel; '-' before judging."""
-        f = self.figures or {}
-        rows = []
-        for key, label, unit in FIGURE_ROWS:
-            v = f.get(key)
-            if v is None:
-                text = "-" if not f else "n/a"
-            elif unit == "pct":
-                text = f"{100 * v:.1f} %"
-            elif unit == "int":
-                text = f"{int(v)}"
-            elif unit == "s":
-                text = f"{v:.1f} s"
-            else:
-                text = f"{v:.0f} mm"
-            rows.append((label, text))
-        return rows
-
-    def status(self) -> str:
-        """The last step's outcome, for the status line."""
-        if not self.results:
-            return "ready"
-        r = self.results[-1]
-        if r.ok:
-            return f"{r.step}: {r.summary}"
-        return f"{r.step} failed: {(r.error or '').splitlines()[0]}"
 
     # ------------------------------------------------------------------ geometry for the 3-D view
     def layers(self) -> list[Layer]:

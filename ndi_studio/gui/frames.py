@@ -1,0 +1,128 @@
+"""Frame pumping for a software renderer, and the scripted end's wait for the final frame (the status bar's marker shade seen in a screen grab) before the screenshot."""
+
+from __future__ import annotations
+
+import logging
+
+import time
+import traceback
+import numpy as np
+import open3d.visualization.gui as gui
+from .screen import grab_window, write_png
+
+log = logging.getLogger(__name__)
+
+
+REDRAW_PERIOD_S = 0.15   # while pumping frames, redraw at most this often (a software
+
+
+                          # renderer falls ever further behind when asked for every tick)
+PUMP_S = 2.0              # keep pumping this long after a change
+
+
+UPLOAD_PERIOD_S = 0.15    # at most one geometry uploaded per this many seconds
+
+
+SETTLE_STEP_S = 0.2       # seconds between screen grabs while waiting for the final frame
+
+
+UPLOAD_MAX_S = 120.0      # scripted end: give up waiting for the last uploads after this
+
+
+SETTLE_MAX_S = 120.0      # ... and for the final frame to reach the screen after this (an
+
+
+                          # overloaded software renderer has been seen to need over 30 s)
+STATUS_RGB = (41, 43, 48)   # status bar, 8-bit
+
+
+MARKER_RGB = (41, 43, 51)   # the status bar's shade once the scripted steps are done
+
+
+class FramePump:
+    """Redraws while something changes and, in a scripted run, waits for the final frame before the screenshot (a mixin of the window)."""
+
+    # ------------------------------------------------------------------ scripted end
+    def _begin_settle(self) -> None:
+        """Wait for the final frame to reach the screen before the screenshot: the status
+        bar turns a marker shade (invisible to the eye), drawn in the same frame as
+        everything else; once a screen grab shows it, that frame is the final state.
+        (A software renderer presents frames late when the CPU is busy.)"""
+        self._settle = {"t0": time.monotonic(), "t_grab": time.monotonic(), "marked": False}
+        self._kick()
+
+    def _marker_shown(self, img: np.ndarray) -> bool:
+        f, r = self.window.os_frame, self.status_bar.frame
+        scale = img.shape[1] / max(f.width, 1)
+        x = int((r.get_right() - 3) * scale)
+        y = int((r.get_bottom() - 3) * scale)
+        if not (0 <= y < img.shape[0] and 0 <= x < img.shape[1]):
+            return True
+        return bool(np.all(np.abs(img[y, x].astype(int) - np.asarray(MARKER_RGB)) <= 1))
+
+    def _kick(self, seconds: float = PUMP_S) -> None:
+        """Keep redrawing for a while: Filament presents a frame only as later frames are
+        drawn, so one redraw would leave the last change off the screen."""
+        self._pump_until = max(self._pump_until, time.monotonic() + seconds)
+        self.window.post_redraw()
+
+    def _on_tick(self) -> bool:
+        now = time.monotonic()
+        if self._pending and self._running is None and now - self._last_upload >= UPLOAD_PERIOD_S:
+            # not while a step runs: the renderer then competes with the step for the CPU
+            self._last_upload = now
+            self._upload_next()
+        redraw = False
+        if now < self._pump_until and now - self._last_redraw >= REDRAW_PERIOD_S:
+            self._last_redraw = now
+            redraw = True
+        if self._settle is None:
+            return redraw
+        try:
+            return self._settle_tick() or redraw
+        except Exception as e:  # noqa: BLE001 - never hang a scripted run on a bug here
+            log.error("%s", traceback.format_exc())
+            self._settle = None
+            self._shot_note = f"screenshot failed: {type(e).__name__}: {e}"
+            if self.on_finish is not None:
+                self.on_finish(self.session.results, self._shot_note)
+            self.app.post_to_main_thread(self.window, self.app.quit)
+            return False
+
+    def _settle_tick(self) -> bool:
+        st = self._settle
+        now = time.monotonic()
+        if not st["marked"]:
+            if self._pending and now - st["t0"] <= UPLOAD_MAX_S:
+                return False
+            # everything is uploaded (or waiting is over): the next frames show the final state
+            st["marked"] = True
+            st["t_mark"] = now
+            self.status_bar.background_color = gui.Color(*(c / 255.0 for c in MARKER_RGB))
+            self._kick()
+            return True
+        timed_out = now - st["t_mark"] > SETTLE_MAX_S
+        if now - st["t_grab"] < SETTLE_STEP_S and not timed_out:
+            return False
+        st["t_grab"] = now
+        st["grabs"] = st.get("grabs", 0) + 1
+        self._kick()
+        img, what = grab_window(self)
+        x11 = not what.startswith("3-D view")
+        shown = not x11 or self._marker_shown(img)
+        if not shown and not timed_out:
+            return True
+        self._settle = None
+        log.info("screenshot after %.1f s of uploads and %.1f s (%d grabs) waiting for the final frame%s",
+                 st["t_mark"] - st["t0"], now - st["t_mark"], st["grabs"], "" if shown else ": not shown")
+        try:
+            write_png(self.screenshot, img)
+            waited = now - st["t0"]
+            self._shot_note = what + (f", after {waited:.1f} s" if shown else
+                                      f" (the final frame did not reach the screen within {SETTLE_MAX_S:g} s)")
+        except Exception as e:  # noqa: BLE001 - reported by the caller, then quit
+            self._shot_note = f"screenshot failed: {e}"
+        if self.on_finish is not None:
+            self.on_finish(self.session.results, self._shot_note)
+        self.app.post_to_main_thread(self.window, self.app.quit)
+        return False

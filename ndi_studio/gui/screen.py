@@ -1,0 +1,97 @@
+"""Screen grabs of the window for a scripted run's screenshot: the window's pixels from
+the X server (panel included), or the 3-D view alone where there is no X11; the PNG
+written atomically."""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..atomic import atomic_path
+from ..errors import NdiError
+
+if TYPE_CHECKING:
+    from .app import StudioWindow
+
+
+class _XImage(ctypes.Structure):
+    _fields_ = [("width", ctypes.c_int), ("height", ctypes.c_int), ("xoffset", ctypes.c_int),
+                ("format", ctypes.c_int), ("data", ctypes.POINTER(ctypes.c_ubyte)),
+                ("byte_order", ctypes.c_int), ("bitmap_unit", ctypes.c_int), ("bitmap_bit_order", ctypes.c_int),
+                ("bitmap_pad", ctypes.c_int), ("depth", ctypes.c_int), ("bytes_per_line", ctypes.c_int),
+                ("bits_per_pixel", ctypes.c_int), ("red_mask", ctypes.c_ulong), ("green_mask", ctypes.c_ulong),
+                ("blue_mask", ctypes.c_ulong)]
+
+
+def grab_x11(x: int, y: int, width: int, height: int) -> np.ndarray | None:
+    """(H, W, 3) uint8 RGB of a screen rectangle from the X server of $DISPLAY (what is
+    on screen there: the window and its widgets), or None when there is no X11."""
+    if not os.environ.get("DISPLAY"):
+        return None
+    name = ctypes.util.find_library("X11")
+    if not name:
+        return None
+    xl = ctypes.CDLL(name)
+    xl.XOpenDisplay.restype = ctypes.c_void_p
+    xl.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    xl.XDefaultRootWindow.restype = ctypes.c_ulong
+    xl.XDefaultRootWindow.argtypes = [ctypes.c_void_p]
+    xl.XGetImage.restype = ctypes.POINTER(_XImage)
+    xl.XGetImage.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.c_int, ctypes.c_int, ctypes.c_uint,
+                             ctypes.c_uint, ctypes.c_ulong, ctypes.c_int]
+    xl.XFree.argtypes = [ctypes.c_void_p]
+    xl.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    d = xl.XOpenDisplay(None)
+    if not d:
+        return None
+    try:
+        ptr = xl.XGetImage(d, xl.XDefaultRootWindow(d), int(x), int(y), int(width), int(height),
+                           ctypes.c_ulong(0xFFFFFFFF), 2)  # ZPixmap
+        if not ptr:
+            return None
+        im = ptr.contents
+        if im.bits_per_pixel != 32:
+            return None
+        raw = np.ctypeslib.as_array(im.data, shape=(im.height * im.bytes_per_line,)).copy()
+        px = raw.reshape(im.height, im.bytes_per_line)[:, : 4 * im.width].reshape(im.height, im.width, 4)
+        # 24-bit TrueColor, little-endian: bytes are B, G, R, pad
+        rgb = px[:, :, [2, 1, 0]].copy()
+        xl.XFree(ctypes.cast(im.data, ctypes.c_void_p))
+        xl.XFree(ctypes.cast(ptr, ctypes.c_void_p))
+        return rgb
+    finally:
+        xl.XCloseDisplay(d)
+
+
+def grab_window(win: StudioWindow) -> tuple[np.ndarray, str]:
+    """(H, W, 3) RGB of the whole window from the X server, or of the 3-D view alone
+    (rendered offscreen) where there is no X11; and a note saying which."""
+    f = win.window.os_frame
+    img = grab_x11(f.x, f.y, f.width, f.height)
+    if img is not None:
+        return img, f"window {img.shape[1]}x{img.shape[0]} (X11)"
+    r = win.scene.frame
+    img = np.asarray(win.app.render_to_image(win.scene.scene, r.width, r.height))[:, :, :3]
+    return img, f"3-D view only {img.shape[1]}x{img.shape[0]} (no X11 capture)"
+
+
+def write_png(path: str | Path, rgb: np.ndarray) -> Path:
+    """Write an RGB image as PNG, atomically."""
+    import cv2
+
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), np.ascontiguousarray(rgb[:, :, ::-1])):
+            raise NdiError(f"could not write {path}", "check the folder")
+    return Path(path)
+
+
+def has_display() -> bool:
+    """True when a window can be opened (a display server is named in the environment)."""
+    if os.name == "nt" or os.uname().sysname == "Darwin":
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
