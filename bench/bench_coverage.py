@@ -43,9 +43,9 @@ from ndi_studio.config import default_cell  # noqa: E402
 from ndi_studio.coverage import SurfaceModel  # noqa: E402
 from ndi_studio.job.options import PlanOptions  # noqa: E402
 from ndi_studio.job.steps import Job, judge, load, mesh, new_job, plan, refine, segment  # noqa: E402
-from ndi_studio.scan.importer import scan_from_arrays  # noqa: E402
 from ndi_studio.samples.parts import PART_NAMES, make_part  # noqa: E402
 from ndi_studio.samples.scanner import ScanParams, simulate_scan  # noqa: E402
+from ndi_studio.scan.importer import scan_from_arrays  # noqa: E402
 from ndi_studio.types import ProbeSpec  # noqa: E402
 
 TARGETS = {"coverage": 0.99, "edge_coverage": 0.98, "redundant": 0.25, "efficiency": 0.80}
@@ -131,14 +131,13 @@ def speed_case(n_points: int = 5000) -> dict:
     """Scan map + refinement on a ~100,000-vertex curved panel with ~5,000 pass points."""
     from scipy.spatial import Delaunay
 
+    from ndi_studio.baselines.raster import RasterParams, plan_raster
     from ndi_studio.coverage import SurfaceModel as SM
     from ndi_studio.edgefit.directions import scan_axes
-    from ndi_studio.refine.potential_field import FieldParams, apply_potential_field
     from ndi_studio.edgefit.poses import SurfaceQuery
-    from ndi_studio.baselines.raster import RasterParams, plan_raster
-    from ndi_studio.refine.chain import RefineParams, refine_plan
+    from ndi_studio.refine.chain import RefineParams, edge_passes, refine_plan
+    from ndi_studio.refine.potential_field import FieldParams, apply_potential_field
     from ndi_studio.refine.redundancy import decomposition_order, mark_redundant
-    from ndi_studio.refine.chain import edge_passes
     from ndi_studio.refine.scan_map import ScanMap
 
     size, h, radius = 300.0, 0.95, 400.0

@@ -41,8 +41,8 @@ import numpy as np
 from .atomic import atomic_path
 from .coverage import CoverageResult, SurfaceModel, as_surface
 from .errors import NdiError
-from .types import Plan
 from .palette import BLUE, GREEN, ORANGE, RED, SCAN_LINE, TRANSIT_LINE, triangle_colors  # noqa: F401
+from .types import Plan
 
 log = logging.getLogger(__name__)
 
@@ -311,8 +311,8 @@ def _compose(path, sm, colors, segs, seg_scan, skips, view, px_w, px_h, result, 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.figure import Figure
-    from matplotlib.patches import Patch
     from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     dpi = 100
     fig = Figure(figsize=(px_w / dpi, px_h / dpi + 1.4), dpi=dpi)

@@ -14,7 +14,9 @@ import time
 
 import numpy as np
 
-from ndi_studio.samples.random_parts import OUTLINE_KINDS, SURFACE_KINDS, random_part
+from ndi_studio.samples.random_outlines import OUTLINE_KINDS
+from ndi_studio.samples.random_parts import random_part
+from ndi_studio.samples.random_surfaces import SURFACE_KINDS
 from ndi_studio.samples.scanner import LABEL_PART, simulate_scan
 
 

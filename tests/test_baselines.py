@@ -7,16 +7,16 @@ import math
 
 import numpy as np
 import pytest
-
 from _refine_testkit import grid_mesh, trapezoid
+
+from ndi_studio.baselines.propagate import PropagateParams, plan_propagate, remove_loops
+from ndi_studio.baselines.raster import RasterParams, plan_raster
 from ndi_studio.coverage import judge
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import quat_to_matrix
 from ndi_studio.job.planners import METHODS, PARAMS, plan_with
-from ndi_studio.baselines.propagate import PropagateParams, plan_propagate, remove_loops
-from ndi_studio.baselines.raster import RasterParams, plan_raster
-from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.planio import dumps_plan, plan_from_dict, plan_to_dict
+from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.types import ProbeSpec
 
 PROBE = ProbeSpec()

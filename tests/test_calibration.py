@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from ndi_studio.calibration.charuco import BoardSpec, detect, homography_error, read_image
-from ndi_studio.calibration.hand_eye import (Camera, HandEyeParams, calibrate_folder, make_transform,
-                                             solve_hand_eye, synthesize_captures)
+from ndi_studio.calibration.hand_eye import (Camera, HandEyeParams, calibrate_folder, make_transform, solve_hand_eye,
+                                             synthesize_captures)
 from ndi_studio.errors import NdiError
 from ndi_studio.scan.handeye_frame import read_hand_eye
 

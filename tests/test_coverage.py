@@ -25,17 +25,8 @@ import pytest
 
 from ndi_studio.cli import main
 from ndi_studio.config import SpeedConfig
-from ndi_studio.coverage import (
-    ModelConstants,
-    SurfaceModel,
-    footprint_grid,
-    judge,
-    judge_pass,
-    pass_inspected,
-    point_holds,
-    summarize,
-    sweep_positions,
-)
+from ndi_studio.coverage import (ModelConstants, SurfaceModel, footprint_grid, judge, judge_pass, pass_inspected,
+                                 point_holds, summarize, sweep_positions)
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import frames_from_x_z, matrix_to_quat, quat_to_matrix
 from ndi_studio.meshio import write_triangle_mesh

@@ -13,14 +13,14 @@ from scipy.spatial import Delaunay
 
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
-from ndi_studio.scan.importer import scan_from_arrays
-from ndi_studio.scan.meshing import mesh_quality
-from ndi_studio.scan.mesh_params import MeshParams
-from ndi_studio.scan.repair import repair_mesh
-from ndi_studio.segment.decomposition import SegmentParams, _absorb_slivers, _segment_from, decompose, SegmentReport
 from ndi_studio.job.chain import chain_params, scan_to_segments
 from ndi_studio.samples.parts import make_part
 from ndi_studio.samples.scanner import ScanParams, simulate_scan
+from ndi_studio.scan.importer import scan_from_arrays
+from ndi_studio.scan.mesh_params import MeshParams
+from ndi_studio.scan.meshing import mesh_quality
+from ndi_studio.scan.repair import repair_mesh
+from ndi_studio.segment.decomposition import SegmentParams, SegmentReport, _absorb_slivers, _segment_from, decompose
 
 SPACING = 1.0  # coarse scan: fast
 

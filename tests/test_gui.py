@@ -22,19 +22,18 @@ import cv2
 import numpy as np
 import open3d as o3d
 import pytest
+from test_calibration import _cell
 
 from ndi_studio.calibration.hand_eye import Camera, synthesize_captures
-from ndi_studio.cli import gui as gui_cli
-from ndi_studio.cli import main as cli_main
+from ndi_studio.cli import gui as gui_cli, main as cli_main
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import frames_from_x_z, matrix_to_quat
 from ndi_studio.gui.session import REFINE_UNAVAILABLE, Session, refine_available
 from ndi_studio.gui.view import pass_geometry, scanmap_meshes
-from ndi_studio.planio import read_plan
 from ndi_studio.palette import triangle_colors
+from ndi_studio.planio import read_plan
 from ndi_studio.transaction import failed_folder
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
-from test_calibration import _cell
 
 PLATE_LO = np.array([220.0, -90.0, 40.0])   # the sample plate's box, mm (ndi-studio sample plate)
 PLATE_HI = np.array([480.0, 90.0, 40.0])

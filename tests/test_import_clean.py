@@ -13,13 +13,13 @@ import pytest
 
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
-from ndi_studio.scan.clean import CleanParams, clean_scan, parse_roi
-from ndi_studio.scan.table import find_table, ransac_plane
-from ndi_studio.scan.handeye_frame import SCHEMA, hand_eye_to_dict, read_hand_eye
-from ndi_studio.scan.importer import CalibrationWarning, MIN_POINTS, load_scan, scan_from_arrays
-from ndi_studio.scan.topology import triangle_normals
 from ndi_studio.samples.parts import make_part
 from ndi_studio.samples.scanner import LABEL_PART, ScanParams, simulate_scan
+from ndi_studio.scan.clean import CleanParams, clean_scan, parse_roi
+from ndi_studio.scan.handeye_frame import SCHEMA, hand_eye_to_dict, read_hand_eye
+from ndi_studio.scan.importer import MIN_POINTS, CalibrationWarning, load_scan, scan_from_arrays
+from ndi_studio.scan.table import find_table, ransac_plane
+from ndi_studio.scan.topology import triangle_normals
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
 DAC = REAL / "dac_scan_with_fixture.ply"

@@ -9,14 +9,14 @@ import pytest
 
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
-from ndi_studio.scan.importer import load_scan, scan_from_arrays
-from ndi_studio.scan.meshing import measure_spacing, mesh_points, mesh_quality
-from ndi_studio.scan.mesh_params import MeshParams
-from ndi_studio.scan.repair import orient_up, repair_mesh
-from ndi_studio.scan.topology import Topology, triangle_areas
 from ndi_studio.job.chain import scan_to_mesh
 from ndi_studio.samples.parts import PART_NAMES, make_part
 from ndi_studio.samples.scanner import ScanParams, simulate_scan
+from ndi_studio.scan.importer import load_scan, scan_from_arrays
+from ndi_studio.scan.mesh_params import MeshParams
+from ndi_studio.scan.meshing import measure_spacing, mesh_points, mesh_quality
+from ndi_studio.scan.repair import orient_up, repair_mesh
+from ndi_studio.scan.topology import Topology, triangle_areas
 
 
 def _true_distances(part, mesh, n=100_000, seed=0):

@@ -8,8 +8,8 @@ import open3d as o3d
 import pytest
 
 from ndi_studio.coverage import judge
-from ndi_studio.geometry import quat_to_matrix
 from ndi_studio.edgefit.planner import EdgeFitParams, _plan_segment, plan_segment, plan_segments
+from ndi_studio.geometry import quat_to_matrix
 from ndi_studio.planio import dumps_plan, plan_from_dict, plan_to_dict
 from ndi_studio.samples.parts import make_part
 from ndi_studio.types import Plan, ProbeSpec

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from ndi_studio.errors import NdiError
 from ndi_studio.edgefit import bezier as bz
+from ndi_studio.errors import NdiError
 
 # a wavy 3-D quintic, about 300 mm long
 P5 = np.array([[0, 0, 0], [60, 20, 5], [120, -15, 10], [180, 30, 0], [240, -10, -5], [300, 0, 0]], float)

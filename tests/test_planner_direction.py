@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from test_planner_meshes import panel, rectangle
 
-from ndi_studio.errors import NdiError
 from ndi_studio.edgefit.directions import scan_axes, turned
 from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment
 from ndi_studio.edgefit.scan_direction import choose_direction
+from ndi_studio.errors import NdiError
 from ndi_studio.types import ProbeSpec
 
 

@@ -9,11 +9,11 @@ import pytest
 from test_planner_meshes import cylinder_height, ellipse, panel, rectangle
 
 from ndi_studio.coverage import SurfaceModel, column_holds
+from ndi_studio.edgefit.ordering import boustrophedon, order_segments, reverse_pass
+from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment, plan_segments
+from ndi_studio.edgefit.poses import SurfaceQuery, pose_frames, travel_directions
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import quat_to_matrix
-from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment, plan_segments
-from ndi_studio.edgefit.ordering import boustrophedon, order_segments, reverse_pass
-from ndi_studio.edgefit.poses import SurfaceQuery, pose_frames, travel_directions
 from ndi_studio.planio import dumps_plan
 from ndi_studio.types import Pass, ProbeSpec
 
@@ -111,6 +111,7 @@ def test_curved_panel_passes_are_shifted_and_spaced_over_the_surface(curved):
 
 def test_a_noisy_scan_of_a_curved_panel_is_planned_for_the_true_surface():
     import open3d as o3d
+
     from ndi_studio.coverage import judge
     from ndi_studio.types import Plan
 

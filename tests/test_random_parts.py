@@ -11,9 +11,10 @@ from scipy.spatial import cKDTree
 
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
-from ndi_studio.samples.random_parts import (MAX_SLOPE_DEG, OUTLINE_KINDS, SURFACE_KINDS, gauss_area, random_part,
-                                             reach_ok)
 from ndi_studio.samples.parts import ParamSurface, make_part
+from ndi_studio.samples.random_outlines import OUTLINE_KINDS, gauss_area
+from ndi_studio.samples.random_parts import random_part, reach_ok
+from ndi_studio.samples.random_surfaces import MAX_SLOPE_DEG, SURFACE_KINDS
 from ndi_studio.samples.scanner import LABEL_PART, ScanParams, simulate_scan
 
 SEEDS = (0, 5, 9, 11, 34)  # strip/dome, scallops + 3 holes/cylinder, notch + 3 holes/dome, 3-gon/bumps, redrawn

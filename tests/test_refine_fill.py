@@ -6,15 +6,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from _refine_testkit import grid_mesh, line_pass, trapezoid
+
+from ndi_studio.baselines.raster import plan_raster
 from ndi_studio.coverage import SurfaceModel, judge
+from ndi_studio.edgefit.poses import SurfaceQuery
+from ndi_studio.planio import dumps_plan, plan_from_dict, plan_to_dict
+from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.refine.fill import join_passes
 from ndi_studio.refine.pass_atlas import PassAtlas
-from ndi_studio.edgefit.poses import SurfaceQuery
-from ndi_studio.baselines.raster import plan_raster
-from ndi_studio.refine.chain import RefineParams, refine_plan
-from ndi_studio.planio import dumps_plan, plan_from_dict, plan_to_dict
 from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
 
 PROBE = ProbeSpec()

@@ -4,14 +4,13 @@ points on converging passes, and the judge's guarantee that nothing is lost."""
 from __future__ import annotations
 
 import numpy as np
-
 from _refine_testkit import line_pass, polyline_pass, trapezoid
+
 from ndi_studio.coverage import SurfaceModel, judge
-from ndi_studio.refine.pass_atlas import PassAtlas
 from ndi_studio.edgefit.poses import SurfaceQuery
-from ndi_studio.refine.redundancy import (binary_order, decomposition_order, drop_isolated, mark_redundant,
-                                            restore_lost)
 from ndi_studio.refine.chain import RefineParams, refine_plan
+from ndi_studio.refine.pass_atlas import PassAtlas
+from ndi_studio.refine.redundancy import binary_order, decomposition_order, drop_isolated, mark_redundant, restore_lost
 from ndi_studio.refine.scan_map import ScanMap
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
 

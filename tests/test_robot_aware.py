@@ -9,11 +9,12 @@ import pytest
 
 from ndi_studio.config import load_cell
 from ndi_studio.errors import NdiError
-from ndi_studio.transaction import failed_folder
-from ndi_studio.postproc.placement import PlacementParams, _strict, move_matrix, plan_setups, search_placement, transform_plan
+from ndi_studio.postproc.placement import (PlacementParams, _strict, move_matrix, plan_setups, search_placement,
+                                           transform_plan)
 from ndi_studio.postproc.post import Verifier, post_process
 from ndi_studio.postproc.robot_fit import fit_plan, reversed_pass, tilted_pass
 from ndi_studio.postproc.sample_plans import line_pass
+from ndi_studio.transaction import failed_folder
 from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
 
 

@@ -13,12 +13,12 @@ from scipy.spatial import Delaunay
 
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
-from ndi_studio.scan.importer import load_scan, scan_from_arrays
-from ndi_studio.scan.topology import triangle_areas
-from ndi_studio.segment.decomposition import SegmentParams, check_segment, decompose, segment_mesh
 from ndi_studio.job.chain import scan_to_segments
 from ndi_studio.samples.parts import PART_NAMES, make_part
 from ndi_studio.samples.scanner import ScanParams, simulate_scan
+from ndi_studio.scan.importer import load_scan, scan_from_arrays
+from ndi_studio.scan.topology import triangle_areas
+from ndi_studio.segment.decomposition import SegmentParams, check_segment, decompose, segment_mesh
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
 

@@ -8,17 +8,17 @@ import math
 
 import numpy as np
 import pytest
+from test_segmentation import _area, _grid_mesh
 
 from ndi_studio.config import default_cell
 from ndi_studio.coverage import SurfaceModel, judge
 from ndi_studio.edgefit.planner import EdgeFitParams, plan_segments
-from ndi_studio.scan.importer import scan_from_arrays
-from ndi_studio.segment.notch_cuts import NotchParams, reflex_corners
-from ndi_studio.segment.decomposition import SegmentParams, decompose, segment_mesh
 from ndi_studio.job.chain import scan_to_segments
 from ndi_studio.samples import parts as P
 from ndi_studio.samples.scanner import ScanParams, simulate_scan
-from test_segmentation import _area, _grid_mesh
+from ndi_studio.scan.importer import scan_from_arrays
+from ndi_studio.segment.decomposition import SegmentParams, decompose, segment_mesh
+from ndi_studio.segment.notch_cuts import NotchParams, reflex_corners
 
 
 def _centroids(seg):

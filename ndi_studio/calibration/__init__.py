@@ -1,1 +1,2 @@
-"""Hand-eye calibration of the cell's scanner: ChArUco detection and OpenCV calibrateHandEye."""
+"""Hand-eye calibration of the cell's scanner: ChArUco detection and OpenCV
+calibrateHandEye."""

@@ -23,13 +23,13 @@ import sys
 
 from ..atomic import write_text
 from ..config import load_cell
-from ..meshio import write_triangle_mesh
 from ..job.chain import MESH_SPACING
 from ..job.options import PlanOptions
 from ..job.steps import load, mesh, new_job
+from ..meshio import write_triangle_mesh
 from ..scan.clean import parse_roi
-from .plan import parse_mesh_spacing
 from .numbers import number
+from .plan import parse_mesh_spacing
 
 NAME = "mesh"
 HELP = "import, clean and mesh a scan: the part alone as a surface mesh (mm, robot base frame)"

@@ -13,17 +13,8 @@ Typical use::
 """
 
 from .footprint import HoldResult, ModelConstants, column_holds, footprint_grid, inspected_by
-from .judge import (
-    CoverageResult,
-    PassCoverage,
-    as_surface,
-    between_pass_transit,
-    judge,
-    judge_pass,
-    pass_inspected,
-    point_holds,
-    summarize,
-)
+from .judge import (CoverageResult, PassCoverage, as_surface, between_pass_transit, judge, judge_pass, pass_inspected,
+                    point_holds, summarize)
 from .surface import SurfaceModel, point_segment_distance
 from .sweep import Sweep, inspecting_moves, move_lengths, slerp_pairs, sweep_positions
 

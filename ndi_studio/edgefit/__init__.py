@@ -1,1 +1,2 @@
-"""The paper's planner: scan directions (PCA), corners, primary edges, Bézier edge fits, passes between the edges, headlands, probe poses, pass order."""
+"""The paper's planner: scan directions (PCA), corners, primary edges, Bézier edge fits,
+passes between the edges, headlands, probe poses, pass order."""

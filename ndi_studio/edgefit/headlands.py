@@ -43,8 +43,8 @@ from ..errors import NdiError
 from ..geometry import boundary_edges, matrix_to_quat, normalize, quat_to_matrix, resample, true_runs
 from ..types import Pass, ProbeSpec
 from . import bezier as bz
-from .passes import shift_over_surface
 from .pass_sampling import ColumnTest
+from .passes import shift_over_surface
 from .poses import SurfaceQuery, pose_frames
 
 

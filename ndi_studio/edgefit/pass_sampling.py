@@ -1,16 +1,21 @@
-"""Passes sampled at equal arc length (paper Sec. III-C): each interpolated pass curve is walked on the surface at the pass point spacing d, every sample given the probe pose, and the stretches where the water column would not hold on the surface cut out. Units mm, robot base frame."""
+"""Passes sampled at equal arc length (paper Sec. III-C): each interpolated pass curve is
+walked on the surface at the pass point spacing d, every sample given the probe pose,
+and the stretches where the water column would not hold on the surface cut out. Units
+mm, robot base frame."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
 import numpy as np
+
 from ..coverage import ModelConstants, SurfaceModel, column_holds
+from ..edgefit import bezier as bz
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, true_runs
 from ..types import Pass, ProbeSpec
-from ..edgefit import bezier as bz
-from .poses import SurfaceQuery, pose_frames
 from .passes import PassParams
+from .poses import SurfaceQuery, pose_frames
 
 
 class PassCurve:

@@ -41,17 +41,16 @@ from ..errors import NdiError
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from . import bezier as bz
 from .boundary import BoundaryLoop, clean_topology, outer_loop
-from .corners import (Corners, corners_from_overrides, detect_corners, extreme_split, loop_arclength,
-                      turning_angles)
+from .corners import Corners, corners_from_overrides, detect_corners, extreme_split, loop_arclength, turning_angles
 from .directions import ScanAxes, scan_axes
 from .headlands import HeadlandParams, StripCover, boundary_points, end_edges, headland_pass, off_seams, trim_to_cover
 from .ordering import boustrophedon, ordered_plan, with_headlands
 from .pass_count import pass_count, slice_widths
-from .passes import PassParams, edge_range, pass_curves
 from .pass_sampling import ColumnTest, sample_passes
+from .passes import PassParams, edge_range, pass_curves
 from .poses import SurfaceQuery
-from .scan_direction import MODES as SCAN_DIRECTION_MODES, choose_direction
 from .primary_edges import PrimaryEdges, loop_edges, primary_edges
+from .scan_direction import MODES as SCAN_DIRECTION_MODES, choose_direction
 
 log = logging.getLogger(__name__)
 

@@ -36,11 +36,10 @@ import open3d.visualization.rendering as rendering
 from ..errors import NdiError
 from ..job.planners import METHODS
 from ..palette import BLUE, GREEN, ORANGE, RED
+from .frames import STATUS_RGB, FramePump
+from .screen import has_display
 from .session import REFINE_UNAVAILABLE, STEPS, Session, refine_available
 from .steplog import StepResult
-from .screen import has_display
-from .frames import STATUS_RGB
-from .frames import FramePump
 from .widgets import PanelWidgets
 
 log = logging.getLogger(__name__)

@@ -1,13 +1,15 @@
-"""Frame pumping for a software renderer, and the scripted end's wait for the final frame (the status bar's marker shade seen in a screen grab) before the screenshot."""
+"""Frame pumping for a software renderer, and the scripted end's wait for the final frame
+(the status bar's marker shade seen in a screen grab) before the screenshot."""
 
 from __future__ import annotations
 
 import logging
-
 import time
 import traceback
+
 import numpy as np
 import open3d.visualization.gui as gui
+
 from .screen import grab_window, write_png
 
 log = logging.getLogger(__name__)

@@ -44,17 +44,17 @@ import open3d as o3d
 from ..atomic import write_text
 from ..config import CellConfig, load_cell
 from ..errors import NdiError
+from ..job import steps
 from ..job.export import export
 from ..job.options import PlanOptions, effective_cell
 from ..job.planners import METHODS
-from ..job import steps
 from ..job.steps import Job
 from ..palette import CORNER_POINT, FAILED_COLOR, MESH_COLOR, SCAN_COLOR, SEGMENT_COLORS
 from ..scan.clean import parse_roi
 from ..types import Plan, ProbeSpec
-from .view import Layer, VIEW_POINTS, painted, pass_geometry, scanmap_meshes
-from .steplog import LogEntry, StepResult, StepCapture
+from .steplog import LogEntry, StepCapture, StepResult
 from .texts import PanelText
+from .view import VIEW_POINTS, Layer, painted, pass_geometry, scanmap_meshes
 
 log = logging.getLogger(__name__)
 

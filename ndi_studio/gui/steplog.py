@@ -1,4 +1,6 @@
-"""What a step of the window's session reports: its result (:class:`StepResult`), the session log's lines (:class:`LogEntry`) and the handler that collects the warnings the pipeline logs during one step."""
+"""What a step of the window's session reports: its result (:class:`StepResult`), the
+session log's lines (:class:`LogEntry`) and the handler that collects the warnings the
+pipeline logs during one step."""
 
 from __future__ import annotations
 

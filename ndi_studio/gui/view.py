@@ -1,13 +1,18 @@
-"""What the window's 3-D view draws: plain Open3D geometry made from the session's results — meshes shaded with the light baked into vertex colours, decimated for a software renderer, the scan map one mesh per coverage class, the passes as lines and points. Colours from :mod:`ndi_studio.palette`. Units mm, robot base frame."""
+"""What the window's 3-D view draws: plain Open3D geometry made from the session's
+results — meshes shaded with the light baked into vertex colours, decimated for a
+software renderer, the scan map one mesh per coverage class, the passes as lines and
+points. Colours from :mod:`ndi_studio.palette`. Units mm, robot base frame."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any
+
 import numpy as np
 import open3d as o3d
-from ..types import Plan
+
 from ..palette import PASS_POINT, SCAN_LINE, SKIP_POINT, TRANSIT_LINE
+from ..types import Plan
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""Small builders of the side panel's widgets (a mixin of the window): sections, buttons, labelled rows, number fields, check boxes, file browsing. Sizes in font heights (em)."""
+"""Small builders of the side panel's widgets (a mixin of the window): sections, buttons,
+labelled rows, number fields, check boxes, file browsing. Sizes in font heights (em)."""
 
 from __future__ import annotations
 

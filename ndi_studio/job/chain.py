@@ -20,8 +20,8 @@ import open3d as o3d
 from ..geometry import jsonable
 from ..scan.clean import CleanParams, clean_scan
 from ..scan.importer import Scan, load_scan
-from ..scan.meshing import MeshReport, mesh_points, mesh_quality
 from ..scan.mesh_params import MeshParams
+from ..scan.meshing import MeshReport, mesh_points, mesh_quality
 from ..scan.repair import repair_mesh
 from ..segment.decomposition import Segment, SegmentParams, SegmentReport, decompose
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
 
-from ..errors import NdiError
-from ..types import Plan, ProbeSpec
-from ..edgefit.planner import EdgeFitParams, plan_segments
 from ..baselines.propagate import PropagateParams, plan_propagate
 from ..baselines.raster import RasterParams, plan_raster
+from ..edgefit.planner import EdgeFitParams, plan_segments
+from ..errors import NdiError
+from ..types import Plan, ProbeSpec
 
 
 def plan_edgefit(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None) -> Plan:

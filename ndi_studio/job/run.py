@@ -22,6 +22,7 @@ from .export import export, write_part
 from .options import PlanOptions
 from .steps import Job, fit, judge, load, mesh, new_job, part_folder, plan, program_name, refine, segment
 
+
 def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: PlanOptions = PlanOptions()) -> Job:
     """One part of the scan through every step into ``out_dir``."""
     job = new_job(source, cell, options)

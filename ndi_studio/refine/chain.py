@@ -48,15 +48,15 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..coverage import ModelConstants, SurfaceModel
+from ..edgefit.directions import scan_axes
+from ..edgefit.planner import mesh_arrays, union_arrays
+from ..edgefit.poses import SurfaceQuery
 from ..errors import NdiError
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from .fill import FillParams, fill_segment, join_passes, order_supplementary
-from .patches import FillContext, red_patches
-from ..edgefit.directions import scan_axes
-from ..edgefit.planner import mesh_arrays, union_arrays
 from .pass_atlas import PassAtlas, figures
+from .patches import FillContext, red_patches
 from .potential_field import FieldParams, apply_potential_field, verify_with_judge
-from ..edgefit.poses import SurfaceQuery
 from .redundancy import (RedundancyParams, decomposition_order, densify_ends, drop_inserted_skips, drop_isolated,
                          mark_redundant, prune_overlap, restore_lost)
 from .scan_map import ScanMap

@@ -57,13 +57,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..coverage import SurfaceModel
+from ..edgefit.ordering import reverse_pass
+from ..edgefit.poses import SurfaceQuery, travel_directions
 from ..errors import NdiError
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix
 from ..types import Pass
-from ..edgefit.ordering import reverse_pass
+from .fill_candidates import candidates, screen_candidates
 from .pass_atlas import PassAtlas
-from ..edgefit.poses import SurfaceQuery, travel_directions
-from .fill_candidates import screen_candidates, candidates
 from .patches import FillContext, Patch, make_patch, red_patches
 
 

@@ -1,16 +1,21 @@
-"""Candidate supplementary passes for an uncovered patch (beyond the paper): straight strokes along the patch's long axis at several lateral offsets and along-positions, each screened on the surface for the water column and for the red area it would cover. Units mm, robot base frame."""
+"""Candidate supplementary passes for an uncovered patch (beyond the paper): straight
+strokes along the patch's long axis at several lateral offsets and along-positions,
+each screened on the surface for the water column and for the red area it would cover.
+Units mm, robot base frame."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+
 import numpy as np
 from scipy.spatial import cKDTree
+
 from ..coverage import ModelConstants, column_holds
-from ..geometry import frames_from_x_z, matrix_to_quat, normalize, true_runs
 from ..edgefit.poses import travel_directions
-from .scan_map import footprint_members, half_lengths
+from ..geometry import frames_from_x_z, matrix_to_quat, normalize, true_runs
 from .patches import FillContext, Patch
+from .scan_map import footprint_members, half_lengths
 
 
 @dataclass

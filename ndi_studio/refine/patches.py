@@ -1,16 +1,21 @@
-"""The red patches of a segment (beyond the paper): what the plan leaves uncovered, split into connected patches, each with its area, centroid, normal and long axis; and the context the coverage fill works in (surface, atlas, probe). Units mm, mm², robot base frame."""
+"""The red patches of a segment (beyond the paper): what the plan leaves uncovered, split
+into connected patches, each with its area, centroid, normal and long axis; and the
+context the coverage fill works in (surface, atlas, probe). Units mm, mm², robot base
+frame."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
+
 from ..coverage import ModelConstants, SurfaceModel, point_segment_distance
+from ..edgefit.poses import SurfaceQuery
 from ..geometry import normalize, unique_rows
 from ..types import ProbeSpec
-from ..edgefit.poses import SurfaceQuery
 
 
 @dataclass

@@ -33,8 +33,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..coverage import ModelConstants, SurfaceModel, column_holds
-from ..types import Pass, ProbeSpec
 from ..edgefit.poses import SurfaceQuery
+from ..types import Pass, ProbeSpec
 
 RED, GREEN, BLUE = (0.86, 0.13, 0.13), (0.16, 0.66, 0.27), (0.16, 0.38, 0.86)
 _EPS = 1e-6

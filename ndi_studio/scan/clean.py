@@ -77,12 +77,11 @@ from scipy.spatial import cKDTree
 
 from ..errors import NdiError
 from ..geometry import unique_rows
+from .clusters import bounds_of, cluster_points, record_planes, record_removed, record_removed_clusters, select_part
 from .importer import MIN_POINTS, Scan
 from .meshing import local_planes, measure_spacing, planes_from_neighbors
-from .topology import Topology, compact, triangle_areas
 from .table import find_table, plane_cuts_part
-from .clusters import (bounds_of, cluster_points, record_planes, record_removed, record_removed_clusters,
-                       select_part)
+from .topology import Topology, compact, triangle_areas
 
 log = logging.getLogger(__name__)
 

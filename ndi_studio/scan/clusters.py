@@ -1,19 +1,21 @@
-"""The clusters of a cleaned scan: single-linkage clustering, the choice of the part, the fixtures under it, the other pieces reported, and the remnant guard (a kept part that is only a remnant of what was removed, or a second part of comparable size). Units mm, mm²."""
+"""The clusters of a cleaned scan: single-linkage clustering, the choice of the part, the
+fixtures under it, the other pieces reported, and the remnant guard (a kept part that
+is only a remnant of what was removed, or a second part of comparable size). Units mm,
+mm²."""
 
 from __future__ import annotations
 
 import logging
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from typing import Any
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
+
 from ..errors import NdiError
-from ..geometry import unique_rows
+from ..geometry import plane_frame, unique_rows
 from .importer import MIN_POINTS
-from ..geometry import plane_frame
 
 if TYPE_CHECKING:
     from .clean import CleanParams, CleanReport

@@ -1,9 +1,9 @@
-"""The parameters of meshing and repair (:class:`MeshParams`) and the base frame's up. Units mm."""
+"""The parameters of meshing and repair (:class:`MeshParams`) and the base frame's up.
+Units mm."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-
 
 UP = (0.0, 0.0, 1.0)
 

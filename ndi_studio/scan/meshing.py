@@ -42,9 +42,9 @@ import open3d as o3d
 from scipy.spatial import cKDTree
 
 from ..errors import NdiError
-from .topology import Topology, triangle_areas
+from .mesh_params import UP, MeshParams
 from .repair import RepairStats, repair_mesh
-from .mesh_params import MeshParams, UP
+from .topology import Topology, triangle_areas
 
 log = logging.getLogger(__name__)
 

@@ -1,16 +1,21 @@
-"""Mesh repair (also used for mesh inputs): duplicated and degenerate triangles, non-manifold edges and vertices, small components, consistent orientation with normals up, and the data gaps filled (a boundary loop inside the part less than w / 2 across, triangulated on the fitted local surface) and reported. Units mm, robot base frame."""
+"""Mesh repair (also used for mesh inputs): duplicated and degenerate triangles, non-
+manifold edges and vertices, small components, consistent orientation with normals up,
+and the data gaps filled (a boundary loop inside the part less than w / 2 across,
+triangulated on the fitted local surface) and reported. Units mm, robot base frame."""
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from typing import Any
+
 import numpy as np
 import open3d as o3d
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
+
 from ..errors import NdiError
-from .topology import Topology, relabel_by_first, compact, loop_length, triangle_areas
-from .mesh_params import MeshParams, UP
+from .mesh_params import UP, MeshParams
+from .topology import Topology, compact, loop_length, relabel_by_first, triangle_areas
 
 
 @dataclass

@@ -1,19 +1,20 @@
-"""The table under the part: RANSAC planes, how much of the scan rests on each, and the choice of the table plane (a plane the part rises out of continuously cuts through the part, it is no table). Units mm, robot base frame."""
+"""The table under the part: RANSAC planes, how much of the scan rests on each, and the
+choice of the table plane (a plane the part rises out of continuously cuts through the
+part, it is no table). Units mm, robot base frame."""
 
 from __future__ import annotations
 
 import logging
-from typing import TYPE_CHECKING
-
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 from scipy.spatial import cKDTree
-from ..geometry import unique_rows
+
+from ..geometry import plane_frame, unique_rows
+from .clusters import cluster_points
 from .importer import MIN_POINTS
 from .meshing import measure_spacing, planes_from_neighbors
-from .clusters import cluster_points
-from ..geometry import plane_frame
 
 if TYPE_CHECKING:
     from .clean import CleanParams

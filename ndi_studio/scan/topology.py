@@ -1,4 +1,6 @@
-"""Topology helpers of a triangle mesh (triangles as (T, 3) int arrays over n vertices): edges, face adjacency, components, boundary loops, areas and normals; shared by meshing, cleaning and segmentation. Units mm, mm²."""
+"""Topology helpers of a triangle mesh (triangles as (T, 3) int arrays over n vertices):
+edges, face adjacency, components, boundary loops, areas and normals; shared by
+meshing, cleaning and segmentation. Units mm, mm²."""
 
 from __future__ import annotations
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 
-
 class Cells:
     """Union-find over cells; a union is accepted only if it is a disc that projects one-to-one.
 

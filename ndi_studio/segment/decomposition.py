@@ -69,8 +69,8 @@ from ..geometry import jsonable, pca_axes
 from ..scan.mesh_params import MeshParams
 from ..scan.repair import repair_mesh
 from ..scan.topology import Topology, compact, triangle_areas
-from .notch_cuts import NotchParams, notch_cuts, piece_frame
 from .cells import Cells, merge_small, reeb_merge
+from .notch_cuts import NotchParams, notch_cuts, piece_frame
 from .preconditions import check_segment
 from .sweep import cut_counts, drop_short_runs, split_along
 

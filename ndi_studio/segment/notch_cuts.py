@@ -35,12 +35,11 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..geometry import boundary_edges, pca_axes
 from ..edgefit.boundary import chain_loops, signed_area
+from ..geometry import boundary_edges, pca_axes
 from ..scan.topology import Topology, compact, triangle_areas
 from .preconditions import check_segment
 from .sweep import split_along
-
 
 PLANE_OFFSET_MM = 1e-3
 
