@@ -69,7 +69,7 @@ def _wavy_strip(length=240.0, width=64.0, amp=8.0, period=96.0):
             P.line((-h, float(yt(-h))), (-h, float(yb(-h))))]
     surf = P.ParamSurface(lambda uv: np.column_stack([380.0 - uv[:, 1], uv[:, 0], np.full(len(uv), 30.0)]))
     u = np.linspace(-h, h, 20001)
-    return P._build("wavy", "wavy strip", [loop], surf, float(np.trapezoid(yt(u) - yb(u), u)))
+    return P.build_part("wavy", "wavy strip", [loop], surf, float(np.trapezoid(yt(u) - yb(u), u)))
 
 
 def _edge_pass_distances(part, **params):

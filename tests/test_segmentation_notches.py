@@ -105,7 +105,7 @@ def scanned_l():
     loop = [P.line(a, b) for a, b in zip([(-110, -90), (110, -90), (110, -10), (0, -10), (0, 90), (-110, 90)],
                                          [(110, -90), (110, -10), (0, -10), (0, 90), (-110, 90), (-110, -90)])]
     surf = P.ParamSurface(lambda uv: np.column_stack([350 + uv[:, 0], uv[:, 1], np.full(len(uv), 40.0)]))
-    part = P._build("lshape", "L plate", [loop], surf, 220 * 80 + 110 * 100)
+    part = P.build_part("lshape", "L plate", [loop], surf, 220 * 80 + 110 * 100)
     sim = simulate_scan(part, ScanParams(spacing=1.0))
     return part, scan_to_segments(scan_from_arrays(sim.points, source="lshape"),
                                   segment=SegmentParams(probe_width=32.0))

@@ -255,23 +255,7 @@ def sample_passes(ctrl: np.ndarray, surface: SurfaceQuery, column: ColumnTest, p
         elif kept > 1:
             stats.split_passes.append(i)
     # 3. bisection on every end at once: bad (invalid) side → good (valid) side
-    if brackets:
-        pi = np.array([b[0] for b in brackets])
-        bad = np.array([b[1] for b in brackets], dtype=float)
-        good = np.array([b[2] for b in brackets], dtype=float)
-        active = bad != good
-        for _ in range(params.bisect_iters):
-            if not active.any():
-                break
-            mid = 0.5 * (bad + good)
-            idx = np.flatnonzero(active)
-            ok = _valid(curves, pi[idx], mid[idx], surface, column)
-            good[idx[ok]] = mid[idx[ok]]
-            bad[idx[~ok]] = mid[idx[~ok]]
-        is_start = np.array([b[3] for b in brackets])
-        # pull each located end inside by the margin
-        pull = np.where(active, params.end_margin_mm, 0.0)
-        ends = np.where(is_start, good + pull, good - pull)
+    ends = _bisect_ends(brackets, curves, surface, column, params)
     out: list[list[Pass]] = [[] for _ in curves]
     for i, bs, be in pieces:
         a, b = float(ends[bs]), float(ends[be])
@@ -285,6 +269,31 @@ def sample_passes(ctrl: np.ndarray, surface: SurfaceQuery, column: ColumnTest, p
             stats.pieces += 1
     stats.dropped_passes = sorted(set(stats.dropped_passes) | {i for i in range(len(curves)) if not out[i]})
     return out, stats
+
+
+def _bisect_ends(brackets: list, curves: list[PassCurve], surface: SurfaceQuery, column: ColumnTest,
+                 params: PassParams) -> np.ndarray | None:
+    """Every piece end located by bisection between its last valid and first invalid
+    sample (all ends at once), then pulled inside by ``end_margin_mm``; σ, mm."""
+    if not brackets:
+        return None
+    pi = np.array([b[0] for b in brackets])
+    bad = np.array([b[1] for b in brackets], dtype=float)
+    good = np.array([b[2] for b in brackets], dtype=float)
+    active = bad != good
+    for _ in range(params.bisect_iters):
+        if not active.any():
+            break
+        mid = 0.5 * (bad + good)
+        idx = np.flatnonzero(active)
+        ok = _valid(curves, pi[idx], mid[idx], surface, column)
+        good[idx[ok]] = mid[idx[ok]]
+        bad[idx[~ok]] = mid[idx[~ok]]
+    is_start = np.array([b[3] for b in brackets])
+    # pull each located end inside by the margin
+    pull = np.where(active, params.end_margin_mm, 0.0)
+    ends = np.where(is_start, good + pull, good - pull)
+    return ends
 
 
 def _extended(ctrl: np.ndarray, surface: SurfaceQuery, column: ColumnTest, probe: ProbeSpec,
@@ -365,31 +374,37 @@ def _extended(ctrl: np.ndarray, surface: SurfaceQuery, column: ColumnTest, probe
             ok[sel] = column.holds(hp[h2], frames_from_x_z(Tn[sel], nrm[h2]))
     valid = np.argmin(np.concatenate([ok.reshape(nk, ns), np.zeros((nk, 1), bool)], axis=1), axis=1)
     row = {key: r for r, key in enumerate(keys)}
-    out = []
-    for i, c in enumerate(curves):
-        turn, ext, cuts = [0.0, 0.0], [base, base], [0.0, c.length]
-        for end in (0, 1):
-            sgn = -1.0 if end == 0 else 1.0
-            tip = c.p0 if end == 0 else c.p1
-            if len(cands[(i, end)]) == 1:
-                ext[end] = max(base, float(s_all[min(int(lead[row[(i, end, 0, 0.0)]]), ns - 1)]))
-                continue
-            gain = []
-            for m, kp in cands[(i, end)]:
-                r = row[(i, end, m, kp)]
-                n = int(valid[r])
-                dep = (m * dstep) if end == 0 else (c.length - m * dstep)
-                far = P[r * ns + n - 1] if n else c.heading(dep)[0]
-                gain.append(float(sgn * ((far - tip) @ axes[0])))
-            best = 0
-            if max(gain) > gain[0] + h:
-                best = next(j for j in range(1, len(gain)) if gain[j] >= max(gain) - h)
-            m, kp = cands[(i, end)][best]
-            turn[end] = kp
-            ext[end] = max(base, float(s_all[min(int(lead[row[(i, end, m, kp)]]), ns - 1)]))
-            cuts[end] = (m * dstep) if end == 0 else (c.length - m * dstep)
-        out.append(c.with_ends((turn[0], turn[1]), ext[0], ext[1], (cuts[0], cuts[1])))
-    return out
+    return [_with_chosen_ends(i, c, cands, row, P, lead, valid, s_all, base, dstep, h, axes)
+            for i, c in enumerate(curves)]
+
+
+def _with_chosen_ends(i: int, c: PassCurve, cands, row, P: np.ndarray, lead: np.ndarray, valid: np.ndarray,
+                      s_all: np.ndarray, base: float, dstep: float, h: float, axes: np.ndarray) -> PassCurve:
+    """Curve ``i`` with, at each end, the continuation that gets farthest along ±v1
+    while the column holds (see :func:`_extended`)."""
+    ns = len(s_all)
+    turn, ext, cuts = [0.0, 0.0], [base, base], [0.0, c.length]
+    for end in (0, 1):
+        sgn = -1.0 if end == 0 else 1.0
+        tip = c.p0 if end == 0 else c.p1
+        if len(cands[(i, end)]) == 1:
+            ext[end] = max(base, float(s_all[min(int(lead[row[(i, end, 0, 0.0)]]), ns - 1)]))
+            continue
+        gain = []
+        for m, kp in cands[(i, end)]:
+            r = row[(i, end, m, kp)]
+            n = int(valid[r])
+            dep = (m * dstep) if end == 0 else (c.length - m * dstep)
+            far = P[r * ns + n - 1] if n else c.heading(dep)[0]
+            gain.append(float(sgn * ((far - tip) @ axes[0])))
+        best = 0
+        if max(gain) > gain[0] + h:
+            best = next(j for j in range(1, len(gain)) if gain[j] >= max(gain) - h)
+        m, kp = cands[(i, end)][best]
+        turn[end] = kp
+        ext[end] = max(base, float(s_all[min(int(lead[row[(i, end, m, kp)]]), ns - 1)]))
+        cuts[end] = (m * dstep) if end == 0 else (c.length - m * dstep)
+    return c.with_ends((turn[0], turn[1]), ext[0], ext[1], (cuts[0], cuts[1]))
 
 
 def _surface_samples(curve: PassCurve, a: float, b: float, d: float, surface: SurfaceQuery,

@@ -357,6 +357,17 @@ def pass_curves(e1_ctrl: np.ndarray, e2_ctrl: np.ndarray, n_pass: int, surface: 
         fit_err.append(float(np.max(np.linalg.norm(bz.evaluate(c, tau) - sh[sub], axis=1)[w[sub]])))
         guide.append([float(frac[lo] * tab.total), float(frac[hi] * tab.total)])
     c1, cn = edge_fits
+    ctrl, mode = _between(c1, cn, n_pass, frac, surface, probe, params, order, fwd)
+    return PassCurves(ctrl, np.stack([s1, s2]), np.stack([u1, u2]), np.stack([got1, got2]), cross,
+                      np.array(fit_err), np.array(guide), mode)
+
+
+def _between(c1: np.ndarray, cn: np.ndarray, n_pass: int, frac: np.ndarray, surface: SurfaceQuery,
+             probe: ProbeSpec, params: PassParams, order: int, fwd: dict) -> tuple[np.ndarray, str]:
+    """(control points (N, order+1, 3) of the N passes, the spacing mode used): the
+    passes between the shifted edges c1 and cN, at equal fractions λ of the straight
+    (``surface_spacing`` off) or the surface distance between them."""
+    K = len(frac)
     if n_pass <= 1:
         lams = np.array([0.5])
     else:
@@ -386,8 +397,7 @@ def pass_curves(e1_ctrl: np.ndarray, e2_ctrl: np.ndarray, n_pass: int, surface: 
         ctrl = bz.fit_fixed_parameters(data, frac, order, **fwd)
         if n_pass > 1:
             ctrl[0], ctrl[-1] = c1, cn
-    return PassCurves(ctrl, np.stack([s1, s2]), np.stack([u1, u2]), np.stack([got1, got2]), cross,
-                      np.array(fit_err), np.array(guide), mode)
+    return ctrl, mode
 
 
 def resolve_spacing_mode(mode: str, widths: np.ndarray, scan_width: float) -> str:

@@ -371,11 +371,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     lap("corners")
     e1_pts, e2_pts = loop.points[edges.e1], loop.points[edges.e2]
     lap("primary_edges")
-    fits = [bz.fit_bezier_auto(p, params.bezier_orders, rms_target_mm=params.fit_rms_target_mm,
-                               rel_tol=params.fit_rel_tol, sample_mm=params.fit_sample_mm,
-                               forward=axes.v1, min_forward=params.edge_min_forward,
-                               tolerance_mm=params.edge_tolerance_mm, max_order=params.max_bezier_order)
-            for p in (e1_pts, e2_pts)]
+    fits = [_fit_edge(p, params, axes.v1) for p in (e1_pts, e2_pts)]
     lap("bezier")
     prof = slice_widths(V, T, axes.origin, axes.v1, axes.v2, params.width_station_mm)
     n_pass = pass_count(prof.max_width, probe.scan_width)
@@ -383,13 +379,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     surface = SurfaceQuery(V, T, axes.v3, params.normal_radius_mm)
     column = column if column is not None else ColumnTest(V, T, probe)
     lap("poses_setup")
-    pp = PassParams(spacing_mm=d, shift_step_mm=params.shift_step_mm, cross_step_mm=params.cross_step_mm,
-                    surface_spacing=params.surface_spacing, extend_mm=params.extend_mm,
-                    end_margin_mm=params.end_margin_mm, min_pass_mm=params.min_pass_mm,
-                    max_angle_deg=params.edge_max_angle_deg, min_forward=params.pass_min_forward,
-                    min_turn_radius_mm=params.min_turn_radius_mm, bend_ends=params.bend_ends,
-                    spacing_mode=params.spacing_mode, pass_overlap_mm=params.pass_overlap_mm,
-                    edge_overhang_mm=params.edge_overhang_mm)
+    pp = _pass_params(params, d)
     # leave out the stretch of each edge next to a corner (its direction turns there);
     # not at the v1 extremes of a fallback split, where the outline is smooth
     smooth = set(int(i) for i in corners.smooth)
@@ -402,23 +392,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     lap("passes_interpolate")
     pieces, stats = sample_passes(curves.ctrl, surface, column, probe, pp, np.stack([axes.v1, axes.v2, axes.v3]))
     lap("passes_sample_trim")
-    hp = params.headland_params()
-    heads: list[Pass] = []
-    if hp.enabled:
-        ends = [part for e in end_edges(loop.points, edges.e1, edges.e2) for part in off_seams(e, seams)]
-        heads = [h for h in (headland_pass(e, surface, column, probe, d, hp) for e in ends) if h is not None]
-        if heads:
-            # the headlands give way to the edge passes, the passes between to both
-            rows = [k for k, row in enumerate(pieces) if row]
-            edge_rows = {rows[0], rows[-1]} if len(rows) > 1 else set()
-            edge_passes = [pc for k in sorted(edge_rows) for pc in pieces[k]]
-            ov = hp.overlap_mm
-            cover = StripCover(edge_passes, probe, ov)
-            heads = [q for q in (trim_to_cover(h, cover, surface, column, probe) for h in heads) if q is not None]
-            cover = StripCover(edge_passes + heads, probe, ov)
-            pieces = [row if k in edge_rows else
-                      [q for q in (trim_to_cover(pc, cover, surface, column, probe) for pc in row) if q is not None]
-                      for k, row in enumerate(pieces)]
+    pieces, heads = _headlands(params.headland_params(), loop, edges, seams, pieces, surface, column, probe, d)
     lap("headlands")
     passes = with_headlands(boustrophedon(pieces), heads)
     lap("ordering")
@@ -429,7 +403,56 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
         warnings.append(f"{stats.interior_invalid_points} coarse pass samples inside passes lose the water column")
     for w_ in warnings:
         log.warning("segment %d: %s", segment_id, w_)
-    diag = {
+    diag = _diagnostics(axes, direction, loop, corners, clean, fits, edges, e1_pts, e2_pts, n_pass, prof, d, curves,
+                        stats, heads, fallback, warnings, V, T)
+    return SegmentPlan(int(segment_id), passes, diag), pieces, heads
+
+def _pass_params(params: EdgeFitParams, d: float) -> PassParams:
+    """The pass step's parameters from the planner's (spacing ``d``, mm)."""
+    return PassParams(spacing_mm=d, shift_step_mm=params.shift_step_mm, cross_step_mm=params.cross_step_mm,
+                      surface_spacing=params.surface_spacing, extend_mm=params.extend_mm,
+                      end_margin_mm=params.end_margin_mm, min_pass_mm=params.min_pass_mm,
+                      max_angle_deg=params.edge_max_angle_deg, min_forward=params.pass_min_forward,
+                      min_turn_radius_mm=params.min_turn_radius_mm, bend_ends=params.bend_ends,
+                      spacing_mode=params.spacing_mode, pass_overlap_mm=params.pass_overlap_mm,
+                      edge_overhang_mm=params.edge_overhang_mm)
+
+
+def _fit_edge(points: np.ndarray, params: EdgeFitParams, forward: np.ndarray):
+    """The Bézier fit of one primary edge (order chosen by :func:`.bezier.fit_bezier_auto`)."""
+    return bz.fit_bezier_auto(points, params.bezier_orders, rms_target_mm=params.fit_rms_target_mm,
+                              rel_tol=params.fit_rel_tol, sample_mm=params.fit_sample_mm,
+                              forward=forward, min_forward=params.edge_min_forward,
+                              tolerance_mm=params.edge_tolerance_mm, max_order=params.max_bezier_order)
+
+
+def _headlands(hp: HeadlandParams, loop, edges, seams, pieces, surface, column, probe: ProbeSpec, d: float):
+    """(pieces, headlands): passes along the end edges (not along seams), trimmed to
+    what the edge passes leave; the passes between then give way to both."""
+    heads: list[Pass] = []
+    if not hp.enabled:
+        return pieces, heads
+    ends = [part for e in end_edges(loop.points, edges.e1, edges.e2) for part in off_seams(e, seams)]
+    heads = [h for h in (headland_pass(e, surface, column, probe, d, hp) for e in ends) if h is not None]
+    if heads:
+        # the headlands give way to the edge passes, the passes between to both
+        rows = [k for k, row in enumerate(pieces) if row]
+        edge_rows = {rows[0], rows[-1]} if len(rows) > 1 else set()
+        edge_passes = [pc for k in sorted(edge_rows) for pc in pieces[k]]
+        ov = hp.overlap_mm
+        cover = StripCover(edge_passes, probe, ov)
+        heads = [q for q in (trim_to_cover(h, cover, surface, column, probe) for h in heads) if q is not None]
+        cover = StripCover(edge_passes + heads, probe, ov)
+        pieces = [row if k in edge_rows else
+                  [q for q in (trim_to_cover(pc, cover, surface, column, probe) for pc in row) if q is not None]
+                  for k, row in enumerate(pieces)]
+    return pieces, heads
+
+
+def _diagnostics(axes, direction, loop, corners, clean, fits, edges, e1_pts, e2_pts, n_pass, prof, d, curves,
+                 stats, heads, fallback, warnings, V, T) -> dict:
+    """The segment's ``diagnostics`` in plan.json (keys of shared/coverage-model.md)."""
+    return {
         "method": "edgefit",
         "axes": axes.to_dict(),
         "direction": direction.to_dict(),
@@ -470,7 +493,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
         "mesh": {"vertices": int(len(V)), "triangles": int(len(T)), "welded": int(clean.welded),
                  "dropped_triangles": int(clean.dropped_triangles)},
     }
-    return SegmentPlan(int(segment_id), passes, diag), pieces, heads
+
 
 
 def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None,

@@ -139,8 +139,13 @@ class StudioWindow(FramePump, PanelWidgets):
 
 
     def _build_panel(self, captures: str | None, calibration_out: str | None) -> None:
-        s, o, em = self.session, self.session.options, self.em
-        # 1 Calibrate
+        """One collapsible section per step, then the view switches."""
+        self._build_calibrate(captures, calibration_out)
+        for build in (self._build_scan, self._build_mesh, self._build_segment, self._build_plan, self._build_refine,
+                      self._build_export, self._build_view):
+            build()
+
+    def _build_calibrate(self, captures: str | None, calibration_out: str | None) -> None:
         c = self._section("Calibrate (hand-eye, ChArUco)", open_=False)
         self.captures = self._text(captures or "", "capture folder (captures.json + images)",
                                    "folder written by the capture tool: captures.json and the board images")
@@ -153,7 +158,10 @@ class StudioWindow(FramePump, PanelWidgets):
                                     "where the camera -> base transform is written (read by the scan import)")
         c.add_child(self._row("write", self.calib_out))
         c.add_child(self._button("Calibrate", self._do_calibrate, "detect the board in every view, solve AX = XB"))
-        # 2 Scan
+
+    def _build_scan(self) -> None:
+        s = self.session
+        o = self.session.options
         c = self._section("Scan")
         self.scan_path = self._text(str(s.scan_path or ""), "scan file (PLY, PCD, XYZ, PTS, STL, OBJ)")
         c.add_child(self._with_browse(self.scan_path, gui.FileDialog.OPEN, "Choose a scan"))
@@ -166,13 +174,16 @@ class StudioWindow(FramePump, PanelWidgets):
                                    "camera -> base calibration; empty: calibration/hand_eye.json or identity")
         c.add_child(self._row("hand-eye", self.hand_eye))
         c.add_child(self._button("Load scan", self._do_scan))
-        # 3 Mesh
+
+    def _build_mesh(self) -> None:
+        o = self.session.options
         c = self._section("Mesh")
         self.roi = self._text(",".join(f"{v:g}" for v in o.roi) if o.roi else "",
                               "ROI xmin,ymin,zmin,xmax,ymax,zmax (cell's)", "region of interest, mm, base frame")
         c.add_child(self.roi)
         c.add_child(self._button("Clean and mesh", self._do_mesh, "outliers, table and ROI out; ball pivoting"))
-        # 4 Segment
+
+    def _build_segment(self) -> None:
         c = self._section("Segment")
         self.min_area = self._number(0.0, 0.0, 1e7, lambda v: None,
                                      "merge cells smaller than this (mm²); 0: 2 × scan width²")
@@ -183,7 +194,11 @@ class StudioWindow(FramePump, PanelWidgets):
         c.add_child(self.seg_list)
         c.add_child(self._button("Plan selected segment", self._do_plan_one,
                                  "(re-)plan only the selected segment, with its picked corners"))
-        # 5 Plan
+
+    def _build_plan(self) -> None:
+        s = self.session
+        o = self.session.options
+        em = self.em
         c = self._section("Plan")
         self.method = gui.Combobox()
         for m in METHODS:
@@ -209,7 +224,9 @@ class StudioWindow(FramePump, PanelWidgets):
         h.add_child(self._button("Plan all", self._do_plan_all, "plan every segment that passed"))
         h.add_child(self._button("Clear corners", self._clear_corners))
         c.add_child(h)
-        # 6 Refine
+
+    def _build_refine(self) -> None:
+        o = self.session.options
         c = self._section("Refine")
         self.sw_refine = self._check("potential-field refinement", o.refine, "refine")
         self.sw_red = self._check("redundant points -> skip-ahead", o.redundancy, "redundancy")
@@ -219,7 +236,10 @@ class StudioWindow(FramePump, PanelWidgets):
         c.add_child(self._button("Refine", self._do_refine, "tool-path modifiers on the planned plan"))
         self.refine_note = gui.Label("" if refine_available() else REFINE_UNAVAILABLE)
         c.add_child(self.refine_note)
-        # 7 Export
+
+    def _build_export(self) -> None:
+        s = self.session
+        o = self.session.options
         c = self._section("Export")
         self.out_dir = self._text(str(s.out_dir), "output folder")
         c.add_child(self._row("folder", self.out_dir))
@@ -230,7 +250,8 @@ class StudioWindow(FramePump, PanelWidgets):
         c.add_child(self.sw_rapid)
         c.add_child(self.sw_picture)
         c.add_child(self._button("Export", self._do_export, "plan.json, mesh, segments and RAPID"))
-        # view
+
+    def _build_view(self) -> None:
         c = self._section("View", open_=False)
         self.view_checks = {}
         for group, label in VIEW_GROUPS:

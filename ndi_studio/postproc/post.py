@@ -304,17 +304,7 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
     """
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
-    validate_plan(plan)
-    passes = [(seg.id, pi, p) for seg in plan.segments for pi, p in enumerate(seg.passes)]
-    if not passes:
-        raise NdiError("the plan has no passes: nothing to post-process", "plan the part first with `ndi-studio plan`")
-    ids = [seg.id for seg in plan.segments]
-    if len(set(ids)) != len(ids):
-        raise NdiError("plan.json: segment ids are not unique", "regenerate the plan with `ndi-studio plan`")
-    if abs(plan.probe.standoff - cell.probe.standoff) > 1e-6:
-        raise NdiError(f"the plan's probe standoff ({plan.probe.standoff:g} mm) differs from the cell's "
-                       f"([probe] standoff = {cell.probe.standoff:g} mm); the TCP ([tool] tcp_xyz) includes it",
-                       "re-plan with this cell file or post-process with the cell the plan was made for")
+    _check_inputs(plan, cell)
     names = _names(cell)
     motion = rapid.MotionSettings(scan_zone=rapid.check_zone(cell.motion.scan_zone, "[motion] scan_zone"),
                                   transit_zone=rapid.check_zone(cell.motion.transit_zone, "[motion] transit_zone"),
@@ -351,43 +341,9 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
 
     # ---- RAPID
     t1 = time.perf_counter()
-    rapid_passes = []
-    traj_lines: list[str] = []
-    all_names: set[str] = set()
-    for sp in solved:
-        t = sp.targets
-        tnames = _target_names(t)
-        dup = all_names.intersection(tnames)
-        if dup:
-            raise NdiError(f"duplicate robtarget name {sorted(dup)[0]}", "segment ids must be unique")
-        all_names.update(tnames)
-        pos_txt = [rapid.fmt_vec(v, 3) for v in t.pos]
-        quat_txt = [rapid.fmt_vec(v, 6) for v in t.quat]
-        conf_txt = [rapid.fmt_conf(c) for c in sp.conf]
-        targets = [rapid.Target(n, a, b, c) for n, a, b, c in zip(tnames, pos_txt, quat_txt, conf_txt)]
-        proc = f"Pass_S{_id_part(t.segment)}_P{t.pass_index}"
-        n_pts = len(t) - 2
-        comments = [f"segment {t.segment}, pass {t.pass_index}: {n_pts} points, "
-                    f"{int(t.inspect.sum())} inspecting move(s), cfx {int(sp.conf[0, 3])}"]
-        steps = rapid.pass_steps(names, motion, targets, [bool(v) for v in t.inspect])
-        rapid_passes.append((proc, comments, targets, steps))
-        traj_lines.extend(format_rows(t.segment, t.pass_index, t.index, t.acquire, pos_txt, quat_txt,
-                                      np.degrees(sp.q), sp.conf))
+    rapid_passes, traj_lines = _rapid_passes(solved, names, motion)
     modules = rapid.layout(module_name, rapid_passes, cell.motion.max_targets_per_module)
-    tool = ToolFrame.from_config(cell.tool)
-    tq = rapid.fmt_vec(round_quat(np.asarray(tool.quat))[0], 6)
-    context = {
-        "names": names, "motion": {"trigger_distance": rapid.fmt_num(motion.trigger_distance_mm, 3)},
-        "declare_wobj": names.wobj != "wobj0",
-        "tool": {"frame": f"[{rapid.fmt_vec(tool.xyz, 3)},{tq}]",
-                 "load": f"[{rapid.fmt_num(tool.mass_kg, 3)},{rapid.fmt_vec(tool.cog_xyz, 3)},[1,0,0,0],0,0,0]"},
-        "speeds": {"scan": f"[{rapid.fmt_num(cell.speeds.scan, 3)},{rapid.fmt_num(options.ori_speed_deg_s, 0)},5000,1000]",
-                   "transit": f"[{rapid.fmt_num(cell.speeds.transit, 3)},{rapid.fmt_num(options.ori_speed_deg_s, 0)},5000,1000]"},
-        "home": rapid.fmt_vec(cell.motion.home_deg, 3),
-        "header": {"title": rapid.ascii_text(f"NDI Studio inspection program {module_name}"),
-                   "source": rapid.ascii_text(source or "(in memory)"),
-                   "n_passes": len(solved), "n_targets": n_targets},
-    }
+    context = _context(cell, options, names, motion, module_name, source, len(solved), n_targets)
     texts = rapid.render_modules(modules, context)
     t_rapid = time.perf_counter() - t1
 
@@ -415,6 +371,69 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
     return PostResult(out_dir=out_dir, modules=paths, trajectory=traj, report=report_path, n_targets=n_targets,
                       n_passes=len(solved), summary=summary,
                       timings={"ik_s": t_ik, "rapid_s": t_rapid, "write_s": t_write})
+
+
+def _check_inputs(plan: Plan, cell: CellConfig) -> None:
+    """The plan and the cell agree and the plan has something to run (NdiError)."""
+    validate_plan(plan)
+    passes = [(seg.id, pi, p) for seg in plan.segments for pi, p in enumerate(seg.passes)]
+    if not passes:
+        raise NdiError("the plan has no passes: nothing to post-process", "plan the part first with `ndi-studio plan`")
+    ids = [seg.id for seg in plan.segments]
+    if len(set(ids)) != len(ids):
+        raise NdiError("plan.json: segment ids are not unique", "regenerate the plan with `ndi-studio plan`")
+    if abs(plan.probe.standoff - cell.probe.standoff) > 1e-6:
+        raise NdiError(f"the plan's probe standoff ({plan.probe.standoff:g} mm) differs from the cell's "
+                       f"([probe] standoff = {cell.probe.standoff:g} mm); the TCP ([tool] tcp_xyz) includes it",
+                       "re-plan with this cell file or post-process with the cell the plan was made for")
+
+
+def _rapid_passes(solved, names, motion) -> tuple[list, list[str]]:
+    """Per solved pass its RAPID procedure (name, comments, robtargets, steps) and its
+    trajectory.csv rows."""
+    rapid_passes = []
+    traj_lines: list[str] = []
+    all_names: set[str] = set()
+    for sp in solved:
+        t = sp.targets
+        tnames = _target_names(t)
+        dup = all_names.intersection(tnames)
+        if dup:
+            raise NdiError(f"duplicate robtarget name {sorted(dup)[0]}", "segment ids must be unique")
+        all_names.update(tnames)
+        pos_txt = [rapid.fmt_vec(v, 3) for v in t.pos]
+        quat_txt = [rapid.fmt_vec(v, 6) for v in t.quat]
+        conf_txt = [rapid.fmt_conf(c) for c in sp.conf]
+        targets = [rapid.Target(n, a, b, c) for n, a, b, c in zip(tnames, pos_txt, quat_txt, conf_txt)]
+        proc = f"Pass_S{_id_part(t.segment)}_P{t.pass_index}"
+        n_pts = len(t) - 2
+        comments = [f"segment {t.segment}, pass {t.pass_index}: {n_pts} points, "
+                    f"{int(t.inspect.sum())} inspecting move(s), cfx {int(sp.conf[0, 3])}"]
+        steps = rapid.pass_steps(names, motion, targets, [bool(v) for v in t.inspect])
+        rapid_passes.append((proc, comments, targets, steps))
+        traj_lines.extend(format_rows(t.segment, t.pass_index, t.index, t.acquire, pos_txt, quat_txt,
+                                      np.degrees(sp.q), sp.conf))
+    return rapid_passes, traj_lines
+
+
+def _context(cell: CellConfig, options: PostOptions, names, motion, module_name: str, source: str, n_passes: int,
+             n_targets: int) -> dict:
+    """The RAPID templates' context: names, tool, speeds, home, header."""
+    tool = ToolFrame.from_config(cell.tool)
+    tq = rapid.fmt_vec(round_quat(np.asarray(tool.quat))[0], 6)
+    context = {
+        "names": names, "motion": {"trigger_distance": rapid.fmt_num(motion.trigger_distance_mm, 3)},
+        "declare_wobj": names.wobj != "wobj0",
+        "tool": {"frame": f"[{rapid.fmt_vec(tool.xyz, 3)},{tq}]",
+                 "load": f"[{rapid.fmt_num(tool.mass_kg, 3)},{rapid.fmt_vec(tool.cog_xyz, 3)},[1,0,0,0],0,0,0]"},
+        "speeds": {"scan": f"[{rapid.fmt_num(cell.speeds.scan, 3)},{rapid.fmt_num(options.ori_speed_deg_s, 0)},5000,1000]",
+                   "transit": f"[{rapid.fmt_num(cell.speeds.transit, 3)},{rapid.fmt_num(options.ori_speed_deg_s, 0)},5000,1000]"},
+        "home": rapid.fmt_vec(cell.motion.home_deg, 3),
+        "header": {"title": rapid.ascii_text(f"NDI Studio inspection program {module_name}"),
+                   "source": rapid.ascii_text(source or "(in memory)"),
+                   "n_passes": n_passes, "n_targets": n_targets},
+    }
+    return context
 
 
 def default_program_name(plan: Plan, plan_path: str | Path | None = None) -> str:

@@ -279,18 +279,52 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
         raise NdiError(f"the probe {probe.to_dict()} differs from the plan's {plan.probe.to_dict()}",
                        "refine with the probe the plan was made for")
     rep = RefineReport(prm.to_dict())
-    clock = _Clock(rep.seconds)
-    constants = ModelConstants()
     steps = prm.steps()
     if not plan.segments or not any(steps.values()) or not plan.passes():
-        out = []
-        for seg in plan.segments:
-            diag = dict(seg.diagnostics, refinement={"steps": steps})
-            diag.setdefault("uncovered", [])
-            out.append(SegmentPlan(seg.id, [p.copy() for p in seg.passes], diag))
-            rep.segments.append({"id": int(seg.id), "steps": steps, "uncovered": diag["uncovered"]})
-        extras = dict(plan.extras, refinement={"params": rep.params, "totals": rep.totals()})
-        return Plan(probe, out, extras), rep
+        return _unrefined(plan, probe, steps, rep)
+    run = _setup(plan, segment_meshes, probe, prm, unmeasured, rep)
+    figs: dict[str, Any] = {}
+    _field_step(run, figs)                  # 1. scan map and potential field
+    if prm.redundancy:
+        _redundancy_step(run, figs)         # 2. redundant points, the judge restoring what is lost
+    inspected = _fill_step(run)             # 3. the guarantee: fill what the judge finds red
+    if prm.redundancy and prm.fill and any(g.added for g in run.segs):
+        _prune_step(run)                    # 4. planned and supplementary passes never both scan a strip
+    if prm.fill:
+        figs["final"] = _all_figures(run.model, run.segs, probe, True)
+    for g in run.segs:
+        g.report["coverage"] = _own_coverage(run.model, inspected, g.own)
+        g.report["uncovered_area_mm2"] = round(float(sum(u["area_mm2"] for u in g.uncovered)), 3)
+    return _refined(plan, run, figs, rep)
+
+
+@dataclass
+class _Run:
+    """What every refinement step works on: the judge's surface of all segments, the
+    probe, the model's constants, the parameters, the clock and the segments' states."""
+
+    model: SurfaceModel
+    probe: ProbeSpec
+    constants: ModelConstants
+    prm: RefineParams
+    clock: _Clock
+    segs: list[_Seg]
+
+
+def _unrefined(plan: Plan, probe: ProbeSpec, steps: dict[str, bool], rep: RefineReport) -> tuple[Plan, RefineReport]:
+    out = []
+    for seg in plan.segments:
+        diag = dict(seg.diagnostics, refinement={"steps": steps})
+        diag.setdefault("uncovered", [])
+        out.append(SegmentPlan(seg.id, [p.copy() for p in seg.passes], diag))
+        rep.segments.append({"id": int(seg.id), "steps": steps, "uncovered": diag["uncovered"]})
+    extras = dict(plan.extras, refinement={"params": rep.params, "totals": rep.totals()})
+    return Plan(probe, out, extras), rep
+
+
+def _setup(plan: Plan, segment_meshes, probe: ProbeSpec, prm: RefineParams, unmeasured, rep: RefineReport) -> _Run:
+    clock = _Clock(rep.seconds)
+    steps = prm.steps()
     meshes = [_mesh_for(segment_meshes, int(seg.id)) for seg in plan.segments]
     model, tri_seg = _union_surface(meshes, unmeasured)
     segs: list[_Seg] = []
@@ -300,9 +334,13 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
         query = SurfaceQuery(v, t, axes.v3, prm.normal_radius_mm)
         segs.append(_Seg(k, seg, query, axes, tri_seg == k, [p.copy() for p in seg.passes], {"steps": steps}))
     clock.lap("setup")
+    return _Run(model, probe, ModelConstants(), prm, clock, segs)
 
-    # 1. scan map and potential field, per segment (the judge surface is the union)
-    for g in segs:
+
+def _field_step(run: _Run, figs: dict[str, Any]) -> None:
+    """Per segment: its scan map and the potential field (on the union's judge surface)."""
+    model, probe, constants, prm, clock = run.model, run.probe, run.constants, run.prm, run.clock
+    for g in run.segs:
         if not g.passes:
             g.atlases = []
             continue
@@ -327,40 +365,46 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
         else:
             g.atlases = [PassAtlas(model, p, probe, constants) for p in g.passes]
         clock.lap("judge")
-    totals_fig: dict[str, Any] = {("after_field" if prm.refine else "input"): _all_figures(model, segs, probe, False)}
+    figs["after_field" if prm.refine else "input"] = _all_figures(model, run.segs, probe, False)
 
-    # 2. redundancy: mark on each segment's scan map, then the judge restores what is lost
-    if prm.redundancy:
-        before = [[p.scan.copy() for p in g.passes] for g in segs]
-        marked = []
-        for g in segs:
-            g.order = decomposition_order(g.passes, g.axes.v2, g.axes.origin) if g.passes else []
-            marked.append(mark_redundant(g.smap, g.order, prm.redundancy_params) if g.passes else [])
-        flat_atl = [a for g in segs for a in g.atlases]
-        offs = np.cumsum([0] + [len(g.passes) for g in segs])
-        flat_order = [int(offs[i] + k) for i, g in enumerate(segs) for k in g.order]
-        restored, n_restored, lost = restore_lost(flat_atl, [s for b in before for s in b],
-                                                  [s for mk in marked for s in mk], model.areas, flat_order)
-        for i, g in enumerate(segs):
-            scans = [drop_isolated(s) for s in restored[offs[i]:offs[i + 1]]]
-            n_marked = int(sum(int((b & ~m).sum()) for b, m in zip(before[i], marked[i])))
-            g.passes = [Pass(p.points, p.quats, s) for p, s in zip(g.passes, scans)]
-            g.report["redundancy"] = {"order": g.order, "marked_points": n_marked,
-                                      "skip_points": int(sum(int((~s).sum()) for s in scans))}
-            if g.smap is not None:
-                g.report["scan_map_final"] = g.smap.summary()
-        totals_fig["after_redundancy"] = _all_figures(model, segs, probe, False)
-        totals_fig["after_redundancy"]["restored_moves"] = n_restored
-        totals_fig["after_redundancy"]["lost_area_before_restore_mm2"] = round(lost, 3)
-        clock.lap("redundancy")
 
-    # 3. the guarantee: fill what the judge finds red, segment by segment
-    inspected = np.zeros(model.n_triangles, dtype=bool)
+def _redundancy_step(run: _Run, figs: dict[str, Any]) -> None:
+    """Mark redundant points on each segment's scan map; the judge restores what is lost."""
+    segs = run.segs
+    before = [[p.scan.copy() for p in g.passes] for g in segs]
+    marked = []
     for g in segs:
+        g.order = decomposition_order(g.passes, g.axes.v2, g.axes.origin) if g.passes else []
+        marked.append(mark_redundant(g.smap, g.order, run.prm.redundancy_params) if g.passes else [])
+    flat_atl = [a for g in segs for a in g.atlases]
+    offs = np.cumsum([0] + [len(g.passes) for g in segs])
+    flat_order = [int(offs[i] + k) for i, g in enumerate(segs) for k in g.order]
+    restored, n_restored, lost = restore_lost(flat_atl, [s for b in before for s in b],
+                                              [s for mk in marked for s in mk], run.model.areas, flat_order)
+    for i, g in enumerate(segs):
+        scans = [drop_isolated(s) for s in restored[offs[i]:offs[i + 1]]]
+        n_marked = int(sum(int((b & ~m).sum()) for b, m in zip(before[i], marked[i])))
+        g.passes = [Pass(p.points, p.quats, s) for p, s in zip(g.passes, scans)]
+        g.report["redundancy"] = {"order": g.order, "marked_points": n_marked,
+                                  "skip_points": int(sum(int((~s).sum()) for s in scans))}
+        if g.smap is not None:
+            g.report["scan_map_final"] = g.smap.summary()
+    figs["after_redundancy"] = _all_figures(run.model, segs, run.probe, False)
+    figs["after_redundancy"]["restored_moves"] = n_restored
+    figs["after_redundancy"]["lost_area_before_restore_mm2"] = round(lost, 3)
+    run.clock.lap("redundancy")
+
+
+def _fill_step(run: _Run) -> np.ndarray:
+    """Fill what the judge finds red, segment by segment (or, without the fill, list it);
+    returns the union's inspected triangles."""
+    model, probe, prm = run.model, run.probe, run.prm
+    inspected = np.zeros(model.n_triangles, dtype=bool)
+    for g in run.segs:
         for a, p in zip(g.atlases, g.passes):
             inspected[a.inspected_ids(p.scan)] = True
-    for g in segs:
-        ctx = FillContext(model, g.query, probe, constants)
+    for g in run.segs:
+        ctx = FillContext(model, g.query, probe, run.constants)
         g.report["coverage_before_fill"] = _own_coverage(model, inspected, g.own)
         if prm.fill:
             added, masks, inspected, frep = fill_segment(ctx, inspected, prm.fill_params, region=g.own)
@@ -377,65 +421,72 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
             g.uncovered = [_uncovered_entry(ctx, pt, "not_filled", "the coverage fill was switched off (--no-fill)")
                            for pt in red_patches(ctx, red, prm.fill_params.link_mm)
                            if pt.area >= prm.fill_params.report_min_mm2]
-        clock.lap("fill" if prm.fill else "uncovered")
-    # 4. the planned passes and the supplementary ones must not both scan a strip:
-    #    skip, exactly, every point whose moves only inspect what another pass inspects
-    if prm.redundancy and prm.fill and any(g.added for g in segs):
-        # pass ends split into finer moves first, so the prune can shorten an end by
-        # part of a move (the judge samples the split moves at other 1 mm positions, so
-        # a few triangles may change; the prune and the figures use the split passes)
-        reach, parts = probe.scan_width + probe.breadth, prm.redundancy_params.prune_parts
-        sup = np.zeros(model.n_triangles, dtype=bool)   # what the supplementary passes inspect
-        for g in segs:
-            for m in g.added_masks:
-                sup |= m
-        for g in segs:
-            g.added_inserted = [np.zeros(len(p), dtype=bool) for p in g.added]
-        for g in (segs if parts > 1 else []):
-            # only the passes whose end moves meet a supplementary pass can give way
-            dense = [densify_ends(p, reach, parts) if _ends_meet(a, p, sup, reach) else (p, np.zeros(len(p), bool))
-                     for p, a in zip(g.passes, g.atlases)]
-            g.inserted = [m for _, m in dense]
-            g.atlases = [a if not m.any() else PassAtlas(model, p, probe, constants)
-                         for a, (p, m) in zip(g.atlases, dense)]
-            g.passes = [p for p, _ in dense]
-            dense = [densify_ends(p, reach, parts) for p in g.added]
-            g.added = [p for p, _ in dense]
-            g.added_inserted = [m for _, m in dense]
-        added_atl = [[PassAtlas(model, p, probe, constants) for p in g.added] for g in segs]
-        flat_atl, flat_scan, order, where = [], [], [], []
-        for i, g in enumerate(segs):
-            base = len(flat_atl)
-            flat_atl += g.atlases + added_atl[i]
-            flat_scan += [p.scan for p in g.passes] + [p.scan for p in g.added]
-            order += [base + k for k in reversed(g.order or range(len(g.passes)))]
-            order += [base + len(g.passes) + k for k in range(len(g.added))]
-            where.append(base)
-        # a point on a split move may only shorten a run, not split it
-        ends_only = [m | np.r_[False, m[:-1]] | np.r_[m[1:], False]
-                     for g in segs for m in g.inserted + g.added_inserted] if parts > 1 else None
-        pruned, _ = prune_overlap(flat_atl, flat_scan, order, ends_only=ends_only)
-        for i, g in enumerate(segs):
-            b, n, m = where[i], len(g.passes), len(g.passes) + len(g.added)
-            skipped = sum(int(x.sum()) for x in flat_scan[b:b + m]) - sum(int(x.sum()) for x in pruned[b:b + m])
-            g.passes = [Pass(p.points, p.quats, s) for p, s in zip(g.passes, pruned[b:b + n])]
-            # a supplementary pass left with nothing to scan is not run at all
-            kept = [(Pass(p.points, p.quats, s), a, ins) for p, s, a, ins
-                    in zip(g.added, pruned[b + n:b + m], added_atl[i], g.added_inserted) if s.any()]
-            g.added = [p for p, _, _ in kept]
-            g.added_masks = [a.inspected(p.scan) for p, a, _ in kept]
-            g.added_inserted = [ins for _, _, ins in kept]
-            g.report.setdefault("redundancy", {})["pruned_after_fill_points"] = int(skipped)
-            g.report["fill"]["supplementary_passes"] = len(g.added)
-        clock.lap("prune")
-    if prm.fill:
-        totals_fig["final"] = _all_figures(model, segs, probe, True)
-    for g in segs:
-        g.report["coverage"] = _own_coverage(model, inspected, g.own)
-        g.report["uncovered_area_mm2"] = round(float(sum(u["area_mm2"] for u in g.uncovered)), 3)
+        run.clock.lap("fill" if prm.fill else "uncovered")
+    return inspected
 
+
+def _densify_meeting_ends(run: _Run, reach: float, parts: int) -> None:
+    """Split into finer moves the end moves that meet a supplementary pass, so that the
+    prune can shorten an end by part of a move (the judge samples the split moves at
+    other 1 mm positions, so a few triangles may change; the prune and the figures use
+    the split passes)."""
+    model, probe, constants = run.model, run.probe, run.constants
+    sup = np.zeros(model.n_triangles, dtype=bool)   # what the supplementary passes inspect
+    for g in run.segs:
+        for m in g.added_masks:
+            sup |= m
+    for g in run.segs:
+        g.added_inserted = [np.zeros(len(p), dtype=bool) for p in g.added]
+    for g in (run.segs if parts > 1 else []):
+        # only the passes whose end moves meet a supplementary pass can give way
+        dense = [densify_ends(p, reach, parts) if _ends_meet(a, p, sup, reach) else (p, np.zeros(len(p), bool))
+                 for p, a in zip(g.passes, g.atlases)]
+        g.inserted = [m for _, m in dense]
+        g.atlases = [a if not m.any() else PassAtlas(model, p, probe, constants)
+                     for a, (p, m) in zip(g.atlases, dense)]
+        g.passes = [p for p, _ in dense]
+        dense = [densify_ends(p, reach, parts) for p in g.added]
+        g.added = [p for p, _ in dense]
+        g.added_inserted = [m for _, m in dense]
+
+
+def _prune_step(run: _Run) -> None:
+    """The planned passes and the supplementary ones must not both scan a strip: skip,
+    exactly, every point whose moves only inspect what another pass inspects."""
+    model, probe, constants, segs = run.model, run.probe, run.constants, run.segs
+    reach, parts = probe.scan_width + probe.breadth, run.prm.redundancy_params.prune_parts
+    _densify_meeting_ends(run, reach, parts)
+    added_atl = [[PassAtlas(model, p, probe, constants) for p in g.added] for g in segs]
+    flat_atl, flat_scan, order, where = [], [], [], []
+    for i, g in enumerate(segs):
+        base = len(flat_atl)
+        flat_atl += g.atlases + added_atl[i]
+        flat_scan += [p.scan for p in g.passes] + [p.scan for p in g.added]
+        order += [base + k for k in reversed(g.order or range(len(g.passes)))]
+        order += [base + len(g.passes) + k for k in range(len(g.added))]
+        where.append(base)
+    # a point on a split move may only shorten a run, not split it
+    ends_only = [m | np.r_[False, m[:-1]] | np.r_[m[1:], False]
+                 for g in segs for m in g.inserted + g.added_inserted] if parts > 1 else None
+    pruned, _ = prune_overlap(flat_atl, flat_scan, order, ends_only=ends_only)
+    for i, g in enumerate(segs):
+        b, n, m = where[i], len(g.passes), len(g.passes) + len(g.added)
+        skipped = sum(int(x.sum()) for x in flat_scan[b:b + m]) - sum(int(x.sum()) for x in pruned[b:b + m])
+        g.passes = [Pass(p.points, p.quats, s) for p, s in zip(g.passes, pruned[b:b + n])]
+        # a supplementary pass left with nothing to scan is not run at all
+        kept = [(Pass(p.points, p.quats, s), a, ins) for p, s, a, ins
+                in zip(g.added, pruned[b + n:b + m], added_atl[i], g.added_inserted) if s.any()]
+        g.added = [p for p, _, _ in kept]
+        g.added_masks = [a.inspected(p.scan) for p, a, _ in kept]
+        g.added_inserted = [ins for _, _, ins in kept]
+        g.report.setdefault("redundancy", {})["pruned_after_fill_points"] = int(skipped)
+        g.report["fill"]["supplementary_passes"] = len(g.added)
+    run.clock.lap("prune")
+
+
+def _refined(plan: Plan, run: _Run, figs: dict[str, Any], rep: RefineReport) -> tuple[Plan, RefineReport]:
     out = []
-    for g in segs:
+    for g in run.segs:
         diag = dict(g.seg.diagnostics)
         diag["uncovered"] = g.uncovered
         diag["refinement"] = g.report
@@ -444,6 +495,6 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
         out.append(SegmentPlan(g.seg.id, passes, diag))
         rep.segments.append({"id": int(g.seg.id), **g.report, "uncovered": g.uncovered})
     extras = dict(plan.extras)
-    extras["refinement"] = {"params": rep.params, "totals": rep.totals(), "figures_on_segments": totals_fig}
-    rep.figures = totals_fig
-    return Plan(probe, out, extras), rep
+    extras["refinement"] = {"params": rep.params, "totals": rep.totals(), "figures_on_segments": figs}
+    rep.figures = figs
+    return Plan(run.probe, out, extras), rep

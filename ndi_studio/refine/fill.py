@@ -300,43 +300,9 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
                     continue
                 if len(red_now) != len(sub.tris):
                     sub = make_patch(ctx, red_now)
-                cands = candidates(ctx, sub, d, prm.offsets)
                 rep.attempts += 1
-                tree = cKDTree(m.centroids[red_now])
-                screens, _ = screen_candidates(ctx, cands, tree, red_now, prm.pass_cost_mm)
-                ranked = sorted((i for i, sc in enumerate(screens) if sc.run is not None and sc.gain > 0),
-                                key=lambda i: (-screens[i].score, i))[:prm.exact_candidates]
-                # exact: each of the best screened candidates judged whole (one call),
-                # then the best cut to its useful moves (one call per move); only the
-                # round's red triangles are looked up (the rest is inspected anyway)
-                best = None
-                insp_sub = insp[red_ids]
-                for i in ranked:
-                    a, z = screens[i].run
-                    cd = cands[i]
-                    keep = _thin(cd.points[a:z + 1], d)
-                    p = Pass(cd.points[a:z + 1][keep], cd.quats[a:z + 1][keep], np.ones(int(keep.sum()), dtype=bool))
-                    atlas = PassAtlas(m, p, ctx.probe, ctx.constants, lazy_below=np.inf, inspect=red_model)
-                    got = atlas.inspected(p.scan)
-                    g = float(sub_area[got & ~insp_sub].sum())
-                    score = g / (atlas.scan_length(p.scan) + prm.pass_cost_mm)
-                    if g >= prm.min_gain_mm2 and (best is None or score > best[0] + 1e-12):
-                        best = (score, p, atlas, cd.family)
-                if best is not None:
-                    fam = best[3]
-                    res = _skip_covered(best[1], best[2], insp_sub)
-                    best = None
-                    if res is not None:
-                        p, got, length = res
-                        new = got & ~insp_sub
-                        g = float(sub_area[new].sum())
-                        score = g / (length + prm.pass_cost_mm)
-                        weighted = float(yield_area[new].sum()) / (length + prm.pass_cost_mm)
-                        if g >= prm.min_gain_mm2 and weighted >= prm.min_yield:
-                            full = PassAtlas(m, p, ctx.probe, ctx.constants, lazy_below=np.inf).inspected(p.scan)
-                            best = (score, p, full, fam, g, length)
-                        elif g >= prm.min_gain_mm2:
-                            low_yield[red_ids[new]] = True
+                best = _best_candidate(ctx, sub, red_now, red_ids, red_model, sub_area, yield_area, insp, d, prm,
+                                       low_yield)
                 if best is None:
                     # no candidate around this piece: try its parts (a crescent or an
                     # L-shaped piece has its centre off the red area)
@@ -344,21 +310,80 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
                     queue = [pc for pc in _split(ctx, sub, prm) if _key(pc) not in failed] + queue
                     continue
                 queue = []
-                added.append(best[1])
-                masks.append(best[2])
-                insp |= best[2]
-                rep.passes.append({"kind": best[3], "red_area_mm2": round(best[4], 3), "scan_mm": round(best[5], 3),
-                                   "points": int(len(best[1]))})
+                _take(best, added, masks, insp, rep)
                 taken += 1
                 progress = True
             if budget_hit:
                 break
         if not progress or budget_hit:
             break
-    # what is left
+    _report_left(ctx, insp, own, prm, rep, d, budget_hit, low_yield)
+    rep.supplementary_passes = len(added)
+    return added, masks, insp, rep
+
+
+def _take(best: tuple, added: list[Pass], masks: list[np.ndarray], insp: np.ndarray, rep: FillReport) -> None:
+    """Add the chosen pass (see :func:`_best_candidate`): its mask joins ``insp`` in place."""
+    added.append(best[1])
+    masks.append(best[2])
+    insp |= best[2]
+    rep.passes.append({"kind": best[3], "red_area_mm2": round(best[4], 3), "scan_mm": round(best[5], 3),
+                       "points": int(len(best[1]))})
+
+
+def _best_candidate(ctx: FillContext, sub: Patch, red_now: np.ndarray, red_ids: np.ndarray, red_model: SurfaceModel,
+                    sub_area: np.ndarray, yield_area: np.ndarray, insp: np.ndarray, d: float, prm: FillParams,
+                    low_yield: np.ndarray):
+    """The best supplementary pass for the red piece ``sub`` — (score, pass, its inspected
+    mask, family, red area gained mm², scan length mm) — or None. Candidates are
+    screened, the best few judged exactly, the winner cut to its useful moves; one that
+    gains area but too little per mm marks ``low_yield``."""
+    m = ctx.model
+    cands = candidates(ctx, sub, d, prm.offsets)
+    tree = cKDTree(m.centroids[red_now])
+    screens, _ = screen_candidates(ctx, cands, tree, red_now, prm.pass_cost_mm)
+    ranked = sorted((i for i, sc in enumerate(screens) if sc.run is not None and sc.gain > 0),
+                    key=lambda i: (-screens[i].score, i))[:prm.exact_candidates]
+    # exact: each of the best screened candidates judged whole (one call),
+    # then the best cut to its useful moves (one call per move); only the
+    # round's red triangles are looked up (the rest is inspected anyway)
+    best = None
+    insp_sub = insp[red_ids]
+    for i in ranked:
+        a, z = screens[i].run
+        cd = cands[i]
+        keep = _thin(cd.points[a:z + 1], d)
+        p = Pass(cd.points[a:z + 1][keep], cd.quats[a:z + 1][keep], np.ones(int(keep.sum()), dtype=bool))
+        atlas = PassAtlas(m, p, ctx.probe, ctx.constants, lazy_below=np.inf, inspect=red_model)
+        got = atlas.inspected(p.scan)
+        g = float(sub_area[got & ~insp_sub].sum())
+        score = g / (atlas.scan_length(p.scan) + prm.pass_cost_mm)
+        if g >= prm.min_gain_mm2 and (best is None or score > best[0] + 1e-12):
+            best = (score, p, atlas, cd.family)
+    if best is not None:
+        fam = best[3]
+        res = _skip_covered(best[1], best[2], insp_sub)
+        best = None
+        if res is not None:
+            p, got, length = res
+            new = got & ~insp_sub
+            g = float(sub_area[new].sum())
+            score = g / (length + prm.pass_cost_mm)
+            weighted = float(yield_area[new].sum()) / (length + prm.pass_cost_mm)
+            if g >= prm.min_gain_mm2 and weighted >= prm.min_yield:
+                full = PassAtlas(m, p, ctx.probe, ctx.constants, lazy_below=np.inf).inspected(p.scan)
+                best = (score, p, full, fam, g, length)
+            elif g >= prm.min_gain_mm2:
+                low_yield[red_ids[new]] = True
+    return best
+
+
+def _report_left(ctx: FillContext, insp: np.ndarray, own: np.ndarray, prm: FillParams, rep: FillReport, d: float,
+                 budget_hit: bool, low_yield: np.ndarray) -> None:
+    """What the fill leaves red: the area and the uncovered list with each patch's reason."""
+    m = ctx.model
     red = ~insp & (m.areas > 0) & own
     rep.red_area_after_mm2 = float(m.areas[red].sum())
-    rep.supplementary_passes = len(added)
     for patch in red_patches(ctx, red, prm.link_mm):
         if patch.area < prm.report_min_mm2:
             rep.unlisted_area_mm2 += patch.area
@@ -378,7 +403,6 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
             "reason": code,
             "detail": why,
         })
-    return added, masks, insp, rep
 
 
 def order_supplementary(last_point: np.ndarray | None, passes: list[Pass]) -> list[Pass]:

@@ -194,6 +194,67 @@ def point_gains(scan_map: ScanMap, k: int, prop) -> np.ndarray:
     return out
 
 
+def _propose(scan_map: ScanMap, surface: SurfaceQuery, k: int, p: Pass, start_k: np.ndarray, cap: float,
+             tree: cKDTree, red_pts: np.ndarray, radius: float, prm: FieldParams):
+    """One iteration's move of pass ``k``: (whether any of its points could move, the
+    scan map's proposal or None, whether the pass is to be frozen — its moves do not pay)."""
+    z = quat_to_matrix(p.quats)[:, :, 2]
+    used = np.linalg.norm(p.points - start_k, axis=1)
+    # only points whose footprint, moved by what is left of their budget, can
+    # reach a red vertex (its box grown by that much) take part
+    grow = np.maximum(cap - used, 0.0)
+    reach = _can_reach(p, tree, red_pts, scan_map, grow)
+    delta = np.zeros_like(p.points)
+    if reach.any():
+        delta[reach] = correction_vectors(p.points[reach], red_pts, prm.sigma_mm, radius, tree)
+    delta -= np.sum(delta * z, axis=1, keepdims=True) * z        # slide over the surface
+    norm = np.linalg.norm(delta, axis=1)
+    can = p.scan & reach & (norm > 1e-12) & (used < cap - 1e-9)
+    if not can.any():
+        return False, None, False
+    step = np.minimum(prm.step_mm, cap)
+    target = p.points + step * delta / np.maximum(norm, 1e-300)[:, None]
+    off = target - start_k
+    d = np.linalg.norm(off, axis=1)
+    over = d > cap
+    target[over] = start_k[over] + off[over] * (cap / d[over])[:, None]
+    hp, nrm, hit = surface.project(target[can])
+    new_pts = p.points.copy()
+    new_z = z.copy()
+    ok = np.zeros(len(p), dtype=bool)
+    ci = np.flatnonzero(can)
+    good = hit & (np.linalg.norm(np.where(hit[:, None], hp, 0.0) - start_k[ci], axis=1) <= cap + 1e-9)
+    # a drop onto a sloped surface can lengthen the move: pull back once and retry
+    retry = hit & ~good
+    if retry.any():
+        off2 = hp[retry] - start_k[ci[retry]]
+        back = start_k[ci[retry]] + off2 * (cap / np.linalg.norm(off2, axis=1))[:, None] * (1 - 1e-9)
+        hp2, nrm2, hit2 = surface.project(back)
+        fine = hit2 & (np.linalg.norm(np.where(hit2[:, None], hp2, 0.0) - start_k[ci[retry]], axis=1)
+                       <= cap + 1e-9)
+        r_idx = np.flatnonzero(retry)
+        hp[r_idx[fine]] = hp2[fine]
+        nrm[r_idx[fine]] = nrm2[fine]
+        good[r_idx[fine]] = True
+    ok[ci[good]] = True
+    new_pts[ci[good]] = hp[good]
+    new_z[ci[good]] = nrm[good]
+    if not ok.any():
+        return True, None, False
+    prop = scan_map.propose(k, repose(p, new_pts, new_z, ok))
+    # keep only the moves that pay for themselves (a point pulled over an edge
+    # loses its water column; its neighbours' moves may still be good)
+    bad = ok & (point_gains(scan_map, k, prop) <= 0)
+    if bad.any():
+        ok &= ~bad
+        if not ok.any():
+            return True, None, False
+        prop = scan_map.propose(k, repose(p, new_pts, new_z, ok), base=prop)
+    if scan_map.gain(prop) > prm.min_gain_mm2:
+        return True, prop, False
+    return True, None, True
+
+
 def apply_potential_field(scan_map: ScanMap, surface: SurfaceQuery, held: list[bool],
                           params: FieldParams | None = None) -> tuple[list[Pass], FieldReport]:
     """Run the potential field on the passes held by ``scan_map`` (updated in place);
@@ -223,63 +284,11 @@ def apply_potential_field(scan_map: ScanMap, surface: SurfaceQuery, held: list[b
             cap = caps[k]
             if cap <= 0 or len(p) == 0 or k in frozen:
                 continue
-            z = quat_to_matrix(p.quats)[:, :, 2]
-            used = np.linalg.norm(p.points - start[k], axis=1)
-            # only points whose footprint, moved by what is left of their budget, can
-            # reach a red vertex (its box grown by that much) take part
-            grow = np.maximum(cap - used, 0.0)
-            reach = _can_reach(p, tree, red_pts, scan_map, grow)
-            delta = np.zeros_like(p.points)
-            if reach.any():
-                delta[reach] = correction_vectors(p.points[reach], red_pts, prm.sigma_mm, radius, tree)
-            delta -= np.sum(delta * z, axis=1, keepdims=True) * z        # slide over the surface
-            norm = np.linalg.norm(delta, axis=1)
-            can = p.scan & reach & (norm > 1e-12) & (used < cap - 1e-9)
-            if not can.any():
-                continue
-            movable = True
-            step = np.minimum(prm.step_mm, cap)
-            target = p.points + step * delta / np.maximum(norm, 1e-300)[:, None]
-            off = target - start[k]
-            d = np.linalg.norm(off, axis=1)
-            over = d > cap
-            target[over] = start[k][over] + off[over] * (cap / d[over])[:, None]
-            hp, nrm, hit = surface.project(target[can])
-            new_pts = p.points.copy()
-            new_z = z.copy()
-            ok = np.zeros(len(p), dtype=bool)
-            ci = np.flatnonzero(can)
-            good = hit & (np.linalg.norm(np.where(hit[:, None], hp, 0.0) - start[k][ci], axis=1) <= cap + 1e-9)
-            # a drop onto a sloped surface can lengthen the move: pull back once and retry
-            retry = hit & ~good
-            if retry.any():
-                off2 = hp[retry] - start[k][ci[retry]]
-                back = start[k][ci[retry]] + off2 * (cap / np.linalg.norm(off2, axis=1))[:, None] * (1 - 1e-9)
-                hp2, nrm2, hit2 = surface.project(back)
-                fine = hit2 & (np.linalg.norm(np.where(hit2[:, None], hp2, 0.0) - start[k][ci[retry]], axis=1)
-                               <= cap + 1e-9)
-                r_idx = np.flatnonzero(retry)
-                hp[r_idx[fine]] = hp2[fine]
-                nrm[r_idx[fine]] = nrm2[fine]
-                good[r_idx[fine]] = True
-            ok[ci[good]] = True
-            new_pts[ci[good]] = hp[good]
-            new_z[ci[good]] = nrm[good]
-            if not ok.any():
-                continue
-            prop = scan_map.propose(k, repose(p, new_pts, new_z, ok))
-            # keep only the moves that pay for themselves (a point pulled over an edge
-            # loses its water column; its neighbours' moves may still be good)
-            bad = ok & (point_gains(scan_map, k, prop) <= 0)
-            if bad.any():
-                ok &= ~bad
-                if not ok.any():
-                    continue
-                prop = scan_map.propose(k, repose(p, new_pts, new_z, ok), base=prop)
-            g = scan_map.gain(prop)
-            if g > prm.min_gain_mm2:
+            could, prop, freeze = _propose(scan_map, surface, k, p, start[k], cap, tree, red_pts, radius, prm)
+            movable |= could
+            if prop is not None:
                 proposals.append((k, prop, p))
-            else:
+            elif freeze:
                 frozen.add(k)          # its moves do not pay; the others' rarely change that
         if not proposals:
             rep.stop = "no improvement" if movable else "no point can move (limits reached or nothing in reach)"

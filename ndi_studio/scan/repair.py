@@ -238,26 +238,10 @@ def _simple_polygon(poly: np.ndarray) -> bool:
     return not bool(np.any((d1 * d2 < 0) & (d3 * d4 < 0)))
 
 
-def fill_loop(v: np.ndarray, tri: np.ndarray, loop: np.ndarray, spacing: float, vertex_tris=None
-              ) -> tuple[np.ndarray, np.ndarray]:
-    """Triangulate the hole bounded by ``loop`` (vertex ids, in the direction of the mesh's
-    boundary half-edges) so that it follows the surface; returns (new vertices (K, 3),
-    new triangles over the old and new vertices, ids from ``len(v)`` for the new).
-
-    The loop and the mesh around it (the triangles touching the loop and their
-    neighbours) give a local frame (normal: their area-weighted normal); the loop is
-    projected onto its plane, points on a grid of ``spacing`` pitch are placed inside
-    (at least 0.6 spacing from the loop) and lifted onto a quadratic fitted to the
-    surrounding vertices, and loop plus grid are Delaunay-triangulated, keeping the
-    triangles inside the loop. If that is not a valid disc (a loop whose projection
-    crosses itself), the loop is fanned around its centroid instead. Deterministic.
-    """
-    from scipy.spatial import Delaunay, QhullError
-
-    lp = np.asarray(loop, dtype=np.int64)
-    n = len(lp)
-    if n == 3:
-        return np.zeros((0, 3)), np.array([[lp[2], lp[1], lp[0]]], dtype=np.int64)
+def _loop_frame(v: np.ndarray, tri: np.ndarray, lp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(origin, frame rows e1 e2 normal, the surrounding vertices (V,) bool) of a hole's
+    loop: the normal is the area-weighted normal of the triangles on the loop vertices
+    and one ring more."""
     P = v[lp]
     # surrounding mesh: triangles on the loop vertices, then one ring more
     on = np.zeros(len(v), dtype=bool)
@@ -279,6 +263,61 @@ def fill_loop(v: np.ndarray, tri: np.ndarray, loop: np.ndarray, spacing: float, 
     e1 = e1 / max(np.linalg.norm(e1), 1e-300)
     e2 = np.cross(nrm, e1)
     frame = np.vstack([e1, e2, nrm])
+    return o, frame, sup
+
+
+def _disc_triangles(pts2: np.ndarray, q: np.ndarray, n: int, n_grid: int) -> np.ndarray | None:
+    """The Delaunay triangles of the loop ``q`` (n, 2) and its grid points (inside the
+    loop, oriented to run each loop edge backwards) if they form a disc; else None."""
+    from scipy.spatial import Delaunay, QhullError
+
+    fan = None
+    try:
+        dl = Delaunay(pts2).simplices.astype(np.int64)
+    except QhullError:  # degenerate (collinear) input: the fan below
+        dl = np.zeros((0, 3), dtype=np.int64)
+    if len(dl):
+        c = pts2[dl].mean(axis=1)
+        dl = dl[_inside_polygon(c, q)]
+    if len(dl) == n + 2 * n_grid - 2:
+        # orient counter-clockwise in 2-D, then check the loop edges and the disc
+        a2 = pts2[dl]
+        ccw = ((a2[:, 1, 0] - a2[:, 0, 0]) * (a2[:, 2, 1] - a2[:, 0, 1])
+               - (a2[:, 1, 1] - a2[:, 0, 1]) * (a2[:, 2, 0] - a2[:, 0, 0])) > 0
+        dl[~ccw] = dl[~ccw][:, [0, 2, 1]]
+        topo = Topology(dl, len(pts2))
+        bhe = topo.boundary_he()
+        ring_fwd = np.column_stack([np.arange(n), (np.arange(n) + 1) % n])
+        fk = set(map(tuple, bhe.tolist()))
+        if np.all(topo.counts <= 2) and len(bhe) == n:
+            if all((int(b), int(a)) in fk for a, b in ring_fwd):
+                fan = dl  # already runs each loop edge backwards
+            elif all((int(a), int(b)) in fk for a, b in ring_fwd):
+                fan = dl[:, [0, 2, 1]]
+    return fan
+
+
+def fill_loop(v: np.ndarray, tri: np.ndarray, loop: np.ndarray, spacing: float, vertex_tris=None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulate the hole bounded by ``loop`` (vertex ids, in the direction of the mesh's
+    boundary half-edges) so that it follows the surface; returns (new vertices (K, 3),
+    new triangles over the old and new vertices, ids from ``len(v)`` for the new).
+
+    The loop and the mesh around it (the triangles touching the loop and their
+    neighbours) give a local frame (normal: their area-weighted normal); the loop is
+    projected onto its plane, points on a grid of ``spacing`` pitch are placed inside
+    (at least 0.6 spacing from the loop) and lifted onto a quadratic fitted to the
+    surrounding vertices, and loop plus grid are Delaunay-triangulated, keeping the
+    triangles inside the loop. If that is not a valid disc (a loop whose projection
+    crosses itself), the loop is fanned around its centroid instead. Deterministic.
+    """
+    lp = np.asarray(loop, dtype=np.int64)
+    n = len(lp)
+    if n == 3:
+        return np.zeros((0, 3)), np.array([[lp[2], lp[1], lp[0]]], dtype=np.int64)
+    P = v[lp]
+    o, frame, sup = _loop_frame(v, tri, lp)
+    nrm = frame[2]
     q = (P - o) @ frame[:2].T
     fan = None
     ok2d = _simple_polygon(q)
@@ -301,28 +340,7 @@ def fill_loop(v: np.ndarray, tri: np.ndarray, loop: np.ndarray, spacing: float, 
         B = (np.column_stack([np.ones_like(gxv), gxv, gyv, gxv * gxv, gxv * gyv, gyv * gyv])[:, :len(coef)])
         new_v = o + g @ frame[:2] + (B @ coef)[:, None] * nrm
         pts2 = np.vstack([q, g])
-        try:
-            dl = Delaunay(pts2).simplices.astype(np.int64)
-        except QhullError:  # degenerate (collinear) input: the fan below
-            dl = np.zeros((0, 3), dtype=np.int64)
-        if len(dl):
-            c = pts2[dl].mean(axis=1)
-            dl = dl[_inside_polygon(c, q)]
-        if len(dl) == n + 2 * len(g) - 2:
-            # orient counter-clockwise in 2-D, then check the loop edges and the disc
-            a2 = pts2[dl]
-            ccw = ((a2[:, 1, 0] - a2[:, 0, 0]) * (a2[:, 2, 1] - a2[:, 0, 1])
-                   - (a2[:, 1, 1] - a2[:, 0, 1]) * (a2[:, 2, 0] - a2[:, 0, 0])) > 0
-            dl[~ccw] = dl[~ccw][:, [0, 2, 1]]
-            topo = Topology(dl, len(pts2))
-            bhe = topo.boundary_he()
-            ring_fwd = np.column_stack([np.arange(n), (np.arange(n) + 1) % n])
-            fk = set(map(tuple, bhe.tolist()))
-            if np.all(topo.counts <= 2) and len(bhe) == n:
-                if all((int(b), int(a)) in fk for a, b in ring_fwd):
-                    fan = dl  # already runs each loop edge backwards
-                elif all((int(a), int(b)) in fk for a, b in ring_fwd):
-                    fan = dl[:, [0, 2, 1]]
+        fan = _disc_triangles(pts2, q, n, len(g))
         if fan is not None:
             ids = np.concatenate([lp, len(v) + np.arange(len(g))])
             return new_v, ids[fan]
@@ -402,6 +420,26 @@ def _gap_records(v: np.ndarray, tri: np.ndarray, unmeasured: np.ndarray, min_dia
     return out
 
 
+def _fill_data_gaps(v: np.ndarray, tri: np.ndarray, topo: Topology, max_d: float, s: float, st: RepairStats):
+    """(vertices, triangles, filled (T,) bool): the data gaps under ``max_d`` across
+    filled, twice (a fill can expose a defect whose removal leaves a new small hole)."""
+    filled = np.zeros(len(tri), dtype=bool)
+    for _ in range(2):
+        n0 = len(tri)
+        v, tri, nf, nt, nvv = _fill_gaps(v, tri, max_d, s, topo)
+        filled = np.concatenate([filled, np.ones(len(tri) - n0, dtype=bool)])
+        st.holes_filled += nf
+        st.hole_triangles_added += nt
+        st.hole_vertices_added += nvv
+        if not nf:
+            break
+        before = len(tri)
+        tri, topo, filled = _make_manifold(v, tri, st, flags=filled)
+        if len(tri) == before:
+            break
+    return v, tri, filled
+
+
 def repair_mesh(mesh: o3d.geometry.TriangleMesh, params: MeshParams = MeshParams(),
                 spacing: float | None = None, vertex_normals: np.ndarray | None = None, bridged: bool = False
                 ) -> tuple[o3d.geometry.TriangleMesh, RepairStats]:
@@ -459,20 +497,7 @@ def repair_mesh(mesh: o3d.geometry.TriangleMesh, params: MeshParams = MeshParams
     s = spacing if spacing is not None else float(np.median(np.linalg.norm(v[tri[:, 0]] - v[tri[:, 1]], axis=1)))
     max_d = params.max_gap_diameter()
     st.max_gap_diameter = float(max_d)
-    filled = np.zeros(len(tri), dtype=bool)
-    for _ in range(2):
-        n0 = len(tri)
-        v, tri, nf, nt, nvv = _fill_gaps(v, tri, max_d, s, topo)
-        filled = np.concatenate([filled, np.ones(len(tri) - n0, dtype=bool)])
-        st.holes_filled += nf
-        st.hole_triangles_added += nt
-        st.hole_vertices_added += nvv
-        if not nf:
-            break
-        before = len(tri)
-        tri, topo, filled = _make_manifold(v, tri, st, flags=filled)
-        if len(tri) == before:
-            break
+    v, tri, filled = _fill_data_gaps(v, tri, topo, max_d, s, st)
     v, tri = compact(v, tri)
     unmeasured = filled
     if bridged:
