@@ -17,14 +17,14 @@ from pathlib import Path
 from typing import Any, get_type_hints
 
 from .errors import NdiError
-from .types import ProbeSpec
+from .types import DEFAULT_BREADTH, DEFAULT_SCAN_WIDTH, DEFAULT_STANDOFF, ProbeSpec
 
 
 @dataclass(frozen=True)
 class ProbeConfig:
-    scan_width: float = 32.0
-    breadth: float = 10.0
-    standoff: float = 10.0
+    scan_width: float = DEFAULT_SCAN_WIDTH
+    breadth: float = DEFAULT_BREADTH
+    standoff: float = DEFAULT_STANDOFF
 
 
 @dataclass(frozen=True)

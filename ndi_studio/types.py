@@ -18,6 +18,12 @@ from typing import Any
 
 import numpy as np
 
+#: the default probe (mm): the one source of the defaults of every parameter that
+#: depends on it (the cell file sets the real one)
+DEFAULT_SCAN_WIDTH = 32.0
+DEFAULT_BREADTH = 10.0
+DEFAULT_STANDOFF = 10.0
+
 
 @dataclass(frozen=True)
 class ProbeSpec:
@@ -28,9 +34,9 @@ class ProbeSpec:
     standoff: water-column height between probe face and part, mm.
     """
 
-    scan_width: float = 32.0
-    breadth: float = 10.0
-    standoff: float = 10.0
+    scan_width: float = DEFAULT_SCAN_WIDTH
+    breadth: float = DEFAULT_BREADTH
+    standoff: float = DEFAULT_STANDOFF
 
     def to_dict(self) -> dict[str, float]:
         return {"scan_width": float(self.scan_width), "breadth": float(self.breadth), "standoff": float(self.standoff)}

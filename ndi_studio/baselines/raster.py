@@ -28,9 +28,9 @@ from ..edgefit.boundary import clean_topology
 from ..edgefit.directions import scan_axes
 from ..edgefit.ordering import boustrophedon, plan_each
 from ..edgefit.pass_count import pass_count
-from ..edgefit.planner import mesh_arrays
 from ..edgefit.poses import SurfaceQuery, pose_frames
 from ..geometry import matrix_to_quat, true_runs
+from ..scan.topology import mesh_arrays
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 
 

@@ -35,9 +35,9 @@ from dataclasses import asdict, dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-import open3d as o3d
 
 from ..errors import NdiError
+from ..scan.topology import mesh_arrays, union_arrays
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from . import bezier as bz
 from .boundary import BoundaryLoop, clean_topology, outer_loop
@@ -224,27 +224,6 @@ class EdgeFitParams:
 
 
 # --------------------------------------------------------------------------- helpers
-def mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
-    if isinstance(mesh, o3d.geometry.TriangleMesh):
-        return np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.triangles, dtype=np.int64)
-    if isinstance(mesh, o3d.t.geometry.TriangleMesh):
-        return mesh.vertex.positions.numpy().astype(float), mesh.triangle.indices.numpy().astype(np.int64)
-    raise NdiError(f"a segment must be an Open3D TriangleMesh, got {type(mesh).__name__}",
-                   "read it with ndi_studio.meshio.read_triangle_mesh")
-
-
-def union_arrays(meshes: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(vertices, triangles, segment index of each triangle) of all segments together,
-    side by side (seam vertices are not merged): the surface a footprint over a seam
-    meets, where the water column holds on the neighbouring segment."""
-    vs, ts, owner, off = [], [], [], 0
-    for k, m in enumerate(meshes):
-        v, t = mesh_arrays(m)
-        vs.append(v)
-        ts.append(t + off)
-        owner.append(np.full(len(t), k, dtype=np.int64))
-        off += len(v)
-    return np.concatenate(vs), np.concatenate(ts), np.concatenate(owner)
 
 
 def find_corners(loop: BoundaryLoop, params: EdgeFitParams, overrides: Sequence[Override],
@@ -493,7 +472,6 @@ def _diagnostics(axes, direction, loop, corners, clean, fits, edges, e1_pts, e2_
         "mesh": {"vertices": int(len(V)), "triangles": int(len(T)), "welded": int(clean.welded),
                  "dropped_triangles": int(clean.dropped_triangles)},
     }
-
 
 
 def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None,

@@ -8,15 +8,12 @@ import ctypes
 import ctypes.util
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from ..atomic import atomic_path
 from ..errors import NdiError
-
-if TYPE_CHECKING:
-    from .app import StudioWindow
 
 
 class _XImage(ctypes.Structure):
@@ -68,7 +65,7 @@ def grab_x11(x: int, y: int, width: int, height: int) -> np.ndarray | None:
         xl.XCloseDisplay(d)
 
 
-def grab_window(win: StudioWindow) -> tuple[np.ndarray, str]:
+def grab_window(win: Any) -> tuple[np.ndarray, str]:
     """(H, W, 3) RGB of the whole window from the X server, or of the 3-D view alone
     (rendered offscreen) where there is no X11; and a note saying which."""
     f = win.window.os_frame

@@ -18,12 +18,14 @@ from typing import Any
 import open3d as o3d
 
 from ..geometry import jsonable
-from ..scan.clean import CleanParams, clean_scan
+from ..scan.clean import clean_scan
+from ..scan.clean_params import CleanParams
 from ..scan.importer import Scan, load_scan
 from ..scan.mesh_params import MeshParams
 from ..scan.meshing import MeshReport, mesh_points, mesh_quality
 from ..scan.repair import repair_mesh
 from ..segment.decomposition import Segment, SegmentParams, SegmentReport, decompose
+from ..types import DEFAULT_BREADTH, DEFAULT_SCAN_WIDTH
 
 log = logging.getLogger(__name__)
 
@@ -58,8 +60,8 @@ class PipelineResult:
 MESH_SPACING = 0.5
 
 
-def chain_params(probe_width: float = 32.0, probe_breadth: float = 10.0, *, mesh_spacing: float | None = MESH_SPACING,
-                 notch_cuts: bool = True, station_step: float = 1.0, min_cell_area: float | None = None,
+def chain_params(probe_width: float = DEFAULT_SCAN_WIDTH, probe_breadth: float = DEFAULT_BREADTH, *,
+                 mesh_spacing: float | None = MESH_SPACING, notch_cuts: bool = True, station_step: float = 1.0, min_cell_area: float | None = None,
                  remove_table: bool = True, max_slope_deg: float | None = 80.0):
     """(CleanParams, MeshParams, SegmentParams) of the scan -> mesh -> segments chain.
 

@@ -181,7 +181,7 @@ def mesh(job: Job, *, remove_table: bool = True, max_slope_deg: float | None = 8
 def take_mesh(job: Job) -> Job:
     """Take the imported scan, a mesh, as the part mesh as it is (``ndi-studio
     segment``: a mesh ``ndi-studio mesh`` wrote): no cleaning, no repair."""
-    from ..scan.clean import CleanReport
+    from ..scan.clean_params import CleanReport
     from ..scan.meshing import mesh_quality
 
     if job.scan is None or not job.scan.is_mesh:

@@ -49,9 +49,9 @@ import numpy as np
 
 from ..coverage import ModelConstants, SurfaceModel
 from ..edgefit.directions import scan_axes
-from ..edgefit.planner import mesh_arrays, union_arrays
 from ..edgefit.poses import SurfaceQuery
 from ..errors import NdiError
+from ..scan.topology import mesh_arrays, union_arrays
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from .fill import FillParams, fill_segment, join_passes, order_supplementary
 from .pass_atlas import PassAtlas, figures

@@ -34,13 +34,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import NdiError
+from ..types import DEFAULT_SCAN_WIDTH
 from .parts import ParamSurface, SamplePart, build_part, dense_polygon, inside_outline
 from .random_outlines import Reject, draw_holes, draw_outline, gauss_area, polygon_area_centroid, transform_loop
 from .random_surfaces import MAX_SLOPE_DEG, draw_surface
 from .scanner import ScanParams
 
 #: default probe scan width w (``[probe] scan_width`` of cell_default.toml), mm
-PROBE_WIDTH = 32.0
+PROBE_WIDTH = DEFAULT_SCAN_WIDTH
 #: IRB-120 shoulder (axis 2) position in the base frame, mm
 SHOULDER = (0.0, 0.0, 290.0)
 #: wrist centre offset above the surface along the normal with the default tool, mm

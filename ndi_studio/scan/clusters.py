@@ -6,7 +6,7 @@ mm²."""
 from __future__ import annotations
 
 import logging
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -15,10 +15,8 @@ from scipy.spatial import cKDTree
 
 from ..errors import NdiError
 from ..geometry import plane_frame, unique_rows
+from .clean_params import CleanParams, CleanReport
 from .importer import MIN_POINTS
-
-if TYPE_CHECKING:
-    from .clean import CleanParams, CleanReport
 
 log = logging.getLogger(__name__)
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..types import DEFAULT_SCAN_WIDTH
+
 UP = (0.0, 0.0, 1.0)
 
 
@@ -37,7 +39,7 @@ class MeshParams:
     denoise: bool = True
     up: tuple[float, float, float] = UP
     min_component_fraction: float = 0.01
-    probe_width: float = 32.0
+    probe_width: float = DEFAULT_SCAN_WIDTH
     gap_fraction: float = 0.5
     fill_gaps: bool = True
     bridge_factor: float = 2.5

@@ -6,18 +6,16 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from ..geometry import plane_frame, unique_rows
+from .clean_params import CleanParams
 from .clusters import cluster_points
 from .importer import MIN_POINTS
 from .meshing import measure_spacing, planes_from_neighbors
-
-if TYPE_CHECKING:
-    from .clean import CleanParams
 
 log = logging.getLogger(__name__)
 

@@ -4,9 +4,14 @@ meshing, cleaning and segmentation. Units mm, mm²."""
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
+import open3d as o3d
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+
+from ..errors import NdiError
 
 
 class Topology:
@@ -171,3 +176,26 @@ def compact(v: np.ndarray, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     used[np.asarray(tri).ravel()] = True
     remap = np.cumsum(used) - 1
     return v[used], remap[tri]
+
+
+def mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(mesh, o3d.geometry.TriangleMesh):
+        return np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.triangles, dtype=np.int64)
+    if isinstance(mesh, o3d.t.geometry.TriangleMesh):
+        return mesh.vertex.positions.numpy().astype(float), mesh.triangle.indices.numpy().astype(np.int64)
+    raise NdiError(f"a segment must be an Open3D TriangleMesh, got {type(mesh).__name__}",
+                   "read it with ndi_studio.meshio.read_triangle_mesh")
+
+
+def union_arrays(meshes: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices, triangles, segment index of each triangle) of all segments together,
+    side by side (seam vertices are not merged): the surface a footprint over a seam
+    meets, where the water column holds on the neighbouring segment."""
+    vs, ts, owner, off = [], [], [], 0
+    for k, m in enumerate(meshes):
+        v, t = mesh_arrays(m)
+        vs.append(v)
+        ts.append(t + off)
+        owner.append(np.full(len(t), k, dtype=np.int64))
+        off += len(v)
+    return np.concatenate(vs), np.concatenate(ts), np.concatenate(owner)

@@ -69,6 +69,7 @@ from ..geometry import jsonable, pca_axes
 from ..scan.mesh_params import MeshParams
 from ..scan.repair import repair_mesh
 from ..scan.topology import Topology, compact, triangle_areas
+from ..types import DEFAULT_BREADTH, DEFAULT_SCAN_WIDTH
 from .cells import Cells, merge_small, reeb_merge
 from .notch_cuts import NotchParams, notch_cuts, piece_frame
 from .preconditions import check_segment
@@ -85,8 +86,8 @@ class SegmentParams:
     max_stations: int = 4000
     min_piece_length: float = 2.0
     min_feature: float = 3.0
-    probe_width: float = 32.0
-    probe_breadth: float = 10.0
+    probe_width: float = DEFAULT_SCAN_WIDTH
+    probe_breadth: float = DEFAULT_BREADTH
     min_cell_area_factor: float = 2.0
     min_cell_area: float | None = None
     max_flip_fraction: float = 1e-3

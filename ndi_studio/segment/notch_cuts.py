@@ -38,6 +38,7 @@ from scipy.sparse.csgraph import connected_components
 from ..edgefit.boundary import chain_loops, signed_area
 from ..geometry import boundary_edges, pca_axes
 from ..scan.topology import Topology, compact, triangle_areas
+from ..types import DEFAULT_SCAN_WIDTH
 from .preconditions import check_segment
 from .sweep import split_along
 
@@ -62,7 +63,7 @@ class NotchParams:
     min_piece_area: float | None = None
     max_cuts: int = 16
     max_tries: int = 8
-    probe_width: float = 32.0
+    probe_width: float = DEFAULT_SCAN_WIDTH
     max_flip_fraction: float = 1e-3
 
     def chord(self) -> float:

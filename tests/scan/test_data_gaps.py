@@ -12,7 +12,6 @@ import pytest
 from scipy.spatial import Delaunay
 
 from ndi_studio.cli import main
-from ndi_studio.errors import NdiError
 from ndi_studio.job.chain import chain_params, scan_to_segments
 from ndi_studio.samples.parts import make_part
 from ndi_studio.samples.scanner import ScanParams, simulate_scan

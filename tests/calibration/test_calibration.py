@@ -5,19 +5,19 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
 from ndi_studio.calibration.charuco import BoardSpec, detect, homography_error, read_image
-from ndi_studio.calibration.hand_eye import (Camera, HandEyeParams, calibrate_folder, make_transform, solve_hand_eye,
-                                             synthesize_captures)
+from ndi_studio.calibration.hand_eye import Camera, HandEyeParams, calibrate_folder, solve_hand_eye, synthesize_captures
 from ndi_studio.errors import NdiError
 from ndi_studio.scan.handeye_frame import read_hand_eye
+from tests.helpers import SHARED
+from tests.helpers.cells import charuco_cell
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "charuco"
+DATA = SHARED / "data" / "charuco"
 SPEC = BoardSpec(5, 7, 20.0, 10.0, "DICT_6X6_250")
 
 
@@ -37,29 +37,12 @@ def test_default_opencv_misses_corners_we_find():
     assert len(ids) < 24 <= len(detect(img, SPEC))
 
 
-def _rot(axis, deg):
-    return cv2.Rodrigues(np.radians(deg) * np.asarray(axis, float))[0]
-
-
-def _cell(n_views=14, seed=0):
-    R = np.column_stack([[0, -1, 0], [-1, 0, 0], [0, 0, -1]]).astype(float)
-    T_bc = make_transform(R @ _rot([1, 0.3, 0], 3), [420, 10, 750])
-    T_fb = make_transform(_rot([0, 0, 1], 10), [5, -3, 40])
-    rng = np.random.default_rng(seed)
-    poses = []
-    for _ in range(n_views):
-        ax = rng.normal(size=3)
-        Rf = _rot([1, 0, 0], 180) @ _rot(ax / np.linalg.norm(ax), rng.uniform(15, 35))
-        poses.append(make_transform(Rf, [380 + rng.uniform(-60, 60), rng.uniform(-60, 60), 350 + rng.uniform(-40, 40)]))
-    return T_bc, T_fb, poses
-
-
 def _angle_deg(Ra, Rb):
     return float(np.degrees(np.arccos(np.clip((np.trace(Ra.T @ Rb) - 1) / 2, -1, 1))))
 
 
 def test_hand_eye_recovers_known_cell_from_rendered_images(tmp_path):
-    T_bc, T_fb, poses = _cell()
+    T_bc, T_fb, poses = charuco_cell()
     cam = Camera(1400, 1400, 640, 480)
     synthesize_captures(tmp_path, T_bc, T_fb, poses, cam, (1280, 960), noise_px=1.0)
     res = calibrate_folder(tmp_path)
@@ -70,7 +53,7 @@ def test_hand_eye_recovers_known_cell_from_rendered_images(tmp_path):
 
 
 def test_hand_eye_exact_poses_all_methods():
-    T_bc, T_fb, poses = _cell(seed=3)
+    T_bc, T_fb, poses = charuco_cell(seed=3)
     boards = [np.linalg.inv(T_bc) @ T @ T_fb for T in poses]
     for method in ("tsai", "park", "horaud", "daniilidis"):
         res = solve_hand_eye(poses, boards, HandEyeParams(method=method))
@@ -79,13 +62,13 @@ def test_hand_eye_exact_poses_all_methods():
 
 
 def test_hand_eye_needs_views():
-    T_bc, T_fb, poses = _cell(n_views=2)
+    T_bc, T_fb, poses = charuco_cell(n_views=2)
     with pytest.raises(NdiError, match="at least 3"):
         solve_hand_eye(poses, [T_fb, T_fb])
 
 
 def test_calibrate_cli_writes_hand_eye_read_by_import(tmp_path):
-    T_bc, T_fb, poses = _cell(n_views=8, seed=5)
+    T_bc, T_fb, poses = charuco_cell(n_views=8, seed=5)
     synthesize_captures(tmp_path / "caps", T_bc, T_fb, poses, Camera(1400, 1400, 640, 480), (1280, 960))
     out = tmp_path / "calibration" / "hand_eye.json"
     r = subprocess.run([sys.executable, "-m", "ndi_studio", "calibrate", str(tmp_path / "caps"), "--out", str(out)],

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _refine_testkit import line_pass
-from test_planner_meshes import panel, rectangle
 
 from ndi_studio.coverage import judge
 from ndi_studio.edgefit.headlands import StripCover, end_edges
 from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment, plan_segments
 from ndi_studio.errors import NdiError
 from ndi_studio.types import Plan, ProbeSpec
+from tests.helpers.planner_meshes import panel, rectangle
+from tests.helpers.refine_kit import line_pass
 
 PROBE = ProbeSpec()
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_planner_meshes import panel, rectangle
 
 from ndi_studio.edgefit.directions import scan_axes, turned
 from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment
 from ndi_studio.edgefit.scan_direction import choose_direction
 from ndi_studio.errors import NdiError
 from ndi_studio.types import ProbeSpec
+from tests.helpers.planner_meshes import panel, rectangle
 
 
 def _arrays(m):

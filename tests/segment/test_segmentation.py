@@ -4,12 +4,10 @@ sample parts (true and scanned), constructed shapes with known answers and real 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import open3d as o3d
 import pytest
-from scipy.spatial import Delaunay
 
 from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
@@ -17,32 +15,8 @@ from ndi_studio.job.chain import scan_to_segments
 from ndi_studio.samples.parts import PART_NAMES, make_part
 from ndi_studio.samples.scanner import ScanParams, simulate_scan
 from ndi_studio.scan.importer import load_scan, scan_from_arrays
-from ndi_studio.scan.topology import triangle_areas
 from ndi_studio.segment.decomposition import SegmentParams, check_segment, decompose, segment_mesh
-
-REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
-
-
-def _grid_mesh(keep, nx=101, ny=61, h=1.0, z=None):
-    """Triangulated grid over [0, nx-1] x [0, ny-1] (mm); triangles whose centroid
-    satisfies keep(x, y) are kept; z(x, y) lifts it."""
-    x, y = np.meshgrid(np.arange(nx) * h, np.arange(ny) * h)
-    pts = np.column_stack([x.ravel(), y.ravel()])
-    tri = Delaunay(pts).simplices
-    c = pts[tri].mean(axis=1)
-    tri = tri[keep(c[:, 0], c[:, 1])]
-    zz = np.zeros(len(pts)) if z is None else z(pts[:, 0], pts[:, 1])
-    v = np.column_stack([pts, zz])
-    p = v[tri]
-    up = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])[:, 2] < 0
-    tri[up] = tri[up][:, [0, 2, 1]]
-    m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v), o3d.utility.Vector3iVector(tri))
-    m.remove_unreferenced_vertices()
-    return m
-
-
-def _area(m):
-    return float(triangle_areas(np.asarray(m.vertices), np.asarray(m.triangles)).sum())
+from tests.helpers.segment_meshes import keep_grid_mesh, mesh_area
 
 
 @pytest.mark.parametrize("name", [n for n in PART_NAMES if n != "plate_hole"])
@@ -63,7 +37,7 @@ def test_plate_hole_gives_cells_around_the_hole_covering_the_plate():
     segs, rep = decompose(part.mesh)
     assert len(segs) == 4  # before, above, below and after the hole (Boustrophedon cells)
     assert all(s.ok for s in segs) and all(s.boundary_loops == 1 for s in segs)
-    assert sum(s.area for s in segs) == pytest.approx(_area(part.mesh), rel=1e-9)
+    assert sum(s.area for s in segs) == pytest.approx(mesh_area(part.mesh), rel=1e-9)
     # the two critical planes pass through the hole's ends along the sweep axis (~x):
     # the first cell ends at the hole's first point, the last starts at its last
     crit = rep.components[0]["critical_positions_mm"]
@@ -90,19 +64,19 @@ def test_comb_notch_cells_and_small_cell_merging():
     """A 100 x 60 mm plate with a 10 mm slot from x = 50 to the end: the sweep along x
     sees one piece, then two (the slot opens). Without merging: three cells; with the
     default minimum (2 x 32² mm²) the two 50 x 25 arms merge back."""
-    comb = _grid_mesh(lambda x, y: ~((x > 50) & (y > 25) & (y < 35)))
+    comb = keep_grid_mesh(lambda x, y: ~((x > 50) & (y > 25) & (y < 35)))
     segs0 = segment_mesh(comb, SegmentParams(min_cell_area=0.0, notch_cuts=False))   # the sweep alone
     assert len(segs0) == 3 and all(s.ok for s in segs0)
     assert sorted(round(s.area) for s in segs0) == [1250, 1250, 3000]
     segs1 = segment_mesh(comb, SegmentParams(notch_cuts=False))
     assert len(segs1) == 1 and segs1[0].ok
-    assert segs1[0].area == pytest.approx(_area(comb), rel=1e-9)
+    assert segs1[0].area == pytest.approx(mesh_area(comb), rel=1e-9)
 
 
 def test_u_shape_across_the_sweep_is_one_segment():
     """A notch that opens across the sweep does not change the piece count: not convex,
     but well posed (the paper does not require convex segments)."""
-    u = _grid_mesh(lambda x, y: ~((x > 30) & (x < 70) & (y > 20)))
+    u = keep_grid_mesh(lambda x, y: ~((x > 30) & (x < 70) & (y > 20)))
     segs = segment_mesh(u)
     assert len(segs) == 1 and segs[0].ok
 
@@ -113,7 +87,7 @@ def test_preconditions_catch_holes_folds_and_closed_surfaces():
     c = check_segment(v, t)
     assert not c["ok"] and "hole" in c["reason"] and c["boundary_loops"] == 2
     # a sheet rolled into 3/4 of a cylinder: one loop, but its projection folds over
-    roll = _grid_mesh(lambda x, y: np.ones(len(x), bool), nx=61, ny=95, h=1.0)
+    roll = keep_grid_mesh(lambda x, y: np.ones(len(x), bool), nx=61, ny=95, h=1.0)
     rv = np.asarray(roll.vertices)
     ang = rv[:, 1] / 20.0  # 94 mm around a 20 mm radius = 270 degrees
     rolled = np.column_stack([rv[:, 0], 20 * np.sin(ang), 20 * np.cos(ang)])
@@ -124,13 +98,13 @@ def test_preconditions_catch_holes_folds_and_closed_surfaces():
     c = check_segment(np.asarray(sph.vertices), np.asarray(sph.triangles))
     assert not c["ok"] and "closed" in c["reason"]
     # two pieces
-    two = _grid_mesh(lambda x, y: (x < 20) | (x > 40), nx=61, ny=21)
+    two = keep_grid_mesh(lambda x, y: (x < 20) | (x > 40), nx=61, ny=21)
     c = check_segment(np.asarray(two.vertices), np.asarray(two.triangles))
     assert not c["ok"] and "2 disconnected" in c["reason"]
     # a disc that folds back on itself only far away (an S whose layers overlap in plan
     # view). 40 mm wide against a 10 mm fold height, so PCA's second axis is clearly y on
     # every machine (a 10 mm wide strip made y and z a numerical tie)
-    s_shape = _grid_mesh(lambda x, y: np.ones(len(x), bool), nx=121, ny=41)
+    s_shape = keep_grid_mesh(lambda x, y: np.ones(len(x), bool), nx=121, ny=41)
     sv = np.asarray(s_shape.vertices)
     xs = sv[:, 0]
     # 0..60 along +x at z=0, then a half-turn of radius 5 upwards, then back along -x at z=10
@@ -145,7 +119,7 @@ def test_preconditions_catch_holes_folds_and_closed_surfaces():
 
 
 def test_failing_segments_are_reported_not_dropped():
-    ring = _grid_mesh(lambda x, y: np.hypot(x - 50, y - 30) > 10)  # plate with a hole
+    ring = keep_grid_mesh(lambda x, y: np.hypot(x - 50, y - 30) > 10)  # plate with a hole
     holed = decompose(ring, SegmentParams(min_cell_area=0.0))[0]
     assert len(holed) >= 2 and all(s.ok for s in holed)
     # a closed surface cannot be made well posed by a sweep: it is reported
@@ -189,15 +163,13 @@ def test_scanned_parts_through_the_whole_chain():
         assert d["segments"][0]["pca"]["eigenvalues"][0] > 0 and "clean" in d
 
 
-def test_real_plane_with_big_hole():
-    path = REAL / "plane_big_hole.ply"
-    if not path.exists():
-        pytest.fail(f"real data not found at {path}: the shared/ folder must sit beside the repo")
+def test_real_plane_with_big_hole(shared_data):
+    path = shared_data / "real" / "plane_big_hole.ply"
     scan = load_scan(path, hand_eye=np.eye(4))
     assert scan.units_read == "m" and scan.is_mesh  # 0.66 m across: metres
     segs = segment_mesh(scan.to_mesh())
     assert len(segs) == 2 and all(s.ok for s in segs)  # the two strips either side of the gap
-    assert sum(s.area for s in segs) == pytest.approx(_area(scan.to_mesh()), rel=1e-9)
+    assert sum(s.area for s in segs) == pytest.approx(mesh_area(scan.to_mesh()), rel=1e-9)
     assert all(s.extent[0] > 600 for s in segs)  # each runs the whole 0.66 m length
 
 

@@ -4,7 +4,6 @@ points on converging passes, and the judge's guarantee that nothing is lost."""
 from __future__ import annotations
 
 import numpy as np
-from _refine_testkit import line_pass, polyline_pass, trapezoid
 
 from ndi_studio.coverage import SurfaceModel, judge
 from ndi_studio.edgefit.poses import SurfaceQuery
@@ -13,6 +12,7 @@ from ndi_studio.refine.pass_atlas import PassAtlas
 from ndi_studio.refine.redundancy import binary_order, decomposition_order, drop_isolated, mark_redundant, restore_lost
 from ndi_studio.refine.scan_map import ScanMap
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
+from tests.helpers.refine_kit import line_pass, polyline_pass, trapezoid
 
 PROBE = ProbeSpec()
 

@@ -15,14 +15,13 @@ from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
 from ndi_studio.samples.parts import make_part
 from ndi_studio.samples.scanner import LABEL_PART, ScanParams, simulate_scan
-from ndi_studio.scan.clean import CleanParams, clean_scan, parse_roi
+from ndi_studio.scan.clean import clean_scan, parse_roi
+from ndi_studio.scan.clean_params import CleanParams
 from ndi_studio.scan.handeye_frame import SCHEMA, hand_eye_to_dict, read_hand_eye
 from ndi_studio.scan.importer import MIN_POINTS, CalibrationWarning, load_scan, scan_from_arrays
 from ndi_studio.scan.table import find_table, ransac_plane
 from ndi_studio.scan.topology import triangle_normals
 
-REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
-DAC = REAL / "dac_scan_with_fixture.ply"
 I4 = np.eye(4)
 
 
@@ -266,10 +265,8 @@ def test_part_selection_prefers_the_cluster_at_the_roi_centre():
 
 
 @pytest.fixture(scope="module")
-def dac():
-    if not DAC.exists():
-        pytest.fail(f"real data not found at {DAC}: the shared/ folder must sit beside the repo")
-    scan = load_scan(DAC, hand_eye=I4)
+def dac(shared_data):
+    scan = load_scan(shared_data / "real" / "dac_scan_with_fixture.ply", hand_eye=I4)
     mesh, rep = clean_scan(scan)
     return scan, mesh, rep
 

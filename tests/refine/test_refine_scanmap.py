@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _refine_testkit import grid_mesh, line_pass
 
 from ndi_studio.coverage import SurfaceModel, judge_pass
 from ndi_studio.edgefit.poses import SurfaceQuery
 from ndi_studio.refine.pass_atlas import PassAtlas, pass_counts
 from ndi_studio.refine.scan_map import BLUE, GREEN, RED, ScanMap
 from ndi_studio.types import Pass, ProbeSpec
+from tests.helpers.refine_kit import grid_mesh, line_pass
 
 PROBE = ProbeSpec()
 Z = np.array([0.0, 0.0, 1.0])

@@ -17,8 +17,6 @@ import math
 
 import numpy as np
 import pytest
-from test_planner_acceptance import planned, planned_heads, planned_pieces
-from test_planner_meshes import panel, rounded_rectangle
 
 from ndi_studio.coverage import judge
 from ndi_studio.edgefit import bezier as bz
@@ -30,6 +28,8 @@ from ndi_studio.edgefit.poses import SurfaceQuery
 from ndi_studio.geometry import quat_to_matrix
 from ndi_studio.samples.parts import PART_NAMES
 from ndi_studio.types import Pass, Plan, ProbeSpec
+from tests.helpers.acceptance import planned, planned_heads, planned_pieces
+from tests.helpers.planner_meshes import panel, rounded_rectangle
 
 PROBE = ProbeSpec()
 D = 10.0

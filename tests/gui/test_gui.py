@@ -22,18 +22,17 @@ import cv2
 import numpy as np
 import open3d as o3d
 import pytest
-from test_calibration import _cell
 
 from ndi_studio.calibration.hand_eye import Camera, synthesize_captures
 from ndi_studio.cli import gui as gui_cli, main as cli_main
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import frames_from_x_z, matrix_to_quat
-from ndi_studio.gui.session import REFINE_UNAVAILABLE, Session, refine_available
+from ndi_studio.gui.session import Session, refine_available
 from ndi_studio.gui.view import pass_geometry, scanmap_meshes
 from ndi_studio.palette import triangle_colors
 from ndi_studio.planio import read_plan
-from ndi_studio.transaction import failed_folder
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
+from tests.helpers.cells import charuco_cell
 
 PLATE_LO = np.array([220.0, -90.0, 40.0])   # the sample plate's box, mm (ndi-studio sample plate)
 PLATE_HI = np.array([480.0, 90.0, 40.0])
@@ -58,7 +57,7 @@ def segmented(plate, tmp_path_factory) -> Session:
 def test_session_workflow_calibrate_to_export(plate, tmp_path):
     """Calibrate, import a camera-frame scan, mesh, segment, plan, re-plan one segment,
     refine, export: plan.json reads back and RAPID is written or its refusal surfaced."""
-    T_bc, T_fb, poses = _cell(n_views=8, seed=5)   # the calibration tests' known cell
+    T_bc, T_fb, poses = charuco_cell(n_views=8, seed=5)   # the calibration tests' known cell
     caps = synthesize_captures(tmp_path / "caps", T_bc, T_fb, poses, Camera(1400, 1400, 640, 480), (1280, 960))
     # the plate scan as that camera saw it: base-frame points taken into the camera frame
     base = np.asarray(o3d.io.read_point_cloud(str(plate)).points)
@@ -96,30 +95,24 @@ def test_session_workflow_calibrate_to_export(plate, tmp_path):
     assert not s.run("plan", segment_id=999).ok
 
     planned_passes = len(s.plan.passes())
+    assert refine_available()          # this build has the refinement: the step must run
     r = s.run("refine")
-    if refine_available():
-        assert r.ok, r.error
-        assert s.refined and s.figures["coverage"] >= f["coverage"] - 1e-9
-        assert len(s.plan.passes()) >= planned_passes
-        assert "refinement" in s.plan.extras
-    else:
-        assert not r.ok and REFINE_UNAVAILABLE in r.error and not s.refined
+    assert r.ok, r.error
+    assert s.refined and s.figures["coverage"] >= f["coverage"] - 1e-9
+    assert len(s.plan.passes()) >= planned_passes
+    assert "refinement" in s.plan.extras
 
     r = s.run("export", name="Plate")
-    out = tmp_path / "out" if r.ok else failed_folder(tmp_path / "out")  # a refused program: beside, kept apart
+    assert r.ok, r.error               # the plate lies within reach: verified RAPID (a refusal: test_clean_table)
+    out = tmp_path / "out"
     back = read_plan(out / "plan.json")
     assert len(back.passes()) == len(s.plan.passes())
     assert back.extras["metrics"]["coverage"] == s.figures["coverage"]
     assert ("refinement" in back.extras) == s.refined   # as `plan` writes it
     assert (out / "mesh.ply").is_file() and (out / "segments" / "segments.json").is_file()
-    mods = sorted((out / "rapid").glob("*.mod")) if (out / "rapid").is_dir() else []
-    if r.ok:
-        assert mods and (out / "trajectory.csv").is_file()
-        assert json.loads((out / "post_report.json").read_text())["ok"] is True
-    else:  # the post-processor refused: its message (the unsafe targets) is surfaced, no RAPID left
-        assert "no RAPID" in r.error and "unsafe" in r.error and not mods
-        assert any(e.level == "error" and "no RAPID" in e.text for e in s.log)
-        assert json.loads((out / "post_report.json").read_text())["n_offences"] > 0
+    mods = sorted((out / "rapid").glob("*.mod"))
+    assert mods and (out / "trajectory.csv").is_file()
+    assert json.loads((out / "post_report.json").read_text())["ok"] is True
     assert s.export_files["plan"] == str(out / "plan.json")
     # one transaction, as the commands: a new export replaces the whole folder
     r2 = s.run("export", name="Plate", rapid=False)

@@ -22,7 +22,8 @@ from scipy.spatial import cKDTree
 from ndi_studio.cli import main
 from ndi_studio.samples.parts import PART_NAMES, ParamSurface, build_part, line, make_part, rounded_rectangle
 from ndi_studio.samples.scanner import LABEL_PART, ScanParams, simulate_scan
-from ndi_studio.scan.clean import CleanParams, clean_scan
+from ndi_studio.scan.clean import clean_scan
+from ndi_studio.scan.clean_params import CleanParams
 from ndi_studio.scan.handeye_frame import hand_eye_to_dict
 from ndi_studio.scan.importer import scan_from_arrays
 from ndi_studio.scan.table import find_table

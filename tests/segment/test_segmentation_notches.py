@@ -8,7 +8,6 @@ import math
 
 import numpy as np
 import pytest
-from test_segmentation import _area, _grid_mesh
 
 from ndi_studio.config import default_cell
 from ndi_studio.coverage import SurfaceModel, judge
@@ -19,6 +18,7 @@ from ndi_studio.samples.scanner import ScanParams, simulate_scan
 from ndi_studio.scan.importer import scan_from_arrays
 from ndi_studio.segment.decomposition import SegmentParams, decompose, segment_mesh
 from ndi_studio.segment.notch_cuts import NotchParams, reflex_corners
+from tests.helpers.segment_meshes import keep_grid_mesh, mesh_area
 
 
 def _centroids(seg):
@@ -30,10 +30,10 @@ def test_l_plate_is_cut_along_the_shorter_edge_continuation():
     """200 x 160 plate without its x > 110, y > 60 quarter: from the corner (110, 60)
     the vertical cut down to y = 0 is 60 mm, the horizontal one to x = 0 is 110 mm:
     the vertical one is made, leaving a 110 x 160 and a 90 x 60 rectangle."""
-    m = _grid_mesh(lambda x, y: ~((x > 110) & (y > 60)), nx=201, ny=161)
+    m = keep_grid_mesh(lambda x, y: ~((x > 110) & (y > 60)), nx=201, ny=161)
     segs, rep = decompose(m)
     assert len(segs) == 2 and all(s.ok for s in segs)
-    assert sum(s.area for s in segs) == pytest.approx(_area(m), rel=1e-9)
+    assert sum(s.area for s in segs) == pytest.approx(mesh_area(m), rel=1e-9)
     assert sorted(round(s.area) for s in segs) == [90 * 60, 110 * 160]
     for s in segs:
         c = _centroids(s)
@@ -49,14 +49,14 @@ def test_t_plate_takes_the_cut_that_joins_both_corners():
     """A T: 240 x 60 bar on an 80 x 120 stem. Each inner corner's shortest cut is
     the 60 mm one up through the bar, but the 80 mm cut from corner to corner
     resolves both: one cut, bar and stem."""
-    m = _grid_mesh(lambda x, y: (y > 120) | ((x > 80) & (x < 160)), nx=241, ny=181)
+    m = keep_grid_mesh(lambda x, y: (y > 120) | ((x > 80) & (x < 160)), nx=241, ny=181)
     segs, rep = decompose(m)
     assert len(rep.components[0]["notch_cuts"]) == 1
     assert sorted(round(s.area) for s in segs) == [80 * 120, 240 * 60]
 
 
 def test_u_plate_gets_two_cuts_and_three_rectangles():
-    m = _grid_mesh(lambda x, y: ~((x > 60) & (x < 180) & (y > 80)), nx=241, ny=161)
+    m = keep_grid_mesh(lambda x, y: ~((x > 60) & (x < 180) & (y > 80)), nx=241, ny=161)
     segs, rep = decompose(m)
     assert len(rep.components[0]["notch_cuts"]) == 2
     # 60 mm cuts from the inner corners outwards along y = 80: two arms and the base
@@ -95,7 +95,7 @@ def test_corner_detection_rounded_corner_yes_gentle_curve_no():
 def test_small_side_is_not_cut_off():
     """A 4 mm step in a plate's side: a reflex corner, but every cut from it leaves a
     side under 2 w² (or runs along the whole part): the plate stays one segment."""
-    m = _grid_mesh(lambda x, y: ~((x > 150) & (y > 116)), nx=201, ny=121)
+    m = keep_grid_mesh(lambda x, y: ~((x > 150) & (y > 116)), nx=201, ny=121)
     segs, rep = decompose(m)
     assert len(segs) == 1 and "notch_cuts" not in rep.components[0]
 
@@ -135,7 +135,7 @@ def test_segment_command_cuts_notches_unless_told_not_to(tmp_path):
 
     from ndi_studio.cli import main
 
-    m = _grid_mesh(lambda x, y: ~((x > 110) & (y > 60)), nx=201, ny=161)
+    m = keep_grid_mesh(lambda x, y: ~((x > 110) & (y > 60)), nx=201, ny=161)
     path = tmp_path / "l.ply"
     o3d.io.write_triangle_mesh(str(path), m)
     assert main(["segment", str(path), "--out", str(tmp_path / "cut")]) == 0
@@ -149,6 +149,6 @@ def test_a_slit_is_not_a_notch():
     """A 2 mm slit 60 mm into a plate's side: the outline reverses there (a turn near
     180°, as at the slits and spikes of a ragged scanned outline), which is not an
     inner corner to cut from."""
-    m = _grid_mesh(lambda x, y: ~((x > 99) & (x < 101) & (y > 60)), nx=201, ny=121)
+    m = keep_grid_mesh(lambda x, y: ~((x > 99) & (x < 101) & (y > 60)), nx=201, ny=121)
     segs, rep = decompose(m)
     assert "notch_cuts" not in rep.components[0]

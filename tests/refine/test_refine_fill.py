@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _refine_testkit import grid_mesh, line_pass, trapezoid
 
 from ndi_studio.baselines.raster import plan_raster
 from ndi_studio.coverage import SurfaceModel, judge
@@ -16,6 +15,7 @@ from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.refine.fill import join_passes
 from ndi_studio.refine.pass_atlas import PassAtlas
 from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
+from tests.helpers.refine_kit import grid_mesh, line_pass, trapezoid
 
 PROBE = ProbeSpec()
 OFF = dict(refine=False, redundancy=False, fill=False)
@@ -141,9 +141,8 @@ def test_bad_parameters_and_missing_meshes_are_user_errors(gap):
 def test_pieces_are_not_joined_into_a_pass_that_winds_round():
     """Supplementary pieces tangent to a circle, joined in order round it, would turn the
     pose x (and the robot's axis 6) through a full turn: the join stops before that."""
-    from _refine_testkit import polyline_pass
-
     from ndi_studio.refine.fill import heading_span_deg
+    from tests.helpers.refine_kit import polyline_pass
 
     mesh = grid_mesh(-80.0, 80.0, -80.0, 80.0, h=2.0)
     model = SurfaceModel.from_mesh(mesh)

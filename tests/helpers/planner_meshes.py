@@ -1,9 +1,4 @@
-"""Synthetic segment meshes for the planner tests (and checks of the helpers).
-
-``panel(outline, height, h)`` triangulates a planar outline (closed polygon in the
-base x-y plane, mm) at ~h mm with scipy's Delaunay and lifts it by ``height(x, y)``:
-a flat plate, a cylindrical panel, an ellipse, a U shape… with known answers.
-"""
+"""Synthetic segment meshes for the planner tests: ``panel(outline, height, h)`` triangulates a planar outline (closed polygon in the base x-y plane, mm) at ~h mm and lifts it by ``height(x, y)``."""
 
 from __future__ import annotations
 
@@ -11,7 +6,6 @@ import math
 
 import numpy as np
 import open3d as o3d
-import pytest
 from matplotlib.path import Path as MplPath
 from scipy.spatial import Delaunay
 
@@ -37,19 +31,11 @@ def ellipse(a: float, b: float, n: int = 400, cx: float = 0.0, cy: float = 0.0) 
     return np.column_stack([cx + a * np.cos(t), cy + b * np.sin(t)])
 
 
-def _densify(poly: np.ndarray, h: float) -> np.ndarray:
-    out = []
-    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
-        k = max(1, int(math.ceil(np.linalg.norm(b - a) / h)))
-        out.append(a + np.linspace(0, 1, k, endpoint=False)[:, None] * (b - a))
-    return np.vstack(out)
-
-
 def panel(outline: np.ndarray, height=None, h: float = 1.0, noise: float = 0.0, seed: int = 0,
           flip: bool = False) -> o3d.geometry.TriangleMesh:
     """Triangulated outline lifted by ``height(x, y) -> z`` (default z = 0)."""
     rng = np.random.default_rng(seed)
-    bnd = _densify(np.asarray(outline, float), h)
+    bnd = densify_outline(np.asarray(outline, float), h)
     lo, hi = bnd.min(axis=0), bnd.max(axis=0)
     xs = np.arange(lo[0], hi[0] + h, h)
     ys = np.arange(lo[1], hi[1] + h * 0.866, h * 0.866)
@@ -86,19 +72,9 @@ def cylinder_height(R: float, z0: float = 0.0):
     return lambda x, y: z0 - R + np.sqrt(np.maximum(R * R - y * y, 0.0))
 
 
-def test_rounded_rectangle_has_the_right_area():
-    from matplotlib.path import Path as P
-    poly = rounded_rectangle(100, 60, 10, per_corner=64)
-    x, y = poly[:, 0], poly[:, 1]
-    area = 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-    assert area == pytest.approx(100 * 60 - (4 - math.pi) * 100, rel=1e-3)
-    assert P(poly).contains_point((0, 0))
-
-
-def test_panel_helper_makes_a_clean_open_surface():
-    m = panel(rectangle(40, 20), h=1.0)
-    assert m.is_edge_manifold() and m.is_vertex_manifold()
-    tri = np.asarray(m.triangles)
-    v = np.asarray(m.vertices)
-    area = 0.5 * np.linalg.norm(np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]]), axis=1).sum()
-    assert abs(area - 800.0) < 1e-6
+def densify_outline(poly: np.ndarray, h: float) -> np.ndarray:
+    out = []
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+        k = max(1, int(math.ceil(np.linalg.norm(b - a) / h)))
+        out.append(a + np.linspace(0, 1, k, endpoint=False)[:, None] * (b - a))
+    return np.vstack(out)

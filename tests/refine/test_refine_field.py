@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from _refine_testkit import grid_mesh, line_pass
 
 from ndi_studio.coverage import SurfaceModel, judge
 from ndi_studio.edgefit.poses import SurfaceQuery
@@ -15,6 +14,7 @@ from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.refine.potential_field import FieldParams, apply_potential_field, correction_vectors
 from ndi_studio.refine.scan_map import ScanMap
 from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
+from tests.helpers.refine_kit import grid_mesh, line_pass
 
 PROBE = ProbeSpec()
 Z = np.array([0.0, 0.0, 1.0])

@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from _refine_testkit import grid_mesh, trapezoid
 
 from ndi_studio.baselines.propagate import PropagateParams, plan_propagate, remove_loops
 from ndi_studio.baselines.raster import RasterParams, plan_raster
@@ -18,6 +17,7 @@ from ndi_studio.job.planners import METHODS, PARAMS, plan_with
 from ndi_studio.planio import dumps_plan, plan_from_dict, plan_to_dict
 from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.types import ProbeSpec
+from tests.helpers.refine_kit import grid_mesh, trapezoid
 
 PROBE = ProbeSpec()
 R = 100.0                       # the curved panel: a cylinder about x, arc length s across

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from test_planner_meshes import cylinder_height, ellipse, panel, rectangle
 
 from ndi_studio.coverage import SurfaceModel, column_holds
 from ndi_studio.edgefit.ordering import boustrophedon, order_segments, reverse_pass
@@ -16,6 +15,7 @@ from ndi_studio.errors import NdiError
 from ndi_studio.geometry import quat_to_matrix
 from ndi_studio.planio import dumps_plan
 from ndi_studio.types import Pass, ProbeSpec
+from tests.helpers.planner_meshes import cylinder_height, ellipse, panel, rectangle
 
 PROBE = ProbeSpec()
 # Algorithm 1 alone: these tests count and space the passes between the edges
@@ -254,7 +254,7 @@ def test_operator_corner_overrides_change_the_primary_edges():
 
 
 def _taper_passes(mode: str):
-    from _refine_testkit import trapezoid
+    from tests.helpers.refine_kit import trapezoid
 
     m = trapezoid(length=200.0, wide=160.0, narrow=60.0, h=1.5)
     return plan_segment(m, PROBE, EdgeFitParams(headlands=False, spacing_mode=mode)).passes
