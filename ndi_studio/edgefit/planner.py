@@ -197,12 +197,14 @@ class EdgeFitParams:
             raise NdiError(f"planner parameter extend_mm must be zero or positive, got {self.extend_mm}",
                            "use the default (None)")
         self.headland_params().check(probe)
-        if not (0 <= self.edge_overhang_mm < 1.6 and math.isfinite(self.edge_overhang_mm)):
-            raise NdiError(f"planner parameter edge_overhang_mm must be in [0, 1.6) mm, got {self.edge_overhang_mm}",
-                           "use 0–1 mm: more than 5 % of the footprint off the part loses the column")
+        w = probe.scan_width        # the limits are fractions of the probe's width
+        if not (0 <= self.edge_overhang_mm < 0.05 * w and math.isfinite(self.edge_overhang_mm)):
+            raise NdiError(f"planner parameter edge_overhang_mm must be in [0, 0.05 w) = [0, {0.05 * w:g}) mm, "
+                           f"got {self.edge_overhang_mm}",
+                           "use 0-1 mm: more than 5 % of the footprint off the part loses the column")
         v = self.pass_overlap_mm
-        if v is not None and not (0 <= v < 16 and math.isfinite(v)):
-            raise NdiError(f"planner parameter pass_overlap_mm must be in [0, 16) mm, got {v}",
+        if v is not None and not (0 <= v < 0.5 * w and math.isfinite(v)):
+            raise NdiError(f"planner parameter pass_overlap_mm must be in [0, w/2) = [0, {0.5 * w:g}) mm, got {v}",
                            "use the default (1 mm) or None for evenly split spacing")
         if self.spacing_mode not in ("auto", "offset", "middle", "edges", "fraction"):
             raise NdiError(f"spacing_mode must be 'auto', 'offset', 'middle', 'edges' or 'fraction', got {self.spacing_mode!r}",
