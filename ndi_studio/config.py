@@ -145,7 +145,9 @@ def _coerce(section: str, key: str, typ: Any, value: Any, source: str) -> Any:
     return value
 
 
-def _merge(base: CellConfig, doc: dict[str, Any], source: str) -> CellConfig:
+def merge_cell(base: CellConfig, doc: dict[str, Any], source: str) -> CellConfig:
+    """``base`` with the sections and keys of ``doc`` (a parsed cell file) applied, each
+    checked (NdiError naming the key and its range)."""
     sections = {f.name: f for f in fields(CellConfig)}
     updates = {}
     for sec, table in doc.items():
@@ -182,7 +184,7 @@ def _read_toml(text: str, source: str) -> dict[str, Any]:
 def default_cell() -> CellConfig:
     """The embedded default cell configuration."""
     text = resources.files("ndi_studio").joinpath("data/cell_default.toml").read_text(encoding="utf-8")
-    return _merge(CellConfig(), _read_toml(text, "default cell"), "default cell")
+    return merge_cell(CellConfig(), _read_toml(text, "default cell"), "default cell")
 
 
 def load_cell(path: str | Path | None = None) -> CellConfig:
@@ -200,7 +202,7 @@ def load_cell(path: str | Path | None = None) -> CellConfig:
                        "give the cell's TOML file with --cell") from None
     if "\x00" in text:
         raise NdiError(f"cell file {path} holds binary data", "give the cell's TOML file with --cell")
-    return _merge(cfg, _read_toml(text, str(path)), str(path))
+    return merge_cell(cfg, _read_toml(text, str(path)), str(path))
 
 
 def cell_to_dict(cfg: CellConfig) -> dict[str, Any]:

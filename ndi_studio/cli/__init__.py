@@ -23,7 +23,7 @@ import traceback
 from ..errors import NdiError
 
 # Subcommands in the order a user runs them.
-COMMANDS = ("calibrate", "sample", "mesh", "segment", "plan", "evaluate", "post", "gui")
+COMMANDS = ("calibrate", "sample", "mesh", "segment", "plan", "batch", "evaluate", "post", "gui")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,117 @@
+"""What the batch plans: the parts of an inbox folder or a ``batch.toml`` manifest.
+
+A folder: every scan file in it (the supported extensions), one part each, named after
+the file's stem. A manifest (``batch.toml``)::
+
+    [[part]]
+    name = "plate_07"            # folder name under OUTDIR (letters, digits, _ - .)
+    scan = "scans/plate_07.ply"  # relative to the manifest
+    roi = [200, -150, -10, 500, 150, 200]   # optional, mm, base frame
+    units = "mm"                 # optional: "mm" | "m"
+    method = "edgefit"           # optional
+    [part.cell]                  # optional overrides of the cell file
+    probe = { scan_width = 28.0 }
+
+Every part is checked here (NdiError naming the part and the key), before anything runs.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import NdiError
+from ..scan.importer import SUPPORTED
+
+NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$")
+PART_KEYS = {"name", "scan", "roi", "units", "method", "cell"}
+
+
+@dataclass(frozen=True)
+class PartSpec:
+    """One part of the batch: its name (the output folder), its scan, the plan options
+    it overrides (``roi``, ``units``, ``method``) and its cell overrides (cell-file
+    sections)."""
+
+    name: str
+    scan: Path
+    options: dict[str, Any] = field(default_factory=dict)
+    cell: dict[str, Any] = field(default_factory=dict)
+
+
+def read_inbox(path: str | Path) -> list[PartSpec]:
+    """The parts of a folder of scans or of a ``batch.toml`` manifest (see the module)."""
+    p = Path(path)
+    if not p.exists():
+        raise NdiError(f"inbox {p} does not exist", "give a folder of scans or a batch.toml manifest")
+    parts = _from_manifest(p) if p.is_file() else _from_folder(p)
+    if not parts:
+        raise NdiError(f"inbox {p} holds no scan", f"put scans ({', '.join(SUPPORTED)}) in it, or list them in batch.toml")
+    names = [s.name for s in parts]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise NdiError(f"inbox {p}: the part name(s) {', '.join(dup)} appear more than once",
+                       "give every part its own name (two scans with the same stem need a manifest)")
+    return parts
+
+
+def _from_folder(folder: Path) -> list[PartSpec]:
+    manifest = folder / "batch.toml"
+    if manifest.is_file():
+        return _from_manifest(manifest)
+    scans = sorted(f for f in folder.iterdir() if f.is_file() and f.suffix.lower() in SUPPORTED)
+    out = []
+    for f in scans:
+        if not NAME.match(f.stem):
+            raise NdiError(f"scan {f.name}: its name {f.stem!r} cannot name an output folder",
+                           "rename it to letters, digits, _ - . (or list it in batch.toml with a name)")
+        out.append(PartSpec(f.stem, f.resolve()))
+    return out
+
+
+def _from_manifest(path: Path) -> list[PartSpec]:
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as e:
+        raise NdiError(f"cannot read manifest {path}: {e}", "give a UTF-8 batch.toml") from None
+    except tomllib.TOMLDecodeError as e:
+        raise NdiError(f"manifest {path} is not valid TOML: {e}", "check its syntax") from None
+    rows = doc.get("part")
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        raise NdiError(f"manifest {path}: expected [[part]] tables", "see `ndi-studio batch --help` for the format")
+    return [_part(path, k, r) for k, r in enumerate(rows)]
+
+
+def _part(path: Path, k: int, r: dict[str, Any]) -> PartSpec:
+    where = f"manifest {path}, part {k + 1}"
+    unknown = set(r) - PART_KEYS
+    if unknown:
+        raise NdiError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}", f"known: {', '.join(sorted(PART_KEYS))}")
+    name, scan = r.get("name"), r.get("scan")
+    if not isinstance(scan, str) or not scan:
+        raise NdiError(f"{where}: 'scan' must be the path of a scan file")
+    scan_path = (path.parent / scan).resolve()
+    name = Path(scan).stem if name is None else name
+    if not isinstance(name, str) or not NAME.match(name):
+        raise NdiError(f"{where}: name {name!r} cannot name an output folder", "use letters, digits, _ - .")
+    opts: dict[str, Any] = {}
+    if "roi" in r:
+        roi = r["roi"]
+        if not (isinstance(roi, list) and len(roi) == 6 and all(isinstance(x, (int, float)) for x in roi)):
+            raise NdiError(f"{where} ({name}): roi must be six numbers xmin, ymin, zmin, xmax, ymax, zmax (mm)")
+        opts["roi"] = tuple(float(x) for x in roi)
+    if "units" in r:
+        if r["units"] not in ("mm", "m"):
+            raise NdiError(f"{where} ({name}): units must be \"mm\" or \"m\", got {r['units']!r}")
+        opts["units"] = r["units"]
+    if "method" in r:
+        if not isinstance(r["method"], str):
+            raise NdiError(f"{where} ({name}): method must be a name (edgefit, raster, propagate)")
+        opts["method"] = r["method"]
+    cell = r.get("cell", {})
+    if not isinstance(cell, dict):
+        raise NdiError(f"{where} ({name}): [part.cell] must be a table of cell-file sections")
+    return PartSpec(name, scan_path, opts, cell)

@@ -1,0 +1,87 @@
+"""The batch's summary: ``summary.json``, a self-contained ``summary.html`` and the table
+in the terminal. One row per part: status, reason, coverage, edge coverage, redundant,
+inspection time, whether the targets are met, warnings, suggested placement, link."""
+
+from __future__ import annotations
+
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..atomic import write_text
+
+SCHEMA = "ndi-studio/batch-summary@1"
+#: the coverage targets a part is held to (shared/coverage-model.md)
+TARGETS = {"coverage": 0.99, "edge_coverage": 0.98}
+
+
+def summary_row(row: dict[str, Any]) -> dict[str, Any]:
+    """One part's line of the summary (figures as ratios, time in s)."""
+    f = row.get("figures") or {}
+    met = None
+    if f:
+        met = all(f.get(k) is not None and f[k] >= v for k, v in TARGETS.items())
+    placement = row.get("placement") or {}
+    return {
+        "name": row["name"], "status": row["status"], "reason": row.get("reason"),
+        "coverage": f.get("coverage"), "edge_coverage": f.get("edge_coverage"), "redundant": f.get("redundant"),
+        "inspection_time_s": f.get("inspection_time_s"), "targets_met": met, "rapid": row.get("rapid"),
+        "warnings": len(row.get("warnings") or []), "suggested_placement": placement.get("instruction"),
+        "report": f"{row['name']}/report.json" if row["status"] in ("ok", "skipped") else
+        f"{row['name']}.failed/failed_run.json", "seconds": row.get("seconds"),
+    }
+
+
+def write_summary(out_root: Path, rows: list[dict[str, Any]], seconds: float) -> dict[str, Any]:
+    """summary.json and summary.html in ``out_root``; returns the summary document."""
+    lines = [summary_row(r) for r in rows]
+    doc = {"schema": SCHEMA, "tool": f"ndi-studio {__version__}", "parts": lines,
+           "ok": sum(r["status"] == "ok" for r in lines), "skipped": sum(r["status"] == "skipped" for r in lines),
+           "failed": sum(r["status"] == "failed" for r in lines), "seconds": round(seconds, 1)}
+    write_text(out_root / "summary.json", json.dumps(doc, indent=1, default=str) + "\n")
+    write_text(out_root / "summary.html", _html(doc))
+    return doc
+
+
+def _pct(v) -> str:
+    return "" if v is None else f"{100 * v:.2f} %"
+
+
+def _html(doc: dict[str, Any]) -> str:
+    e = html.escape
+    head = ("part", "status", "reason", "coverage", "edge", "redundant", "time", "targets", "warnings", "placement",
+            "report")
+    body = []
+    for r in doc["parts"]:
+        cls = {"ok": "ok", "skipped": "ok", "failed": "bad"}[r["status"]]
+        cells = [e(r["name"]), e(r["status"]), e(r["reason"] or ""), _pct(r["coverage"]), _pct(r["edge_coverage"]),
+                 _pct(r["redundant"]), "" if r["inspection_time_s"] is None else f"{r['inspection_time_s']:.0f} s",
+                 {True: "met", False: "missed", None: ""}[r["targets_met"]], str(r["warnings"]),
+                 e(r["suggested_placement"] or ""),
+                 f'<a href="{e(r["report"], quote=True)}">{e(r["report"])}</a>']
+        body.append(f'<tr class="{cls}">' + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    return ("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>NDI Studio batch</title><style>"
+            "body{font-family:sans-serif}table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 6px}"
+            "tr.bad{background:#fde2e2}tr.ok{background:#e7f6e7}</style></head><body>\n"
+            f"<h1>NDI Studio batch</h1><p>{e(doc['tool'])}: {doc['ok']} planned, {doc['skipped']} unchanged, "
+            f"{doc['failed']} failed, {doc['seconds']:.0f} s</p>\n<table><tr>"
+            + "".join(f"<th>{h}</th>" for h in head) + "</tr>\n" + "\n".join(body) + "\n</table></body></html>\n")
+
+
+def print_table(doc: dict[str, Any]) -> None:
+    """The summary as a table in the terminal (plain text when not a terminal)."""
+    from rich.console import Console
+    from rich.table import Table
+    from rich.text import Text     # cells as plain text: a reason's "[robot]" is not markup
+
+    t = Table(title=Text(f"batch: {doc['ok']} planned, {doc['skipped']} unchanged, {doc['failed']} failed"))
+    for h in ("part", "status", "coverage", "edge", "redundant", "time", "targets", "reason"):
+        t.add_column(h)
+    for r in doc["parts"]:
+        cells = (r["name"], r["status"], _pct(r["coverage"]), _pct(r["edge_coverage"]), _pct(r["redundant"]),
+                 "" if r["inspection_time_s"] is None else f"{r['inspection_time_s']:.0f} s",
+                 {True: "met", False: "missed", None: ""}[r["targets_met"]], r["reason"] or "")
+        t.add_row(*(Text(c) for c in cells))
+    Console(width=160).print(t)

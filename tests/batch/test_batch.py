@@ -1,0 +1,160 @@
+"""The nightly batch: bad parts fail alone, re-runs skip what is done, kills and two
+batches never leave a mixed or half-written part folder, and the dask path gives the
+same bytes as the local one."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from ndi_studio.cli import main
+
+CONTRACT = ("plan.json", "trajectory.csv", "segments/segments.json", "mesh.ply")
+
+
+def _bytes(folder: Path) -> dict[str, bytes]:
+    names = list(CONTRACT) + [str(p.relative_to(folder)) for p in sorted((folder / "rapid").glob("*.mod"))]
+    return {n: (folder / n).read_bytes() for n in names}
+
+
+def _cli(*args):
+    return subprocess.Popen([sys.executable, "-m", "ndi_studio", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+@pytest.fixture(scope="module")
+def inbox(tmp_path_factory):
+    """Two good scans, a cut-off copy, and the plate moved 900 mm out of reach."""
+    d = tmp_path_factory.mktemp("inbox")
+    for name in ("plate", "stiffener"):
+        assert main(["sample", name, "--out", str(d / f"{name}.ply"), "--spacing", "2.0"]) == 0
+    raw = (d / "plate.ply").read_bytes()
+    (d / "cut.ply").write_bytes(raw[: int(0.7 * len(raw))])
+    pc = o3d.io.read_point_cloud(str(d / "plate.ply"))
+    pc.points = o3d.utility.Vector3dVector(np.asarray(pc.points) + [900.0, 0.0, 0.0])
+    o3d.io.write_point_cloud(str(d / "far.ply"), pc)
+    return d
+
+
+@pytest.fixture(scope="module")
+def night(inbox, tmp_path_factory):
+    out = tmp_path_factory.mktemp("night") / "out"
+    assert main(["batch", str(inbox), "--out", str(out), "--jobs", "2", "--timeout", "600"]) == 1
+    return out
+
+
+def test_bad_parts_fail_alone_and_are_named(night, capsys):
+    doc = json.loads((night / "summary.json").read_text())
+    rows = {r["name"]: r for r in doc["parts"]}
+    assert [r["name"] for r in doc["parts"]] == ["cut", "far", "plate", "stiffener"]
+    assert rows["plate"]["status"] == rows["stiffener"]["status"] == "ok"
+    assert rows["plate"]["coverage"] > 0.98 and rows["plate"]["rapid"]
+    for name in ("plate", "stiffener"):
+        folder = night / name
+        assert (folder / "plan.json").is_file() and list((folder / "rapid").glob("*.mod"))
+        assert (folder / "log.txt").is_file() and json.loads((folder / "batch.json").read_text())["status"] == "ok"
+    assert rows["cut"]["status"] == "failed" and "truncated" in rows["cut"]["reason"]
+    assert rows["far"]["status"] == "failed" and "no RAPID" in rows["far"]["reason"]
+    assert rows["far"]["suggested_placement"]            # the refused part says where to put it
+    assert not (night / "cut").exists() and (night / "cut.failed" / "failed_run.json").is_file()
+    html = (night / "summary.html").read_text()
+    assert "plate/report.json" in html and "truncated" in html
+    assert doc["ok"] == 2 and doc["failed"] == 2
+
+
+def test_a_rerun_skips_what_is_done_and_retries_on_request(inbox, night, capsys):
+    before = {n: _bytes(night / n) for n in ("plate", "stiffener")}
+    t0 = time.perf_counter()
+    assert main(["batch", str(inbox), "--out", str(night), "--jobs", "2"]) == 1
+    assert time.perf_counter() - t0 < 30
+    rows = {r["name"]: r for r in json.loads((night / "summary.json").read_text())["parts"]}
+    assert rows["plate"]["status"] == rows["stiffener"]["status"] == "skipped"
+    assert rows["plate"]["coverage"] > 0.98                  # the kept result's figures
+    assert "unchanged since it failed" in rows["cut"]["reason"]
+    assert {n: _bytes(night / n) for n in ("plate", "stiffener")} == before
+    capsys.readouterr()
+    # a changed scan is planned again; --retry-failed runs the failures again
+    assert main(["batch", str(inbox), "--out", str(night), "--jobs", "2", "--retry-failed"]) == 1
+    rows = {r["name"]: r for r in json.loads((night / "summary.json").read_text())["parts"]}
+    assert "unchanged since" not in rows["cut"]["reason"] and rows["plate"]["status"] == "skipped"
+
+
+def test_a_killed_batch_leaves_no_half_written_part_and_the_next_run_finishes(inbox, tmp_path):
+    one = tmp_path / "one"
+    one.mkdir()
+    (one / "plate.ply").write_bytes((inbox / "plate.ply").read_bytes())
+    out = tmp_path / "out"
+    p = _cli("batch", one, "--out", out, "--jobs", "1")
+    t0 = time.monotonic()
+    while not list(out.glob(".plate.staging.*")) if out.exists() else True:
+        assert p.poll() is None, p.stderr.read()
+        assert time.monotonic() - t0 < 120
+        time.sleep(0.1)
+    time.sleep(2.0)
+    os.killpg(p.pid, signal.SIGKILL)                       # the batch and its part process
+    p.wait(timeout=30)
+    assert not (out / "plate").exists()                    # never a half-written part folder
+    assert main(["batch", str(one), "--out", str(out), "--jobs", "1"]) == 0
+    assert (out / "plate" / "plan.json").is_file() and not list(out.glob(".plate.*"))
+
+
+def test_a_timeout_stops_the_part_and_cleans_up(inbox, tmp_path):
+    one = tmp_path / "one"
+    one.mkdir()
+    (one / "plate.ply").write_bytes((inbox / "plate.ply").read_bytes())
+    out = tmp_path / "out"
+    assert main(["batch", str(one), "--out", str(out), "--jobs", "1", "--timeout", "4"]) == 1
+    (row,) = json.loads((out / "summary.json").read_text())["parts"]
+    assert row["status"] == "failed" and row["reason"].startswith("timeout")
+    assert not (out / "plate").exists() and not list(out.glob(".plate.staging.*"))
+
+
+def test_two_batches_on_one_folder_never_mix(inbox, tmp_path):
+    one = tmp_path / "one"
+    one.mkdir()
+    (one / "plate.ply").write_bytes((inbox / "plate.ply").read_bytes())
+    out = tmp_path / "out"
+    p = _cli("batch", one, "--out", out, "--jobs", "1")
+    t0 = time.monotonic()
+    while not (out.exists() and list(out.glob(".plate.lock"))):
+        assert p.poll() is None, p.stderr.read()
+        assert time.monotonic() - t0 < 120
+        time.sleep(0.05)
+    assert main(["batch", str(one), "--out", str(out), "--jobs", "1", "--retry-failed"]) == 1
+    rows = json.loads((out / "summary.json").read_text())["parts"]
+    assert "another ndi-studio run is writing" in rows[0]["reason"]
+    assert p.wait(timeout=300) == 0, p.stderr.read()
+    assert json.loads((out / "plate" / "batch.json").read_text())["status"] == "ok"
+
+
+def test_the_dask_path_gives_the_same_bytes(inbox, night, tmp_path):
+    pytest.importorskip("distributed")
+    one = tmp_path / "one"
+    one.mkdir()
+    (one / "stiffener.ply").write_bytes((inbox / "stiffener.ply").read_bytes())
+    out = tmp_path / "dask"
+    assert main(["batch", str(one), "--out", str(out), "--scheduler", "local:1"]) == 0
+    assert _bytes(out / "stiffener") == _bytes(night / "stiffener")
+
+
+def test_inbox_and_manifest_errors_are_clear(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["batch", str(tmp_path / "empty"), "--out", str(tmp_path / "o")]) == 2
+    assert "holds no scan" in capsys.readouterr().err
+    m = tmp_path / "batch.toml"
+    m.write_text('[[part]]\nname = "<script>"\nscan = "x.ply"\n')
+    assert main(["batch", str(m), "--out", str(tmp_path / "o")]) == 2
+    assert "cannot name an output folder" in capsys.readouterr().err
+    m.write_text('[[part]]\nname = "p1"\nscan = "<script>alert(1)</script>.ply"\n')
+    assert main(["batch", str(m), "--out", str(tmp_path / "o")]) == 1
+    html = (tmp_path / "o" / "summary.html").read_text()
+    assert "<script>" not in html and "&lt;script&gt;" in html
