@@ -56,7 +56,7 @@ def run(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise NdiError(f"--out {out} exists and is not a folder", "give a folder for the batch's results")
-    options = {"picture": False}
+    options = {"picture": True}     # the scan map goes into every part's report.html
     if args.mesh_spacing is not None:
         options["mesh_spacing"] = parse_mesh_spacing(args.mesh_spacing)
     t0 = time.perf_counter()

@@ -24,6 +24,7 @@ from ..errors import NdiError
 from ..meshio import write_triangle_mesh
 from ..planio import write_plan
 from ..segment.files import write_segments
+from .report_html import write_report_html
 from .steps import Job, fit, judge, program_name, surface
 
 log = logging.getLogger(__name__)
@@ -178,3 +179,4 @@ def write_report(job: Job) -> None:
     if job.parts:
         doc["parts"] = job.parts
     write_text(out / "report.json", json.dumps(doc, indent=1, default=str) + "\n")
+    write_report_html(job, out)

@@ -67,7 +67,7 @@ def test_bad_parts_fail_alone_and_are_named(night, capsys):
     assert rows["far"]["suggested_placement"]            # the refused part says where to put it
     assert not (night / "cut").exists() and (night / "cut.failed" / "failed_run.json").is_file()
     html = (night / "summary.html").read_text()
-    assert "plate/report.json" in html and "truncated" in html
+    assert "plate/report.html" in html and "truncated" in html
     assert doc["ok"] == 2 and doc["failed"] == 2
 
 

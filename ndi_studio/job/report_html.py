@@ -1,0 +1,138 @@
+"""``report.html``: the inspection report a quality engineer signs — one self-contained
+file beside plan.json.
+
+It holds the scan map picture (embedded as base64 PNG, when the job drew it), the
+coverage figures against the targets, the uncovered patches (area, place, reason), the
+filled data gaps, the segments, the robot checks (reach, wrist singularity, axis
+speeds: post_report.json) or why no program was written, the options, probe and cell
+used, the software version, the scan's sha256 and the date. Every string that comes
+from a file or a user is escaped.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import hashlib
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..atomic import write_text
+from ..config import cell_to_dict
+from .steps import Job
+
+TARGETS = {"coverage": 0.99, "edge_coverage": 0.98}
+STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;margin:6px 0}"
+         "td,th{border:1px solid #bbb;padding:3px 7px;text-align:left}.bad{color:#b00}.good{color:#070}"
+         "img{max-width:100%;border:1px solid #ccc}pre{background:#f6f6f6;padding:6px;overflow:auto}")
+
+
+def _e(x: Any) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _table(rows: list[tuple], head: tuple | None = None) -> str:
+    out = ["<table>"]
+    if head:
+        out.append("<tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>")
+    for r in rows:
+        out.append("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>")
+    return "\n".join(out + ["</table>"])
+
+
+def _digest(path: Path) -> str:
+    try:
+        h = hashlib.sha256()
+        with open(path, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+        return h.hexdigest()
+    except OSError:
+        return "(not readable)"
+
+
+def _figures(f: dict[str, Any]) -> str:
+    rows = []
+    for key, label in (("coverage", "coverage"), ("edge_coverage", "edge coverage"), ("redundant", "redundant"),
+                       ("efficiency", "efficiency")):
+        v = f.get(key)
+        if v is None:
+            rows.append((_e(label), "n/a", ""))
+            continue
+        target = TARGETS.get(key)
+        verdict = "" if target is None else (f'<span class="good">meets {100 * target:g} %</span>' if v >= target
+                                             else f'<span class="bad">below {100 * target:g} %</span>')
+        text = f"{100 * v:.2f} %" if key != "efficiency" else f"{v:.3f}"
+        rows.append((_e(label), text, verdict))
+    for key, label, unit in (("inspection_time_s", "inspection time", "s"), ("scan_length_mm", "scan length", "mm"),
+                             ("transit_length_mm", "transit length", "mm"), ("passes", "passes", "")):
+        if f.get(key) is not None:
+            rows.append((_e(label), _e(f"{f[key]:.1f} {unit}".strip() if unit else f[key]), ""))
+    return _table(rows, ("figure", "value", "target"))
+
+
+def _robot(out: Path, job: Job) -> str:
+    try:
+        doc = json.loads((out / "post_report.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        doc = None
+    if job.post_error or not doc or not doc.get("ok"):
+        why = job.post_error or "no RAPID requested"
+        place = (job.placement or {}).get("instruction")
+        return (f'<p class="bad">No program written: {_e(why)}</p>'
+                + (f"<p>Suggested placement: {_e(place)}</p>" if place else ""))
+    rows = [("program", _e(doc.get("program"))), ("robot targets", _e(doc.get("n_targets"))),
+            ("passes", _e(doc.get("n_passes"))), ("unsafe targets", _e(doc.get("n_offences"))),
+            ("smallest |j5| (wrist singularity)", _e(f"{doc.get('min_abs_j5_deg', 0):.1f} deg")),
+            ("peak axis speed", _e(f"{100 * doc.get('max_axis_speed_ratio', 0):.0f} % of the axis limit")),
+            ("modules", _e(", ".join(doc.get("modules", []))))]
+    return '<p class="good">Every target is reachable, within the joint limits and verified.</p>' + _table(rows)
+
+
+def write_report_html(job: Job, out: str | Path) -> Path:
+    """Write ``out/report.html`` for the job's plan (see the module)."""
+    out = Path(out)
+    part = job.part
+    f = job.figures or {}
+    name = Path(str(job.source)).name
+    pic = ""
+    if (out / "scanmap.png").is_file():
+        b64 = base64.b64encode((out / "scanmap.png").read_bytes()).decode("ascii")
+        pic = (f'<img alt="scan map" src="data:image/png;base64,{b64}">'
+               "<p>Green: inspected once; blue: several passes; red: never. Dark lines: scanning moves in "
+               "pass order; grey: transits; orange: skip-ahead points.</p>")
+    unc = [u for s in job.plan.segments for u in s.diagnostics.get("uncovered", [])]
+    unc_rows = [(_e(f"{u['area_mm2']:.1f}"), _e(", ".join(f"{x:.0f}" for x in u["centroid"])),
+                 _e(f"{u.get('distance_to_edge_mm', 0):.1f}"), _e(u["reason"]), _e(u.get("detail", "")))
+                for u in unc]
+    gaps = part.mesh_report.filled_gaps if part is not None else []
+    gap_rows = [(_e(f"{g['diameter_mm']:.1f}"), _e(f"{g['area']:.0f}"), _e(g["centre"])) for g in gaps]
+    seg_rows = [(_e(s.id), _e(f"{s.area:.0f}"), _e("ok" if s.ok else f"not planned alone: {s.reason}"))
+                for s in job.segments]
+    notes = "".join(f"<li>{_e(n)}</li>" for n in job.warnings)
+    opts = {k: v for k, v in job.options.__dict__.items() if k != "hand_eye"}
+    now = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
+    body = [
+        f"<h1>Inspection plan: {_e(name)}</h1>",
+        _table([("scan", _e(name)), ("scan sha256", _e(_digest(Path(str(job.source))))),
+                ("method", _e(job.options.method)), ("tool", _e(f"ndi-studio {__version__}")),
+                ("written", _e(now))]),
+        "<h2>Coverage (judged on the measured scan)</h2>", _figures(f), pic,
+        "<h2>Uncovered patches</h2>",
+        _table(unc_rows, ("area mm²", "centre mm", "to edge mm", "reason", "detail")) if unc_rows
+        else "<p>None listed.</p>",
+        "<h2>Filled data gaps (not measured)</h2>",
+        _table(gap_rows, ("diameter mm", "area mm²", "centre mm")) if gap_rows else "<p>None.</p>",
+        "<h2>Segments</h2>", _table(seg_rows, ("id", "area mm²", "state")),
+        "<h2>Robot program</h2>", _robot(out, job),
+        "<h2>Notes</h2>", f"<ul>{notes}</ul>" if notes else "<p>None.</p>",
+        "<h2>Parameters</h2>",
+        f"<pre>{_e(json.dumps({'options': opts, 'probe': job.probe.to_dict()}, indent=1, default=str))}</pre>",
+        f"<h3>Cell</h3><pre>{_e(json.dumps(cell_to_dict(job.cell), indent=1, default=str))}</pre>",
+    ]
+    doc = (f'<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>{_e(name)}: NDI Studio report</title>'
+           f"<style>{STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+    return write_text(out / "report.html", doc)
