@@ -22,6 +22,8 @@ from ndi_studio.scan.importer import load_scan
 from ndi_studio.transaction import _Lock, failed_folder, output_folder
 
 PLAN_FLAGS = ("--no-picture", "--mesh-spacing", "2")
+#: files that hold the run's timings or date (report.json, report.html): the rest is byte-identical
+DATED = ("report.json", "report.html")
 
 
 def _cli(*args, **kw):
@@ -66,8 +68,8 @@ def test_a_failed_rerun_keeps_the_previous_result(done, capsys):
     after = _tree(out)
     assert not failed_folder(out).exists() and after.keys() == before.keys()
     # deterministic: the same bytes (report.json holds the run's timings)
-    assert {k: v for k, v in after.items() if k != "report.json"} == {k: v for k, v in before.items()
-                                                                      if k != "report.json"}
+    assert {k: v for k, v in after.items() if k not in DATED} == {k: v for k, v in before.items()
+                                                                      if k not in DATED}
 
 
 def test_a_second_run_on_the_same_folder_is_refused(done, capsys):
