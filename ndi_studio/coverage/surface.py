@@ -167,9 +167,10 @@ def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
 
 
 def flatten_rows(lists) -> tuple[np.ndarray, np.ndarray]:
-    """Object array of index lists (a ball query) → (owner index, member index) arrays."""
+    """Index lists (a ball query's object array) or int arrays → (owner, member) int64 arrays."""
     lens = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
-    total = int(lens.sum())
-    members = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=total)
     owners = np.repeat(np.arange(len(lists), dtype=np.int64), lens)
+    if lens.sum() and isinstance(lists[0], np.ndarray):
+        return owners, np.concatenate(list(lists)).astype(np.int64, copy=False)
+    members = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=int(lens.sum()))
     return owners, members

@@ -25,7 +25,6 @@ decided by the coverage judge (:mod:`ndi_studio.coverage`, :mod:`.pass_atlas`).
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -33,21 +32,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..coverage import ModelConstants, SurfaceModel, column_holds
+from ..coverage.surface import flatten_rows
 from ..edgefit.poses import SurfaceQuery
 from ..types import Pass, ProbeSpec
 
 RED, GREEN, BLUE = (0.86, 0.13, 0.13), (0.16, 0.66, 0.27), (0.16, 0.38, 0.86)
 _EPS = 1e-6
-
-
-def flatten_rows(lists) -> tuple[np.ndarray, np.ndarray]:
-    """Index lists (a ball query's object array) or int arrays → (owner, member) int64 arrays."""
-    lens = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
-    owners = np.repeat(np.arange(len(lists), dtype=np.int64), lens)
-    if lens.sum() and isinstance(lists[0], np.ndarray):
-        return owners, np.concatenate(list(lists)).astype(np.int64, copy=False)
-    members = np.fromiter(itertools.chain.from_iterable(lists), dtype=np.int64, count=int(lens.sum()))
-    return owners, members
 
 
 def _union_ids(arrays, n: int) -> np.ndarray:

@@ -31,6 +31,14 @@ def _cli(*args):
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
+def _inbox_of(inbox: Path, tmp_path: Path, name: str) -> Path:
+    """An inbox holding only the scan ``name`` of the module's inbox."""
+    one = tmp_path / "one"
+    one.mkdir()
+    (one / f"{name}.ply").write_bytes((inbox / f"{name}.ply").read_bytes())
+    return one
+
+
 @pytest.fixture(scope="module")
 def inbox(tmp_path_factory):
     """Two good scans, a cut-off copy, and the plate moved 900 mm out of reach."""
@@ -89,9 +97,7 @@ def test_a_rerun_skips_what_is_done_and_retries_on_request(inbox, night, capsys)
 
 
 def test_a_killed_batch_leaves_no_half_written_part_and_the_next_run_finishes(inbox, tmp_path):
-    one = tmp_path / "one"
-    one.mkdir()
-    (one / "plate.ply").write_bytes((inbox / "plate.ply").read_bytes())
+    one = _inbox_of(inbox, tmp_path, "plate")
     out = tmp_path / "out"
     p = _cli("batch", one, "--out", out, "--jobs", "1")
     t0 = time.monotonic()
@@ -108,9 +114,7 @@ def test_a_killed_batch_leaves_no_half_written_part_and_the_next_run_finishes(in
 
 
 def test_a_timeout_stops_the_part_and_cleans_up(inbox, tmp_path):
-    one = tmp_path / "one"
-    one.mkdir()
-    (one / "plate.ply").write_bytes((inbox / "plate.ply").read_bytes())
+    one = _inbox_of(inbox, tmp_path, "plate")
     out = tmp_path / "out"
     assert main(["batch", str(one), "--out", str(out), "--jobs", "1", "--timeout", "4"]) == 1
     (row,) = json.loads((out / "summary.json").read_text())["parts"]
@@ -119,9 +123,7 @@ def test_a_timeout_stops_the_part_and_cleans_up(inbox, tmp_path):
 
 
 def test_two_batches_on_one_folder_never_mix(inbox, tmp_path):
-    one = tmp_path / "one"
-    one.mkdir()
-    (one / "plate.ply").write_bytes((inbox / "plate.ply").read_bytes())
+    one = _inbox_of(inbox, tmp_path, "plate")
     out = tmp_path / "out"
     p = _cli("batch", one, "--out", out, "--jobs", "1")
     t0 = time.monotonic()
@@ -138,9 +140,7 @@ def test_two_batches_on_one_folder_never_mix(inbox, tmp_path):
 
 def test_the_dask_path_gives_the_same_bytes(inbox, night, tmp_path):
     pytest.importorskip("distributed")
-    one = tmp_path / "one"
-    one.mkdir()
-    (one / "stiffener.ply").write_bytes((inbox / "stiffener.ply").read_bytes())
+    one = _inbox_of(inbox, tmp_path, "stiffener")
     out = tmp_path / "dask"
     assert main(["batch", str(one), "--out", str(out), "--scheduler", "local:1"]) == 0
     assert _bytes(out / "stiffener") == _bytes(night / "stiffener")
