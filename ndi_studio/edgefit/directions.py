@@ -62,6 +62,19 @@ class ScanAxes:
             "in_plane_ambiguous": bool(self.in_plane_ambiguous),
         }
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "ScanAxes | None":
+        """The axes :meth:`to_dict` wrote (a plan's ``diagnostics.axes``); None when the
+        entry is missing or not three finite orthonormal directions."""
+        try:
+            vals = [np.asarray(d[k], dtype=float).reshape(3) for k in ("origin", "v1", "v2", "v3", "eigenvalues")]
+        except (KeyError, TypeError, ValueError):
+            return None
+        m = np.stack(vals[1:4])
+        if not all(np.isfinite(v).all() for v in vals) or not np.allclose(m @ m.T, np.eye(3), atol=1e-6):
+            return None
+        return cls(*vals, bool(d.get("in_plane_ambiguous", False)))
+
 
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)

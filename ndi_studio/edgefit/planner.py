@@ -42,6 +42,7 @@ from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from . import bezier as bz
 from .boundary import BoundaryLoop, clean_topology, outer_loop
 from .corners import Corners, corners_from_overrides, detect_corners, extreme_split, loop_arclength, turning_angles
+from .diagnostics import CornerDiagnostics, EdgeFitDiagnostics
 from .directions import ScanAxes, scan_axes
 from .headlands import HeadlandParams, StripCover, boundary_points, end_edges, headland_pass, off_seams, trim_to_cover
 from .ordering import boustrophedon, ordered_plan, with_headlands
@@ -156,6 +157,16 @@ class EdgeFitParams:
     headland_overhang_mm: float = 0.5
     headland_overlap_mm: float = 1.0
     direction: str = "fewest_passes"
+
+    def pass_params(self, d: float) -> PassParams:
+        """The pass step's parameters (:mod:`.passes`) for the arc-length spacing ``d``, mm."""
+        return PassParams(spacing_mm=d, shift_step_mm=self.shift_step_mm, cross_step_mm=self.cross_step_mm,
+                          surface_spacing=self.surface_spacing, extend_mm=self.extend_mm,
+                          end_margin_mm=self.end_margin_mm, min_pass_mm=self.min_pass_mm,
+                          max_angle_deg=self.edge_max_angle_deg, min_forward=self.pass_min_forward,
+                          min_turn_radius_mm=self.min_turn_radius_mm, bend_ends=self.bend_ends,
+                          spacing_mode=self.spacing_mode, pass_overlap_mm=self.pass_overlap_mm,
+                          edge_overhang_mm=self.edge_overhang_mm)
 
     def headland_params(self) -> HeadlandParams:
         return HeadlandParams(enabled=self.headlands, overhang_mm=self.headland_overhang_mm,
@@ -360,7 +371,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     surface = SurfaceQuery(V, T, axes.v3, params.normal_radius_mm)
     column = column if column is not None else ColumnTest(V, T, probe)
     lap("poses_setup")
-    pp = _pass_params(params, d)
+    pp = params.pass_params(d)
     # leave out the stretch of each edge next to a corner (its direction turns there);
     # not at the v1 extremes of a fallback split, where the outline is smooth
     smooth = set(int(i) for i in corners.smooth)
@@ -386,18 +397,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
         log.warning("segment %d: %s", segment_id, w_)
     diag = _diagnostics(axes, direction, loop, corners, clean, fits, edges, e1_pts, e2_pts, n_pass, prof, d, curves,
                         stats, heads, fallback, warnings, V, T)
-    return SegmentPlan(int(segment_id), passes, diag), pieces, heads
-
-def _pass_params(params: EdgeFitParams, d: float) -> PassParams:
-    """The pass step's parameters from the planner's (spacing ``d``, mm)."""
-    return PassParams(spacing_mm=d, shift_step_mm=params.shift_step_mm, cross_step_mm=params.cross_step_mm,
-                      surface_spacing=params.surface_spacing, extend_mm=params.extend_mm,
-                      end_margin_mm=params.end_margin_mm, min_pass_mm=params.min_pass_mm,
-                      max_angle_deg=params.edge_max_angle_deg, min_forward=params.pass_min_forward,
-                      min_turn_radius_mm=params.min_turn_radius_mm, bend_ends=params.bend_ends,
-                      spacing_mode=params.spacing_mode, pass_overlap_mm=params.pass_overlap_mm,
-                      edge_overhang_mm=params.edge_overhang_mm)
-
+    return SegmentPlan(int(segment_id), passes, diag.to_dict()), pieces, heads
 
 def _fit_edge(points: np.ndarray, params: EdgeFitParams, forward: np.ndarray):
     """The Bézier fit of one primary edge (order chosen by :func:`.bezier.fit_bezier_auto`)."""
@@ -431,49 +431,49 @@ def _headlands(hp: HeadlandParams, loop, edges, seams, pieces, surface, column, 
 
 
 def _diagnostics(axes, direction, loop, corners, clean, fits, edges, e1_pts, e2_pts, n_pass, prof, d, curves,
-                 stats, heads, fallback, warnings, V, T) -> dict:
-    """The segment's ``diagnostics`` in plan.json (keys of shared/coverage-model.md)."""
-    return {
-        "method": "edgefit",
-        "axes": axes.to_dict(),
-        "direction": direction.to_dict(),
-        "boundary": {"n_vertices": int(len(loop.ids)), "length_mm": loop.length_mm, "n_loops": int(loop.n_loops)},
-        "corners": {
-            "source": corners.source,
-            "loop_positions": corners.index.tolist(),
-            "vertex_ids": [int(clean.first[loop.ids[i]]) for i in corners.index],
-            "points": loop.points[corners.index].tolist(),
-            "turn_deg": [float(x) for x in corners.turn_deg],
-            "extreme_positions": corners.smooth.tolist(),
-        },
-        "edges": {
+                 stats, heads, fallback, warnings, V, T) -> EdgeFitDiagnostics:
+    """The segment's planner figures (written as plan.json ``diagnostics``)."""
+    return EdgeFitDiagnostics(
+        method="edgefit",
+        axes=axes.to_dict(),
+        direction=direction.to_dict(),
+        boundary={"n_vertices": int(len(loop.ids)), "length_mm": loop.length_mm, "n_loops": int(loop.n_loops)},
+        corners=CornerDiagnostics(
+            source=corners.source,
+            loop_positions=corners.index.tolist(),
+            vertex_ids=[int(clean.first[loop.ids[i]]) for i in corners.index],
+            points=loop.points[corners.index].tolist(),
+            turn_deg=[float(x) for x in corners.turn_deg],
+            extreme_positions=corners.smooth.tolist(),
+        ),
+        edges={
             "E1": _fit_dict(fits[0], e1_pts, clean.first[loop.ids[edges.e1]]),
             "E2": _fit_dict(fits[1], e2_pts, clean.first[loop.ids[edges.e2]]),
             "loop_edges": [e.to_dict() for e in edges.edges],
         },
-        "n_passes": int(n_pass),
-        "curvilinear_width_mm": prof.max_width,
-        "projected_width_mm": float(prof.projected[int(np.argmax(prof.width))]) if len(prof.width) else 0.0,
-        "max_projected_width_mm": float(prof.projected.max()) if len(prof.projected) else 0.0,
-        "width_station_v1_mm": prof.argmax_station,
-        "spacing_mm": d,
-        "shift_mm": {"min": float(curves.shift_mm.min()), "max": float(curves.shift_mm.max())},
-        "shifted_fit_max_mm": curves.shifted_fit_max_mm.tolist(),
-        "edge_guide_mm": curves.guide_mm.tolist(),
-        "spacing_mode": curves.spacing_mode,
-        "end_turns": stats.end_turns,
-        "pieces": int(stats.pieces),
-        "dropped_passes": [int(i) for i in stats.dropped_passes],
-        "split_passes": [int(i) for i in stats.split_passes],
-        "end_shrinks": int(stats.end_shrinks),
-        "headlands": [{"points": int(len(h)), "length_mm": round(float(np.linalg.norm(np.diff(h.points, axis=0),
-                                                                                    axis=1).sum()), 3)}
-                      for h in heads],
-        "fallback": bool(fallback),
-        "warnings": warnings,
-        "mesh": {"vertices": int(len(V)), "triangles": int(len(T)), "welded": int(clean.welded),
-                 "dropped_triangles": int(clean.dropped_triangles)},
-    }
+        n_passes=int(n_pass),
+        curvilinear_width_mm=prof.max_width,
+        projected_width_mm=float(prof.projected[int(np.argmax(prof.width))]) if len(prof.width) else 0.0,
+        max_projected_width_mm=float(prof.projected.max()) if len(prof.projected) else 0.0,
+        width_station_v1_mm=prof.argmax_station,
+        spacing_mm=d,
+        shift_mm={"min": float(curves.shift_mm.min()), "max": float(curves.shift_mm.max())},
+        shifted_fit_max_mm=curves.shifted_fit_max_mm.tolist(),
+        edge_guide_mm=curves.guide_mm.tolist(),
+        spacing_mode=curves.spacing_mode,
+        end_turns=stats.end_turns,
+        pieces=int(stats.pieces),
+        dropped_passes=[int(i) for i in stats.dropped_passes],
+        split_passes=[int(i) for i in stats.split_passes],
+        end_shrinks=int(stats.end_shrinks),
+        headlands=[{"points": int(len(h)),
+                    "length_mm": round(float(np.linalg.norm(np.diff(h.points, axis=0), axis=1).sum()), 3)}
+                   for h in heads],
+        fallback=bool(fallback),
+        warnings=warnings,
+        mesh={"vertices": int(len(V)), "triangles": int(len(T)), "welded": int(clean.welded),
+              "dropped_triangles": int(clean.dropped_triangles)},
+    )
 
 
 def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None,

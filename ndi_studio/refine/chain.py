@@ -48,7 +48,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..coverage import ModelConstants, SurfaceModel
-from ..edgefit.directions import scan_axes
+from ..edgefit.directions import ScanAxes, scan_axes
 from ..edgefit.poses import SurfaceQuery
 from ..errors import NdiError
 from ..scan.topology import mesh_arrays, union_arrays
@@ -59,6 +59,7 @@ from .patches import FillContext, red_patches
 from .potential_field import FieldParams, apply_potential_field, verify_with_judge
 from .redundancy import (RedundancyParams, decomposition_order, densify_ends, drop_inserted_skips, drop_isolated,
                          mark_redundant, prune_overlap, restore_lost)
+from .reports import FieldStepReport, RedundancyReport, SegmentRefinement
 from .scan_map import ScanMap
 
 
@@ -166,7 +167,7 @@ class _Seg:
     axes: Any
     own: np.ndarray
     passes: list[Pass]
-    report: dict[str, Any]
+    report: SegmentRefinement
     smap: ScanMap | None = None
     atlases: list[PassAtlas] | None = None
     order: list[int] | None = None
@@ -293,8 +294,8 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
     if prm.fill:
         figs["final"] = _all_figures(run.model, run.segs, probe, True)
     for g in run.segs:
-        g.report["coverage"] = _own_coverage(run.model, inspected, g.own)
-        g.report["uncovered_area_mm2"] = round(float(sum(u["area_mm2"] for u in g.uncovered)), 3)
+        g.report.coverage = _own_coverage(run.model, inspected, g.own)
+        g.report.uncovered_area_mm2 = round(float(sum(u["area_mm2"] for u in g.uncovered)), 3)
     return _refined(plan, run, figs, rep)
 
 
@@ -330,11 +331,31 @@ def _setup(plan: Plan, segment_meshes, probe: ProbeSpec, prm: RefineParams, unme
     segs: list[_Seg] = []
     for k, (seg, mesh) in enumerate(zip(plan.segments, meshes)):
         v, t = mesh_arrays(mesh)
-        axes = scan_axes(v, t, up=prm.up)
+        # the planner's scan frame (v2 across the passes, also where it turned the
+        # direction); a plan from elsewhere: the frame its passes run in
+        axes = ScanAxes.from_dict(seg.diagnostics.get("axes") or {}) or \
+            _frame_of_passes(seg.passes, scan_axes(v, t, up=prm.up))
         query = SurfaceQuery(v, t, axes.v3, prm.normal_radius_mm)
-        segs.append(_Seg(k, seg, query, axes, tri_seg == k, [p.copy() for p in seg.passes], {"steps": steps}))
+        segs.append(_Seg(k, seg, query, axes, tri_seg == k, [p.copy() for p in seg.passes],
+                         SegmentRefinement(steps)))
     clock.lap("setup")
     return _Run(model, probe, ModelConstants(), prm, clock, segs)
+
+
+def _frame_of_passes(passes: list[Pass], pca: ScanAxes) -> ScanAxes:
+    """The segment's frame with v1 along its passes (their mean direction, each pass's
+    chord signed to agree with the first) and v3 the PCA normal; the PCA frame where the
+    passes have no direction (fewer than two points each)."""
+    chords = [p.points[-1] - p.points[0] for p in passes if len(p) > 1]
+    chords = [c - (c @ pca.v3) * pca.v3 for c in chords]
+    chords = [c / np.linalg.norm(c) for c in chords if np.linalg.norm(c) > 1e-9]
+    if not chords:
+        return pca
+    v1 = np.sum([c if c @ chords[0] >= 0 else -c for c in chords], axis=0)
+    if np.linalg.norm(v1) < 1e-9:
+        return pca
+    v1 = v1 / np.linalg.norm(v1)
+    return ScanAxes(pca.origin, v1, np.cross(pca.v3, v1), pca.v3, pca.eigenvalues, pca.in_plane_ambiguous)
 
 
 def _field_step(run: _Run, figs: dict[str, Any]) -> None:
@@ -347,7 +368,7 @@ def _field_step(run: _Run, figs: dict[str, Any]) -> None:
         if prm.refine or prm.redundancy:
             g.smap = ScanMap(g.query, probe, model, constants)
             g.smap.set_passes(g.passes)
-            g.report["scan_map_input"] = g.smap.summary()
+            g.report.scan_map_input = g.smap.summary()
         clock.lap("scan_map")
         if prm.refine:
             band = prm.edge_band_mm if prm.edge_band_mm is not None else 0.25 * probe.scan_width
@@ -359,9 +380,8 @@ def _field_step(run: _Run, figs: dict[str, Any]) -> None:
                                                               prm.field_params.min_gain_mm2)
             for k in reverted:
                 g.smap.update_pass(k, g.passes[k])
-            g.report["field"] = dict(frep.to_dict(), held_passes=[i for i, h in enumerate(held) if h],
-                                     reverted_by_judge=reverted)
-            g.report["scan_map_refined"] = g.smap.summary()
+            g.report.field = FieldStepReport(frep, [i for i, h in enumerate(held) if h], list(reverted))
+            g.report.scan_map_refined = g.smap.summary()
         else:
             g.atlases = [PassAtlas(model, p, probe, constants) for p in g.passes]
         clock.lap("judge")
@@ -385,10 +405,9 @@ def _redundancy_step(run: _Run, figs: dict[str, Any]) -> None:
         scans = [drop_isolated(s) for s in restored[offs[i]:offs[i + 1]]]
         n_marked = int(sum(int((b & ~m).sum()) for b, m in zip(before[i], marked[i])))
         g.passes = [Pass(p.points, p.quats, s) for p, s in zip(g.passes, scans)]
-        g.report["redundancy"] = {"order": g.order, "marked_points": n_marked,
-                                  "skip_points": int(sum(int((~s).sum()) for s in scans))}
+        g.report.redundancy = RedundancyReport(g.order, n_marked, int(sum(int((~s).sum()) for s in scans)))
         if g.smap is not None:
-            g.report["scan_map_final"] = g.smap.summary()
+            g.report.scan_map_final = g.smap.summary()
     figs["after_redundancy"] = _all_figures(run.model, segs, run.probe, False)
     figs["after_redundancy"]["restored_moves"] = n_restored
     figs["after_redundancy"]["lost_area_before_restore_mm2"] = round(lost, 3)
@@ -405,7 +424,7 @@ def _fill_step(run: _Run) -> np.ndarray:
             inspected[a.inspected_ids(p.scan)] = True
     for g in run.segs:
         ctx = FillContext(model, g.query, probe, run.constants)
-        g.report["coverage_before_fill"] = _own_coverage(model, inspected, g.own)
+        g.report.coverage_before_fill = _own_coverage(model, inspected, g.own)
         if prm.fill:
             added, masks, inspected, frep = fill_segment(ctx, inspected, prm.fill_params, region=g.own)
             last = g.passes[-1].points[-1] if g.passes and len(g.passes[-1]) else None
@@ -413,8 +432,8 @@ def _fill_step(run: _Run) -> np.ndarray:
             d = float(prm.fill_params.spacing_mm or probe.breadth)
             g.added = join_passes(ordered, g.query, min(d, probe.breadth), prm.fill_params.join_max_mm)
             g.added_masks = masks
-            g.report["fill"] = frep.to_dict()
-            g.report["fill"]["supplementary_passes"] = len(g.added)
+            frep.supplementary_passes = len(g.added)
+            g.report.fill = frep
             g.uncovered = frep.uncovered
         else:
             red = ~inspected & (model.areas > 0) & g.own
@@ -479,8 +498,8 @@ def _prune_step(run: _Run) -> None:
         g.added = [p for p, _, _ in kept]
         g.added_masks = [a.inspected(p.scan) for p, a, _ in kept]
         g.added_inserted = [ins for _, _, ins in kept]
-        g.report.setdefault("redundancy", {})["pruned_after_fill_points"] = int(skipped)
-        g.report["fill"]["supplementary_passes"] = len(g.added)
+        g.report.redundancy.pruned_after_fill_points = int(skipped)
+        g.report.fill.supplementary_passes = len(g.added)
     run.clock.lap("prune")
 
 
@@ -489,11 +508,11 @@ def _refined(plan: Plan, run: _Run, figs: dict[str, Any], rep: RefineReport) -> 
     for g in run.segs:
         diag = dict(g.seg.diagnostics)
         diag["uncovered"] = g.uncovered
-        diag["refinement"] = g.report
+        diag["refinement"] = g.report.to_dict()
         passes = [drop_inserted_skips(p, m) for p, m in zip(g.passes + g.added, g.inserted + g.added_inserted)] \
             if g.inserted else g.passes + g.added
         out.append(SegmentPlan(g.seg.id, passes, diag))
-        rep.segments.append({"id": int(g.seg.id), **g.report, "uncovered": g.uncovered})
+        rep.segments.append({"id": int(g.seg.id), **diag["refinement"], "uncovered": g.uncovered})
     extras = dict(plan.extras)
     extras["refinement"] = {"params": rep.params, "totals": rep.totals(), "figures_on_segments": figs}
     rep.figures = figs

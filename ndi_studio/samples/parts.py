@@ -347,7 +347,7 @@ def _boundary_distance(loops, surface: ParamSurface, points: np.ndarray) -> np.n
         t = _sample_piece(piece, surface, 0.05, n_dense=8193)
         ts.append(t)
         ids.append(np.full(len(t), k))
-    ts_all, ids_all = np.concatenate(ts), np.concatenate(ids)
+    ids_all = np.concatenate(ids)
     dense = np.vstack([surface.point(pieces[k](t)) for k, t in enumerate(ts)])
     _, j = cKDTree(dense).query(points, workers=-1)
     out = np.empty(len(points))

@@ -69,3 +69,19 @@ def test_a_cell_above_a_hole_is_scanned_across_in_two_passes_not_three(crescent)
 def test_unknown_direction_mode_is_a_user_error():
     with pytest.raises(NdiError, match="direction must be one of"):
         EdgeFitParams(direction="diagonal").check(ProbeSpec())
+
+
+def test_the_diagnostics_read_back_typed():
+    """The planner's diagnostics are an EdgeFitDiagnostics: written in plan.json's key
+    order, read back from a plan (the window draws corners and Bézier edges from it)."""
+    from ndi_studio.edgefit.diagnostics import EdgeFitDiagnostics
+
+    seg = plan_segment(panel(rectangle(200, 100)), ProbeSpec())
+    d = EdgeFitDiagnostics.from_dict(seg.diagnostics)
+    assert d is not None and d.to_dict() == seg.diagnostics
+    assert list(d.to_dict())[:6] == ["method", "axes", "direction", "boundary", "corners", "edges"]
+    assert d.corners.array.shape == (4, 3) and d.n_passes == 4
+    ctrl = d.bezier_control_points()
+    assert np.allclose(ctrl["E1"][[0, -1], 1], ctrl["E1"][0, 1], atol=1.0)      # E1 runs along x
+    assert EdgeFitDiagnostics.from_dict({"method": "raster"}) is None
+    assert EdgeFitDiagnostics.from_dict({"method": "edgefit", "axes": {}}) is None

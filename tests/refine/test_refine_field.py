@@ -78,3 +78,24 @@ def test_refine_step_alone_raises_the_judged_coverage(gap_case):
     assert seg["field"]["held_passes"] == [0, 3] and seg["field"]["moved_points"] > 0
     assert all(u["reason"] == "not_filled" for u in seg["uncovered"])
     assert any(u["area_mm2"] > 500 for u in seg["uncovered"])     # the 7 mm strip is still listed
+
+
+def test_a_turned_plan_holds_the_passes_at_its_own_edges():
+    """A 110 × 160 plate planned across its PCA v1 (the planner turned the direction):
+    passes along x, stacked along y. The refinement works in the plan's scan frame
+    (diagnostics.axes), so the held edge passes are the outermost in y — not every pass
+    (in the plate's PCA frame all four sit at the same place across the passes)."""
+    mesh = grid_mesh(0.0, 110.0, -80.0, 80.0, h=1.0)
+    passes = [line_pass(6.0, 104.0, y) for y in (-64.0, -22.0, 22.0, 64.0)]
+    frame = {"origin": [55.0, 0.0, 0.0], "v1": [1.0, 0.0, 0.0], "v2": [0.0, 1.0, 0.0], "v3": [0.0, 0.0, 1.0],
+             "eigenvalues": [1.0, 1.0, 0.0], "in_plane_ambiguous": False}
+    plan = Plan(PROBE, [SegmentPlan(0, [p.copy() for p in passes], {"axes": frame})])
+    _, rep = refine_plan(plan, [mesh], PROBE, RefineParams(refine=True, redundancy=False, fill=False))
+    assert rep.segments[0]["field"]["held_passes"] == [0, 3]
+    assert [k for k in rep.segments[0]] == ["id", "steps", "scan_map_input", "field", "scan_map_refined",
+                                            "coverage_before_fill", "coverage", "uncovered_area_mm2", "uncovered"]
+    # a plan from another tool (no frame): the frame its passes run in, not the plate's
+    # PCA axes (in which all four passes sit at one place across)
+    plan = Plan(PROBE, [SegmentPlan(0, [p.copy() for p in passes])])
+    _, rep = refine_plan(plan, [mesh], PROBE, RefineParams(refine=True, redundancy=False, fill=False))
+    assert rep.segments[0]["field"]["held_passes"] == [0, 3]
