@@ -29,7 +29,7 @@ import numpy as np
 import open3d as o3d
 
 from ..types import ProbeSpec
-from .surface import SurfaceModel, flatten_rows
+from .surface import SurfaceModel
 
 # numerical slack on the model's inclusive bounds (mm, and on cosines); far below any
 # physical meaning, it only keeps points exactly on a bound from flipping on rounding
@@ -138,14 +138,30 @@ def column_holds(surface: SurfaceModel, points: np.ndarray, rotations: np.ndarra
     return HoldResult(frac_ok & angle_ok, fraction, angle, tri, P * G)
 
 
+def _chunks(points: np.ndarray, most: int, travel: float) -> list[slice]:
+    """Consecutive runs of at most ``most`` poses that travel at most ``travel`` mm along
+    the path through them: a chunk's poses see mostly the same triangles, and what one
+    chunk inspects is not looked at again by the next (a dense pass, 0.1 mm between
+    positions, would otherwise test every triangle under a hundred poses at once)."""
+    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(step)]
+    key = np.floor(s / max(travel, 1e-9)).astype(np.int64)
+    cut = np.flatnonzero(np.diff(key)) + 1
+    out = []
+    for a, b in zip(np.r_[0, cut], np.r_[cut, len(points)]):
+        out += [slice(int(k), int(min(k + most, b))) for k in range(int(a), int(b), most)]
+    return out
+
+
 def inspected_by(surface: SurfaceModel, points: np.ndarray, rotations: np.ndarray,
                  probe: ProbeSpec, constants: ModelConstants | None = None,
-                 chunk: int = 128) -> np.ndarray:
+                 chunk: int = 64) -> np.ndarray:
     """(T,) bool: triangles inspected from at least one of the given poses (step 2).
 
     The caller passes only poses where the column holds. Candidates come from a
-    cKDTree ball query (radius = half-diagonal of the footprint box); the box and
-    angle tests are exact, in the pose frame.
+    cKDTree ball query (a chunk of nearby poses at once, holding each pose's ball of
+    the footprint box's half-diagonal); the box and angle tests are exact, in the pose
+    frame, per pose and candidate.
     """
     c = constants or ModelConstants()
     points = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -157,17 +173,24 @@ def inspected_by(surface: SurfaceModel, points: np.ndarray, rotations: np.ndarra
     hx, hy, hz = probe.breadth / 2 + EPS_MM, probe.scan_width / 2 + EPS_MM, c.box_half_height_mm + EPS_MM
     radius = math.sqrt(hx * hx + hy * hy + hz * hz) + EPS_MM
     cos_min = math.cos(math.radians(c.inspect_angle_deg)) - EPS_COS
-    for s in range(0, len(points), chunk):
-        P = points[s:s + chunk]
-        R = rotations[s:s + chunk]
-        owner, tri = flatten_rows(surface.tree.query_ball_point(P, radius, workers=-1, return_sorted=False))
-        fresh = ~mask[tri]  # already inspected triangles need no second look
-        owner, tri = owner[fresh], tri[fresh]
+    half = (hx, hy, hz)
+    for sl in _chunks(points, chunk, hx):
+        P, R = points[sl], rotations[sl]
+        # one ball around the chunk holds every pose's ball; of it only the triangles
+        # not yet inspected are tested, against each pose of the chunk
+        centre = P.mean(axis=0)
+        reach = radius + float(np.linalg.norm(P - centre, axis=1).max()) + EPS_MM
+        tri = np.asarray(surface.tree.query_ball_point(centre, reach, return_sorted=True), dtype=np.int64)
+        tri = tri[~mask[tri]]
         if len(tri) == 0:
             continue
-        Ro = R[owner]
-        loc = np.einsum("nji,nj->ni", Ro, surface.centroids[tri] - P[owner])  # Rᵀ (c − p)
-        ok = (np.abs(loc[:, 0]) <= hx) & (np.abs(loc[:, 1]) <= hy) & (np.abs(loc[:, 2]) <= hz)
-        ok &= _cos_between(surface.normals[tri], Ro[:, :, 2], c.two_sided) >= cos_min
-        mask[tri[ok]] = True
+        rel = [surface.centroids[tri, j][None, :] - P[:, j, None] for j in range(3)]   # (n_p, n_f) each
+        ok = np.ones((len(P), len(tri)), dtype=bool)
+        for i in range(3):  # Rᵀ (c − p), axis i of the pose frame
+            loc = rel[0] * R[:, 0, i, None] + rel[1] * R[:, 1, i, None] + rel[2] * R[:, 2, i, None]
+            ok &= np.abs(loc) <= half[i]
+        n = surface.normals[tri]
+        cos = n[None, :, 0] * R[:, 0, 2, None] + n[None, :, 1] * R[:, 1, 2, None] + n[None, :, 2] * R[:, 2, 2, None]
+        ok &= (np.abs(cos) if c.two_sided else cos) >= cos_min
+        mask[tri[ok.any(axis=0)]] = True
     return mask

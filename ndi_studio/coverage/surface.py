@@ -134,11 +134,18 @@ class SurfaceModel:
         pb = a[owner] + t1 * (b - a)[owner]
         mid = 0.5 * (pa + pb)
         half = 0.5 * np.linalg.norm(pb - pa, axis=1)
-        search = radius + float(half.max()) + 1e-9
-        cand = self.tree.query_ball_point(mid, search, workers=-1, return_sorted=True)
-        piece, tri = flatten_rows(cand)
-        if len(tri) == 0:
+        hmax = float(half.max()) + 1e-9
+        # the nearest piece midpoint m of a centroid bounds its distance (≤ m), and the
+        # piece at the true distance d has its midpoint within d + half ≤ m + hmax: so
+        # only the centroids with m ≤ radius + hmax are candidates, each checked against
+        # the few pieces within m + hmax (a thin band of pairs, not a ball per piece)
+        mids = cKDTree(mid)
+        m, _ = mids.query(self.centroids, k=1, distance_upper_bound=radius + hmax, workers=-1)
+        near = np.flatnonzero(np.isfinite(m))
+        if len(near) == 0:
             return dist
+        own, piece = flatten_rows(mids.query_ball_point(self.centroids[near], m[near] + hmax, workers=-1))
+        tri = near[own]
         d = point_segment_distance(self.centroids[tri], pa[piece], pb[piece])
         np.minimum.at(dist, tri, d)
         dist[dist > radius] = np.inf

@@ -129,6 +129,7 @@ def _post(job: Job, out: Path) -> None:
         job.files["trajectory"] = str(pr.trajectory)
         job.files["post_report"] = str(pr.report)
         job.post = pr
+        job.seconds.update({f"post_{k}": v for k, v in pr.timings.items()})
     except NdiError as e:
         job.post_error = str(e)
     job.seconds["post_s"] = time.perf_counter() - t

@@ -137,16 +137,45 @@ def _roi_error(points: np.ndarray, roi) -> NdiError:
                     "check the ROI (mm, robot base frame), the units (--units) and the hand-eye calibration")
 
 
+#: points per k-nearest-neighbour query batch: bounds the memory of a dense scan's
+#: neighbourhoods (a 3,000,000-point scan in 12 batches, not one of 0.8 GB)
+NEIGHBOUR_BATCH = 250_000
+
+
+def _neighbours(tree: cKDTree, pts: np.ndarray, rows: np.ndarray, k: int) -> np.ndarray:
+    """(len(rows), k) indices into ``pts`` of the k nearest points of ``pts[rows]`` (itself first)."""
+    k = int(min(k, len(pts)))
+    return tree.query(pts[rows], k=k, workers=-1)[1].reshape(len(rows), k)
+
+
+def _mean_neighbour_distance(tree: cKDTree, pts: np.ndarray, k: int) -> np.ndarray:
+    """(N,) mean distance, mm, of every point to its ``k`` nearest other points (in batches)."""
+    kk = int(min(k + 1, len(pts)))
+    out = np.empty(len(pts))
+    for a in range(0, len(pts), NEIGHBOUR_BATCH):
+        d = tree.query(pts[a:a + NEIGHBOUR_BATCH], k=kk, workers=-1)[0].reshape(-1, kk)
+        out[a:a + NEIGHBOUR_BATCH] = d[:, 1:].mean(axis=1)
+    return out
+
+
+def _normals(tree: cKDTree, pts: np.ndarray, rows: np.ndarray, k: int) -> np.ndarray:
+    """(len(rows), 3) unit normals of the planes of the k nearest points of ``pts[rows]``."""
+    out = np.empty((len(rows), 3))
+    for a in range(0, len(rows), NEIGHBOUR_BATCH):
+        r = rows[a:a + NEIGHBOUR_BATCH]
+        out[a:a + len(r)] = planes_from_neighbors(pts, _neighbours(tree, pts, r, k))[1]
+    return out
+
+
 def _check_sheet(pts: np.ndarray, idx: np.ndarray, params: CleanParams) -> None:
     """Refuse a cloud whose points do not lie on sheets (a noise-only or volumetric
-    scan): the median surface variation λ3 / (λ1 + λ2 + λ3) of the neighbourhoods (k =
-    slope_neighbors, a deterministic sample of at most 4000 points) is near 0 on a
+    scan): the median surface variation λ3 / (λ1 + λ2 + λ3) of the neighbourhoods ``idx``
+    (k = slope_neighbors + 1, of a deterministic sample of about 4000 points) is near 0 on a
     scanned surface, even a noisy or curved one (measured: at most 0.035, for 0.1 mm
     noise at 0.3 mm spacing), and about 0.16 in a uniform cloud (k = 12)."""
     if params.max_surface_variation is None or len(pts) < 50:
         return
-    step = max(1, len(pts) // 4000)
-    nb = pts[np.clip(idx[::step], 0, len(pts) - 1)]
+    nb = pts[np.clip(idx, 0, len(pts) - 1)]
     c = nb - nb.mean(axis=1, keepdims=True)
     ev = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", c, c))
     var = ev[:, 0] / np.maximum(ev.sum(axis=1), 1e-300)
@@ -169,19 +198,22 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
         if len(pts) < MIN_POINTS:
             raise NdiError(f"only {len(pts)} points are inside the ROI {list(roi)}; at least {MIN_POINTS} needed",
                            "enlarge the ROI or check units and calibration")
-    # statistical outliers (the same neighbours give the normals for the slope test)
-    k = int(min(max(params.outlier_neighbors, params.slope_neighbors) + 1, len(pts)))
-    d, idx = cKDTree(pts).query(pts, k=k, workers=-1)
-    md = d[:, 1:params.outlier_neighbors + 1].mean(axis=1)
+    # statistical outliers; the same neighbourhoods (in the whole scan) give the
+    # sheet check and, where the scan is not thinned, the normals for the slope test
+    tree = cKDTree(pts)
+    md = _mean_neighbour_distance(tree, pts, params.outlier_neighbors)
     thr = max(md.mean() + params.outlier_std_ratio * md.std(), params.outlier_spacing_factor * np.median(md))
     keep = md <= thr
     rep.removed_outliers = int((~keep).sum())
     slope = params.max_slope_deg is not None and params.max_slope_deg < 90
-    nrm = planes_from_neighbors(pts, idx[keep, :params.slope_neighbors])[1] if slope else None
-    _check_sheet(pts, idx[keep, :params.slope_neighbors + 1], params)
-    pts = pts[keep]
-    rep.spacing = measure_spacing(pts)
-    if params.target_spacing and rep.spacing < params.target_spacing:
+    kept = np.flatnonzero(keep)
+    _check_sheet(pts, _neighbours(tree, pts, kept[::max(1, len(pts) // 4000)], params.slope_neighbors + 1), params)
+    rep.spacing = measure_spacing(pts[kept])
+    thin = bool(params.target_spacing and rep.spacing < params.target_spacing)
+    nrm = _normals(tree, pts, kept, params.slope_neighbors) if slope and not thin else None
+    pts = pts[kept]
+    del tree
+    if thin:
         n0 = len(pts)
         pts = _voxel_average(pts, params.target_spacing)
         rep.voxel_size = float(params.target_spacing)
