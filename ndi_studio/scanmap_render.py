@@ -34,6 +34,7 @@ import subprocess
 import sys
 import tempfile
 from dataclasses import dataclass
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -144,8 +145,43 @@ def render_scan_map(surface, result: CoverageResult, plan: Plan, path: str | os.
     ``surface``: the mesh or SurfaceModel that was judged. Returns the renderer used,
     "open3d" or "matplotlib". Raises NdiError if the picture cannot be written.
     """
+    return render_pictures([scan_map_picture(surface, result, plan, path, width_px=width_px, title=title)],
+                           renderer)
+
+
+@dataclass
+class Picture:
+    """One PNG to draw: its 3-D scene and how to finish it (``compose(image)`` writes
+    the file from the offscreen image, or from projected triangles when it is None)."""
+
+    scene: "Scene"
+    compose: Any
+
+
+def render_pictures(pictures: list[Picture], renderer: str = "auto") -> str:
+    """Render every picture's scene with Open3D's offscreen renderer (one child process
+    for all) and compose each; matplotlib's projection where Open3D is unavailable
+    (``auto``). Returns the renderer used."""
     if renderer not in RENDERERS:
         raise NdiError(f"unknown renderer {renderer!r}", f"use one of {', '.join(RENDERERS)}")
+    images, used = None, "matplotlib"
+    if renderer in ("auto", "open3d") and pictures:
+        images, why = render_open3d([p.scene for p in pictures])
+        if images is not None:
+            used = "open3d"
+        elif renderer == "open3d":
+            raise NdiError(f"the Open3D offscreen renderer failed: {why}",
+                           "use --renderer matplotlib, or install Mesa's EGL/GL drivers (libegl-mesa0, libgl1-mesa-dri)")
+        else:
+            log.warning("Open3D offscreen renderer unavailable (%s); drawing with matplotlib", why)
+    for k, p in enumerate(pictures):
+        p.compose(images[k] if images is not None else None)
+    return used
+
+
+def scan_map_picture(surface, result: CoverageResult, plan: Plan, path: str | os.PathLike, *,
+                     width_px: int = 1280, title: str | None = None) -> Picture:
+    """The scan map of ``result`` on ``surface`` as a :class:`Picture` for ``path``."""
     sm = as_surface(surface)
     if len(result.tri_pass_count) != sm.n_triangles:
         raise ValueError("result does not belong to this surface (triangle counts differ)")
@@ -155,38 +191,56 @@ def render_scan_map(surface, result: CoverageResult, plan: Plan, path: str | os.
     segs, seg_scan, skips = _pass_geometry(plan, lift)
     px_w = int(width_px)
     px_h = int(round(px_w * view.half_h / view.half_w))
-    image = None
-    used = "matplotlib"
-    if renderer in ("auto", "open3d"):
-        image, why = _render_open3d(sm, colors, segs, seg_scan, skips, view, px_w, px_h)
-        if image is not None:
-            used = "open3d"
-        elif renderer == "open3d":
-            raise NdiError(f"the Open3D offscreen renderer failed: {why}",
-                           "use --renderer matplotlib, or install Mesa's EGL/GL drivers (libegl-mesa0, libgl1-mesa-dri)")
-        else:
-            log.warning("Open3D offscreen renderer unavailable (%s); drawing the scan map with matplotlib", why)
-    _compose(path, sm, colors, segs, seg_scan, skips, view, px_w, px_h, result, image, title)
-    log.info("scan map written to %s (renderer: %s)", path, used)
-    return used
+    scene = Scene(sm.vertices, sm.triangles, colors, segs, _line_colors(seg_scan), skips, view, px_w, px_h)
+
+    def compose(image):
+        _compose(path, sm, colors, segs, seg_scan, skips, view, px_w, px_h, result, image, title)
+        log.info("scan map written to %s", path)
+
+    return Picture(scene, compose)
 
 
-def _render_open3d(sm, colors, segs, seg_scan, skips, view, px_w, px_h):
-    """Render in a child process; return ((H, W, 3) uint8 image, "") or (None, reason).
+def _line_colors(seg_scan: np.ndarray) -> np.ndarray:
+    return np.where(np.asarray(seg_scan, dtype=bool)[:, None], SCAN_LINE, TRANSIT_LINE).reshape(-1, 3)
+
+
+@dataclass
+class Scene:
+    """What one offscreen picture shows (mm, base frame): triangles with flat colours
+    (T, 3) in 0–1, thick lines ``segs`` (S, 2, 3) with colours (S, 3), marks at
+    ``skips`` (K, 3), seen by ``view`` at ``px_w`` × ``px_h`` pixels."""
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    colors: np.ndarray
+    segs: np.ndarray
+    seg_colors: np.ndarray
+    skips: np.ndarray
+    view: View
+    px_w: int
+    px_h: int
+
+
+def render_open3d(scenes: list[Scene]) -> tuple[list[np.ndarray] | None, str]:
+    """Render every scene with Open3D's offscreen renderer in one child process;
+    ((H, W, 3) uint8 images, "") or (None, reason).
 
     The child arms a watchdog; if it fires (a render that never completes) the render
     is retried once before giving up.
     """
-    watchdog_s = _WATCHDOG_BASE_S + _WATCHDOG_PER_100K_S * len(sm.triangles) / 1e5
+    n_tri = sum(len(sc.triangles) for sc in scenes)
+    watchdog_s = _WATCHDOG_BASE_S + _WATCHDOG_PER_100K_S * n_tri / 1e5
     why = ""
     with tempfile.TemporaryDirectory(prefix="ndi-scanmap-") as tmp:
-        scene_npz = Path(tmp) / "scene.npz"
-        out_png = Path(tmp) / "render.png"
-        np.savez(scene_npz, vertices=sm.vertices, triangles=sm.triangles, colors=colors,
-                 segs=segs, seg_scan=seg_scan, skips=skips, center=view.center, right=view.right,
-                 up=view.up, toward=view.toward, half=np.array([view.half_w, view.half_h]),
-                 size=np.array([px_w, px_h]))
-        cmd = [sys.executable, "-m", "ndi_studio.scanmap_render", str(scene_npz), str(out_png), f"{watchdog_s:.1f}"]
+        pairs = []
+        for k, sc in enumerate(scenes):
+            scene_npz, out_png = Path(tmp) / f"scene{k}.npz", Path(tmp) / f"render{k}.png"
+            v = sc.view
+            np.savez(scene_npz, vertices=sc.vertices, triangles=sc.triangles, colors=sc.colors, segs=sc.segs,
+                     seg_colors=sc.seg_colors, skips=sc.skips, center=v.center, right=v.right, up=v.up,
+                     toward=v.toward, half=np.array([v.half_w, v.half_h]), size=np.array([sc.px_w, sc.px_h]))
+            pairs += [str(scene_npz), str(out_png)]
+        cmd = [sys.executable, "-m", "ndi_studio.scanmap_render", f"{watchdog_s:.1f}", *pairs]
         for attempt in (1, 2):
             try:
                 proc = subprocess.run(cmd, capture_output=True, text=True, stdin=subprocess.DEVNULL,
@@ -197,13 +251,17 @@ def _render_open3d(sm, colors, segs, seg_scan, skips, view, px_w, px_h):
             for line in proc.stderr.splitlines():
                 if line.startswith("scanmap:"):
                     log.debug("open3d child (attempt %d): %s", attempt, line)
-            if proc.returncode == 0 and out_png.exists():
+            pngs = [Path(x) for x in pairs[1::2]]
+            if proc.returncode == 0 and all(p.exists() for p in pngs):
                 import matplotlib.image as mpimg
 
-                img = mpimg.imread(out_png)
-                if img.dtype != np.uint8:
-                    img = np.clip(np.round(img * 255), 0, 255).astype(np.uint8)
-                return img[:, :, :3], ""
+                out = []
+                for p in pngs:
+                    img = mpimg.imread(p)
+                    if img.dtype != np.uint8:
+                        img = np.clip(np.round(img * 255), 0, 255).astype(np.uint8)
+                    out.append(img[:, :, :3])
+                return out, ""
             hung = "Timeout (" in proc.stderr
             tail = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or ["no output"])[-1]
             why = (f"the render did not finish within {watchdog_s:.0f} s" if hung
@@ -215,14 +273,26 @@ def _render_open3d(sm, colors, segs, seg_scan, skips, view, px_w, px_h):
     return None, why
 
 
-def _child_render(scene_npz: str, out_png: str, watchdog_s: float = 30.0) -> int:
-    """Child-process entry: render the prepared scene with Open3D to out_png.
+def _child_render(watchdog_s: float, *pairs: str) -> int:
+    """Child-process entry: render each prepared scene (``scene.npz out.png`` pairs) with
+    Open3D, one after the other in one process.
 
     Uses Open3D's Visualizer offscreen (no display → EGL offscreen context on Mesa),
     orthographic (field of view at its minimum), unlit flat vertex colours. A
     faulthandler watchdog (GIL-free) ends the process if a frame never completes.
     """
     import faulthandler
+
+    faulthandler.dump_traceback_later(watchdog_s, exit=True)
+    for scene_npz, out_png in zip(pairs[0::2], pairs[1::2]):
+        code = _child_render_one(scene_npz, out_png)
+        if code:
+            return code
+    faulthandler.cancel_dump_traceback_later()
+    return 0
+
+
+def _child_render_one(scene_npz: str, out_png: str) -> int:
     import time
 
     import open3d as o3d
@@ -232,7 +302,6 @@ def _child_render(scene_npz: str, out_png: str, watchdog_s: float = 30.0) -> int
     px_w, px_h = (int(v) for v in d["size"])
     half_w, half_h = (float(v) for v in d["half"])
     center, toward, up = d["center"], d["toward"], d["up"]
-    faulthandler.dump_traceback_later(watchdog_s, exit=True)
     t0 = time.monotonic()
     # unshared vertices so each triangle keeps its own flat colour
     tv = V[T].reshape(-1, 3)
@@ -240,11 +309,10 @@ def _child_render(scene_npz: str, out_png: str, watchdog_s: float = 30.0) -> int
                                      o3d.utility.Vector3iVector(np.arange(len(tv)).reshape(-1, 3).astype(np.int32)))
     mesh.vertex_colors = o3d.utility.Vector3dVector(np.repeat(C, 3, axis=0))
     geoms = [mesh]
-    segs, seg_scan = d["segs"], d["seg_scan"]
+    segs = d["segs"]
     if len(segs):  # thick lines as flat ribbons facing the camera
         ribbon = _ribbons(segs, toward, 0.0025 * max(half_w, half_h))
-        ribbon.vertex_colors = o3d.utility.Vector3dVector(
-            np.repeat(np.where(seg_scan[:, None], SCAN_LINE, TRANSIT_LINE), 4, axis=0))
+        ribbon.vertex_colors = o3d.utility.Vector3dVector(np.repeat(d["seg_colors"], 4, axis=0))
         geoms.append(ribbon)
     skips = d["skips"]
     if len(skips):
@@ -278,7 +346,6 @@ def _child_render(scene_npz: str, out_png: str, watchdog_s: float = 30.0) -> int
     vis.update_renderer()
     img = np.asarray(vis.capture_screen_float_buffer(do_render=True))
     vis.destroy_window()
-    faulthandler.cancel_dump_traceback_later()
     print(f"scanmap: rendered {len(T)} triangles in {time.monotonic() - t0:.2f} s, "
           f"fov {ctr.get_field_of_view():.0f}", file=sys.stderr, flush=True)
     if img.shape[:2] != (px_h, px_w):
@@ -365,5 +432,5 @@ def _compose(path, sm, colors, segs, seg_scan, skips, view, px_w, px_h, result, 
         raise NdiError(f"cannot write the scan map {path}: {e.strerror or e}", "check that the folder is writable") from None
 
 
-if __name__ == "__main__":  # child process of _render_open3d
-    sys.exit(_child_render(sys.argv[1], sys.argv[2], float(sys.argv[3])))
+if __name__ == "__main__":  # child process of render_open3d
+    sys.exit(_child_render(float(sys.argv[1]), *sys.argv[2:]))

@@ -9,6 +9,7 @@ the file's stem. A manifest (``batch.toml``)::
     roi = [200, -150, -10, 500, 150, 200]   # optional, mm, base frame
     units = "mm"                 # optional: "mm" | "m"
     method = "edgefit"           # optional
+    truth = "cad/plate_07.ply"   # optional: true surface mesh, relative to the manifest
     [part.cell]                  # optional overrides of the cell file
     probe = { scan_width = 28.0 }
 
@@ -27,7 +28,7 @@ from ..errors import NdiError
 from ..scan.importer import SUPPORTED
 
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$")
-PART_KEYS = {"name", "scan", "roi", "units", "method", "cell"}
+PART_KEYS = {"name", "scan", "roi", "units", "method", "truth", "cell"}
 
 
 @dataclass(frozen=True)
@@ -111,6 +112,14 @@ def _part(path: Path, k: int, r: dict[str, Any]) -> PartSpec:
         if not isinstance(r["method"], str):
             raise NdiError(f"{where} ({name}): method must be a name (edgefit, raster, propagate)")
         opts["method"] = r["method"]
+    if "truth" in r:
+        from ..meshio import MESH_EXTENSIONS
+
+        truth = (path.parent / str(r["truth"])).resolve() if isinstance(r["truth"], str) and r["truth"] else None
+        if truth is None or not truth.is_file() or truth.suffix.lower() not in MESH_EXTENSIONS:
+            raise NdiError(f"{where} ({name}): truth {r['truth']!r} is not a mesh file "
+                           f"({', '.join(MESH_EXTENSIONS)}) relative to the manifest")
+        opts["truth"] = str(truth)
     cell = r.get("cell", {})
     if not isinstance(cell, dict):
         raise NdiError(f"{where} ({name}): [part.cell] must be a table of cell-file sections")

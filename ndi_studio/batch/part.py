@@ -47,9 +47,11 @@ def file_digest(path: Path) -> str:
 
 
 def part_key(scan_digest: str, options: dict[str, Any], cell: CellConfig) -> str:
-    """What the part's result depends on: the scan's bytes, the options, the cell and
-    the software version, as one sha256."""
+    """What the part's result depends on: the scan's bytes, the options, the cell, the
+    software version (and the true surface's bytes, if one is given), as one sha256."""
     doc = {"scan": scan_digest, "options": options, "cell": cell_to_dict(cell), "version": __version__}
+    if options.get("truth"):
+        doc["truth"] = file_digest(Path(options["truth"]))
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
 
 

@@ -38,7 +38,11 @@ def add_arguments(p) -> None:
     p.add_argument("--no-notch-cuts", action="store_true",
                    help="do not split the part at the inner corners of its outline (the Morse sweep alone)")
     p.add_argument("--no-rapid", action="store_true", help="do not post-process to RAPID")
-    p.add_argument("--no-picture", action="store_true", help="do not draw scanmap.png")
+    p.add_argument("--no-picture", action="store_true",
+                   help="do not draw the pictures (scanmap.png, segments.png, passes.png)")
+    p.add_argument("--truth", metavar="TRUTH.ply",
+                   help="true surface mesh (mm, base frame: a CAD export, or `sample --truth`): the plan is also "
+                        "judged on it (report.json figures_on_true_surface, scanmap_truth.png, report.html)")
     p.add_argument("--accept-remnant", action="store_true",
                    help="write RAPID even if cleaning kept only a remnant of the part or found a second part")
     p.add_argument("--keep-all", action="store_true",
@@ -60,6 +64,20 @@ def parse_mesh_spacing(value: float) -> float | None:
     return float(value)
 
 
+def _truth(path: str | None) -> str | None:
+    """The --truth mesh's absolute path, refused before planning when it is not a mesh file."""
+    if path is None:
+        return None
+    from ..meshio import MESH_EXTENSIONS
+
+    p = Path(path)
+    if not p.is_file():
+        raise NdiError(f"--truth {path}: no such file", "give the true surface mesh (PLY, STL or OBJ)")
+    if p.suffix.lower() not in MESH_EXTENSIONS:
+        raise NdiError(f"--truth {path}: unsupported mesh format {p.suffix!r}", f"use one of {', '.join(MESH_EXTENSIONS)}")
+    return str(p.resolve())
+
+
 def run(args) -> int:
     options = PlanOptions(
         method=args.method, units=args.units, roi=parse_roi(args.roi), hand_eye=args.hand_eye,
@@ -68,7 +86,7 @@ def run(args) -> int:
         rapid=not args.no_rapid, picture=not args.no_picture, name=args.name,
         mesh_spacing=parse_mesh_spacing(args.mesh_spacing), headlands=not args.no_headlands,
         notch_cuts=not args.no_notch_cuts, accept_remnant=args.accept_remnant,
-        keep_all=args.keep_all,
+        keep_all=args.keep_all, truth=_truth(args.truth),
     )
     cell = load_cell(args.cell)
     with output_folder(args.out, "plan") as stage:

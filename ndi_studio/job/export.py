@@ -87,13 +87,11 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
     if job.refine_report is not None:
         plan.extras["refinement"] = job.refine_report
     job.files["plan"] = str(write_plan(plan, out / "plan.json"))
+    if o.truth:
+        judge_truth(job)
     if picture:
-        from ..scanmap_render import render_scan_map
-
         t = time.perf_counter()
-        render_scan_map(surface(job), job.coverage, plan, out / "scanmap.png",
-                        title=f"{Path(str(job.source)).name}: {o.method}")
-        job.files["scanmap"] = str(out / "scanmap.png")
+        draw_pictures(job, out)
         job.seconds["picture_s"] = time.perf_counter() - t
     clean = job.part.clean
     if rapid and clean.remnant and not o.accept_remnant:
@@ -115,6 +113,46 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
                     f"(setups), " + "; ".join(f"setup {k + 1}: {s['instruction']}" for k, s in enumerate(job.setups)))
         raise NdiError(f"the plan was written ({out / 'plan.json'}) but no RAPID: {job.post_error}", hint or None)
     return job
+
+
+def judge_truth(job: Job) -> Job:
+    """Judge the plan on the true surface ``options.truth`` as well (the figures the
+    scanned mesh can only estimate: its edges lie a fraction of a point spacing inside)."""
+    from ..coverage import SurfaceModel, judge as judge_plan
+    from ..meshio import read_triangle_mesh
+
+    t = time.perf_counter()
+    if job.truth_model is None:
+        job.truth_model = SurfaceModel.from_mesh(read_triangle_mesh(job.options.truth))
+    job.truth_coverage = judge_plan(job.truth_model, job.plan, job.cell.speeds)
+    job.seconds["judge_truth_s"] = time.perf_counter() - t
+    return job
+
+
+def draw_pictures(job: Job, out: Path) -> None:
+    """The scan map (``scanmap.png``), the segments (``segments.png``), the passes in run
+    order (``passes.png``) and, with a true surface, its scan map (``scanmap_truth.png``):
+    one offscreen render for all."""
+    from ..report_pictures import pass_order_picture, segment_picture
+    from ..scanmap_render import render_pictures, scan_map_picture
+
+    name, plan, sm = Path(str(job.source)).name, job.plan, surface(job)
+    pics = {"scanmap": scan_map_picture(sm, job.coverage, plan, out / "scanmap.png",
+                                        title=f"{name}: {job.options.method}, judged on the scanned mesh")}
+    if job.segments:
+        pics["segments_png"] = segment_picture([s.mesh for s in job.segments], [s.id for s in job.segments],
+                                               [s.ok for s in job.segments], plan, sm, out / "segments.png",
+                                               title=f"{name}: {len(job.segments)} segment{'s' if len(job.segments) != 1 else ''}")
+    pics["passes_png"] = pass_order_picture(plan, sm, out / "passes.png",
+                                            title=f"{name}: {len(plan.passes())} passes, numbered in run order")
+    if job.truth_coverage is not None:
+        pics["scanmap_truth"] = scan_map_picture(job.truth_model, job.truth_coverage, plan, out / "scanmap_truth.png",
+                                                 title=f"{name}: judged on the true surface")
+    render_pictures(list(pics.values()))
+    files = {"scanmap": "scanmap.png", "segments_png": "segments.png", "passes_png": "passes.png",
+             "scanmap_truth": "scanmap_truth.png"}
+    for key in pics:
+        job.files[key] = str(out / files[key])
 
 
 def _post(job: Job, out: Path) -> None:
@@ -159,6 +197,7 @@ def write_report(job: Job) -> None:
     doc = {
         "schema": "ndi-studio/plan-report@1",
         "figures_on_scanned_mesh": job.figures,
+        "figures_on_true_surface": job.truth_coverage.to_dict() if job.truth_coverage is not None else None,
         "warnings": job.warnings,
         "segments": [s.to_dict() for s in res.segments],
         "filled_gaps": res.mesh_report.filled_gaps,

@@ -34,7 +34,10 @@ class PlanOptions:
     (:attr:`~.clean.CleanReport.remnant`; without it the plan is written but no RAPID);
     keep_all: every separate piece of the scan larger than a footprint is planned as a
     part of its own in ``parts/part_NN/`` (see :func:`run_plan`); part_at: plan the
-    piece with a point nearest this place (mm, base frame) instead of the largest.
+    piece with a point nearest this place (mm, base frame) instead of the largest;
+    truth: a true surface mesh (mm, base frame; a CAD export or a sample's truth) on
+    which the plan is judged too (report.json ``figures_on_true_surface``, the report's
+    true scan map).
     """
 
     method: str = "edgefit"
@@ -56,6 +59,7 @@ class PlanOptions:
     accept_remnant: bool = False
     keep_all: bool = False
     part_at: tuple[float, float, float] | None = None
+    truth: str | None = None
 
 
 def effective_cell(cell: CellConfig, options: PlanOptions) -> CellConfig:

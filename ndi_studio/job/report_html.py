@@ -1,8 +1,9 @@
 """``report.html``: the inspection report a quality engineer signs — one self-contained
 file beside plan.json.
 
-It holds the scan map picture (embedded as base64 PNG, when the job drew it), the
-coverage figures against the targets, the uncovered patches (area, place, reason), the
+It holds the pictures (embedded as base64 PNG, when the job drew them: the segments,
+the passes in run order, the scan map, and the scan map on the true surface with
+``--truth``), the coverage figures against the targets (also on the true surface), the uncovered patches (area, place, reason), the
 filled data gaps, the segments, the robot checks (reach, wrist singularity, axis
 speeds: post_report.json) or why no program was written, the options, probe and cell
 used, the software version, the scan's sha256 and the date. Every string that comes
@@ -92,18 +93,24 @@ def _robot(out: Path, job: Job) -> str:
     return '<p class="good">Every target is reachable, within the joint limits and verified.</p>' + _table(rows)
 
 
+def _picture(out: Path, name: str, alt: str, key: str = "") -> str:
+    """An embedded PNG (base64) of ``out/name`` with its key; empty when not drawn."""
+    if not (out / name).is_file():
+        return ""
+    b64 = base64.b64encode((out / name).read_bytes()).decode("ascii")
+    return f'<img alt="{_e(alt)}" src="data:image/png;base64,{b64}">' + key
+
+
 def write_report_html(job: Job, out: str | Path) -> Path:
     """Write ``out/report.html`` for the job's plan (see the module)."""
     out = Path(out)
     part = job.part
     f = job.figures or {}
     name = Path(str(job.source)).name
-    pic = ""
-    if (out / "scanmap.png").is_file():
-        b64 = base64.b64encode((out / "scanmap.png").read_bytes()).decode("ascii")
-        pic = (f'<img alt="scan map" src="data:image/png;base64,{b64}">'
-               "<p>Green: inspected once; blue: several passes; red: never. Dark lines: scanning moves in "
-               "pass order; grey: transits; orange: skip-ahead points.</p>")
+    scan_key = ("<p>Green: inspected once; blue: several passes; red: never. Dark lines: scanning moves in "
+                "pass order; grey: transits; orange: skip-ahead points.</p>")
+    pic = _picture(out, "scanmap.png", "scan map on the scanned mesh", scan_key)
+    truth = job.truth_coverage.to_dict() if job.truth_coverage is not None else None
     unc = [u for s in job.plan.segments for u in s.diagnostics.get("uncovered", [])]
     unc_rows = [(_e(f"{u['area_mm2']:.1f}"), _e(", ".join(f"{x:.0f}" for x in u["centroid"])),
                  _e(f"{u.get('distance_to_edge_mm', 0):.1f}"), _e(u["reason"]), _e(u.get("detail", "")))
@@ -120,7 +127,16 @@ def write_report_html(job: Job, out: str | Path) -> Path:
         _table([("scan", _e(name)), ("scan sha256", _e(_digest(Path(str(job.source))))),
                 ("method", _e(job.options.method)), ("tool", _e(f"ndi-studio {__version__}")),
                 ("written", _e(now))]),
+        "<h2>The part</h2>",
+        _picture(out, "segments.png", "segments", "<p>Each segment in its colour, labelled with its id; grey: a "
+                 "segment that fails the planner's preconditions (planned by the raster baseline).</p>"),
+        _picture(out, "passes.png", "passes in run order", "<p>The passes from light (first) to dark (last), "
+                 "numbered at their starts in the order the robot runs them; grey: transits.</p>"),
         "<h2>Coverage (judged on the measured scan)</h2>", _figures(f), pic,
+        *(["<h2>Coverage on the true surface</h2>",
+           f"<p>Judged on {_e(Path(str(job.options.truth)).name)} (sha256 {_e(_digest(Path(str(job.options.truth))))})"
+           ".</p>", _figures(truth), _picture(out, "scanmap_truth.png", "scan map on the true surface", scan_key)]
+          if truth is not None else []),
         "<h2>Uncovered patches</h2>",
         _table(unc_rows, ("area mm²", "centre mm", "to edge mm", "reason", "detail")) if unc_rows
         else "<p>None listed.</p>",

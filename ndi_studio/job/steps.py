@@ -59,6 +59,9 @@ class Job:
     verifier: Any = None
     coverage: Any = None
     figures: dict[str, Any] | None = None
+    #: with options.truth: the coverage model's surface of the true part, the plan judged on it
+    truth_model: Any = None
+    truth_coverage: Any = None
     notes: list[str] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=dict)
     out_dir: Path | None = None

@@ -158,3 +158,23 @@ def test_inbox_and_manifest_errors_are_clear(tmp_path, capsys):
     assert main(["batch", str(m), "--out", str(tmp_path / "o")]) == 1
     html = (tmp_path / "o" / "summary.html").read_text()
     assert "<script>" not in html and "&lt;script&gt;" in html
+
+
+def test_a_manifest_part_may_name_its_true_surface(tmp_path):
+    from ndi_studio.batch.inbox import read_inbox
+    from ndi_studio.batch.part import part_key
+    from ndi_studio.config import CellConfig
+    from ndi_studio.errors import NdiError
+
+    (tmp_path / "cad").mkdir()
+    (tmp_path / "cad" / "p1.ply").write_bytes(b"ply\n")
+    m = tmp_path / "batch.toml"
+    m.write_text('[[part]]\nname = "p1"\nscan = "p1.ply"\ntruth = "cad/p1.ply"\n')
+    (spec,) = read_inbox(m)
+    assert spec.options["truth"] == str((tmp_path / "cad" / "p1.ply").resolve())
+    key = part_key("0" * 64, spec.options, CellConfig())
+    (tmp_path / "cad" / "p1.ply").write_bytes(b"ply\nother\n")          # a new true surface: the part is redone
+    assert part_key("0" * 64, spec.options, CellConfig()) != key
+    m.write_text('[[part]]\nname = "p1"\nscan = "p1.ply"\ntruth = "cad/none.ply"\n')
+    with pytest.raises(NdiError, match="truth 'cad/none.ply' is not a mesh file"):
+        read_inbox(m)
