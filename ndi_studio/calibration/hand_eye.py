@@ -33,6 +33,7 @@ import numpy as np
 
 from ..errors import NdiError
 from ..geometry import matrix_to_quat, quat_to_matrix
+from .camera import Camera
 from .charuco import BoardSpec, Detection, detect, read_image
 
 log = logging.getLogger(__name__)
@@ -45,20 +46,6 @@ METHODS = {
     "andreff": cv2.CALIB_HAND_EYE_ANDREFF,
     "daniilidis": cv2.CALIB_HAND_EYE_DANIILIDIS,
 }
-
-
-@dataclass(frozen=True)
-class Camera:
-    """Pinhole intrinsics in pixels and OpenCV distortion coefficients."""
-
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    dist: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
-
-    def matrix(self) -> np.ndarray:
-        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
 
 
 @dataclass(frozen=True)
@@ -175,7 +162,8 @@ def solve_hand_eye(T_base_flange: list[np.ndarray], T_camera_board: list[np.ndar
     return HandEyeResult(X, params.mode, params.method, len(chain), residual_mm=res_mm, residual_deg=res_deg)
 
 
-def _pose(view: dict, where: str) -> np.ndarray:
+def pose_of_view(view: dict, where: str) -> np.ndarray:
+    """T_base_flange (4×4, mm) of a captures.json view, checked."""
     try:
         xyz = np.asarray(view["flange_xyz"], float).reshape(3)
         q = np.asarray(view["flange_quat"], float).reshape(4)
@@ -213,11 +201,23 @@ def load_captures(folder: str | Path) -> tuple[dict, Camera, BoardSpec]:
         raise NdiError(f"{f}: camera and board must be objects", "camera needs fx, fy, cx, cy[, dist]")
     if doc.get("schema") != CAPTURES_SCHEMA:
         raise NdiError(f"{f}: schema must be {CAPTURES_SCHEMA!r}")
+    cam_doc = dict(doc["camera"])
+    for k in ("width", "height"):  # the image size may sit beside the camera too
+        if k in doc and k not in cam_doc:
+            cam_doc[k] = doc[k]
     try:
-        cam = Camera(**{k: (tuple(v) if k == "dist" else float(v)) for k, v in doc["camera"].items()})
+        cam = Camera(**{k: (tuple(float(x) for x in v) if k == "dist" else int(v) if k in ("width", "height")
+                            else float(v)) for k, v in cam_doc.items()})
         spec = BoardSpec(**doc.get("board", {}))
     except (KeyError, TypeError, ValueError) as e:
-        raise NdiError(f"{f}: bad camera or board entry ({e})", "camera needs fx, fy, cx, cy[, dist]") from None
+        raise NdiError(f"{f}: bad camera or board entry ({e})", "camera needs fx, fy, cx, cy[, dist, width, height]") from None
+    if not all(np.isfinite([cam.fx, cam.fy, cam.cx, cam.cy])) or cam.fx <= 0 or cam.fy <= 0:
+        raise NdiError(f"{f}: the focal lengths fx, fy must be positive and finite, got {cam.fx}, {cam.fy}")
+    if cam.width is not None and cam.height is not None and not (0 < cam.cx < cam.width and 0 < cam.cy < cam.height):
+        raise NdiError(f"{f}: the principal point ({cam.cx}, {cam.cy}) lies outside the {cam.width} × {cam.height} "
+                       "image", "check the intrinsics and the image size")
+    if not (spec.square_mm > 0 and np.isfinite(spec.square_mm)):
+        raise NdiError(f"{f}: the board's square_mm must be a positive length in mm, got {spec.square_mm}")
     return doc, cam, spec
 
 
@@ -237,7 +237,7 @@ def calibrate_folder(folder: str | Path, params: HandEyeParams | None = None) ->
         if err > params.max_reprojection_px:
             dropped.append(f"{name}: reprojection {err:.2f} px")
             continue
-        robots.append(_pose(view, f"{folder / 'captures.json'} view {i}"))
+        robots.append(pose_of_view(view, f"{folder / 'captures.json'} view {i}"))
         boards.append(T_cb)
         errs.append(err)
     for d in dropped:
@@ -250,8 +250,11 @@ def calibrate_folder(folder: str | Path, params: HandEyeParams | None = None) ->
 
 def synthesize_captures(folder: str | Path, T_base_camera: np.ndarray, T_flange_board: np.ndarray,
                         flange_poses: list[np.ndarray], camera: Camera, image_size: tuple[int, int],
-                        spec: BoardSpec = BoardSpec(), noise_px: float = 0.0, seed: int = 0) -> Path:
-    """Render an eye-to-hand capture set of a known cell (for tests and the demo).
+                        spec: BoardSpec = BoardSpec(), noise_px: float = 0.0, seed: int = 0,
+                        mode: str = "eye_to_hand") -> Path:
+    """Render a capture set of a known cell (for tests and the demo). Eye-to-hand:
+    ``T_base_camera``, ``T_flange_board`` as named; eye-in-hand (``mode``): they are
+    T_flange_camera and T_base_board.
 
     The board image from OpenCV is warped into each camera view by the exact plane
     homography, blurred slightly and given Gaussian pixel noise, so detection runs on
@@ -271,7 +274,8 @@ def synthesize_captures(folder: str | Path, T_base_camera: np.ndarray, T_flange_
     K = camera.matrix()
     views = []
     for i, T_bf in enumerate(flange_poses):
-        T_cb = invert(T_base_camera) @ T_bf @ T_flange_board
+        robot = T_bf if mode == "eye_to_hand" else invert(T_bf)
+        T_cb = invert(T_base_camera) @ robot @ T_flange_board
         H = K @ np.column_stack([T_cb[:3, 0], T_cb[:3, 1], T_cb[:3, 3]]) @ S
         img = cv2.warpPerspective(board_img, H, image_size, flags=cv2.INTER_AREA, borderValue=128)
         img = cv2.GaussianBlur(img, (3, 3), 0.7).astype(float)
@@ -280,7 +284,8 @@ def synthesize_captures(folder: str | Path, T_base_camera: np.ndarray, T_flange_
         cv2.imwrite(str(folder / name), np.clip(img, 0, 255).astype(np.uint8))
         q = matrix_to_quat(T_bf[:3, :3])
         views.append({"image": name, "flange_xyz": T_bf[:3, 3].tolist(), "flange_quat": q.tolist()})
-    doc = {"schema": CAPTURES_SCHEMA, "mode": "eye_to_hand",
-           "camera": {**asdict(camera), "dist": list(camera.dist)}, "board": asdict(spec), "views": views}
+    cam = {k: v for k, v in asdict(camera).items() if v is not None}
+    doc = {"schema": CAPTURES_SCHEMA, "mode": mode, "camera": {**cam, "dist": list(camera.dist)},
+           "width": int(image_size[0]), "height": int(image_size[1]), "board": asdict(spec), "views": views}
     (folder / "captures.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     return folder

@@ -42,6 +42,18 @@ def add_arguments(p) -> None:
                    help="thin a denser scan to S mm before meshing (default: as `plan`)")
 
 
+def _check_hand_eye() -> None:
+    """Every part's scan is brought into the base frame by the project's hand-eye file:
+    a poor one stops the batch before it starts (NdiError); its verdict is printed."""
+    from ..scan.handeye_frame import DEFAULT_PATH, hand_eye_verdict, read_hand_eye
+
+    if DEFAULT_PATH.is_file():
+        read_hand_eye(DEFAULT_PATH)
+        line = hand_eye_verdict(DEFAULT_PATH)
+        if line:
+            print(line)
+
+
 def run(args) -> int:
     from ..batch.inbox import read_inbox
     from ..batch.runner import run_batch
@@ -56,6 +68,7 @@ def run(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise NdiError(f"--out {out} exists and is not a folder", "give a folder for the batch's results")
+    _check_hand_eye()
     options = {"picture": True}     # the scan map goes into every part's report.html
     if args.mesh_spacing is not None:
         options["mesh_spacing"] = parse_mesh_spacing(args.mesh_spacing)

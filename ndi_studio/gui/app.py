@@ -151,13 +151,14 @@ class StudioWindow(FramePump, PanelWidgets):
                                    "folder written by the capture tool: captures.json and the board images")
         c.add_child(self._with_browse(self.captures, gui.FileDialog.OPEN_DIR, "Choose the capture folder"))
         self.calib_method = gui.Combobox()
-        for m in ("park", "tsai", "horaud", "andreff", "daniilidis"):
+        for m in ("all five", "park", "tsai", "horaud", "andreff", "daniilidis"):
             self.calib_method.add_item(m)
-        c.add_child(self._row("AX=XB solver", self.calib_method))
+        c.add_child(self._row("start from", self.calib_method))
         self.calib_out = self._text(calibration_out or "calibration/hand_eye.json", "",
                                     "where the camera -> base transform is written (read by the scan import)")
         c.add_child(self._row("write", self.calib_out))
-        c.add_child(self._button("Calibrate", self._do_calibrate, "detect the board in every view, solve AX = XB"))
+        c.add_child(self._button("Calibrate", self._do_calibrate, "detect the board in every view, solve AX = XB, refine on "
+                                 "every corner, check each view and give a verdict"))
 
     def _build_scan(self) -> None:
         s = self.session
@@ -323,7 +324,7 @@ class StudioWindow(FramePump, PanelWidgets):
     # ------------------------------------------------------------------ steps
     def _do_calibrate(self):
         self._start("calibrate", captures=self.captures.text_value.strip(), out=self.calib_out.text_value.strip(),
-                    method=self.calib_method.selected_text)
+                    method=None if self.calib_method.selected_text == "all five" else self.calib_method.selected_text)
 
     def _do_scan(self):
         self._start("scan", path=self.scan_path.text_value.strip() or None,

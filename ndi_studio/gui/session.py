@@ -30,7 +30,6 @@ there by the hand-eye calibration on import), as in ``shared/coverage-model.md``
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import threading
 import time
@@ -41,7 +40,6 @@ from typing import Any, Callable
 import numpy as np
 import open3d as o3d
 
-from ..atomic import write_text
 from ..config import CellConfig, load_cell
 from ..errors import NdiError
 from ..job import steps
@@ -271,30 +269,26 @@ class Session(PanelText):
 
     # ------------------------------------------------------------------ the steps
     def _step_calibrate(self, captures: str | Path, out: str | Path | None = None, mode: str | None = None,
-                        method: str = "park", min_corners: int = 8) -> str:
+                        method: str | None = None, min_corners: int = 8) -> str:
         """Hand-eye calibration from a ChArUco capture folder, written like
         ``ndi-studio calibrate`` does; an eye-to-hand result is used for the next scans."""
-        from ..calibration.hand_eye import HandEyeParams, calibrate_folder, load_captures
-        from ..scan.handeye_frame import DEFAULT_PATH, hand_eye_to_dict
+        from ..calibration.calibrate import CalibrationParams, calibrate
+        from ..calibration.hand_eye import METHODS, load_captures
+        from ..calibration.hand_eye_file import write_calibration
+        from ..scan.handeye_frame import DEFAULT_PATH
 
         doc, _, _ = load_captures(captures)
-        params = HandEyeParams(mode=mode or doc.get("mode", "eye_to_hand"), method=method, min_corners=int(min_corners))
-        res = calibrate_folder(captures, params)
-        path = Path(out) if out else DEFAULT_PATH
-        if res.mode == "eye_to_hand":
-            text = hand_eye_to_dict(res.transform, "mm", method=res.method, quality=res.to_dict(),
-                                    captures=str(Path(captures)))
-        else:
-            text = {"schema": "ndi-studio/hand_eye_flange@1", "T_flange_camera": res.transform.tolist(),
-                    "units": "mm", "quality": res.to_dict()}
-        write_text(path, json.dumps(text, indent=1) + "\n")
+        params = CalibrationParams(mode=mode or doc.get("mode", "eye_to_hand"), min_corners=int(min_corners),
+                                   methods=(method,) if method else tuple(METHODS))
+        res = calibrate(captures, params)
+        path, _ = write_calibration(res, captures, Path(out) if out else DEFAULT_PATH)
         self.calibration, self.calibration_path = res, path
         if res.mode == "eye_to_hand":
             self.options = dataclasses.replace(self.options, hand_eye=str(path))
         else:
             self.note("calibrate", "warning", "eye-in-hand calibration written; scans still need T_base_camera")
-        return (f"{res.views_used} views, residual {res.residual_mm:.2f} mm / {res.residual_deg:.3f}°, "
-                f"reprojection {res.reprojection_px:.2f} px -> {path}")
+        return (f"{res.verdict.quality}: {res.views_used} views, reprojection {res.reprojection_px:.2f} px, "
+                f"camera ± {res.refined.std_mm:.2f} mm, chain {res.residual_mm:.2f} mm / {res.residual_deg:.3f}° -> {path}")
 
     def _step_scan(self, path: str | Path | None = None, units: str | None = None,
                    hand_eye: str | Path | None = None) -> str:

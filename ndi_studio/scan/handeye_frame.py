@@ -21,8 +21,11 @@ File format (JSON, UTF-8)::
   ``R`` must be a proper rotation (orthonormal, det +1, within 1e-4).
 - ``units`` is the unit of the translation ``t``: ``"mm"`` or ``"m"``. It does not say
   anything about the scan's own units (``--units`` / the import step does that).
-- Other keys (for example ``"method"``, ``"residual_mm"``, ``"date"``) are allowed and
-  ignored.
+- ``verdict`` (``good`` | ``marginal`` | ``poor``, written by ``ndi-studio calibrate``
+  with ``quality``: its figures and reasons): a ``poor`` calibration is refused, the
+  others are named in the job's notes. Other keys (the board, the intrinsics, the
+  per-view table, the date, the version, the captures' checksums) are kept for the
+  reader and ignored here.
 
 :func:`read_hand_eye` returns the transform with its translation in **mm**.
 """
@@ -87,7 +90,30 @@ def read_hand_eye(path: str | Path) -> np.ndarray:
         raise NdiError(f"{path}: missing key T_base_camera (the 4 x 4 camera → base transform)")
     T = validate_transform(doc["T_base_camera"], str(path))
     T[:3, 3] *= _UNIT_SCALE[units]
+    if doc.get("verdict") == "poor":
+        reasons = "; ".join(str(r) for r in (doc.get("quality") or {}).get("reasons", [])[:3])
+        raise NdiError(f"{path} is a poor hand-eye calibration ({reasons or 'see its quality'}): the scan would "
+                       "land in the wrong place", "re-calibrate (`ndi-studio calibrate` says what to retake)")
     return T
+
+
+def hand_eye_verdict(path: str | Path) -> str | None:
+    """One line on the calibration in ``path``: its verdict and figures ("good: 0.27 px,
+    18 views …"), or None when the file holds no verdict (written by hand or an older
+    version)."""
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(doc, dict) or doc.get("verdict") not in ("good", "marginal", "poor"):
+        return None
+    q = doc.get("quality") if isinstance(doc.get("quality"), dict) else {}
+    line = (f"hand-eye calibration {Path(path).name}: {doc['verdict']} "
+            f"({q.get('reprojection_px', '?')} px, {q.get('views_used', '?')} views, camera position "
+            f"± {q.get('std_mm', '?')} mm)")
+    if doc["verdict"] != "good" and q.get("reasons"):
+        line += ": " + "; ".join(str(r) for r in q["reasons"][:3])
+    return line
 
 
 def hand_eye_to_dict(T: np.ndarray, units: str = "mm", **extra) -> dict:

@@ -39,7 +39,7 @@ import numpy as np
 import open3d as o3d
 
 from ..errors import NdiError
-from .handeye_frame import DEFAULT_PATH, apply_transform, read_hand_eye, validate_transform
+from .handeye_frame import DEFAULT_PATH, apply_transform, hand_eye_verdict, read_hand_eye, validate_transform
 
 log = logging.getLogger(__name__)
 
@@ -325,6 +325,11 @@ def scan_from_arrays(points, triangles=None, normals=None, *, units: str | None 
     T, frame_source = resolve_hand_eye(hand_eye)
     if frame_source.startswith("identity"):
         notes.append("no hand-eye calibration found: scan taken as already in the base frame")
+    elif frame_source != "given":
+        verdict = hand_eye_verdict(frame_source)
+        if verdict:
+            notes.append(verdict)
+            log.info("%s", verdict)
     pts, nrm = apply_transform(T, pts, nrm)
     extent = float(np.ptp(pts, axis=0).max())
     if extent > MAX_EXTENT_MM:

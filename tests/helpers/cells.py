@@ -23,3 +23,46 @@ def charuco_cell(n_views=14, seed=0):
 
 def rot(axis, deg):
     return cv2.Rodrigues(np.radians(deg) * np.asarray(axis, float))[0]
+
+
+def eye_in_hand_cell(n_views=20, seed=0):
+    """A camera on the flange (T_flange_camera) looking down at a board on the table
+    (T_base_board), and flange poses above it turned 20–40° about random axes."""
+    T_fc = make_transform(rot([0, 0, 1], 90) @ rot([1, 0.2, 0], 4), [0.0, 45.0, 70.0])
+    T_bb = make_transform(rot([0, 0, 1], 20), [380.0, -60.0, 5.0])
+    rng = np.random.default_rng(seed)
+    centre = T_bb[:3, :3] @ np.array([50.0, 70.0, 0.0]) + T_bb[:3, 3]
+    poses = []
+    for _ in range(n_views):
+        ax = rng.normal(size=3)
+        Rf = rot([1, 0, 0], 180) @ rot(ax / np.linalg.norm(ax), rng.uniform(20, 40))
+        height = rng.uniform(380, 460)
+        # the camera's axis (the flange's z, nearly) through the board's centre
+        cam = centre - height * Rf[:, 2]
+        poses.append(make_transform(Rf, cam - Rf @ T_fc[:3, 3]))
+    return T_fc, T_bb, poses
+
+
+def corner_views(mode, X, Y, poses, camera, spec, noise_px=0.0, seed=0, moved=()):
+    """Views of the board's corners projected exactly by the chain X, Y (then Gaussian
+    pixel noise), with the PnP board pose of each: (ViewRecords, Observations, PnP
+    poses). ``moved``: {view index: mm added to the recorded flange x} (wrong robot poses)."""
+    from ndi_studio.calibration.calibrate import ViewRecord
+    from ndi_studio.calibration.refine import Observation, camera_board
+
+    rng = np.random.default_rng(seed)
+    P = spec.corner_points()
+    K, dist = camera.matrix(), np.zeros(5)
+    views, obs, pnp = [], [], []
+    for i, T in enumerate(poses):
+        Tcb = camera_board(mode, X, Y, T)
+        px, _ = cv2.projectPoints(P, cv2.Rodrigues(Tcb[:3, :3])[0], Tcb[:3, 3], K, dist)
+        px = px.reshape(-1, 2) + (rng.normal(0.0, noise_px, (len(P), 2)) if noise_px else 0.0)
+        _, rv, tv = cv2.solvePnP(P, px, K, dist, flags=cv2.SOLVEPNP_IPPE)
+        rv, tv = cv2.solvePnPRefineLM(P, px, K, dist, rv, tv)
+        recorded = T.copy()
+        recorded[0, 3] += dict(moved).get(i, 0.0)
+        views.append(ViewRecord(f"view_{i:02d}", len(P)))
+        obs.append(Observation(f"view_{i:02d}", recorded, P, px))
+        pnp.append(make_transform(cv2.Rodrigues(rv)[0], tv.ravel()))
+    return views, obs, pnp

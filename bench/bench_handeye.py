@@ -1,0 +1,92 @@
+"""Hand-eye calibration against a known cell: each closed-form solver, then the refinement.
+
+    python bench/bench_handeye.py [--out docs/bench/handeye.md]
+
+Cases: both setups (eye-to-hand, eye-in-hand), 20 views; the corners projected
+exactly with 0.2 px Gaussian noise, and (eye-to-hand) the board rendered into images
+with 1 grey level of noise and detected by the project's ChArUco detector. For each of
+OpenCV's five AX = XB solvers: the error of its closed form against the known
+transform (mm, degrees) and its reprojection RMS; then the refinement started from it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ndi_studio.atomic import write_text  # noqa: E402
+from ndi_studio.calibration.calibrate import CalibrationParams, calibrate, solve  # noqa: E402
+from ndi_studio.calibration.camera import Camera  # noqa: E402
+from ndi_studio.calibration.charuco import BoardSpec  # noqa: E402
+from ndi_studio.calibration.hand_eye import synthesize_captures  # noqa: E402
+from tests.helpers.cells import charuco_cell, corner_views, eye_in_hand_cell  # noqa: E402
+
+CAM = Camera(1400.0, 1400.0, 640.0, 480.0, width=1280, height=960)
+
+
+def _err(T, truth):
+    D = np.asarray(T)[:3, :3].T @ truth[:3, :3]
+    return (float(np.linalg.norm(np.asarray(T)[:3, 3] - truth[:3, 3])),
+            float(np.degrees(np.linalg.norm(cv2.Rodrigues(np.ascontiguousarray(D))[0]))))
+
+
+def _rows(label, cal, truth):
+    out = []
+    fin = _err(cal.transform, truth)
+    for r in cal.solvers:
+        if "failed" in r:
+            out.append(f"| {label} | {r['method']} | failed: {r['failed'][:60]} | | | | |")
+            continue
+        mm, deg = _err(r["transform_closed_form"], truth)
+        out.append(f"| {label} | {r['method']} | {mm:.3f} | {deg:.4f} | {r['closed_form_px']:.3f} | "
+                   f"{r['refined_px']:.3f} | {fin[0]:.4f} mm, {fin[1]:.5f}° |")
+    return out, cal
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(ROOT / "docs" / "bench" / "handeye.md"))
+    a = ap.parse_args(argv)
+    spec = BoardSpec()
+    lines = ["# Hand-eye calibration against a known cell", "",
+             "`bench/bench_handeye.py`: 20 views; error of each closed-form solver against the known transform, "
+             "its reprojection RMS, and the refinement from its start (all starts reach the same minimum; "
+             "the last column is the refined result's error).", "",
+             "| case | solver | closed form mm | closed form ° | closed form px | refined px | refined error |",
+             "| --- | --- | ---: | ---: | ---: | ---: | --- |"]
+    verdicts = []
+    for mode, cell in (("eye_to_hand", charuco_cell), ("eye_in_hand", eye_in_hand_cell)):
+        X, Y, poses = cell(n_views=20, seed=2)
+        cal = solve(*corner_views(mode, X, Y, poses, CAM, spec, noise_px=0.2, seed=7), CAM, spec,
+                    CalibrationParams(mode=mode))
+        rows, cal = _rows(f"{mode}, corners + 0.2 px", cal, X)
+        lines += rows
+        verdicts.append((f"{mode}, corners + 0.2 px", cal))
+    with tempfile.TemporaryDirectory() as tmp:
+        X, Y, poses = charuco_cell(n_views=20, seed=2)
+        synthesize_captures(Path(tmp) / "caps", X, Y, poses, Camera(1400, 1400, 640, 480), (1280, 960), noise_px=1.0)
+        cal = calibrate(Path(tmp) / "caps")
+        rows, cal = _rows("eye_to_hand, rendered images", cal, X)
+        lines += rows
+        verdicts.append(("eye_to_hand, rendered images", cal))
+    lines += ["", "| case | verdict | reprojection px | camera ± mm (1 σ) | ± ° | views | reasons |",
+              "| --- | --- | ---: | ---: | ---: | ---: | --- |"]
+    for label, cal in verdicts:
+        lines.append(f"| {label} | {cal.verdict.quality} | {cal.reprojection_px:.3f} | {cal.refined.std_mm:.3f} | "
+                     f"{cal.refined.std_deg:.4f} | {cal.views_used} | {'; '.join(cal.verdict.reasons) or '-'} |")
+    text = "\n".join(lines) + "\n"
+    write_text(a.out, text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,292 @@
+"""Hand-eye calibration from a capture folder, refined, checked and explained.
+
+The steps (each figure is in :class:`Calibration` and in ``hand_eye.json``):
+
+1. **Detect** the ChArUco corners in every view; a view is left out with its reason
+   when it has too few corners, when a homography fitted to its corners misses them
+   by more than ``max_homography_px`` (a bad detection) or when its PnP board pose
+   does not fit its own corners (``max_reprojection_px``).
+2. **Closed form**: OpenCV's five AX = XB solvers (Tsai, Park, Horaud, Andreff,
+   Daniilidis) on the views' PnP board poses; each is a starting point.
+3. **Refine** (:mod:`.refine`): both unknowns fitted to every detected corner from each
+   start; the lowest error wins.
+4. **Outliers**: per view, the difference between its PnP board pose and the one the
+   calibrated chain predicts (mm, degrees). A view whose difference stands far out
+   (modified z-score over ``outlier_z`` of the views' median absolute deviation, and
+   over ``outlier_floor_mm``), or whose corners the calibration reprojects far worse
+   than the others' (over ``outlier_floor_px``), is dropped and the solve repeated, one at a
+   time, the worst first; each dropped view is named with its figures.
+5. **Verdict** (:mod:`.verdict`): good, marginal or poor, with the reasons and what to
+   do; the other setup (eye-in-hand for eye-to-hand) and a free board scale are tried
+   when the verdict is not good, to name the likely mistake.
+
+Transforms are 4×4, mm: ``transform`` is T_base_camera (eye-to-hand) or
+T_flange_camera (eye-in-hand); ``board`` is T_flange_board or T_base_board.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import NdiError
+from .camera import Camera
+from .charuco import BoardSpec, detect, homography_error, read_image
+from .hand_eye import METHODS, HandEyeParams, board_pose, load_captures, pose_of_view, solve_hand_eye
+from .refine import (Observation, Refined, board_scale, camera_board, chain_differences, inv, mean_transform,
+                     refine, reprojections)
+from .verdict import QualityThresholds, Verdict, judge_calibration, rotation_diversity_deg
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class CalibrationParams:
+    """What the calibration keeps and drops (pixels, mm, degrees)."""
+
+    mode: str = "eye_to_hand"
+    methods: tuple[str, ...] = tuple(METHODS)
+    min_corners: int = 8
+    max_homography_px: float = 2.0
+    max_reprojection_px: float = 2.0
+    outlier_z: float = 3.5
+    outlier_floor_mm: float = 2.0
+    outlier_floor_px: float = 1.0
+    min_views_kept: int = 4
+    thresholds: QualityThresholds = field(default_factory=QualityThresholds)
+
+
+@dataclass
+class ViewRecord:
+    """One view's figures: corners found, homography and PnP fits (px), and under the
+    calibration: its reprojection RMS (px) and the chain difference (mm, deg)."""
+
+    name: str
+    corners: int
+    homography_px: float | None = None
+    pnp_px: float | None = None
+    reprojection_px: float | None = None
+    chain_mm: float | None = None
+    chain_deg: float | None = None
+    used: bool = False
+    reason: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        r = (lambda x, n: None if x is None else round(float(x), n))
+        return {"image": self.name, "corners": self.corners, "homography_px": r(self.homography_px, 3),
+                "pnp_px": r(self.pnp_px, 3), "reprojection_px": r(self.reprojection_px, 3),
+                "chain_mm": r(self.chain_mm, 3), "chain_deg": r(self.chain_deg, 4), "used": self.used,
+                "reason": self.reason}
+
+
+@dataclass
+class Calibration:
+    """The refined calibration, its figures and its verdict (module docstring)."""
+
+    transform: np.ndarray
+    board: np.ndarray
+    mode: str
+    method: str
+    refined: Refined
+    views: list[ViewRecord]
+    solvers: list[dict[str, Any]]
+    verdict: Verdict
+    diversity_deg: float
+    camera: Camera
+    spec: BoardSpec
+
+    @property
+    def views_used(self) -> int:
+        return sum(v.used for v in self.views)
+
+    @property
+    def views_dropped(self) -> list[str]:
+        return [f"{v.name}: {v.reason}" for v in self.views if not v.used]
+
+    @property
+    def reprojection_px(self) -> float:
+        return self.refined.rms_px
+
+    @property
+    def residual_mm(self) -> float:
+        return float(np.sqrt(np.mean([v.chain_mm ** 2 for v in self.views if v.used])))
+
+    @property
+    def residual_deg(self) -> float:
+        return float(np.sqrt(np.mean([v.chain_deg ** 2 for v in self.views if v.used])))
+
+    def to_dict(self) -> dict[str, Any]:
+        r = self.refined
+        return {
+            "quality": self.verdict.quality, "reasons": self.verdict.reasons, "advice": self.verdict.advice,
+            "mode": self.mode, "method": f"{self.method} + refinement", "views_used": self.views_used,
+            "views_dropped": self.views_dropped, "reprojection_px": round(r.rms_px, 4),
+            "initial_reprojection_px": round(r.initial_rms_px, 4),
+            "cost_per_observation": {"initial": round(r.cost_per_observation[0], 6),
+                                     "final": round(r.cost_per_observation[1], 6)},
+            "converged": r.converged, "residual_mm": round(self.residual_mm, 4),
+            "residual_deg": round(self.residual_deg, 4), "std_mm": round(r.std_mm, 4), "std_deg": round(r.std_deg, 5),
+            "correlations": [list(c) for c in r.correlations], "rotation_diversity_deg": round(self.diversity_deg, 2),
+            "solvers": self.solvers,
+        }
+
+
+def calibrate(folder: str | Path, params: CalibrationParams | None = None) -> Calibration:
+    """Calibrate from a capture folder (module docstring)."""
+    folder = Path(folder)
+    doc, cam, spec = load_captures(folder)
+    params = params or CalibrationParams(mode=doc.get("mode", "eye_to_hand"))
+    views, obs, pnp = _detect_views(folder, doc, cam, spec, params)
+    if len(obs) < 3:
+        raise NdiError(f"only {len(obs)} of {len(views)} views are usable: "
+                       + "; ".join(f"{v.name}: {v.reason}" for v in views if v.reason),
+                       "capture the whole board, sharp and well lit, from at least 8 robot poses")
+    return solve(views, obs, pnp, cam, spec, params)
+
+
+def solve(views: list[ViewRecord], obs: list[Observation], pnp: list[np.ndarray], cam: Camera, spec: BoardSpec,
+          params: CalibrationParams) -> Calibration:
+    """Closed forms, refinement, outlier rounds and the verdict on detected views
+    (``obs`` and their PnP poses ``pnp``, in the order of the used ``views``)."""
+    used = [v for v in views if v.reason is None]
+    keep = list(range(len(obs)))
+    while True:
+        sub = [obs[k] for k in keep]
+        fit, method, solvers = _best_fit(params.mode, sub, [pnp[k] for k in keep], cam, params.methods)
+        mm, deg = chain_differences(params.mode, fit.X, fit.Y, [o.T_base_flange for o in sub], [pnp[k] for k in keep])
+        worst = _outlier(mm, np.asarray(fit.view_rms_px), params)
+        if worst is None or len(keep) <= params.min_views_kept:
+            break
+        v = used[keep[worst]]
+        v.reason = (f"outlier: its board pose lies {mm[worst]:.2f} mm / {deg[worst]:.3f}° from the calibrated chain "
+                    f"(the others' median {np.median(mm):.2f} mm / {np.median(deg):.3f}°): a wrong robot pose, or "
+                    "the board moved on the flange")
+        v.chain_mm, v.chain_deg = float(mm[worst]), float(deg[worst])
+        log.warning("hand-eye: dropped view %s", f"{v.name}: {v.reason}")
+        keep.pop(worst)
+    for j, k in enumerate(keep):
+        v = used[k]
+        v.used, v.chain_mm, v.chain_deg, v.reprojection_px = True, float(mm[j]), float(deg[j]), fit.view_rms_px[j]
+    for k in set(range(len(obs))) - set(keep):  # the dropped: their figures under the final calibration
+        res = reprojections(params.mode, fit.X, fit.Y, [obs[k]], cam)[0]
+        used[k].reprojection_px = float(np.sqrt(np.mean(np.sum(res ** 2, axis=1))))
+    sub = [obs[k] for k in keep]
+    diversity = rotation_diversity_deg([o.T_base_flange for o in sub])
+    verdict = judge_calibration(fit, views, diversity, params.thresholds, params.mode)
+    if verdict.quality != "good":
+        _explain(verdict, fit, sub, [pnp[k] for k in keep], cam, params)
+    return Calibration(fit.X, fit.Y, params.mode, method, fit, views, solvers, verdict, diversity, cam, spec)
+
+
+def _detect_views(folder: Path, doc: dict, cam: Camera, spec: BoardSpec, params: CalibrationParams):
+    views, obs, pnp = [], [], []
+    where = folder / "captures.json"
+    poses = [pose_of_view(v, f"{where} view {i}") for i, v in enumerate(doc.get("views", []))]
+    if poses and max(float(np.abs(T[:3, 3]).max()) for T in poses) < 5.0:
+        raise NdiError(f"{where}: every flange position is within 5 mm of the base origin: the poses look like "
+                       "metres", "give flange_xyz in mm (multiply by 1000)")
+    for i, (view, T_bf) in enumerate(zip(doc.get("views", []), poses)):
+        name = str(view.get("image", f"view {i}"))
+        path = folder / name
+        if not path.is_file():
+            raise NdiError(f"{where} view {i}: image {path} not found", "every view names an image in the folder")
+        img = read_image(path)
+        if cam.width is not None and cam.height is not None and img.shape[::-1] != (cam.width, cam.height):
+            raise NdiError(f"{path} is {img.shape[1]} × {img.shape[0]} px but the intrinsics are for "
+                           f"{cam.width} × {cam.height}", "use the camera calibration made at this resolution")
+        det = detect(img, spec)
+        rec = ViewRecord(name, len(det))
+        views.append(rec)
+        if len(det) < params.min_corners:
+            rec.reason = f"{len(det)} corners found (at least {params.min_corners} needed)"
+            continue
+        rec.homography_px = homography_error(det, spec)
+        if rec.homography_px > params.max_homography_px:
+            rec.reason = f"the corners miss a plane's homography by {rec.homography_px:.2f} px: a bad detection"
+            continue
+        T_cb, rec.pnp_px = board_pose(det, spec, cam)
+        if rec.pnp_px > params.max_reprojection_px:
+            rec.reason = f"its board pose fits its corners to {rec.pnp_px:.2f} px only"
+            continue
+        obs.append(Observation(name, T_bf, spec.corner_points()[det.ids], det.pixels))
+        pnp.append(T_cb)
+    return views, obs, pnp
+
+
+def _best_fit(mode: str, obs: list[Observation], pnp: list[np.ndarray], cam: Camera,
+              methods: tuple[str, ...] = tuple(METHODS)):
+    """The refinement from each closed form's start; the lowest RMS wins (the first on a tie)."""
+    solvers, best, best_method = [], None, None
+    for method in methods:
+        row: dict[str, Any] = {"method": method}
+        try:
+            cf = solve_hand_eye([o.T_base_flange for o in obs], pnp, HandEyeParams(mode=mode, method=method))
+            X0 = cf.transform
+            Y0 = mean_transform([inv(camera_board(mode, X0, np.eye(4), o.T_base_flange)) @ T
+                                 for o, T in zip(obs, pnp)])
+            row["closed_form_px"] = round(_rms_of(mode, X0, Y0, obs, cam), 4)
+            fit = refine(mode, X0, Y0, obs, cam)
+        except (NdiError, ValueError, np.linalg.LinAlgError) as e:
+            row["failed"] = str(e)[:200]
+            solvers.append(row)
+            continue
+        row["refined_px"] = round(fit.rms_px, 4)
+        row["transform_closed_form"] = np.round(X0, 6).tolist()
+        solvers.append(row)
+        if best is None or fit.rms_px < best.rms_px - 1e-9:
+            best, best_method = fit, method
+    if best is None:
+        raise NdiError("no hand-eye solver found a transform for these views: "
+                       + "; ".join(f"{r['method']}: {r.get('failed')}" for r in solvers),
+                       "capture more views with rotations about different axes")
+    return best, best_method, solvers
+
+
+def _rms_of(mode, X, Y, obs, cam) -> float:
+    r = np.concatenate(reprojections(mode, X, Y, obs, cam))
+    v = float(np.sqrt(np.mean(np.sum(r * r, axis=1))))
+    return v if np.isfinite(v) else float("inf")
+
+
+def _outlier(mm: np.ndarray, px: np.ndarray, params: CalibrationParams) -> int | None:
+    """The index of the view that stands out most, or None: its chain difference (mm)
+    or its reprojection under the calibration (px) has a modified z-score over
+    ``outlier_z`` and is over its floor. (A view's PnP orientation alone is not used:
+    a nearly frontal board leaves it uncertain by a degree while its corners fit.)"""
+    def z(x):
+        med = np.median(x)
+        mad = np.median(np.abs(x - med))
+        return 0.6745 * (x - med) / max(mad, 1e-9)
+
+    score = np.maximum(np.where(mm > params.outlier_floor_mm, z(mm), 0.0),
+                       np.where(px > params.outlier_floor_px, z(px), 0.0))
+    k = int(np.argmax(score))
+    return k if score[k] > params.outlier_z else None
+
+
+def _explain(verdict: Verdict, fit: Refined, obs, pnp, cam: Camera, params: CalibrationParams) -> None:
+    """Name the likely mistake of a calibration that is not good: the other setup, or
+    a wrong square size (its error grows with the distance to the camera)."""
+    other = "eye_in_hand" if params.mode == "eye_to_hand" else "eye_to_hand"
+    try:
+        alt, _, _ = _best_fit(other, obs, pnp, cam)
+        if alt.rms_px < 0.5 * fit.rms_px and alt.rms_px < params.thresholds.rms_px[1]:
+            verdict.reasons.append(f"the views fit far better as {other} ({alt.rms_px:.2f} px against "
+                                   f"{fit.rms_px:.2f} px): the likely mistake is the setup")
+            verdict.advice.insert(0, f"check the mode: calibrate with --mode {other} if the camera is "
+                                  f"{'on the flange' if other == 'eye_in_hand' else 'fixed in the cell'}")
+    except NdiError:
+        pass
+    try:
+        s, rms = board_scale(params.mode, fit.X, fit.Y, obs, cam)
+    except ValueError:
+        return
+    if abs(s - 1.0) > 0.005 and rms < 0.7 * fit.rms_px:
+        verdict.reasons.append(f"the views fit far better with the board {s:.4f} times as large ({rms:.2f} px): "
+                               "the board's square size looks wrong (the error grows with the distance)")
+        verdict.advice.insert(0, "check the board's square_mm and marker_mm in captures.json (measure a printed square)")
+

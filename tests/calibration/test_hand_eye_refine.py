@@ -1,0 +1,82 @@
+"""The refined hand-eye calibration (calibration/refine.py, calibrate.py, verdict.py):
+recovery of a known cell in both setups, outlier views, the verdict."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from ndi_studio.calibration.calibrate import CalibrationParams, solve
+from ndi_studio.calibration.camera import Camera
+from ndi_studio.calibration.charuco import BoardSpec
+from ndi_studio.calibration.verdict import rotation_diversity_deg
+from tests.helpers.cells import charuco_cell, corner_views, eye_in_hand_cell, rot
+
+CAM = Camera(1400.0, 1400.0, 640.0, 480.0, width=1280, height=960)
+SPEC = BoardSpec()
+
+
+def _errors(T, truth):
+    D = T[:3, :3].T @ truth[:3, :3]
+    return (float(np.linalg.norm(T[:3, 3] - truth[:3, 3])),
+            float(np.degrees(np.linalg.norm(cv2.Rodrigues(np.ascontiguousarray(D))[0]))))   # exact near 0
+
+
+def _cell(mode, seed=1, n=20):
+    if mode == "eye_to_hand":
+        return charuco_cell(n_views=n, seed=seed)
+    return eye_in_hand_cell(n_views=n, seed=seed)
+
+
+@pytest.mark.parametrize("mode", ["eye_to_hand", "eye_in_hand"])
+def test_noise_free_corners_give_the_cell_back_exactly(mode):
+    X, Y, poses = _cell(mode)
+    cal = solve(*corner_views(mode, X, Y, poses, CAM, SPEC), CAM, SPEC, CalibrationParams(mode=mode))
+    mm, deg = _errors(cal.transform, X)
+    assert mm < 1e-6 and deg < 1e-6
+    assert _errors(cal.board, Y)[0] < 1e-6
+    assert cal.verdict.quality == "good" and cal.views_used == 20 and cal.refined.converged
+
+
+@pytest.mark.parametrize("mode", ["eye_to_hand", "eye_in_hand"])
+def test_noisy_corners_within_half_a_millimetre_and_a_twentieth_of_a_degree(mode):
+    X, Y, poses = _cell(mode, seed=2)
+    cal = solve(*corner_views(mode, X, Y, poses, CAM, SPEC, noise_px=0.2, seed=7), CAM, SPEC,
+                CalibrationParams(mode=mode))
+    mm, deg = _errors(cal.transform, X)
+    assert mm < 0.5 and deg < 0.05, (mm, deg)
+    assert cal.views_used == 20 and cal.verdict.quality == "good", cal.verdict.reasons
+    assert 0.1 < cal.reprojection_px < 0.4                      # ≈ 0.2 px × √2 per corner
+    assert 0 < cal.refined.std_mm < 0.5 and cal.refined.std_deg < 0.05
+    # every closed form is a start; the refinement beats each of them
+    rows = [r for r in cal.solvers if "refined_px" in r]
+    assert len(rows) >= 4 and all(r["refined_px"] <= r["closed_form_px"] + 1e-9 for r in rows)
+
+
+@pytest.mark.parametrize("mode", ["eye_to_hand", "eye_in_hand"])
+def test_views_with_a_wrong_robot_pose_are_named_and_dropped(mode):
+    X, Y, poses = _cell(mode, seed=3)
+    views, obs, pnp = corner_views(mode, X, Y, poses, CAM, SPEC, noise_px=0.2, seed=1, moved={4: 30.0, 13: -15.0})
+    cal = solve(views, obs, pnp, CAM, SPEC, CalibrationParams(mode=mode))
+    dropped = {v.name: v for v in cal.views if not v.used}
+    assert set(dropped) == {"view_04", "view_13"}
+    assert all(v.reason.startswith("outlier") and v.chain_mm > 10 for v in dropped.values())
+    mm, deg = _errors(cal.transform, X)
+    assert mm < 0.5 and deg < 0.1            # 18 views left (eye-in-hand: 0.07° measured)
+    assert any("view_04" in a and "view_13" in a for a in cal.verdict.advice)
+
+
+def test_few_views_turning_about_one_axis_are_poor():
+    X, Y, poses = charuco_cell(n_views=20, seed=4)
+    axis = [0.0, 0.0, 1.0]
+    base = poses[0]
+    one_axis = [base.copy() for _ in range(5)]
+    for k, T in enumerate(one_axis):
+        T[:3, :3] = base[:3, :3] @ rot(axis, 6 * k)
+    assert rotation_diversity_deg(one_axis) < 1.0
+    cal = solve(*corner_views("eye_to_hand", X, Y, one_axis, CAM, SPEC, noise_px=0.2), CAM, SPEC, CalibrationParams())
+    assert cal.verdict.quality == "poor"
+    text = " ".join(cal.verdict.reasons)
+    assert "rotation diversity" in text and "views used 5" in text
+    assert any("two different axes" in a for a in cal.verdict.advice)
