@@ -4,7 +4,8 @@ The cell's scanner is fixed (eye-to-hand) and the ChArUco board is held by the r
 flange; or the camera rides on the flange (eye-in-hand). For each capture we know the
 flange pose from the controller (T_base_flange, mm) and measure the board pose in the
 camera frame (T_camera_board, solvePnP on the detected corners). OpenCV's
-``calibrateHandEye`` then solves AX = XB:
+``calibrateHandEye`` then solves AX = XB in closed form (the starting points of the
+refinement on every corner, :mod:`.refine`, run by :mod:`.calibrate`):
 
 - eye-to-hand: the result is T_base_camera (what ``calibration/hand_eye.json`` holds);
 - eye-in-hand: the result is T_flange_camera.
@@ -34,7 +35,7 @@ import numpy as np
 from ..errors import NdiError
 from ..geometry import matrix_to_quat, quat_to_matrix
 from .camera import Camera
-from .charuco import BoardSpec, Detection, detect, read_image
+from .charuco import BoardSpec, Detection
 
 log = logging.getLogger(__name__)
 
@@ -221,31 +222,16 @@ def load_captures(folder: str | Path) -> tuple[dict, Camera, BoardSpec]:
     return doc, cam, spec
 
 
-def calibrate_folder(folder: str | Path, params: HandEyeParams | None = None) -> HandEyeResult:
-    """Detect the board in every view of a capture folder and solve the hand-eye transform."""
-    folder = Path(folder)
-    doc, cam, spec = load_captures(folder)
-    params = params or HandEyeParams(mode=doc.get("mode", "eye_to_hand"))
-    robots, boards, dropped, errs = [], [], [], []
-    for i, view in enumerate(doc.get("views", [])):
-        name = str(view.get("image", f"view {i}"))
-        det = detect(read_image(folder / name), spec)
-        if len(det) < params.min_corners:
-            dropped.append(f"{name}: {len(det)} corners")
-            continue
-        T_cb, err = board_pose(det, spec, cam)
-        if err > params.max_reprojection_px:
-            dropped.append(f"{name}: reprojection {err:.2f} px")
-            continue
-        robots.append(pose_of_view(view, f"{folder / 'captures.json'} view {i}"))
-        boards.append(T_cb)
-        errs.append(err)
-    for d in dropped:
-        log.warning("hand-eye: dropped view %s", d)
-    res = solve_hand_eye(robots, boards, params)
-    res.views_dropped = dropped
-    res.reprojection_px = float(np.sqrt(np.mean(np.square(errs))))
-    return res
+def calibrate_folder(folder: str | Path, params: HandEyeParams | None = None):
+    """Calibrate from a capture folder: :func:`.calibrate.calibrate` (closed forms,
+    refinement, per-view checks, verdict) with this module's parameters (the mode and
+    the corner count; every solver starts the refinement)."""
+    from .calibrate import CalibrationParams, calibrate
+
+    if params is None:
+        return calibrate(folder)
+    return calibrate(folder, CalibrationParams(mode=params.mode, min_corners=params.min_corners,
+                                               max_reprojection_px=params.max_reprojection_px))
 
 
 def synthesize_captures(folder: str | Path, T_base_camera: np.ndarray, T_flange_board: np.ndarray,

@@ -77,7 +77,7 @@ class Session(PanelText):
         self.cell = effective_cell(self.base_cell, self.options)
         self.log: list[LogEntry] = []
         self.results: list[StepResult] = []
-        self.calibration: Any = None          # HandEyeResult
+        self.calibration: Any = None          # calibration.calibrate.Calibration
         self.calibration_path: Path | None = None
         self.scan_path: Path | None = None
         self.job: Job = Job("(no scan)", self.cell, self.options)   # the one job (ndi_studio.job)
