@@ -19,6 +19,9 @@ TRANSIT_LINE = (0.55, 0.55, 0.55)
 SKIP_POINT = ORANGE
 PASS_POINT = (0.10, 0.10, 0.10)
 CORNER_POINT = (0.85, 0.0, 0.85)
+PLANNER_CORNER = (1.0, 0.85, 0.0)      # the corners the planner used (detected or given)
+EDGE_CURVE = (0.95, 0.40, 0.0)         # the fitted Bézier primary edges E1, E2
+CONTROL_POLYGON = (0.55, 0.25, 0.65)   # their control points and polygons
 SEGMENT_COLORS = ((0.27, 0.51, 0.71), (0.87, 0.56, 0.20), (0.35, 0.63, 0.35), (0.62, 0.42, 0.70),
                   (0.76, 0.38, 0.38), (0.36, 0.66, 0.70), (0.74, 0.70, 0.30), (0.55, 0.45, 0.35))
 FAILED_COLOR = (0.55, 0.55, 0.55)

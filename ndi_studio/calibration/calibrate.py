@@ -119,6 +119,26 @@ class Calibration:
     def residual_deg(self) -> float:
         return float(np.sqrt(np.mean([v.chain_deg ** 2 for v in self.views if v.used])))
 
+    def summary(self, width: int = 24) -> str:
+        """What the technician reads (the command prints it, the window shows it): the
+        verdict, the figures, each view (``width``: characters of its name) and what to do."""
+        d = self.to_dict()
+        lines = [f"hand-eye calibration ({self.mode}): {self.verdict.quality.upper()}",
+                 f"  reprojection {d['reprojection_px']:.3f} px over {self.views_used} views "
+                 f"(closed form {d['initial_reprojection_px']:.3f} px); camera position ± {d['std_mm']:.3f} mm, "
+                 f"± {d['std_deg']:.4f}°; rotation diversity {d['rotation_diversity_deg']:.0f}°"]
+        lines += [f"  why: {r}" for r in self.verdict.reasons]
+        if self.refined.correlations:
+            lines.append("  correlated: " + ", ".join(f"{a}–{b} {c:+.2f}" for a, b, c in self.refined.correlations))
+        lines.append(f"  {'view':<{width}} corners  PnP px  calib px  chain mm  chain °")
+        for v in self.views:
+            f = (lambda x, spec: "-" if x is None else format(x, spec))
+            lines.append(f"  {v.name[:width]:<{width}} {v.corners:>7}  {f(v.pnp_px, '6.3f'):>6}  "
+                         f"{f(v.reprojection_px, '8.3f'):>8}  {f(v.chain_mm, '8.3f'):>8}  {f(v.chain_deg, '7.3f'):>7}"
+                         + ("" if v.used else f"  DROPPED: {v.reason}"))
+        lines += [f"  to do: {a}" for a in self.verdict.advice]
+        return "\n".join(lines)
+
     def to_dict(self) -> dict[str, Any]:
         r = self.refined
         return {

@@ -5,7 +5,7 @@ within its *marginal* one; otherwise ``poor``. The figures:
 
 - the refined reprojection RMS over every corner (px);
 - the largest chain difference of a used view (its PnP board pose against the chain's
-  prediction, mm and degrees);
+  prediction, mm) and the views' RMS chain rotation difference (degrees);
 - the standard deviation of the camera's position from the covariance (mm);
 - the number of views used;
 - the rotation diversity: the largest angle between the rotation axes of the views'
@@ -73,13 +73,15 @@ def judge_calibration(fit, views, diversity_deg: float, th: QualityThresholds, m
     the :class:`.calibrate.ViewRecord` list)."""
     used = [v for v in views if v.used]
     worst = max(used, key=lambda v: v.chain_mm) if used else None
-    worst_deg = max((v.chain_deg for v in used), default=0.0)
+    # a single view's PnP orientation is uncertain by up to a degree (a nearly frontal
+    # board) while its corners fit: the views' RMS, not the largest, speaks for the chain
+    rms_deg = float(np.sqrt(np.mean([v.chain_deg ** 2 for v in used]))) if used else 0.0
     figures = [
         ("reprojection RMS", fit.rms_px, th.rms_px, "px", True,
          "retake the blurred or badly lit views; check the camera intrinsics"),
         ("largest chain difference", worst.chain_mm if worst else 0.0, th.chain_mm, "mm", True,
          f"check the robot pose recorded for {worst.name if worst else '-'}, and that the board is fixed"),
-        ("largest chain rotation difference", worst_deg, th.chain_deg, "°", True,
+        ("chain rotation difference (RMS over the views)", rms_deg, th.chain_deg, "°", True,
          "check the recorded flange orientations (quaternion order w, x, y, z)"),
         ("camera position uncertainty (1 σ)", fit.std_mm, th.std_mm, "mm", True,
          "add views farther apart and turned about different axes"),

@@ -28,32 +28,12 @@ def add_arguments(p) -> None:
     p.add_argument("--force", action="store_true", help="replace a better calibration in --out")
 
 
-def summary(cal) -> str:
-    """What the technician reads: the verdict, the figures, each view, what to do."""
-    d = cal.to_dict()
-    lines = [f"hand-eye calibration ({cal.mode}): {cal.verdict.quality.upper()}",
-             f"  reprojection {d['reprojection_px']:.3f} px over {cal.views_used} views "
-             f"(closed form {d['initial_reprojection_px']:.3f} px); camera position ± {d['std_mm']:.3f} mm, "
-             f"± {d['std_deg']:.4f}°; rotation diversity {d['rotation_diversity_deg']:.0f}°"]
-    lines += [f"  why: {r}" for r in cal.verdict.reasons]
-    if cal.refined.correlations:
-        lines.append("  correlated: " + ", ".join(f"{a}–{b} {c:+.2f}" for a, b, c in cal.refined.correlations))
-    lines.append("  view                      corners  PnP px  calib px  chain mm  chain °")
-    for v in cal.views:
-        f = (lambda x, spec: "-" if x is None else format(x, spec))
-        lines.append(f"  {v.name[:24]:<24} {v.corners:>8}  {f(v.pnp_px, '6.3f'):>6}  {f(v.reprojection_px, '8.3f'):>8}"
-                     f"  {f(v.chain_mm, '8.3f'):>8}  {f(v.chain_deg, '7.3f'):>7}"
-                     + ("" if v.used else f"  DROPPED: {v.reason}"))
-    lines += [f"  to do: {a}" for a in cal.verdict.advice]
-    return "\n".join(lines)
-
-
 def run(args) -> int:
     doc, _, _ = load_captures(args.captures)
     params = CalibrationParams(mode=args.mode or doc.get("mode", "eye_to_hand"), min_corners=args.min_corners,
                                methods=(args.method,) if args.method else tuple(METHODS))
     cal = calibrate(args.captures, params)
-    print(summary(cal), file=sys.stderr)
+    print(cal.summary(), file=sys.stderr)
     path, kept = write_calibration(cal, args.captures, args.out, accept_poor=args.accept_poor, force=args.force)
     out = {"out": str(path), **cal.to_dict()}
     if kept is not None:

@@ -23,6 +23,7 @@ the 3-D view alone) and the application quits. Units: mm, base frame.
 from __future__ import annotations
 
 import logging
+import textwrap
 import threading
 import traceback
 from pathlib import Path
@@ -40,6 +41,8 @@ from .frames import STATUS_RGB, FramePump
 from .screen import has_display
 from .session import REFINE_UNAVAILABLE, STEPS, Session, refine_available
 from .steplog import StepResult
+from .texts import short_message
+from .view import bounds_moved, view_ray
 from .widgets import PanelWidgets
 
 log = logging.getLogger(__name__)
@@ -52,23 +55,13 @@ LOG_CHARS = 64
 _ASCII = str.maketrans({"\u2192": "->", "\u2190": "<-", "\u2264": "<=", "\u2265": ">=", "\u2248": "~",
                         "\u2026": "...", "\u2014": "-", "\u2013": "-", "\u2212": "-", "\u03bb": "l",
                         "\u2080": "0", "\u2081": "1", "\u2082": "2", "\u2083": "3"})
-VIEW_GROUPS = (("scan", "scan / mesh"), ("segments", "segments"), ("scanmap", "scan map"), ("passes", "passes"))
+VIEW_GROUPS = (("scan", "scan / mesh"), ("segments", "segments"), ("scanmap", "scan map"), ("passes", "passes"),
+               ("decisions", "corners + Bézier edges"))
 
 
 def shown(text: str) -> str:
     """``text`` as the UI font can draw it (Latin-1; other symbols spelled out or '?')."""
     return "".join(c if ord(c) < 256 else "?" for c in str(text).translate(_ASCII))
-
-
-def _short(message: str, max_lines: int = 14) -> str:
-    """A long message (a list of unsafe targets) cut for a dialog; the hint is kept."""
-    lines = message.splitlines()
-    if len(lines) <= max_lines:
-        return message
-    hint = [ln for ln in lines if ln.strip().startswith("hint:")]
-    body = [ln for ln in lines if ln not in hint]
-    keep = body[: max_lines - 1 - len(hint)]
-    return "\n".join(keep + [f"  ... {len(body) - len(keep)} more line(s): see the log and the report files"] + hint)
 
 
 class StudioWindow(FramePump, PanelWidgets):
@@ -98,6 +91,7 @@ class StudioWindow(FramePump, PanelWidgets):
         self._planned_groups: set[str] = set()
         self._last_upload = 0.0
         self._camera_set = False
+        self._framed = None
         self._buttons: list[gui.Button] = []
         w = self.window
         em = w.theme.font_size
@@ -142,7 +136,7 @@ class StudioWindow(FramePump, PanelWidgets):
         """One collapsible section per step, then the view switches."""
         self._build_calibrate(captures, calibration_out)
         for build in (self._build_scan, self._build_mesh, self._build_segment, self._build_plan, self._build_refine,
-                      self._build_export, self._build_view):
+                      self._build_review, self._build_export, self._build_view):
             build()
 
     def _build_calibrate(self, captures: str | None, calibration_out: str | None) -> None:
@@ -157,6 +151,8 @@ class StudioWindow(FramePump, PanelWidgets):
         self.calib_out = self._text(calibration_out or "calibration/hand_eye.json", "",
                                     "where the camera -> base transform is written (read by the scan import)")
         c.add_child(self._row("write", self.calib_out))
+        self.calib_report = gui.Label("")
+        c.add_child(self.calib_report)
         c.add_child(self._button("Calibrate", self._do_calibrate, "detect the board in every view, solve AX = XB, refine on "
                                  "every corner, check each view and give a verdict"))
 
@@ -195,6 +191,22 @@ class StudioWindow(FramePump, PanelWidgets):
         c.add_child(self.seg_list)
         c.add_child(self._button("Plan selected segment", self._do_plan_one,
                                  "(re-)plan only the selected segment, with its picked corners"))
+
+    def _build_review(self) -> None:
+        c = self._section("Review: uncovered and unmeasured", open_=False)
+        self.review_list = gui.ListView()
+        self.review_list.set_max_visible_items(5)
+        self.review_list.set_on_selection_changed(lambda text, dbl: self._frame_review(self.review_list.selected_index))
+        c.add_child(self.review_list)
+        c.add_child(gui.Label("select a row to frame it in the view"))
+
+    def _frame_review(self, index: int) -> None:
+        items = self.session.review_items()
+        if 0 <= index < len(items):
+            lo, hi = (np.asarray(b, dtype=float) for b in items[index][1])
+            pad = max(20.0, 0.5 * float(np.linalg.norm(hi - lo)))     # some of the part around it
+            self._look(lo - pad, hi + pad)
+            self._kick()
 
     def _build_plan(self) -> None:
         s = self.session
@@ -396,6 +408,8 @@ class StudioWindow(FramePump, PanelWidgets):
         if layers is not None:
             self._shown_version = layers[0]
             self._show_layers(layers[1])
+        if res.ok and res.step == "calibrate" and self.session.options.hand_eye:
+            self.hand_eye.text_value = str(self.session.options.hand_eye)   # the next scan loads in its frame
         self._refresh_text()
         if not res.ok:
             self._error(res.step, res.error or "failed", logged=True)
@@ -431,20 +445,23 @@ class StudioWindow(FramePump, PanelWidgets):
             self.session.note(step, "error", message)
             self._refresh_text()
         self._status(f"{step} failed: {message.splitlines()[0]}")
-        self.window.show_message_box(f"{step}: error", shown(_short(message)))
+        self.window.show_message_box(f"{step}: error", shown(short_message(message)))
 
     def _refresh_text(self) -> None:
         s = self.session
         self.seg_list.set_items([shown(r) for r in s.segment_rows()] or ["(no segments yet)"])
+        self.review_list.set_items([shown(t) for t, _ in s.review_items()] or ["(nothing to review)"])
         for lab, (_, value) in zip(self.fig_values, s.figure_rows()):
             lab.text = value
         lines = []
-        for e in s.log[-LOG_LINES:]:
-            t = shown(e.line().splitlines()[0])
-            lines.append(t if len(t) <= LOG_CHARS else t[: LOG_CHARS - 3] + "...")
-        self.log_label.text = "\n".join(lines)
+        for e in s.log[-LOG_LINES:]:     # whole lines, wrapped at the panel's width
+            lines += textwrap.wrap(shown(e.line().splitlines()[0]), LOG_CHARS, subsequent_indent="  ") or [""]
+        self.log_label.text = "\n".join(lines[-2 * LOG_LINES:])
         if self._running is None:
             self._status(s.status())
+        cal = getattr(s, "calibration", None)
+        if cal is not None and hasattr(cal, "summary"):   # the verdict and the per-view table
+            self.calib_report.text = cal.summary(width=12)
         if s.results and s.results[-1].step == "refine" and not s.results[-1].ok and \
                 REFINE_UNAVAILABLE in (s.results[-1].error or ""):
             self.refine_note.text = REFINE_UNAVAILABLE
@@ -483,9 +500,9 @@ class StudioWindow(FramePump, PanelWidgets):
         self._planned_groups = {layer.group for layer in layers}
         self._apply_visibility()
         b = self.session.bounds()
-        if b is not None and not self._camera_set:
-            self._look(*b)
-            self._camera_set = True
+        if b is not None and (not self._camera_set or bounds_moved(self._framed, b)):
+            self._look(*b)                  # a new scan, or the part left after cleaning: frame it
+            self._camera_set, self._framed = True, b
         if b is None:
             self._camera_set = False
 
@@ -544,21 +561,6 @@ class StudioWindow(FramePump, PanelWidgets):
 
 
 
-
-
-def view_ray(camera, x: float, y: float, width: float, height: float) -> tuple[np.ndarray, np.ndarray]:
-    """(origin, unit direction) in the scene frame of the ray through view pixel (x, y)
-    (from the view's top-left), from the camera's view and projection matrices."""
-    V = np.asarray(camera.get_view_matrix(), dtype=float)
-    P = np.asarray(camera.get_projection_matrix(), dtype=float)
-    ndc = np.array([2.0 * (x + 0.5) / width - 1.0, 1.0 - 2.0 * (y + 0.5) / height, 0.0, 1.0])
-    p = np.linalg.solve(P, ndc)                     # a point on the ray, camera frame
-    d = p[:3] / p[3] if abs(p[3]) > 1e-12 else p[:3]
-    if d[2] > 0:                                    # the camera looks along its -z
-        d = -d
-    Vi = np.linalg.inv(V)
-    dw = Vi[:3, :3] @ d
-    return Vi[:3, 3].copy(), dw / np.linalg.norm(dw)
 
 
 # ---------------------------------------------------------------------- screenshots

@@ -52,7 +52,7 @@ from ..scan.clean import parse_roi
 from ..types import Plan, ProbeSpec
 from .steplog import LogEntry, StepCapture, StepResult
 from .texts import PanelText
-from .view import VIEW_POINTS, Layer, painted, pass_geometry, scanmap_meshes
+from .view import VIEW_POINTS, Layer, decision_geometry, painted, pass_geometry, scanmap_meshes
 
 log = logging.getLogger(__name__)
 
@@ -386,8 +386,13 @@ class Session(PanelText):
         self._bump("plan")
         self._judge()
         tot = (self.refine_report or {}).get("totals", {})
-        bits = [f"{tot[k]} {k.replace('_', ' ')}" for k in ("moved_points", "skip_points", "supplementary_passes")
-                if k in tot]
+        # the skip-ahead points of the plan as drawn (after the fill and its prune), not
+        # only those the redundancy step marked
+        skips = sum(int((~p.scan).sum()) for p in self.job.plan.passes())
+        bits = [f"{tot['moved_points']} moved points"] if "moved_points" in tot else []
+        bits.append(f"{skips} skip-ahead points")
+        if "supplementary_passes" in tot:
+            bits.append(f"{tot['supplementary_passes']} supplementary passes")
         return f"{', '.join(bits) or 'done'}; {self._figure_line()}"
 
     def _step_export(self, out_dir: str | Path | None = None, name: str | None = None,
@@ -518,6 +523,11 @@ class Session(PanelText):
                     Layer("passes_transit", transit, "lines", "passes", 1.0, k),
                     Layer("pass_points", points, "points", "passes", 3.0, k),
                     Layer("skip_points", skips, "points", "passes", 7.0, k)]
+            corners, edges, polys, ctrls = decision_geometry(self.plan)
+            out += [Layer("planner_corners", corners, "points", "decisions", 9.0, k),
+                    Layer("bezier_edges", edges, "lines", "decisions", 3.0, k),
+                    Layer("control_polygons", polys, "lines", "decisions", 1.0, k),
+                    Layer("control_points", ctrls, "points", "decisions", 5.0, k)]
         pts = [p for v in self.corners.values() for p in v]
         if pts:
             pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(pts, dtype=float)))

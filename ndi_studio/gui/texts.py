@@ -11,7 +11,7 @@ FIGURE_ROWS = (("coverage", "coverage", "pct"), ("edge_coverage", "edge coverage
 
 class PanelText:
     """Panel text of the session (a mixin: reads ``figures``, ``segments``, ``plan``,
-    ``corners`` and ``results``)."""
+    ``corners``, ``job`` and ``results``)."""
 
     def _figure_line(self) -> str:
         f = self.figures or {}
@@ -31,6 +31,24 @@ class PanelText:
             rows.append(f"#{s.id}  {s.area:.0f} mm²  {s.extent[0]:.0f}×{s.extent[1]:.0f} mm  {state}"
                         + (f"  ({c} corners)" if c else ""))
         return rows
+
+    def review_items(self) -> list[tuple[str, list[list[float]]]]:
+        """(line, bounds [[xmin, ymin, zmin], [xmax, ymax, zmax]] mm) of every uncovered
+        patch (area, reason, segment) and every filled data gap (not measured), largest
+        first within each kind: what the technician reviews before export."""
+        items = []
+        plan = self.plan
+        unc = [(int(seg.id), u) for seg in (plan.segments if plan is not None else [])
+               for u in seg.diagnostics.get("uncovered", [])]
+        for sid, u in sorted(unc, key=lambda x: -x[1]["area_mm2"]):
+            items.append((f"uncovered {u['area_mm2']:.0f} mm², segment {sid}: {u['reason']}", u["bbox"]))
+        part = getattr(self.job, "part", None) if getattr(self, "job", None) is not None else None
+        gaps = part.mesh_report.filled_gaps if part is not None else []
+        for g in sorted(gaps, key=lambda g: -g["area"]):
+            c, r = [float(x) for x in g["centre"]], 0.5 * float(g["diameter_mm"])
+            items.append((f"data gap {g['area']:.0f} mm², {g['diameter_mm']:.0f} mm across: filled, not measured",
+                          [[x - r for x in c], [x + r for x in c]]))
+        return items
 
     def figure_rows(self) -> list[tuple[str, str]]:
         """(label, value) for the figures panel; '-' before judging."""
@@ -62,3 +80,14 @@ class PanelText:
 
 
 # distinct segment colours (RGB 0..1), cycled by segment id; failed segments are grey
+
+
+def short_message(message: str, max_lines: int = 14) -> str:
+    """A long message (a list of unsafe targets) cut for a dialog; the hint is kept."""
+    lines = message.splitlines()
+    if len(lines) <= max_lines:
+        return message
+    hint = [ln for ln in lines if ln.strip().startswith("hint:")]
+    body = [ln for ln in lines if ln not in hint]
+    keep = body[: max_lines - 1 - len(hint)]
+    return "\n".join(keep + [f"  ... {len(body) - len(keep)} more line(s): see the log and the report files"] + hint)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import open3d as o3d
 
-from ..palette import PASS_POINT, SCAN_LINE, SKIP_POINT, TRANSIT_LINE
+from ..palette import CONTROL_POLYGON, EDGE_CURVE, PASS_POINT, PLANNER_CORNER, SCAN_LINE, SKIP_POINT, TRANSIT_LINE
 from ..types import Plan
 
 
@@ -136,3 +136,67 @@ def pass_geometry(plan: Plan, lift: float = 0.5):
 
     return (lineset(inspecting, SCAN_LINE), lineset(~inspecting, TRANSIT_LINE), cloud(S, PASS_POINT),
             cloud(~S, SKIP_POINT))
+
+
+def decision_geometry(plan: Plan, lift: float = 1.0, samples: int = 120):
+    """(planner corners PointCloud, Bézier edges LineSet, control polygons LineSet,
+    control points PointCloud): what the edge-fit planner decided for each segment, from
+    its diagnostics (:class:`~ndi_studio.edgefit.diagnostics.EdgeFitDiagnostics`), lifted
+    ``lift`` mm along +z; segments planned otherwise add nothing."""
+    from ..edgefit.bezier import evaluate
+    from ..edgefit.diagnostics import EdgeFitDiagnostics
+
+    up = np.array([0.0, 0.0, lift])
+    corners, curves, polys, ctrls = [], [], [], []
+    for seg in plan.segments:
+        d = EdgeFitDiagnostics.from_dict(seg.diagnostics)
+        if d is None:
+            continue
+        corners.append(d.corners.array + up)
+        for ctrl in d.bezier_control_points().values():
+            curves.append(evaluate(ctrl, np.linspace(0.0, 1.0, samples)) + up)
+            polys.append(ctrl + up)
+            ctrls.append(ctrl + up)
+
+    def polylines(chains, color):
+        pts = np.concatenate(chains) if chains else np.zeros((0, 3))
+        idx, n = [], 0
+        for c in chains:
+            idx.append(np.stack([np.arange(n, n + len(c) - 1), np.arange(n + 1, n + len(c))], axis=1))
+            n += len(c)
+        lines = np.concatenate(idx) if idx else np.zeros((0, 2), np.int64)
+        ls = o3d.geometry.LineSet(o3d.utility.Vector3dVector(pts), o3d.utility.Vector2iVector(lines.astype(np.int32)))
+        ls.paint_uniform_color(color)
+        return ls
+
+    def cloud(chains, color):
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.concatenate(chains) if chains else np.zeros((0, 3))))
+        pc.paint_uniform_color(color)
+        return pc
+
+    return (cloud(corners, PLANNER_CORNER), polylines(curves, EDGE_CURVE), polylines(polys, CONTROL_POLYGON),
+            cloud(ctrls, CONTROL_POLYGON))
+
+
+def view_ray(camera, x: float, y: float, width: float, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """(origin, unit direction) in the scene frame of the ray through view pixel (x, y)
+    (from the view's top-left), from the camera's view and projection matrices."""
+    V = np.asarray(camera.get_view_matrix(), dtype=float)
+    P = np.asarray(camera.get_projection_matrix(), dtype=float)
+    ndc = np.array([2.0 * (x + 0.5) / width - 1.0, 1.0 - 2.0 * (y + 0.5) / height, 0.0, 1.0])
+    p = np.linalg.solve(P, ndc)                     # a point on the ray, camera frame
+    d = p[:3] / p[3] if abs(p[3]) > 1e-12 else p[:3]
+    if d[2] > 0:                                    # the camera looks along its -z
+        d = -d
+    Vi = np.linalg.inv(V)
+    dw = Vi[:3, :3] @ d
+    return Vi[:3, 3].copy(), dw / np.linalg.norm(dw)
+
+
+def bounds_moved(framed, bounds, tol: float = 0.1) -> bool:
+    """Whether ``bounds`` (lo, hi) differ from the ``framed`` ones by more than ``tol`` of
+    the framed diagonal (then the view frames them anew)."""
+    if framed is None:
+        return True
+    diag = max(float(np.linalg.norm(framed[1] - framed[0])), 1e-9)
+    return max(float(np.abs(bounds[0] - framed[0]).max()), float(np.abs(bounds[1] - framed[1]).max())) > tol * diag

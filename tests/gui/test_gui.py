@@ -209,6 +209,41 @@ def test_pass_geometry_known_plan():
     assert np.allclose(np.asarray(scan.points)[:, 2], 0.5)
 
 
+def test_the_planner_decisions_are_drawn():
+    """Corners, both Bézier edges and their control polygons of an edge-fit plan, from
+    its diagnostics; a raster segment adds nothing."""
+    from ndi_studio.edgefit.planner import plan_segment
+    from ndi_studio.gui.view import decision_geometry
+    from tests.helpers.planner_meshes import panel, rectangle
+
+    seg = plan_segment(panel(rectangle(200, 100)), ProbeSpec())
+    plan = Plan(ProbeSpec(), [seg, SegmentPlan(1, [], {"method": "raster"})])
+    corners, edges, polys, ctrls = decision_geometry(plan, lift=1.0, samples=50)
+    c = np.asarray(corners.points)
+    assert len(c) == 4 and np.allclose(np.sort(np.abs(c[:, 0] - c[:, 0].mean())), 100.0, atol=2.0)
+    assert len(edges.lines) == 2 * 49
+    n_ctrl = sum(len(seg.diagnostics["edges"][k]["control_points"]) for k in ("E1", "E2"))
+    assert len(ctrls.points) == n_ctrl and len(polys.lines) == n_ctrl - 2
+    assert np.allclose(np.asarray(edges.points)[:, 2], np.asarray(edges.points)[:, 2].mean(), atol=0.5)
+
+
+def test_the_review_list_holds_the_uncovered_patches_and_the_filled_gaps():
+    from types import SimpleNamespace
+
+    from ndi_studio.gui.texts import PanelText
+
+    unc = [{"area_mm2": 12.0, "bbox": [[0, 0, 0], [4, 3, 0]], "reason": "edge"},
+           {"area_mm2": 40.0, "bbox": [[10, 0, 0], [20, 4, 0]], "reason": "low_yield"}]
+    plan = Plan(ProbeSpec(), [SegmentPlan(3, [], {"uncovered": unc})])
+    gaps = [{"area": 30.0, "diameter_mm": 6.0, "centre": [50.0, 5.0, 1.0]}]
+    fake = SimpleNamespace(plan=plan, job=SimpleNamespace(part=SimpleNamespace(mesh_report=SimpleNamespace(
+        filled_gaps=gaps))))
+    items = PanelText.review_items(fake)
+    assert [t for t, _ in items] == ["uncovered 40 mm², segment 3: low_yield", "uncovered 12 mm², segment 3: edge",
+                                     "data gap 30 mm², 6 mm across: filled, not measured"]
+    assert items[2][1] == [[47.0, 2.0, -2.0], [53.0, 8.0, 4.0]]
+
+
 def test_scanmap_meshes_split_by_pass_count():
     m = o3d.geometry.TriangleMesh.create_box(10, 10, 1)      # 12 triangles
     count = np.array([0, 1, 2, 3, 1, 1, 0, 2, 1, 1, 1, 1])
@@ -305,3 +340,23 @@ def test_gui_scripted_error_is_reported_under_xvfb(xvfb_display, tmp_path):
     assert "scan: FAILED" in r.stdout and "does not exist" in r.stderr
     img = cv2.imread(str(png))
     assert img.shape == (700, 1000, 3) and img.std() > 10.0
+
+
+def test_gui_calibration_reaches_the_scan_under_xvfb(xvfb_display, plate, tmp_path):
+    """Calibrate to a path of one's own, then Load scan with the hand-eye field as the
+    window leaves it: the scan is taken into the base frame by that calibration."""
+    T_bc, T_fb, poses = charuco_cell(n_views=10, seed=5)
+    caps = synthesize_captures(tmp_path / "caps", T_bc, T_fb, poses, Camera(1400, 1400, 640, 480), (1280, 960))
+    base = np.asarray(o3d.io.read_point_cloud(str(plate)).points)
+    cam_scan = tmp_path / "camera_scan.ply"
+    o3d.io.write_point_cloud(str(cam_scan), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(
+        (base - T_bc[:3, 3]) @ T_bc[:3, :3])))
+    he = tmp_path / "cell_a" / "hand_eye.json"
+    args = (cam_scan, "--script", "calibrate,scan", "--captures", caps, "--calibration-out", he,
+            "--screenshot", tmp_path / "cal.png", "--size", "1000x700", "--timeout", "200")
+    r = _run_gui(xvfb_display, tmp_path, *args)
+    if r.returncode != 0 and any(k in r.stdout + r.stderr for k in STALLS):
+        r = _run_gui(xvfb_display, tmp_path, *args)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "calibrate: ok: good: 10 views" in r.stdout
+    assert f"frame: {he}" in r.stdout
