@@ -36,9 +36,9 @@ import numpy as np
 from ..errors import NdiError
 from .camera import Camera
 from .charuco import BoardSpec, detect, homography_error, read_image
-from .hand_eye import METHODS, HandEyeParams, board_pose, load_captures, pose_of_view, solve_hand_eye
-from .refine import (Observation, Refined, board_scale, camera_board, chain_differences, inv, mean_transform,
-                     refine, reprojections)
+from .hand_eye import METHODS, HandEyeParams, board_pose, invert, load_captures, pose_of_view, solve_hand_eye
+from .refine import (Observation, Refined, board_scale, camera_board, chain_differences, mean_transform, refine,
+                     reprojections)
 from .verdict import QualityThresholds, Verdict, judge_calibration, rotation_diversity_deg
 
 log = logging.getLogger(__name__)
@@ -246,7 +246,7 @@ def _best_fit(mode: str, obs: list[Observation], pnp: list[np.ndarray], cam: Cam
         try:
             cf = solve_hand_eye([o.T_base_flange for o in obs], pnp, HandEyeParams(mode=mode, method=method))
             X0 = cf.transform
-            Y0 = mean_transform([inv(camera_board(mode, X0, np.eye(4), o.T_base_flange)) @ T
+            Y0 = mean_transform([invert(camera_board(mode, X0, np.eye(4), o.T_base_flange)) @ T
                                  for o, T in zip(obs, pnp)])
             row["closed_form_px"] = round(_rms_of(mode, X0, Y0, obs, cam), 4)
             fit = refine(mode, X0, Y0, obs, cam)

@@ -5,9 +5,9 @@ poses. Here the two unknowns of the cell are fitted to the pixels themselves, wi
 scipy's ``least_squares`` and a robust (soft-L1) loss:
 
 - eye-to-hand: ``X`` = T_base_camera and ``Y`` = T_flange_board; a corner ``p`` of the
-  board is seen at ``project(inv(X) · T_base_flange · Y · p)``;
+  board is seen at ``project(X⁻¹ · T_base_flange · Y · p)``;
 - eye-in-hand: ``X`` = T_flange_camera and ``Y`` = T_base_board; it is seen at
-  ``project(inv(X) · inv(T_base_flange) · Y · p)``.
+  ``project(X⁻¹ · T_base_flange⁻¹ · Y · p)``.
 
 Each transform is six numbers (rotation vector, rad; translation, mm). The result
 carries the RMS reprojection error per view and overall (px), the covariance of
@@ -27,6 +27,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .camera import Camera
+from .hand_eye import invert
 
 #: correlations above this between two of the twelve parameters are reported
 HIGH_CORRELATION = 0.95
@@ -77,17 +78,10 @@ def from_vec(v: np.ndarray) -> np.ndarray:
     return T
 
 
-def inv(T: np.ndarray) -> np.ndarray:
-    R, t = T[:3, :3], T[:3, 3]
-    out = np.eye(4)
-    out[:3, :3], out[:3, 3] = R.T, -R.T @ t
-    return out
-
-
 def camera_board(mode: str, X: np.ndarray, Y: np.ndarray, T_base_flange: np.ndarray) -> np.ndarray:
     """T_camera_board the chain predicts for a view (4×4, mm)."""
-    robot = T_base_flange if mode == "eye_to_hand" else inv(T_base_flange)
-    return inv(X) @ robot @ Y
+    robot = T_base_flange if mode == "eye_to_hand" else invert(T_base_flange)
+    return invert(X) @ robot @ Y
 
 
 @dataclass
@@ -102,7 +96,7 @@ class _Packed:
 
 
 def _pack(mode: str, obs: list[Observation]) -> _Packed:
-    robot = np.array([o.T_base_flange if mode == "eye_to_hand" else inv(o.T_base_flange) for o in obs])
+    robot = np.array([o.T_base_flange if mode == "eye_to_hand" else invert(o.T_base_flange) for o in obs])
     n = [len(o.pixels) for o in obs]
     return _Packed(robot, np.repeat(np.arange(len(obs)), n), np.concatenate([o.board_points for o in obs]),
                    np.concatenate([o.pixels for o in obs]), np.cumsum(n)[:-1])
@@ -126,7 +120,7 @@ def project(camera: Camera, pc: np.ndarray) -> np.ndarray:
 
 
 def _residuals(pk: _Packed, X: np.ndarray, Y: np.ndarray, camera: Camera, scale: float = 1.0) -> np.ndarray:
-    T = inv(X)[None] @ pk.robot @ Y[None]                        # (V, 4, 4) T_camera_board
+    T = invert(X)[None] @ pk.robot @ Y[None]                        # (V, 4, 4) T_camera_board
     R, t = T[pk.view, :3, :3], T[pk.view, :3, 3]
     pc = np.einsum("mij,mj->mi", R, scale * pk.points) + t
     return project(camera, pc) - pk.pixels
@@ -220,7 +214,7 @@ def _local_jacobian(pk: _Packed, X: np.ndarray, Y: np.ndarray, camera: Camera, o
         d = np.zeros(6)
         d[k % 6] = h
         D = from_vec(d)
-        Xk, Yk = (X @ D, Y) if k < 6 else (X, Y @ centre @ D @ inv(centre))
+        Xk, Yk = (X @ D, Y) if k < 6 else (X, Y @ centre @ D @ invert(centre))
         J[:, k] = (_residuals(pk, Xk, Yk, camera).ravel() - r0) / h
     return J
 
@@ -231,7 +225,7 @@ def chain_differences(mode: str, X: np.ndarray, Y: np.ndarray, T_base_flange: li
     prediction, (translation mm, rotation degrees)."""
     mm, deg = [], []
     for Tbf, Tcb in zip(T_base_flange, T_camera_board):
-        D = inv(camera_board(mode, X, Y, Tbf)) @ Tcb
+        D = invert(camera_board(mode, X, Y, Tbf)) @ Tcb
         mm.append(float(np.linalg.norm(D[:3, 3])))
         deg.append(float(np.degrees(np.arccos(np.clip((np.trace(D[:3, :3]) - 1) / 2, -1.0, 1.0)))))
     return np.array(mm), np.array(deg)
