@@ -20,7 +20,7 @@ import numpy as np
 from .atomic import atomic_path
 from .errors import NdiError
 from .palette import FAILED_COLOR, MESH_COLOR, SEGMENT_COLORS, TRANSIT_LINE
-from .scanmap_render import Picture, Scene, View, choose_view
+from .scanmap_render import Picture, Scene, View, choose_view, draw_surface
 from .scan.topology import union_arrays
 from .types import Plan
 
@@ -89,7 +89,7 @@ def _compose(path, scene: Scene, image, labels, legend, title: str, numbered: bo
 
     matplotlib.use("Agg", force=False)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.collections import LineCollection, PolyCollection
+    from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
@@ -99,13 +99,8 @@ def _compose(path, scene: Scene, image, labels, legend, title: str, numbered: bo
     FigureCanvasAgg(fig)
     ax = fig.add_axes([0.07, 0.8 / (px_h / dpi + 1.0), 0.9, (px_h / dpi) / (px_h / dpi + 1.0) * 0.92])
     ext = [-view.half_w, view.half_w, -view.half_h, view.half_h]
-    if image is not None:
-        ax.imshow(image, extent=ext, origin="upper", interpolation="nearest")
-    else:
-        tv = view.project(scene.vertices[scene.triangles].reshape(-1, 3)).reshape(-1, 3, 3)
-        order = np.argsort(tv[:, :, 2].mean(axis=1), kind="stable")
-        ax.add_collection(PolyCollection(tv[order, :, :2], facecolors=scene.colors[order],
-                                         edgecolors=scene.colors[order], linewidths=0.3, antialiaseds=False))
+    draw_surface(ax, view, scene.vertices, scene.triangles, scene.colors, image)
+    if image is None:
         if len(scene.segs):
             s2 = view.project(scene.segs.reshape(-1, 3))[:, :2].reshape(-1, 2, 2)
             ax.add_collection(LineCollection(s2, colors=scene.seg_colors, linewidths=1.4))

@@ -370,13 +370,28 @@ def _ribbons(segs: np.ndarray, toward: np.ndarray, half_width: float):
     return o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v), o3d.utility.Vector3iVector(t.astype(np.int32)))
 
 
+def draw_surface(ax, view: View, vertices: np.ndarray, triangles: np.ndarray, colors: np.ndarray, image) -> None:
+    """Into matplotlib axes ``ax``: the offscreen ``image``, or (None) the triangles
+    projected by ``view`` with their flat ``colors``, the far ones first."""
+    ext = [-view.half_w, view.half_w, -view.half_h, view.half_h]
+    if image is not None:
+        ax.imshow(image, extent=ext, origin="upper", interpolation="nearest")
+        return
+    from matplotlib.collections import PolyCollection
+
+    tv = view.project(vertices[triangles].reshape(-1, 3)).reshape(-1, 3, 3)
+    order = np.argsort(tv[:, :, 2].mean(axis=1), kind="stable")  # far first
+    ax.add_collection(PolyCollection(tv[order, :, :2], facecolors=colors[order], edgecolors=colors[order],
+                                     linewidths=0.3, antialiaseds=False))
+
+
 def _compose(path, sm, colors, segs, seg_scan, skips, view, px_w, px_h, result, image, title):
     """Final PNG with matplotlib (Agg): the 3-D image or projected triangles, legend, figures."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.collections import LineCollection, PolyCollection
+    from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -386,14 +401,8 @@ def _compose(path, sm, colors, segs, seg_scan, skips, view, px_w, px_h, result, 
     FigureCanvasAgg(fig)
     ax = fig.add_axes([0.07, 1.2 / (px_h / dpi + 1.4), 0.9, (px_h / dpi) / (px_h / dpi + 1.4) * 0.92])
     ext = [-view.half_w, view.half_w, -view.half_h, view.half_h]
-    if image is not None:
-        ax.imshow(image, extent=ext, origin="upper", interpolation="nearest")
-    else:
-        tv = view.project(sm.vertices[sm.triangles].reshape(-1, 3)).reshape(-1, 3, 3)
-        order = np.argsort(tv[:, :, 2].mean(axis=1), kind="stable")  # far first
-        polys = PolyCollection(tv[order, :, :2], facecolors=colors[order], edgecolors=colors[order],
-                               linewidths=0.3, antialiaseds=False)
-        ax.add_collection(polys)
+    draw_surface(ax, view, sm.vertices, sm.triangles, colors, image)
+    if image is None:
         if len(segs):
             s2 = view.project(segs.reshape(-1, 3))[:, :2].reshape(-1, 2, 2)
             ax.add_collection(LineCollection(s2[~seg_scan], colors=[TRANSIT_LINE], linewidths=1.0, linestyles="dashed"))
