@@ -41,7 +41,10 @@ def add_arguments(p) -> None:
     p.add_argument("--calibration-out", metavar="hand_eye.json", help="where Calibrate writes "
                    "(default calibration/hand_eye.json)")
     p.add_argument("--script", metavar="STEPS", help="comma-separated steps to run at start: "
-                   "calibrate, scan, mesh, segment, plan, refine, export")
+                   "calibrate, scan, mesh, segment, plan, refine, robot, export; and operator actions "
+                   "select:ID, edges:v1|v2|auto, corner:X;Y;Z, move:K;X;Y;Z, delete:K, undo, robot_at:I, "
+                   "save:DIR, open:DIR, cancel:STEP, cell:FILE, plan_one")
+    p.add_argument("--shots", metavar="DIR", help="scripted mode: save a PNG of the window after every script item")
     p.add_argument("--screenshot", metavar="PNG", help="after the script, save the window as PNG and quit")
     p.add_argument("--size", default="1440x900", metavar="WxH", help="window size in pixels (default 1440x900)")
     p.add_argument("--timeout", type=number(0, 1e6, unit="s"), default=600.0, metavar="S",
@@ -59,19 +62,18 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def run(args) -> int:
+    from ..gui.actions import parse_script
     from ..gui.app import run_window
     from ..gui.session import STEPS, Session
     from ..job.options import PlanOptions
 
     width, height = _size(args.size)
-    steps = [s.strip() for s in (args.script or "").split(",") if s.strip()]
-    bad = [s for s in steps if s not in STEPS]
-    if bad:
-        raise NdiError(f"--script: unknown step(s) {', '.join(bad)}", f"steps: {', '.join(STEPS)}")
+    items = parse_script(args.script or "", STEPS)
+    steps = [name for name, _ in items]
     if "calibrate" in steps and not args.captures:
         raise NdiError("--script calibrate needs --captures DIR (the ChArUco capture folder)")
     if args.scan and "scan" not in steps and any(s in steps for s in STEPS[2:]):
-        steps.insert(1 if steps[:1] == ["calibrate"] else 0, "scan")
+        items.insert(1 if steps[:1] == ["calibrate"] else 0, ("scan", {}))
     if args.screenshot and Path(args.screenshot).suffix.lower() != ".png":
         raise NdiError(f"--screenshot {args.screenshot}: must be a .png file")
     session = Session(cell_path=args.cell, options=PlanOptions(picture=False), out_dir=args.out)
@@ -81,7 +83,7 @@ def run(args) -> int:
         session.scan_path = Path(args.scan)
     if args.timeout <= 0:
         raise NdiError(f"--timeout {args.timeout} must be positive")
-    scripted = bool(steps or args.screenshot)
+    scripted = bool(items or args.screenshot)
     timers = []
     if scripted:  # a stalled software renderer must not hang a scripted run for ever
         timers.append(_watchdog(args.timeout, lambda: _exit_now(
@@ -97,9 +99,10 @@ def run(args) -> int:
         _exit_now(results, shot, args.screenshot, None)
 
     try:
-        results, shot = run_window(session, script=[(s, {}) for s in steps], screenshot=args.screenshot,
+        results, shot = run_window(session, script=items, screenshot=args.screenshot,
                                    width=width, height=height, captures=args.captures,
-                                   calibration_out=args.calibration_out, on_finish=finished if scripted else None)
+                                   calibration_out=args.calibration_out, on_finish=finished if scripted else None,
+                                   shots=args.shots)
     finally:
         for t in timers:
             t.cancel()
@@ -120,13 +123,14 @@ def _watchdog(seconds: float, fn) -> threading.Timer:
 def _report(results, shot, screenshot) -> None:
     """Print the steps' outcome; raise NdiError when one failed or the screenshot is bad."""
     for r in list(results):
-        print(f"{r.step}: {'ok' if r.ok else 'FAILED'}: {r.summary if r.ok else r.error.splitlines()[0]}")
+        state = "ok" if r.ok else ("cancelled" if r.cancelled else "FAILED")
+        print(f"{r.step}: {state}: {r.summary if r.ok else r.error.splitlines()[0]}")
     if screenshot:
         print(f"screenshot: {screenshot}: {shot}")
         if shot is None or shot.startswith("screenshot failed") or "did not reach" in shot:
             raise NdiError(f"no up-to-date screenshot was written: {shot}",
                            "the software renderer is overloaded: try a smaller --size or a coarser scan")
-    failed = [r for r in results if not r.ok]
+    failed = [r for r in results if not r.ok and not r.cancelled]   # a cancel was asked for
     if failed:
         raise NdiError(f"step {failed[0].step} failed: {failed[0].error}")
 

@@ -146,7 +146,14 @@ def corners_from_overrides(overrides, loop_ids: np.ndarray, loop_points: np.ndar
                 raise NdiError(f"corner override point {p.tolist()} is {d:.1f} mm from the segment boundary "
                                f"(more than {snap_mm:g} mm)", "click closer to the edge, or check the frame")
             idx.append(int(k))
-    idx = sorted(set(idx))
+    seen: dict[int, int] = {}
+    for j, k in enumerate(idx):
+        if k in seen:
+            raise NdiError(f"corner overrides {seen[k] + 1} and {j + 1} snap to the same boundary point "
+                           f"{np.round(loop_points[k], 1).tolist()}: a duplicate",
+                           "give each corner at a different end of the outline")
+        seen[k] = j
+    idx = sorted(idx)
     if len(idx) < 2:
         raise NdiError(f"corner overrides name {len(idx)} distinct boundary point(s); at least 2 are needed",
                        "give two or more corners (four for a quadrilateral part)")

@@ -115,8 +115,9 @@ class EdgeFitParams:
       a whole number of w it opens a gap only an extra pass fills (stiffener: 8 → 49 %
       redundant), so it is left to the user.
     direction: "fewest_passes" (default: scan along PCA v2 instead of v1 where that
-      needs a quarter fewer passes or more, :mod:`.scan_direction`) or "pca" (the
-      paper: v1).
+      needs a quarter fewer passes or more, :mod:`.scan_direction`), "pca" or "v1"
+      (the paper: v1) or "v2" (always along v2: the operator chose the other pair of
+      primary edges).
     headlands: plan a pass along each end edge (the outline between E1 and E2 at
       either end) and shorten the passes that run into it (:mod:`.headlands`);
       headland_overhang_mm: its footprint's side reaches this far past the scanned
@@ -478,11 +479,14 @@ def _diagnostics(axes, direction, loop, corners, clean, fits, edges, e1_pts, e2_
 
 def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None,
                   corner_overrides: Mapping[int, Sequence[Override]] | None = None,
-                  timings: dict[str, float] | None = None) -> Plan:
+                  timings: dict[str, float] | None = None,
+                  directions: Mapping[int, str] | None = None) -> Plan:
     """Plan every segment (ids are their positions in ``meshes``) and order them to
     shorten the transit. Corner overrides: per segment id in ``corner_overrides``; or
     base-frame points in ``params.corner_overrides``, each given to the segment whose
-    boundary is nearest (vertex-id overrides there need a single segment)."""
+    boundary is nearest (vertex-id overrides there need a single segment).
+    ``directions``: per segment id a scan-direction mode (``params.direction``'s
+    values; "v1" / "v2": the operator's primary edges) in place of ``params.direction``."""
     probe = probe or ProbeSpec()
     params = params or EdgeFitParams()
     if not len(meshes):
@@ -514,7 +518,8 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
     # the water-column test runs on all segments together: it holds across a seam
     column = ColumnTest(*union_arrays(meshes)[:2], probe) if len(meshes) > 1 else None
     for i, m in enumerate(meshes):
-        pi = EdgeFitParams(**{**asdict(params), "corner_overrides": tuple(per_seg.get(i, ()))})
+        pi = EdgeFitParams(**{**asdict(params), "corner_overrides": tuple(per_seg.get(i, ())),
+                              "direction": (directions or {}).get(i, params.direction)})
         others = [r for k, r in enumerate(rims) if k != i]
         seams = np.concatenate(others) if others else None
         seg, pc, hd = _plan_segment(m, probe, pi, i, timings, seams, column)

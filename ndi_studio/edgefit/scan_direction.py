@@ -26,7 +26,7 @@ import numpy as np
 from .directions import ScanAxes, turned
 from .pass_count import pass_count, slice_widths
 
-MODES = ("pca", "fewest_passes")
+MODES = ("pca", "fewest_passes", "v1", "v2")
 
 
 @dataclass(frozen=True)
@@ -50,9 +50,12 @@ def choose_direction(vertices: np.ndarray, triangles: np.ndarray, axes: ScanAxes
                      min_saving: float = 0.25) -> DirectionChoice:
     """The scan frame for a segment (vertices mm, triangles) given its PCA ``axes``:
     turned when scanning along v2 needs at least ``min_saving`` (a fraction) fewer
-    passes than along v1."""
-    if mode == "pca":
+    passes than along v1. Modes "v1" (= "pca") and "v2" are the operator's choice of
+    primary edges: scan along PCA v1, or always along v2 (the frame turned)."""
+    if mode in ("pca", "v1"):
         return DirectionChoice(axes, mode, None, None, False)
+    if mode == "v2":
+        return DirectionChoice(turned(axes), mode, None, None, True)
     alt = turned(axes)
     n = []
     for a in (axes, alt):

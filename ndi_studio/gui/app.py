@@ -25,6 +25,7 @@ from __future__ import annotations
 import logging
 import textwrap
 import threading
+import time
 import traceback
 from pathlib import Path
 from typing import Any, Callable
@@ -35,45 +36,45 @@ import open3d.visualization.gui as gui
 import open3d.visualization.rendering as rendering
 
 from ..errors import NdiError
-from ..job.planners import METHODS
-from ..palette import BLUE, GREEN, ORANGE, RED
+from .actions import ACTIONS, OperatorActions
 from .frames import STATUS_RGB, FramePump
+from .panel import PanelSections
 from .screen import has_display
-from .session import REFINE_UNAVAILABLE, STEPS, Session, refine_available
+from .session import REFINE_UNAVAILABLE, STEPS, Session
 from .steplog import StepResult
-from .texts import short_message
-from .view import bounds_moved, view_ray
+from .texts import short_message, shown
+from .view import bounds_moved
 from .widgets import PanelWidgets
 
 log = logging.getLogger(__name__)
 
 TITLE = "NDI Studio"
+INPUT_WIDGETS = (gui.Button, gui.TextEdit, gui.NumberEdit, gui.Checkbox, gui.Combobox, gui.Slider)
+PROGRESS_PERIOD_S = 0.5  # the progress bar and elapsed time are updated this often
 PANEL_EM = 25            # side panel width, in font heights
 LOG_LINES = 7
 LOG_CHARS = 64
-# the default UI font covers Latin-1 only: spell the pipeline's other symbols in ASCII
-_ASCII = str.maketrans({"\u2192": "->", "\u2190": "<-", "\u2264": "<=", "\u2265": ">=", "\u2248": "~",
-                        "\u2026": "...", "\u2014": "-", "\u2013": "-", "\u2212": "-", "\u03bb": "l",
-                        "\u2080": "0", "\u2081": "1", "\u2082": "2", "\u2083": "3"})
-VIEW_GROUPS = (("scan", "scan / mesh"), ("segments", "segments"), ("scanmap", "scan map"), ("passes", "passes"),
-               ("decisions", "corners + Bézier edges"))
-
-
-def shown(text: str) -> str:
-    """``text`` as the UI font can draw it (Latin-1; other symbols spelled out or '?')."""
-    return "".join(c if ord(c) < 256 else "?" for c in str(text).translate(_ASCII))
-
-
-class StudioWindow(FramePump, PanelWidgets):
-    """The window around a :class:`Session`. ``script``: (step, kwargs) pairs run in
-    order at start; ``screenshot``: PNG path captured after the script, then quit;
+class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
+    """The window around a :class:`Session`. ``script``: (step or action, kwargs) pairs
+    run in order at start (actions: :data:`~.actions.ACTIONS`, their argument in
+    ``kwargs["_arg"]``); ``screenshot``: PNG path captured after the script, then quit;
+    ``shots``: a folder where a PNG is captured after every script item as well;
     ``on_finish(results, screenshot_note)`` is called before quitting."""
 
     def __init__(self, session: Session, *, width: int = 1440, height: int = 900,
                  script: list[tuple[str, dict]] | None = None, screenshot: str | Path | None = None,
                  captures: str | None = None, calibration_out: str | None = None,
-                 on_finish: Callable[[list[StepResult], str | None], None] | None = None):
+                 on_finish: Callable[[list[StepResult], str | None], None] | None = None,
+                 shots: str | Path | None = None):
         self.session = session
+        self.shots = Path(shots) if shots else None
+        self.shot_notes: list[dict] = []
+        self._moving = None                 # (segment id, corner index) grabbed for a move
+        self._cancel_next = False           # scripted: cancel the step just started
+        self._last_progress = 0.0
+        self._disabled: list = []
+        self._item = ""
+        self._log_chars = LOG_CHARS
         self.app = gui.Application.instance
         self.window = self.app.create_window(TITLE, width, height, 0, 0)
         self.script = list(script or [])
@@ -110,6 +111,7 @@ class StudioWindow(FramePump, PanelWidgets):
         self.status_bar = gui.Horiz(0, gui.Margins(int(0.5 * em), int(0.25 * em), int(0.5 * em), int(0.25 * em)))
         self.status_bar.background_color = gui.Color(*(c / 255.0 for c in STATUS_RGB))
         self.status_bar.add_child(self.status)
+        self._build_progress()
         self.panel = gui.ScrollableVert(int(0.25 * em), gui.Margins(int(0.5 * em), int(0.5 * em), int(0.5 * em),
                                                                     int(0.5 * em)))
         self._build_panel(captures, calibration_out)
@@ -119,6 +121,8 @@ class StudioWindow(FramePump, PanelWidgets):
         w.add_child(self.panel)
         w.add_child(self.fig_box)
         w.add_child(self.log_box)
+        w.add_child(self.progress)
+        w.add_child(self.cancel_button)
         w.set_on_layout(self._on_layout)
         w.set_on_tick_event(self._on_tick)
         self._refresh_text()
@@ -128,196 +132,51 @@ class StudioWindow(FramePump, PanelWidgets):
             self._begin_settle()
 
 
-
-
-
-
-    def _build_panel(self, captures: str | None, calibration_out: str | None) -> None:
-        """One collapsible section per step, then the view switches."""
-        self._build_calibrate(captures, calibration_out)
-        for build in (self._build_scan, self._build_mesh, self._build_segment, self._build_plan, self._build_refine,
-                      self._build_review, self._build_export, self._build_view):
-            build()
-
-    def _build_calibrate(self, captures: str | None, calibration_out: str | None) -> None:
-        c = self._section("Calibrate (hand-eye, ChArUco)", open_=False)
-        self.captures = self._text(captures or "", "capture folder (captures.json + images)",
-                                   "folder written by the capture tool: captures.json and the board images")
-        c.add_child(self._with_browse(self.captures, gui.FileDialog.OPEN_DIR, "Choose the capture folder"))
-        self.calib_method = gui.Combobox()
-        for m in ("all five", "park", "tsai", "horaud", "andreff", "daniilidis"):
-            self.calib_method.add_item(m)
-        c.add_child(self._row("start from", self.calib_method))
-        self.calib_out = self._text(calibration_out or "calibration/hand_eye.json", "",
-                                    "where the camera -> base transform is written (read by the scan import)")
-        c.add_child(self._row("write", self.calib_out))
-        self.calib_report = gui.Label("")
-        c.add_child(self.calib_report)
-        c.add_child(self._button("Calibrate", self._do_calibrate, "detect the board in every view, solve AX = XB, refine on "
-                                 "every corner, check each view and give a verdict"))
-
-    def _build_scan(self) -> None:
-        s = self.session
-        o = self.session.options
-        c = self._section("Scan")
-        self.scan_path = self._text(str(s.scan_path or ""), "scan file (PLY, PCD, XYZ, PTS, STL, OBJ)")
-        c.add_child(self._with_browse(self.scan_path, gui.FileDialog.OPEN, "Choose a scan"))
-        self.units = gui.Combobox()
-        for u in ("guess", "mm", "m"):
-            self.units.add_item(u)
-        self.units.selected_index = {None: 0, "mm": 1, "m": 2}.get(o.units, 0)
-        c.add_child(self._row("units", self.units))
-        self.hand_eye = self._text(str(o.hand_eye or ""), "calibration/hand_eye.json if present",
-                                   "camera -> base calibration; empty: calibration/hand_eye.json or identity")
-        c.add_child(self._row("hand-eye", self.hand_eye))
-        c.add_child(self._button("Load scan", self._do_scan))
-
-    def _build_mesh(self) -> None:
-        o = self.session.options
-        c = self._section("Mesh")
-        self.roi = self._text(",".join(f"{v:g}" for v in o.roi) if o.roi else "",
-                              "ROI xmin,ymin,zmin,xmax,ymax,zmax (cell's)", "region of interest, mm, base frame")
-        c.add_child(self.roi)
-        c.add_child(self._button("Clean and mesh", self._do_mesh, "outliers, table and ROI out; ball pivoting"))
-
-    def _build_segment(self) -> None:
-        c = self._section("Segment")
-        self.min_area = self._number(0.0, 0.0, 1e7, lambda v: None,
-                                     "merge cells smaller than this (mm²); 0: 2 × scan width²")
-        c.add_child(self._row("min cell mm²", self.min_area))
-        c.add_child(self._button("Segment", self._do_segment, "Morse-style decomposition into planner segments"))
-        self.seg_list = gui.ListView()
-        self.seg_list.set_max_visible_items(4)
-        c.add_child(self.seg_list)
-        c.add_child(self._button("Plan selected segment", self._do_plan_one,
-                                 "(re-)plan only the selected segment, with its picked corners"))
-
-    def _build_review(self) -> None:
-        c = self._section("Review: uncovered and unmeasured", open_=False)
-        self.review_list = gui.ListView()
-        self.review_list.set_max_visible_items(5)
-        self.review_list.set_on_selection_changed(lambda text, dbl: self._frame_review(self.review_list.selected_index))
-        c.add_child(self.review_list)
-        c.add_child(gui.Label("select a row to frame it in the view"))
-
-    def _frame_review(self, index: int) -> None:
-        items = self.session.review_items()
-        if 0 <= index < len(items):
-            lo, hi = (np.asarray(b, dtype=float) for b in items[index][1])
-            pad = max(20.0, 0.5 * float(np.linalg.norm(hi - lo)))     # some of the part around it
-            self._look(lo - pad, hi + pad)
-            self._kick()
-
-    def _build_plan(self) -> None:
-        s = self.session
-        o = self.session.options
-        em = self.em
-        c = self._section("Plan")
-        self.method = gui.Combobox()
-        for m in METHODS:
-            self.method.add_item(m)
-        self.method.set_on_selection_changed(lambda text, i: self._set(method=text))
-        c.add_child(self._row("method", self.method))
-        p = s.probe
-        self.w_edit = self._number(p.scan_width, 1, 500, lambda v: self._set(scan_width=v), "probe scan width w, mm")
-        self.b_edit = self._number(p.breadth, 0.5, 200, self._set_breadth, "probe footprint breadth b, mm")
-        self.d_edit = self._number(o.spacing or p.breadth, 0.1, 200, lambda v: self._set(spacing=v),
-                                   "pass point spacing d <= b, mm")
-        grid = gui.VGrid(2, int(0.25 * em))
-        for lab, wid in (("scan width w", self.w_edit), ("breadth b", self.b_edit), ("spacing d", self.d_edit)):
-            grid.add_child(gui.Label(lab))
-            grid.add_child(wid)
-        grid.add_child(gui.Label("standoff"))
-        grid.add_child(gui.Label(f"{p.standoff:g} mm (cell)"))
-        c.add_child(grid)
-        self.pick = gui.Checkbox("pick corners: Ctrl + click")
-        self.pick.tooltip = "Ctrl + left click on a segment's edge adds an operator corner for that segment"
-        c.add_child(self.pick)
-        h = gui.Horiz(int(0.25 * em))
-        h.add_child(self._button("Plan all", self._do_plan_all, "plan every segment that passed"))
-        h.add_child(self._button("Clear corners", self._clear_corners))
-        c.add_child(h)
-
-    def _build_refine(self) -> None:
-        o = self.session.options
-        c = self._section("Refine")
-        self.sw_refine = self._check("potential-field refinement", o.refine, "refine")
-        self.sw_red = self._check("redundant points -> skip-ahead", o.redundancy, "redundancy")
-        self.sw_fill = self._check("coverage fill passes", o.fill, "fill")
-        for x in (self.sw_refine, self.sw_red, self.sw_fill):
-            c.add_child(x)
-        c.add_child(self._button("Refine", self._do_refine, "tool-path modifiers on the planned plan"))
-        self.refine_note = gui.Label("" if refine_available() else REFINE_UNAVAILABLE)
-        c.add_child(self.refine_note)
-
-    def _build_export(self) -> None:
-        s = self.session
-        o = self.session.options
-        c = self._section("Export")
-        self.out_dir = self._text(str(s.out_dir), "output folder")
-        c.add_child(self._row("folder", self.out_dir))
-        self.prog_name = self._text(o.name or "", "program name (scan file name)")
-        c.add_child(self._row("program", self.prog_name))
-        self.sw_rapid = self._check("verified RAPID + trajectory.csv", o.rapid, "rapid")
-        self.sw_picture = self._check("scanmap.png", o.picture, "picture")
-        c.add_child(self.sw_rapid)
-        c.add_child(self.sw_picture)
-        c.add_child(self._button("Export", self._do_export, "plan.json, mesh, segments and RAPID"))
-
-    def _build_view(self) -> None:
-        c = self._section("View", open_=False)
-        self.view_checks = {}
-        for group, label in VIEW_GROUPS:
-            cb = gui.Checkbox(label)
-            cb.checked = True
-            cb.set_on_checked(lambda on, g=group: self._apply_visibility())
-            self.view_checks[group] = cb
-            c.add_child(cb)
-
-    def _build_overlays(self) -> None:
-        """The figures (with the scan-map legend) over the view's top-left corner, the
-        log over its bottom."""
-        em = self.em
-        box_bg = gui.Color(0.12, 0.13, 0.15, 0.82)
-        self.fig_box = gui.Vert(int(0.2 * em), gui.Margins(int(0.5 * em), int(0.4 * em), int(0.5 * em), int(0.4 * em)))
-        self.fig_box.background_color = box_bg
-        self.fig_box.add_child(gui.Label("Figures (judged on the scanned mesh)"))
-        grid = gui.VGrid(2, int(0.2 * em))
-        self.fig_values = []
-        for label, value in self.session.figure_rows():
-            grid.add_child(gui.Label(label))
-            v = gui.Label(value)
-            self.fig_values.append(v)
-            grid.add_child(v)
-        self.fig_box.add_child(grid)
-        legend = gui.VGrid(2, int(0.2 * em))
-        for text, color in (("inspected once", GREEN), ("by several passes", BLUE), ("not inspected", RED),
-                            ("skip-ahead point", ORANGE)):
-            lab = gui.Label(text)
-            lab.text_color = gui.Color(*color)
-            legend.add_child(lab)
-        self.fig_box.add_child(legend)
-        self.log_box = gui.Vert(0, gui.Margins(int(0.5 * em), int(0.3 * em), int(0.5 * em), int(0.3 * em)))
-        self.log_box.background_color = box_bg
-        self.log_label = gui.Label("")
-        self.log_box.add_child(self.log_label)
-
-
-
     def _on_layout(self, ctx) -> None:
+        """The panel on the right; on the left the view, the log strip under it (never
+        over the part) and the status bar; the figures over the view's top-left."""
         r = self.window.content_rect
         pw = min(int(PANEL_EM * self.em), r.width // 2)
         sh = int(1.9 * self.em)
-        self.panel.frame = gui.Rect(r.get_right() - pw, r.y, pw, r.height)
-        self.scene.frame = gui.Rect(r.x, r.y, r.width - pw, r.height - sh)
-        self.status_bar.frame = gui.Rect(r.x, r.get_bottom() - sh, r.width - pw, sh)
         em = int(self.em)
+        lw = r.width - pw
+        chars = max(20, int(lw / (0.55 * em)))
+        if chars != self._log_chars:           # the text is set here only when the width changed
+            self._log_chars = chars
+            self.log_label.text = self._log_text(chars)
+        lh = int((LOG_LINES * 1.25 + 0.8) * em)       # fixed: the view's size never follows the log
+        self.panel.frame = gui.Rect(r.get_right() - pw, r.y, pw, r.height)
+        self.scene.frame = gui.Rect(r.x, r.y, lw, r.height - sh - lh)
+        self.log_box.frame = gui.Rect(r.x, r.get_bottom() - sh - lh, lw, lh)
+
+        self.status_bar.frame = gui.Rect(r.x, r.get_bottom() - sh, lw, sh)
+        bw, pw_bar = 6 * em, min(16 * em, lw // 3)        # Cancel, and the bar left of it
+        y = r.get_bottom() - sh + sh // 6
+        self.cancel_button.frame = gui.Rect(r.x + lw - bw - em // 2, y, bw, sh - sh // 3)
+        self.progress.frame = gui.Rect(r.x + lw - bw - pw_bar - em, y + sh // 6, pw_bar, sh // 3)
         pref = self.fig_box.calc_preferred_size(ctx, gui.Widget.Constraints())
         self.fig_box.frame = gui.Rect(r.x + em // 2, r.y + em // 2, pref.width, pref.height)
-        lw = int(min(r.width - pw - em, LOG_CHARS * 0.62 * em))
-        lh = self.log_box.calc_preferred_size(ctx, gui.Widget.Constraints()).height
-        self.log_box.frame = gui.Rect(r.x + em // 2, r.get_bottom() - sh - lh - em // 2, lw, lh)
-        self.log_box.visible = bool(self.log_label.text)
+
+    def _on_tick(self) -> bool:
+        """Frame pumping and uploads (:class:`FramePump`), and while a step runs its
+        progress bar and elapsed time."""
+        now = time.monotonic()
+        if self._running is not None and now - self._last_progress >= PROGRESS_PERIOD_S:
+            self._last_progress = now
+            p = self.session.progress()
+            if p is not None:
+                self.progress.value = p.fraction
+                self.status.text = shown(p.line())
+                self.window.set_needs_layout()     # the label grows with its text
+                self._kick(0.3)
+        return FramePump._on_tick(self)
+
+    def _log_text(self, chars: int) -> str:
+        """The log's last entries, whole lines wrapped at ``chars``."""
+        lines = []
+        for e in self.session.log[-LOG_LINES:]:
+            lines += textwrap.wrap(shown(e.line().splitlines()[0]), chars, subsequent_indent="  ") or [""]
+        return shown("\n".join(lines[-LOG_LINES:]))
 
     # ------------------------------------------------------------------ options
     def _set(self, **changes) -> None:
@@ -325,6 +184,8 @@ class StudioWindow(FramePump, PanelWidgets):
             self.session.set_options(**changes)
         except NdiError as e:
             self._error("settings", str(e))
+        if self.session.view_version != self._shown_version:
+            self._redraw_view()                # a dropped plan leaves the view
         self._refresh_text()
 
     def _set_breadth(self, b: float) -> None:
@@ -335,106 +196,174 @@ class StudioWindow(FramePump, PanelWidgets):
 
     # ------------------------------------------------------------------ steps
     def _do_calibrate(self):
-        self._start("calibrate", captures=self.captures.text_value.strip(), out=self.calib_out.text_value.strip(),
+        return self._start("calibrate", captures=self.captures.text_value.strip(), out=self.calib_out.text_value.strip(),
                     method=None if self.calib_method.selected_text == "all five" else self.calib_method.selected_text)
 
     def _do_scan(self):
-        self._start("scan", path=self.scan_path.text_value.strip() or None,
+        return self._start("scan", path=self.scan_path.text_value.strip() or None,
                     units={"guess": ""}.get(self.units.selected_text, self.units.selected_text),
                     hand_eye=self.hand_eye.text_value.strip())
 
     def _do_mesh(self):
-        self._start("mesh", roi=self.roi.text_value.strip())
+        return self._start("mesh", roi=self.roi.text_value.strip())
 
     def _do_segment(self):
         a = float(self.min_area.double_value)
-        self._start("segment", min_cell_area=a if a > 0 else None)
+        return self._start("segment", min_cell_area=a if a > 0 else None)
 
     def _do_plan_all(self):
-        self._start("plan")
+        return self._start("plan")
 
     def _do_plan_one(self):
-        i = self.seg_list.selected_index
-        if i is None or i < 0 or i >= len(self.session.segments):
+        sid = self._selected_id()
+        if sid is None:
             self._error("plan", "select a segment in the list first")
-            return
-        self._start("plan", segment_id=int(self.session.segments[i].id))
+            return False
+        return self._start("plan", segment_id=sid)
 
     def _do_refine(self):
-        self._start("refine")
+        return self._start("refine")
 
     def _do_export(self):
-        self._start("export", out_dir=self.out_dir.text_value.strip() or None,
+        return self._start("export", out_dir=self.out_dir.text_value.strip() or None,
                     name=self.prog_name.text_value.strip() or None)
 
-    def _clear_corners(self):
-        self.session.clear_corners()
-        self._redraw_view()
-        self._refresh_text()
-
     def _start(self, step: str, **kwargs) -> bool:
-        """Run a step in a worker thread; the result comes back on the main thread."""
+        """Run a step in a worker thread (inputs disabled, progress and Cancel shown);
+        the result comes back on the main thread."""
         if self._running is not None or self.session.busy:
             self._status(f"busy: {self._running} is still running")
             return False
-        self._running = step
-        for b in self._buttons:
-            b.enabled = False
+        self._running, self._moving = step, None
+        self._set_inputs(False)
+        self.progress.value = 0.0
+        self.cancel_button.enabled = True
+        self.cancel_button.enabled = step != "export"
         self._status(f"{step}: running ...")
+        self.window.set_needs_layout()
 
         def work():
+            session = self.session
             try:
-                res = self.session.run(step, **kwargs)
-            except Exception as e:  # a bug, not a user error: report it, keep the window alive
+                if step == "open":
+                    from .session_store import open_session
+                    session = open_session(kwargs["folder"], out_dir=self.session.out_dir)
+                    res = StepResult("open", True, f"session {kwargs['folder']} opened")
+                else:
+                    res = session.run(step, **kwargs)
+            except NdiError as e:
+                res = StepResult(step, False, error=str(e))
+            except BaseException as e:  # a bug, not a user error: report it, keep the window alive
                 log.error("%s", traceback.format_exc())
                 res = StepResult(step, False, error=f"internal error in {step}: {type(e).__name__}: {e}")
-                self.session.note(step, "error", res.error)
+                session.note(step, "error", res.error)
             try:
-                version = self.session.view_version
-                layers = None if version == self._shown_version else (version, self.session.layers())
+                version = session.view_version
+                layers = None if (version == self._shown_version and session is self.session) \
+                    else (version, session.layers())
             except Exception as e:
                 log.error("%s", traceback.format_exc())
                 layers = None
-                self.session.note(step, "error", f"cannot draw the result: {e}")
-            self.app.post_to_main_thread(self.window, lambda: self._finished(res, layers))
+                session.note(step, "error", f"cannot draw the result: {e}")
+            self.app.post_to_main_thread(self.window, lambda: self._finished(res, layers, session))
 
         threading.Thread(target=work, name=f"ndi-gui-{step}", daemon=True).start()
+        if self._cancel_next:                     # scripted cancel: once the step is under way
+            self._cancel_next = False
+            threading.Timer(0.5, lambda: self.app.post_to_main_thread(self.window, self._cancel)).start()
         return True
 
-    def _finished(self, res: StepResult, layers) -> None:
+    def _set_inputs(self, on: bool) -> None:
+        """Enable or disable the side panel's input widgets (the Cancel button stays).
+        Only the inputs themselves: a disabled container (the scrolling panel, a list)
+        has left Filament on Mesa's llvmpipe rasterizing for minutes."""
+        if not on:
+            todo, self._disabled = list(self.panel.get_children()), []
+            while todo:
+                w = todo.pop()
+                todo.extend(w.get_children())
+                if isinstance(w, INPUT_WIDGETS) and w.enabled:
+                    w.enabled = False
+                    self._disabled.append(w)
+        else:
+            for w in self._disabled:
+                w.enabled = True
+            self._disabled = []
+
+    def _finished(self, res: StepResult, layers, session: Session) -> None:
         self._running = None
-        for b in self._buttons:
-            b.enabled = True
+        self._set_inputs(True)
+        self.cancel_button.enabled = False
+        self.progress.value = 0.0
+        if session is not self.session:           # a session was opened: show it
+            self.session, self._shown_version, self._camera_set = session, -1, False
+            self._after_open()
+            layers = (session.view_version, session.layers())
         if layers is not None:
             self._shown_version = layers[0]
             self._show_layers(layers[1])
         if res.ok and res.step == "calibrate" and self.session.options.hand_eye:
             self.hand_eye.text_value = str(self.session.options.hand_eye)   # the next scan loads in its frame
+        if res.step == "robot" or self.session.preview is None:
+            self._show_robot_text()
+        self._segment_key()
         self._refresh_text()
-        if not res.ok:
-            self._error(res.step, res.error or "failed", logged=True)
-            if self.script:
+        if not res.ok and not (res.cancelled and self._item == "cancel"):
+            if res.cancelled:
+                self._status(res.error or "cancelled")
+            else:
+                self._error(res.step, res.error or "failed", logged=res.step != "open")
+            if self.script or self._item:
                 self._script_failed = True
                 self.script = []
+        self._step_done()
+        self._kick()
+
+    def _after_open(self) -> None:
+        """Put the opened session's inputs and options into the panel's fields."""
+        s, o = self.session, self.session.options
+        self.scan_path.text_value = str(s.scan_path or "")
+        self.hand_eye.text_value = str(o.hand_eye) if isinstance(o.hand_eye, (str, Path)) else ""
+        self.cell_file.text_value = str(s.cell_path or "")
+        self.roi.text_value = ",".join(f"{v:g}" for v in o.roi) if o.roi else ""
+        self.out_dir.text_value = str(s.out_dir)
+
+    def _step_done(self) -> None:
+        """A script item is done: screenshot it (with ``shots``), then the next item."""
+        if self.shots is not None and self._item and self._settle is None:
+            n = len(self.shot_notes) + 1
+            self._begin_settle(self.shots / f"{n:02d}_{self._item}.png", final=False)
+            return
+        self._after_shot()
+
+    def _after_shot(self) -> None:
+        self._item = ""
         if self.script:
             self._next_script_step()
         elif self.screenshot is not None and self._settle is None:
             self._begin_settle()
-        self._kick()
+        elif self.shots is not None and self.on_finish is not None and not self.screenshot:
+            self._quit()
 
     def _next_script_step(self) -> None:
-        step, kwargs = self.script.pop(0)
+        name, kwargs = self.script.pop(0)
+        self._item = name
+        if name in ACTIONS:
+            self._script_action(name, kwargs.get("_arg", ""))
+        else:
+            self._script_step(name, kwargs)
+
+    def _script_step(self, step: str, kwargs: dict) -> None:
         handlers = {"calibrate": self._do_calibrate, "scan": self._do_scan, "mesh": self._do_mesh,
                     "segment": self._do_segment, "plan": self._do_plan_all, "refine": self._do_refine,
-                    "export": self._do_export}
-        if kwargs:
-            self._start(step, **kwargs)
-        else:
-            handlers[step]()
+                    "robot": self._do_robot, "export": self._do_export}
+        started = self._start(step, **kwargs) if kwargs else handlers[step]()
+        if started is False:
+            self._script_failed = True
 
     # ------------------------------------------------------------------ messages
     def _status(self, text: str) -> None:
-        line = shown(text.splitlines()[0]) if text else ""
+        line = shown(text.splitlines()[0] if text else "")
         self.status.text = line
         bad = " failed" in line or line.startswith("busy")
         self.status.text_color = gui.Color(1.0, 0.45, 0.40) if bad else gui.Color(0.9, 0.9, 0.9)
@@ -443,6 +372,9 @@ class StudioWindow(FramePump, PanelWidgets):
     def _error(self, step: str, message: str, logged: bool = False) -> None:
         if not logged:
             self.session.note(step, "error", message)
+            if self._item:                     # a scripted action failed: the run fails
+                self.session.results.append(StepResult(self._item, False, error=message))
+                self._script_failed, self.script = True, []
             self._refresh_text()
         self._status(f"{step} failed: {message.splitlines()[0]}")
         self.window.show_message_box(f"{step}: error", shown(short_message(message)))
@@ -450,18 +382,18 @@ class StudioWindow(FramePump, PanelWidgets):
     def _refresh_text(self) -> None:
         s = self.session
         self.seg_list.set_items([shown(r) for r in s.segment_rows()] or ["(no segments yet)"])
+        ids = [int(g.id) for g in s.segments]
+        if s.selected_segment in ids:                      # keep the selection through the refresh
+            self.seg_list.selected_index = ids.index(s.selected_segment)
         self.review_list.set_items([shown(t) for t, _ in s.review_items()] or ["(nothing to review)"])
         for lab, (_, value) in zip(self.fig_values, s.figure_rows()):
-            lab.text = value
-        lines = []
-        for e in s.log[-LOG_LINES:]:     # whole lines, wrapped at the panel's width
-            lines += textwrap.wrap(shown(e.line().splitlines()[0]), LOG_CHARS, subsequent_indent="  ") or [""]
-        self.log_label.text = "\n".join(lines[-2 * LOG_LINES:])
+            lab.text = shown(value)
+        self.log_label.text = self._log_text(self._log_chars)
         if self._running is None:
             self._status(s.status())
         cal = getattr(s, "calibration", None)
         if cal is not None and hasattr(cal, "summary"):   # the verdict and the per-view table
-            self.calib_report.text = cal.summary(width=12)
+            self.calib_report.text = shown(cal.summary(width=12))
         if s.results and s.results[-1].step == "refine" and not s.results[-1].ok and \
                 REFINE_UNAVAILABLE in (s.results[-1].error or ""):
             self.refine_note.text = REFINE_UNAVAILABLE
@@ -514,9 +446,9 @@ class StudioWindow(FramePump, PanelWidgets):
         self._kick()
 
     def _visible(self, layer) -> bool:
-        group = "scan" if layer.group in ("scan", "mesh") else layer.group
+        group = {"mesh": "scan", "selection": "segments"}.get(layer.group, layer.group)
         has_map = self.view_checks["scanmap"].checked and "scanmap" in self._planned_groups
-        return self.view_checks[group].checked and not (group == "segments" and has_map)
+        return self.view_checks[group].checked and not (layer.group == "segments" and has_map)
 
     def _apply_visibility(self) -> None:
         """Groups per the view switches; the scan map hides the segment colours under it."""
@@ -539,29 +471,6 @@ class StudioWindow(FramePump, PanelWidgets):
         eye = center + 1.08 * radius / np.sin(half) * view / np.linalg.norm(view)
         self.scene.look_at(center, eye, [0.0, 0.0, 1.0])
 
-    def _on_mouse(self, ev) -> int:
-        if (ev.type == gui.MouseEvent.Type.BUTTON_DOWN and self.pick.checked
-                and ev.is_modifier_down(gui.KeyModifier.CTRL) and self._running is None):
-            f = self.scene.frame
-            x, y = ev.x - f.x, ev.y - f.y
-            hit = self.session.pick(*view_ray(self.scene.scene.camera, x, y, f.width, f.height))
-            if hit is None:
-                self._status("no segment under the cursor")
-            else:
-                try:
-                    self.session.add_corner(*hit)
-                except NdiError as e:
-                    self._error("plan", str(e))
-                self._redraw_view()
-                self._refresh_text()
-            return gui.Widget.EventCallbackResult.CONSUMED
-        return gui.Widget.EventCallbackResult.IGNORED
-
-
-
-
-
-
 
 # ---------------------------------------------------------------------- screenshots
 
@@ -569,16 +478,17 @@ class StudioWindow(FramePump, PanelWidgets):
 def run_window(session: Session, *, script: list[tuple[str, dict]] | None = None,
                screenshot: str | Path | None = None, width: int = 1440, height: int = 900,
                captures: str | None = None, calibration_out: str | None = None,
-               on_finish: Callable[[list[StepResult], str | None], None] | None = None
-               ) -> tuple[list[StepResult], str | None]:
+               on_finish: Callable[[list[StepResult], str | None], None] | None = None,
+               shots: str | Path | None = None) -> tuple[list[StepResult], str | None]:
     """Open the window and run the GUI until it is closed (or the script and screenshot
     are done); returns the step results and what the screenshot captured.
     ``on_finish(results, note)`` is called (on the GUI thread) once the screenshot is
-    written, before the application is asked to quit."""
+    written, before the application is asked to quit. ``shots``: a folder for one PNG
+    after every script item (NN_item.png)."""
     if not has_display():
         raise NdiError("no display: the GUI needs an X11 or Wayland screen",
                        "run it under a virtual screen: xvfb-run -a -s \"-screen 0 1600x1000x24\" ndi-studio gui ...")
-    bad = [s for s, _ in (script or []) if s not in STEPS]
+    bad = [s for s, _ in (script or []) if s not in STEPS and s not in ACTIONS]
     if bad:
         raise NdiError(f"unknown step(s) in the script: {', '.join(bad)}", f"steps: {', '.join(STEPS)}")
     app = gui.Application.instance
@@ -590,7 +500,9 @@ def run_window(session: Session, *, script: list[tuple[str, dict]] | None = None
         if on_finish is not None:
             on_finish(results, note)
 
-    StudioWindow(session, width=width, height=height, script=script, screenshot=screenshot,
-                 captures=captures, calibration_out=calibration_out, on_finish=finish)
+    if shots is not None:
+        Path(shots).mkdir(parents=True, exist_ok=True)
+    win = StudioWindow(session, width=width, height=height, script=script, screenshot=screenshot,
+                       captures=captures, calibration_out=calibration_out, on_finish=finish, shots=shots)
     app.run()
-    return list(session.results), out["note"]
+    return list(win.session.results), out["note"]

@@ -3,13 +3,17 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 import traceback
 
+from pathlib import Path
+
 import numpy as np
 import open3d.visualization.gui as gui
 
+from ..atomic import write_text
 from .screen import grab_window, write_png
 
 log = logging.getLogger(__name__)
@@ -38,19 +42,20 @@ SETTLE_MAX_S = 120.0      # ... and for the final frame to reach the screen afte
 STATUS_RGB = (41, 43, 48)   # status bar, 8-bit
 
 
-MARKER_RGB = (41, 43, 51)   # the status bar's shade once the scripted steps are done
+MARKERS_RGB = ((41, 43, 51), (41, 43, 54))   # the status bar's shade once a scripted step is drawn
 
 
 class FramePump:
     """Redraws while something changes and, in a scripted run, waits for the final frame before the screenshot (a mixin of the window)."""
 
     # ------------------------------------------------------------------ scripted end
-    def _begin_settle(self) -> None:
+    def _begin_settle(self, path=None, final: bool = True) -> None:
         """Wait for the final frame to reach the screen before the screenshot: the status
         bar turns a marker shade (invisible to the eye), drawn in the same frame as
         everything else; once a screen grab shows it, that frame is the final state.
         (A software renderer presents frames late when the CPU is busy.)"""
-        self._settle = {"t0": time.monotonic(), "t_grab": time.monotonic(), "marked": False}
+        self._settle = {"t0": time.monotonic(), "t_grab": time.monotonic(), "marked": False,
+                        "path": path if path is not None else self.screenshot, "final": final}
         self._kick()
 
     def _marker_shown(self, img: np.ndarray) -> bool:
@@ -60,7 +65,7 @@ class FramePump:
         y = int((r.get_bottom() - 3) * scale)
         if not (0 <= y < img.shape[0] and 0 <= x < img.shape[1]):
             return True
-        return bool(np.all(np.abs(img[y, x].astype(int) - np.asarray(MARKER_RGB)) <= 1))
+        return bool(np.all(np.abs(img[y, x].astype(int) - np.asarray(self._settle["shade"])) <= 1))
 
     def _kick(self, seconds: float = PUMP_S) -> None:
         """Keep redrawing for a while: Filament presents a frame only as later frames are
@@ -86,9 +91,7 @@ class FramePump:
             log.error("%s", traceback.format_exc())
             self._settle = None
             self._shot_note = f"screenshot failed: {type(e).__name__}: {e}"
-            if self.on_finish is not None:
-                self.on_finish(self.session.results, self._shot_note)
-            self.app.post_to_main_thread(self.window, self.app.quit)
+            self._quit()
             return False
 
     def _settle_tick(self) -> bool:
@@ -100,7 +103,8 @@ class FramePump:
             # everything is uploaded (or waiting is over): the next frames show the final state
             st["marked"] = True
             st["t_mark"] = now
-            self.status_bar.background_color = gui.Color(*(c / 255.0 for c in MARKER_RGB))
+            st["shade"] = MARKERS_RGB[len(self.shot_notes) % 2]   # alternate: a stale grab never matches
+            self.status_bar.background_color = gui.Color(*(c / 255.0 for c in st["shade"]))
             self._kick()
             return True
         timed_out = now - st["t_mark"] > SETTLE_MAX_S
@@ -117,14 +121,30 @@ class FramePump:
         self._settle = None
         log.info("screenshot after %.1f s of uploads and %.1f s (%d grabs) waiting for the final frame%s",
                  st["t_mark"] - st["t0"], now - st["t_mark"], st["grabs"], "" if shown else ": not shown")
+        self.status_bar.background_color = gui.Color(*(c / 255.0 for c in STATUS_RGB))
         try:
-            write_png(self.screenshot, img)
+            write_png(st["path"], img)
             waited = now - st["t0"]
-            self._shot_note = what + (f", after {waited:.1f} s" if shown else
-                                      f" (the final frame did not reach the screen within {SETTLE_MAX_S:g} s)")
+            note = what + (f", after {waited:.1f} s" if shown else
+                           f" (the final frame did not reach the screen within {SETTLE_MAX_S:g} s)")
         except Exception as e:  # noqa: BLE001 - reported by the caller, then quit
-            self._shot_note = f"screenshot failed: {e}"
+            note = f"screenshot failed: {e}"
+        res = self.session.results[-1] if self.session.results else None
+        self.shot_notes.append({"item": getattr(self, "_item", "") or "final", "png": Path(st["path"]).name,
+                                "shown": bool(shown), "seconds_to_shown": round(now - st["t0"], 2),
+                                "uploads_s": round(st["t_mark"] - st["t0"], 2),
+                                "step": res.step if res is not None else None,
+                                "step_seconds": round(res.seconds, 2) if res is not None else None, "note": note})
+        if st["final"] or not shown:
+            self._shot_note = note
+            self._quit()
+        else:   # the next item starts outside the tick handler, as after a step
+            self.app.post_to_main_thread(self.window, self._after_shot)
+        return False
+
+    def _quit(self) -> None:
+        if getattr(self, "shots", None) is not None:   # what each picture waited for (bench/bench_gui.py)
+            write_text(self.shots / "shots.json", json.dumps(self.shot_notes, indent=1) + "\n")
         if self.on_finish is not None:
             self.on_finish(self.session.results, self._shot_note)
         self.app.post_to_main_thread(self.window, self.app.quit)
-        return False

@@ -29,6 +29,7 @@ there by the hand-eye calibration on import), as in ``shared/coverage-model.md``
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import threading
@@ -38,7 +39,6 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-import open3d as o3d
 
 from ..config import CellConfig, load_cell
 from ..errors import NdiError
@@ -47,20 +47,26 @@ from ..job.export import export
 from ..job.options import PlanOptions, effective_cell
 from ..job.planners import METHODS
 from ..job.steps import Job
-from ..palette import CORNER_POINT, FAILED_COLOR, MESH_COLOR, SCAN_COLOR, SEGMENT_COLORS
 from ..scan.clean import parse_roi
-from ..types import Plan, ProbeSpec
+from ..types import ProbeSpec
 from .steplog import LogEntry, StepCapture, StepResult
+from .state import JobState
 from .texts import PanelText
-from .view import VIEW_POINTS, Layer, decision_geometry, painted, pass_geometry, scanmap_meshes
+from .decisions import Decisions
+from .layers import SegmentPicker, session_layers
+from .view import Layer
+from .worker import Cancelled, StageLog, StepControl, restore, snapshot
 
 log = logging.getLogger(__name__)
 
-STEPS = ("calibrate", "scan", "mesh", "segment", "plan", "refine", "export")
+STEPS = ("calibrate", "scan", "mesh", "segment", "plan", "refine", "robot", "export")
 REFINE_UNAVAILABLE = "refinement not available"
+#: what a cancelled step puts back as it was
+UNDONE_BY_CANCEL = ("job", "decisions", "refined", "export_files", "post_error", "_generation", "_raycaster",
+                    "calibration", "calibration_path", "scan_path", "_options", "cell", "step_args", "view_version")
 
 
-class Session(PanelText):
+class Session(JobState, PanelText):
     """One technician's session (see the module docstring).
 
     ``cell``: the cell configuration (or ``cell_path`` to load one; default: the
@@ -84,11 +90,18 @@ class Session(PanelText):
         self.refined = False
         self.export_files: dict[str, Any] = {}
         self.post_error: str | None = None
-        self.corners: dict[int, list[tuple[float, float, float]]] = {}
+        self.decisions = Decisions()          # the operator's corners and primary edges
+        self.step_args: dict[str, dict[str, Any]] = {}   # the last successful run's arguments, per step
+        self.cell_path: Path | None = Path(cell_path) if cell_path else None
+        self.selected_segment: int | None = None   # outlined in the view
+        self.preview = None                   # robot check of the plan (gui.robot_view.ProgramPreview)
+        self.robot_index = 0                  # the program target the robot is drawn at
+        self.robot_model = None                    # (RobotModel, link shapes, cell) for the robot view
         self.view_version = 0                 # bumped whenever what the 3-D view shows may change
         self._generation: dict[str, int] = {}  # per result kind, for the layers' keys
         self._raycaster = None
         self._lock = threading.Lock()
+        self.control = StepControl()          # cancel and progress of the running step
 
     # ------------------------------------------------------------------ the job's state
     @property
@@ -101,50 +114,6 @@ class Session(PanelText):
         self._options = value
         if getattr(self, "job", None) is not None:
             self.job.options = value
-
-    @property
-    def scan(self):
-        """The imported scan (:class:`~ndi_studio.scan.importer.Scan`) or None."""
-        return self.job.scan
-
-    @property
-    def pipeline(self):
-        """The part mesh and its reports (:class:`~ndi_studio.job.chain.PipelineResult`) or None."""
-        return self.job.part
-
-    @property
-    def segments(self) -> list:
-        return self.job.segments
-
-    @property
-    def segment_report(self):
-        return self.job.segment_report
-
-    @property
-    def segment_params(self):
-        return self.job.segment_params
-
-    @property
-    def planned_plan(self) -> Plan | None:
-        """The plan as the planners made it (well-posed segments and fallback)."""
-        return steps.with_fallback(self.job.planned, self.job.fallback)
-
-    @property
-    def plan(self) -> Plan | None:
-        """The plan to judge and export: as planned, or refined."""
-        return self.job.plan
-
-    @property
-    def refine_report(self) -> dict | None:
-        return self.job.refine_report
-
-    @property
-    def coverage(self):
-        return self.job.coverage
-
-    @property
-    def figures(self) -> dict[str, Any] | None:
-        return self.job.figures
 
     # ------------------------------------------------------------------ settings
     @property
@@ -179,7 +148,7 @@ class Session(PanelText):
     def set_cell(self, path: str | Path | None) -> None:
         """Load another cell file (None: the built-in cell); later results are dropped."""
         cell = load_cell(path)
-        self.base_cell = cell
+        self.base_cell, self.cell_path = cell, (Path(path) if path else None)
         self.cell = self.job.cell = effective_cell(cell, self.options)
         self._drop_from("mesh")
 
@@ -193,17 +162,23 @@ class Session(PanelText):
             return res
         if not self._lock.acquire(blocking=False):
             return StepResult(step, False, error="another step is still running; wait for it to finish")
-        cap = StepCapture()
+        cap, stage = StepCapture(), StageLog(self.control)
         root = logging.getLogger("ndi_studio")
         root.addHandler(cap)
+        root.addHandler(stage)
         t0 = time.perf_counter()
+        saved = snapshot(self, UNDONE_BY_CANCEL)
+        self.control.begin(step, self._size(), cancellable=step != "export")
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 try:
                     summary = getattr(self, f"_step_{step}")(**kwargs) or ""
+                    self.control.end(time.perf_counter() - t0)     # no cancel lands after this
                     res = StepResult(step, True, summary)
+                    self.step_args[step] = dict(kwargs)
                 except NdiError as e:
+                    self.control.end(None)
                     res = StepResult(step, False, error=str(e))
             for w in caught:
                 msg = str(w.message)
@@ -211,8 +186,15 @@ class Session(PanelText):
                     warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
                 elif msg not in cap.messages:
                     cap.messages.append(msg)
+        except Cancelled:
+            self.control.end(None)
+            restore(self, saved)
+            res = StepResult(step, False, error=f"{step} cancelled: the session is as it was before it",
+                             cancelled=True)
         finally:
+            self.control.end(None)
             root.removeHandler(cap)
+            root.removeHandler(stage)
             self._lock.release()
         res.notes = cap.messages
         res.seconds = time.perf_counter() - t0
@@ -224,6 +206,21 @@ class Session(PanelText):
                          f"{self.post_error}")
         self._finish(res)
         return res
+
+    def cancel(self) -> bool:
+        """Ask the running step to stop (from any thread); False when nothing runs or
+        the step cannot be cancelled now (it is writing files)."""
+        return self.control.cancel()
+
+    def progress(self):
+        """The running step's :class:`~.worker.Progress` (an estimate), or None."""
+        return self.control.progress()
+
+    def _size(self) -> int:
+        """Points (or vertices) of the scan, for the progress estimate."""
+        if self.scan is not None:
+            return int(self.scan.n_points)
+        return 200_000 if self.scan_path is not None else 20_000
 
     def _finish(self, res: StepResult) -> None:
         for n in res.notes:
@@ -241,23 +238,43 @@ class Session(PanelText):
     def _drop_from(self, step: str) -> None:
         """Forget the results of ``step`` and every later step."""
         k, job = STEPS.index(step), self.job
+        self.view_version += 1
         if k <= STEPS.index("mesh"):
             job.part, job.model = None, None
             self._bump("mesh")
         if k <= STEPS.index("segment"):
             job.segments, job.segment_report, self._raycaster = [], None, None
-            self.corners = {}
+            self.decisions.forget()
+            self.selected_segment = None
             self._bump("segment", "corners")
         if k <= STEPS.index("plan"):
             job.planned = job.fallback = None
         if k <= STEPS.index("refine"):
             self._bump("plan")
             job.plan, job.refine_report, job.fit_report, job.verifier = self.planned_plan, None, None, None
-            self.refined = False
+            self.refined, self.preview = False, None
             job.coverage = job.figures = None
             if job.plan is not None:
                 self._judge()
         self.export_files, self.post_error = {}, None
+
+    @contextlib.contextmanager
+    def hold(self):
+        """Keep steps from starting while the caller reads or replaces the session's
+        state (a save, a restore); NdiError when a step is running."""
+        if not self._lock.acquire(blocking=False):
+            raise NdiError("a step is still running", "wait for it to finish")
+        try:
+            yield self
+        finally:
+            self._lock.release()
+
+    def mark_changed(self, *what: str) -> None:
+        """Results of the kinds ``what`` ("scan", "mesh", "segment", "plan", "corners")
+        were replaced from outside the steps (a restored session): the view redraws them."""
+        self._bump(*what)
+        self.preview = None if "plan" in what else self.preview
+        self.view_version += 1
 
     def _bump(self, *what: str) -> None:
         """Mark results as new (a layer's key changes, so the view uploads it again)."""
@@ -281,6 +298,7 @@ class Session(PanelText):
         params = CalibrationParams(mode=mode or doc.get("mode", "eye_to_hand"), min_corners=int(min_corners),
                                    methods=(method,) if method else tuple(METHODS))
         res = calibrate(captures, params)
+        self.control.set_cancellable(False)     # writing: a cancel now would leave half a file
         path, _ = write_calibration(res, captures, Path(out) if out else DEFAULT_PATH)
         self.calibration, self.calibration_path = res, path
         if res.mode == "eye_to_hand":
@@ -363,7 +381,7 @@ class Session(PanelText):
             raise NdiError("no segment passes the planner's preconditions", "see the segment list for the reasons")
         if self.corners and self.options.method != "edgefit":
             self.note("plan", "warning", f"picked corners are used by edgefit only, not {self.options.method}")
-        steps.plan(self.job, segment_id, self.corners)
+        steps.plan(self.job, segment_id, self.corners, self.decisions.directions)
         self._drop_from("refine")
         p = self.plan
         n = sum(len(s.passes) for s in p.segments)
@@ -379,7 +397,7 @@ class Session(PanelText):
         o = self.options
         if not (o.refine or o.redundancy or o.fill):
             raise NdiError("all three refinement switches are off", "switch on refine, redundancy or fill")
-        self.job.plan = self.planned_plan
+        self.job.plan, self.preview = self.planned_plan, None
         steps.refine(self.job)
         self.export_files, self.post_error = {}, None
         self.refined = True
@@ -394,6 +412,35 @@ class Session(PanelText):
         if "supplementary_passes" in tot:
             bits.append(f"{tot['supplementary_passes']} supplementary passes")
         return f"{', '.join(bits) or 'done'}; {self._figure_line()}"
+
+    def _step_robot(self) -> str:
+        """Check the plan on the cell's robot as the post-processor will (inverse
+        kinematics, reach, joint limits, wrist, configuration; nothing written): the
+        robot can then be drawn at any target and the failing ones are marked."""
+        from ..postproc.link_shapes import shapes_for_cell
+        from ..postproc.post import robot_for_cell
+        from .robot_view import preview_program
+
+        if self.plan is None:
+            raise NdiError("plan first (Plan step)")
+        if self.robot_model is None or self.robot_model[2] is not self.cell:
+            robot = robot_for_cell(self.cell)
+            self.robot_model = (robot, shapes_for_cell(self.cell, robot), self.cell)
+        self.preview = pv = preview_program(self.plan, self.cell)
+        self.robot_index = 0
+        self._bump("robot")
+        if pv.n_failed:
+            first = int(np.flatnonzero(~pv.ok)[0])
+            self.robot_index = first
+            return (f"{pv.n_failed} of {len(pv)} targets fail the robot checks (first: {pv.label[first]}: "
+                    f"{pv.reason[first]}); export would refuse the program")
+        return f"all {len(pv)} targets pass the robot checks"
+
+    def robot_at(self, index: int) -> None:
+        """Draw the robot at program target ``index`` (clipped to the program)."""
+        if self.preview is not None and len(self.preview):
+            self.robot_index = int(np.clip(index, 0, len(self.preview) - 1))
+            self.view_version += 1
 
     def _step_export(self, out_dir: str | Path | None = None, name: str | None = None,
                      rapid: bool | None = None, picture: bool | None = None) -> str:
@@ -417,6 +464,7 @@ class Session(PanelText):
         extra = {"corner_overrides": {str(k): [list(p) for p in v] for k, v in sorted(self.corners.items()) if v}}
         self.export_files, self.post_error = {}, None
         stage = None
+        self.control.set_cancellable(False)
         try:
             with output_folder(out, "gui export") as stage:
                 export(job, stage, rapid=rapid, picture=picture,
@@ -450,90 +498,53 @@ class Session(PanelText):
         steps.judge(self.job)
 
 
-    # ------------------------------------------------------------------ picking corners
+    # ------------------------------------------------------------------ operator decisions
+    @property
+    def corners(self) -> dict[int, list[tuple[float, float, float]]]:
+        """Picked corners per segment id (the decisions'), mm, base frame."""
+        return self.decisions.corners
+
+    def decide(self, action: str, *args) -> str:
+        """Apply one operator decision — a method of :class:`~.decisions.Decisions`
+        ("add_corner", "move_corner", "delete_corner", "set_direction", "clear" or
+        "undo") — note it in the log and mark the view changed. NdiError (a duplicate,
+        a fifth corner …) changes nothing."""
+        if action not in ("add_corner", "move_corner", "delete_corner", "set_direction", "clear", "undo"):
+            raise NdiError(f"unknown decision {action!r}")
+        if action in ("add_corner", "set_direction") and int(args[0]) not in {int(s.id) for s in self.segments}:
+            raise NdiError(f"there is no segment {args[0]}", "segment the mesh first and pick on a segment")
+        text = getattr(self.decisions, action)(*args)
+        if action == "undo":
+            text = f"undone: {text}" if text else "nothing to undo"
+        self.view_version += 1
+        self._bump("corners")
+        self.note("plan", "info", text + ("; plan the segment to use it" if action != "undo" else ""))
+        return text
+
+    def add_corner(self, segment_id: int, point) -> None:
+        """Add an operator corner (base-frame point near the segment's outline) for the
+        next planning of that segment; the planner snaps it to the boundary."""
+        self.decide("add_corner", segment_id, point)
+
+    def clear_corners(self, segment_id: int | None = None) -> None:
+        self.decide("clear", segment_id)
+
     def pick(self, origin, direction) -> tuple[int, np.ndarray] | None:
         """Cast one ray (base frame, mm) at the segments; (segment id, hit point) or None."""
         if not self.segments:
             return None
         if self._raycaster is None:
-            scene = o3d.t.geometry.RaycastingScene()
-            ids = {}
-            for s in self.segments:
-                gid = scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(s.mesh))
-                ids[int(gid)] = int(s.id)
-            self._raycaster = (scene, ids)
-        scene, ids = self._raycaster
-        d = np.asarray(direction, dtype=float).reshape(3)
-        d = d / (np.linalg.norm(d) or 1.0)
-        ray = np.concatenate([np.asarray(origin, dtype=float).reshape(3), d])[None].astype(np.float32)
-        hit = scene.cast_rays(o3d.core.Tensor(ray))
-        t = float(hit["t_hit"].numpy()[0])
-        if not np.isfinite(t):
-            return None
-        return ids[int(hit["geometry_ids"].numpy()[0])], ray[0, :3].astype(float) + t * d
-
-    def add_corner(self, segment_id: int, point) -> None:
-        """Add an operator corner (base-frame point near the segment's outline) for the
-        next planning of that segment; the planner snaps it to the boundary."""
-        if int(segment_id) not in {int(s.id) for s in self.segments}:
-            raise NdiError(f"there is no segment {segment_id}")
-        p = tuple(float(x) for x in np.asarray(point, dtype=float).reshape(3))
-        self.corners.setdefault(int(segment_id), []).append(p)
-        self.view_version += 1
-        self._bump("corners")
-        self.note("plan", "info", f"corner {len(self.corners[int(segment_id)])} for segment {segment_id} at "
-                   f"({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) mm; plan the segment to use it")
-
-    def clear_corners(self, segment_id: int | None = None) -> None:
-        self.view_version += 1
-        self._bump("corners")
-        if segment_id is None:
-            self.corners = {}
-        else:
-            self.corners.pop(int(segment_id), None)
-
+            self._raycaster = SegmentPicker(self.segments)
+        return self._raycaster.cast(origin, direction)
 
     # ------------------------------------------------------------------ geometry for the 3-D view
     def layers(self) -> list[Layer]:
         """The 3-D view's content for the current state (plain Open3D geometry)."""
-        out: list[Layer] = []
-        if self.scan is not None and self.pipeline is None:
-            if self.scan.is_mesh:
-                out.append(Layer("scan", painted(self.scan.to_mesh(), SCAN_COLOR), "mesh", "scan",
-                                 key=self._key("scan")))
-            else:
-                step = max(1, int(np.ceil(self.scan.n_points / VIEW_POINTS)))   # display only
-                pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(self.scan.points[::step]))
-                pc.paint_uniform_color(SCAN_COLOR)
-                out.append(Layer("scan", pc, "points", "scan", 2.0, self._key("scan")))
-        if self.pipeline is not None and not self.segments:
-            out.append(Layer("mesh", painted(self.pipeline.mesh, MESH_COLOR), "mesh", "mesh", key=self._key("mesh")))
-        if self.segments:
-            for s in self.segments:
-                color = SEGMENT_COLORS[int(s.id) % len(SEGMENT_COLORS)] if s.ok else FAILED_COLOR
-                out.append(Layer(f"segment_{s.id}", painted(s.mesh, color), "mesh", "segments",
-                                 key=self._key("segment")))
-        if self.coverage is not None and self.pipeline is not None:
-            for name, m in scanmap_meshes(self.pipeline.mesh, self.coverage.tri_pass_count):
-                out.append(Layer(f"scanmap_{name}", m, "mesh", "scanmap", key=self._key("plan")))
-        if self.plan is not None:
-            scan, transit, points, skips = pass_geometry(self.plan, lift=0.6)
-            k = self._key("plan")
-            out += [Layer("passes_scan", scan, "lines", "passes", 2.0, k),
-                    Layer("passes_transit", transit, "lines", "passes", 1.0, k),
-                    Layer("pass_points", points, "points", "passes", 3.0, k),
-                    Layer("skip_points", skips, "points", "passes", 7.0, k)]
-            corners, edges, polys, ctrls = decision_geometry(self.plan)
-            out += [Layer("planner_corners", corners, "points", "decisions", 9.0, k),
-                    Layer("bezier_edges", edges, "lines", "decisions", 3.0, k),
-                    Layer("control_polygons", polys, "lines", "decisions", 1.0, k),
-                    Layer("control_points", ctrls, "points", "decisions", 5.0, k)]
-        pts = [p for v in self.corners.values() for p in v]
-        if pts:
-            pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(pts, dtype=float)))
-            pc.paint_uniform_color(CORNER_POINT)
-            out.append(Layer("corners", pc, "points", "passes", 10.0, self._key("corners")))
-        return out
+        return session_layers(self, self.selected_segment)
+
+    def key(self, what: str) -> str:
+        """The layers' key of result kind ``what`` (changes when that result does)."""
+        return self._key(what)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(min, max) of what is shown, mm; None when nothing is loaded."""
@@ -543,7 +554,10 @@ class Session(PanelText):
             v = self.scan.points
         else:
             return None
-        return v.min(axis=0), v.max(axis=0)
+        # (the robot is not framed: re-framing the view to take it in has left Filament
+        # on Mesa's llvmpipe stalled for minutes; the view stays on the part)
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        return lo, hi
 
 
 def _final(files: dict[str, Any], stage: Path, folder: Path) -> dict[str, Any]:

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 class StepResult:
     """What one step did: ``ok``; a one-line ``summary``; the user-facing ``error``
     (the NdiError message) when it failed; ``notes`` (warnings the pipeline raised);
-    wall-clock ``seconds``."""
+    wall-clock ``seconds``; ``cancelled``: the operator stopped it (the session was put
+    back as it was before the step)."""
 
     step: str
     ok: bool
@@ -20,6 +21,7 @@ class StepResult:
     error: str | None = None
     notes: list[str] = field(default_factory=list)
     seconds: float = 0.0
+    cancelled: bool = False
 
 
 @dataclass(frozen=True)

@@ -91,3 +91,16 @@ def short_message(message: str, max_lines: int = 14) -> str:
     body = [ln for ln in lines if ln not in hint]
     keep = body[: max_lines - 1 - len(hint)]
     return "\n".join(keep + [f"  ... {len(body) - len(keep)} more line(s): see the log and the report files"] + hint)
+
+
+# the default UI font covers Latin-1 only: spell the pipeline's other symbols in ASCII
+_ASCII = str.maketrans({"\u2192": "->", "\u2190": "<-", "\u2264": "<=", "\u2265": ">=", "\u2248": "~",
+                        "\u2026": "...", "\u2014": "-", "\u2013": "-", "\u2212": "-", "\u03bb": "l",
+                        "\u2080": "0", "\u2081": "1", "\u2082": "2", "\u2083": "3"})
+
+
+def shown(text: str) -> str:
+    """``text`` as the UI font can draw it (Latin-1; other symbols spelled out or '?'),
+    and never empty: a label set to "" has left Filament on Mesa's llvmpipe rasterizing
+    garbage for minutes (the window froze), so an empty text is drawn as one space."""
+    return "".join(c if ord(c) < 256 else "?" for c in str(text).translate(_ASCII)) or " "

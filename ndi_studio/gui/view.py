@@ -1,7 +1,6 @@
 """What the window's 3-D view draws: plain Open3D geometry made from the session's
 results — meshes shaded with the light baked into vertex colours, decimated for a
-software renderer, the scan map one mesh per coverage class, the passes as lines and
-points. Colours from :mod:`ndi_studio.palette`. Units mm, robot base frame."""
+software renderer, the passes as lines and points (the session's layers: :mod:`.layers`). Colours from :mod:`ndi_studio.palette`. Units mm, robot base frame."""
 
 from __future__ import annotations
 
@@ -52,53 +51,30 @@ def shade(mesh: o3d.geometry.TriangleMesh, color) -> o3d.geometry.TriangleMesh:
 
 
 def for_view(mesh: o3d.geometry.TriangleMesh, max_triangles: int = VIEW_TRIANGLES) -> o3d.geometry.TriangleMesh:
-    """A copy of ``mesh`` for drawing: as is up to ``max_triangles``, else simplified by
-    vertex clustering (voxel from the area per allowed triangle) — the software renderer
-    stalls on large buffers. Display only: every figure is computed on the full mesh."""
+    """A copy of ``mesh`` for drawing with at most ``max_triangles``: as is when small
+    enough, else simplified by vertex clustering (voxel from the area per allowed
+    triangle, coarsened until the count fits) — the software renderer stalls on large
+    buffers. Display only: every figure is computed on the full mesh."""
     m = o3d.geometry.TriangleMesh(mesh.vertices, mesh.triangles)
     n = len(m.triangles)
-    if n > max_triangles:
-        voxel = float(np.sqrt(2.0 * m.get_surface_area() / max_triangles))
-        m = m.simplify_vertex_clustering(voxel, o3d.geometry.SimplificationContraction.Average)
-        m.remove_degenerate_triangles()
-        m.remove_unreferenced_vertices()
-    return m
+    if n <= max_triangles:
+        return m
+    voxel = float(np.sqrt(2.0 * m.get_surface_area() / max_triangles))
+    for _ in range(8):
+        d = m.simplify_vertex_clustering(voxel, o3d.geometry.SimplificationContraction.Average)
+        d.remove_degenerate_triangles()
+        d.remove_unreferenced_vertices()
+        if len(d.triangles) <= max_triangles:
+            break
+        voxel *= 1.05 * float(np.sqrt(len(d.triangles) / max_triangles))
+    return d
 
 
-def painted(mesh: o3d.geometry.TriangleMesh, color) -> o3d.geometry.TriangleMesh:
-    m = for_view(mesh)
+def painted(mesh: o3d.geometry.TriangleMesh, color, max_triangles: int = VIEW_TRIANGLES) -> o3d.geometry.TriangleMesh:
+    """A display copy of ``mesh`` (at most ``max_triangles``) shaded ``color``."""
+    m = for_view(mesh, max_triangles)
     m.compute_vertex_normals()
     return shade(m, color)
-
-
-SCANMAP_CLASSES = (("uninspected", 0, 0), ("once", 1, 1), ("several", 2, None))
-
-
-def scanmap_meshes(mesh: o3d.geometry.TriangleMesh, pass_count: np.ndarray
-                   ) -> list[tuple[str, o3d.geometry.TriangleMesh]]:
-    """The scan map as one mesh per class of :func:`ndi_studio.palette.triangle_colors`
-    — never inspected (red), by one pass (green), by several (blue) — each painted its
-    colour (lighting baked in, :func:`shade`); together they hold every triangle once. (Three compact meshes, not one with
-    unshared vertices: a software renderer takes minutes to present the latter.)"""
-    from ..palette import triangle_colors
-
-    v = np.asarray(mesh.vertices, dtype=float)
-    t = np.asarray(mesh.triangles, dtype=np.int64)
-    count = np.asarray(pass_count)
-    if len(count) != len(t):
-        raise ValueError(f"{len(count)} pass counts for {len(t)} triangles")
-    out = []
-    for name, lo, hi in SCANMAP_CLASSES:
-        sel = (count >= lo) if hi is None else ((count >= lo) & (count <= hi))
-        if not sel.any():
-            continue
-        used, inv = np.unique(t[sel].ravel(), return_inverse=True)
-        m = for_view(o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v[used]),
-                                               o3d.utility.Vector3iVector(inv.reshape(-1, 3).astype(np.int32))),
-                     max(1000, int(VIEW_TRIANGLES * sel.mean())))
-        m.compute_vertex_normals()
-        out.append((name, shade(m, triangle_colors(np.array([lo]))[0])))
-    return out
 
 
 def pass_geometry(plan: Plan, lift: float = 0.5):

@@ -234,10 +234,12 @@ def segment(job: Job, min_cell_area: float | None = None, station_step: float | 
 
 # ------------------------------------------------------------------------------ plan
 def plan(job: Job, segment_id: int | None = None,
-         corners: dict[int, list[tuple[float, float, float]]] | None = None) -> Job:
+         corners: dict[int, list[tuple[float, float, float]]] | None = None,
+         directions: dict[int, str] | None = None) -> Job:
     """Plan every well-posed segment with the job's method and the others with the
     fallback planner; or, with ``segment_id``, re-plan that one segment and keep the
-    others. ``corners``: segment id → four picked corners (mm), edge-fit only."""
+    others. ``corners``: segment id → picked corners (mm); ``directions``: segment id →
+    "v1" | "v2", the primary edges the operator chose (edge-fit only, both)."""
     if not job.segments:
         raise NdiError("segment the mesh first (Segment step)")
     ok = [s for s in job.segments if s.ok]
@@ -254,7 +256,7 @@ def plan(job: Job, segment_id: int | None = None,
             raise NdiError(f"there is no segment {segment_id}")
         if not chosen[0].ok:
             raise NdiError(f"segment {segment_id} cannot be planned: {chosen[0].reason}")
-        new = _plan_segments(job, chosen, corners)
+        new = _plan_segments(job, chosen, corners, directions)
         segs = list(job.planned.segments) if job.planned is not None else []
         ids = [int(s.id) for s in segs]
         if int(segment_id) in ids:
@@ -263,7 +265,7 @@ def plan(job: Job, segment_id: int | None = None,
             segs.append(new.segments[0])
         job.planned = Plan(probe, segs, dict(job.planned.extras) if job.planned is not None else {})
     else:
-        job.planned = _plan_segments(job, ok, corners) if ok else None
+        job.planned = _plan_segments(job, ok, corners, directions) if ok else None
         job.fallback = None
         if fb:
             job.fallback = plan_with(FALLBACK_PLANNER, [s.mesh for s in fb], probe, o.spacing)
@@ -278,18 +280,21 @@ def plan(job: Job, segment_id: int | None = None,
     return job
 
 
-def _plan_segments(job: Job, todo: list[Segment], corners) -> Plan:
+def _plan_segments(job: Job, todo: list[Segment], corners, directions=None) -> Plan:
+    """Plan ``todo`` with the job's method; with picked corners or chosen primary edges
+    by the edge-fit planner with those decisions."""
     o = job.options
     picked = {k: corners[s.id] for k, s in enumerate(todo) if corners and corners.get(s.id)}
+    chosen = {k: directions[s.id] for k, s in enumerate(todo) if directions and directions.get(s.id)}
     extra: dict[str, Any] = {} if o.headlands else {"headlands": False}
-    if picked:
+    if picked or chosen:
         if o.method != "edgefit":
-            log.warning("picked corners are used by edgefit only, not %s", o.method)
+            log.warning("picked corners and primary edges are used by edgefit only, not %s", o.method)
         else:
             from ..edgefit.planner import EdgeFitParams, plan_segments
 
-            new = plan_segments([s.mesh for s in todo], job.probe,
-                                EdgeFitParams(spacing=o.spacing, **extra), corner_overrides=picked)
+            new = plan_segments([s.mesh for s in todo], job.probe, EdgeFitParams(spacing=o.spacing, **extra),
+                                corner_overrides=picked, directions=chosen)
             return _renumber(new, todo)
     return _renumber(plan_with(o.method, [s.mesh for s in todo], job.probe, o.spacing, **extra), todo)
 

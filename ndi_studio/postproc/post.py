@@ -304,7 +304,7 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
     """
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
-    _check_inputs(plan, cell)
+    check_inputs(plan, cell)
     names = _names(cell)
     motion = rapid.MotionSettings(scan_zone=rapid.check_zone(cell.motion.scan_zone, "[motion] scan_zone"),
                                   transit_zone=rapid.check_zone(cell.motion.transit_zone, "[motion] transit_zone"),
@@ -373,7 +373,7 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
                       timings={"ik_s": t_ik, "rapid_s": t_rapid, "write_s": t_write})
 
 
-def _check_inputs(plan: Plan, cell: CellConfig) -> None:
+def check_inputs(plan: Plan, cell: CellConfig) -> None:
     """The plan and the cell agree and the plan has something to run (NdiError)."""
     validate_plan(plan)
     passes = [(seg.id, pi, p) for seg in plan.segments for pi, p in enumerate(seg.passes)]

@@ -28,7 +28,8 @@ from ndi_studio.cli import gui as gui_cli, main as cli_main
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import frames_from_x_z, matrix_to_quat
 from ndi_studio.gui.session import Session, refine_available
-from ndi_studio.gui.view import pass_geometry, scanmap_meshes
+from ndi_studio.gui.layers import scanmap_classes, scanmap_meshes
+from ndi_studio.gui.view import pass_geometry
 from ndi_studio.palette import triangle_colors
 from ndi_studio.planio import read_plan
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
@@ -156,7 +157,11 @@ def test_session_bad_input_is_surfaced_and_session_recovers(plate, tmp_path):
 def test_segment_layers_and_pick(segmented):
     s = segmented
     names = [layer.name for layer in s.layers()]
-    assert names == [f"segment_{seg.id}" for seg in s.segments]
+    assert names == ["segments"]                                     # one merged mesh
+    s.selected_segment = s.segments[0].id
+    sel = {layer.name: layer for layer in s.layers()}["selected_segment"]
+    assert len(sel.geometry.lines) > 50                              # its outline, highlighted
+    s.selected_segment = None
     c = 0.5 * (PLATE_LO + PLATE_HI)
     hit = s.pick(c + [0, 0, 300], [0, 0, -1])
     assert hit is not None and hit[0] == s.segments[0].id and abs(hit[1][2] - 40.0) < 0.5
@@ -182,7 +187,28 @@ def test_corner_overrides_reach_the_planner(plate, tmp_path):
     assert r.ok, r.error
     diag = s.plan.segments[0].diagnostics["corners"]
     assert diag["source"] == "override" and len(diag["points"]) == 4
-    s.clear_corners()
+    first = s.corners[sid][0]
+    with pytest.raises(NdiError, match="already has 4"):
+        s.add_corner(sid, [350.0, 0.0, 40.0])
+    s.decide("delete_corner", sid, 3)
+    with pytest.raises(NdiError, match="duplicate"):                  # a click 2 mm from corner 1
+        s.add_corner(sid, np.add(first, [2.0, 0.0, 0.0]))
+    assert len(s.corners[sid]) == 3
+    s.decide("move_corner", sid, 0, np.add(first, [0.0, 4.0, 0.0]))
+    assert s.corners[sid][0][1] == pytest.approx(first[1] + 4.0)
+    s.decide("undo")                                                  # the move
+    s.decide("undo")                                                  # the delete
+    assert s.corners[sid][0] == first and len(s.corners[sid]) == 4
+    # primary edges: across the plate (along v2) instead of along its long side
+    before = len(s.plan.segments[0].passes)
+    s.decide("clear", None)
+    s.decide("set_direction", sid, "v2")
+    r = s.run("plan", segment_id=sid)
+    assert r.ok, r.error
+    d = s.plan.segments[0].diagnostics["direction"]
+    assert d["mode"] == "v2" and d["turned"] and len(s.plan.segments[0].passes) > before
+    s.decide("undo")
+    assert not s.decisions.directions
     s.add_corner(sid, [350.0, 0.0, 40.0])          # the middle of the plate: far from its outline
     r = s.run("plan", segment_id=sid)
     assert not r.ok and "boundary" in r.error
@@ -244,24 +270,43 @@ def test_the_review_list_holds_the_uncovered_patches_and_the_filled_gaps():
     assert items[2][1] == [[47.0, 2.0, -2.0], [53.0, 8.0, 4.0]]
 
 
-def test_scanmap_meshes_split_by_pass_count():
+def test_scanmap_classes_share_one_mesh():
     m = o3d.geometry.TriangleMesh.create_box(10, 10, 1)      # 12 triangles
     count = np.array([0, 1, 2, 3, 1, 1, 0, 2, 1, 1, 1, 1])
     parts = dict(scanmap_meshes(m, count))
     assert list(parts) == ["uninspected", "once", "several"]
     assert [len(parts[k].triangles) for k in parts] == [2, 7, 3]
-    tri = np.asarray(m.triangles)
-    v = np.asarray(m.vertices)
+    tri, v = np.asarray(m.triangles), np.asarray(m.vertices)
     for name, sel in (("uninspected", count == 0), ("once", count == 1), ("several", count >= 2)):
         got = np.asarray(parts[name].vertices)[np.asarray(parts[name].triangles)]
         assert np.allclose(np.sort(got.reshape(len(got), -1), axis=0),
                            np.sort(v[tri[sel]].reshape(int(sel.sum()), -1), axis=0))
-        cols = np.asarray(parts[name].vertex_colors)        # the class colour, shaded 60-100 %
-        ratio = cols / triangle_colors(count[sel])[0]
-        assert np.allclose(ratio, ratio[:, :1]) and ratio.min() >= 0.6 - 1e-9 and ratio.max() <= 1 + 1e-9
-    assert list(dict(scanmap_meshes(m, np.ones(12, int)))) == ["once"]
+        cols = np.asarray(parts[name].vertex_colors)          # the class colour, shaded 60-100 %
+        want = triangle_colors(count[sel])[0]
+        k = np.linalg.norm(cols, axis=1) / np.linalg.norm(want)
+        assert np.allclose(cols, k[:, None] * want) and k.min() >= 0.6 - 1e-9 and k.max() <= 1 + 1e-9
     with pytest.raises(ValueError):
         scanmap_meshes(m, count[:-1])
+
+
+def test_scene_stays_within_the_triangle_budget_without_cracks():
+    """A large mesh's scan map is decimated once for all classes: at most the budget,
+    every class where the full mesh has it, and the classes share their border
+    vertices (no crack between them)."""
+    big = o3d.geometry.TriangleMesh.create_sphere(50.0, resolution=200)     # 79,600 triangles
+    c = np.asarray(big.triangles)
+    z = np.asarray(big.vertices)[c].mean(axis=1)[:, 2]
+    count = np.where(z > 10, 2, np.where(z > -10, 1, 0))
+    v, t, cls = scanmap_classes(big, count, budget=20000)
+    assert len(t) <= 20000
+    zc = v[t].mean(axis=1)[:, 2]
+    far = np.abs(np.abs(zc) - 10) > 3                               # away from the class borders
+    assert far.sum() > 1000 and np.array_equal(cls[far], np.where(zc[far] > 10, 2, np.where(zc[far] > -10, 1, 0)))
+    parts = scanmap_meshes(big, count, budget=20000)
+    assert len(parts) == 3
+    borders = [set(map(tuple, np.asarray(p.vertices).round(9))) for _, p in parts]
+    assert len(borders[0] & borders[1]) > 50 and len(borders[1] & borders[2]) > 50   # shared border vertices
+    assert sum(len(p.triangles) for _, p in parts) == len(t)
 
 
 def test_gui_cli_refuses_bad_arguments_without_a_display(monkeypatch, capsys):
@@ -360,3 +405,30 @@ def test_gui_calibration_reaches_the_scan_under_xvfb(xvfb_display, plate, tmp_pa
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert "calibrate: ok: good: 10 views" in r.stdout
     assert f"frame: {he}" in r.stdout
+
+
+def test_a_cancelled_step_leaves_the_session_as_it_was(segmented, tmp_path):
+    """Cancel lands inside the running step (a worker thread, as in the window); the
+    session is put back: the segments stay, no plan, and the next step runs."""
+    import threading
+    import time
+
+    s = Session(out_dir=tmp_path)
+    for step, kw in (("scan", {"path": segmented.scan_path, "hand_eye": np.eye(4)}), ("mesh", {}), ("segment", {})):
+        assert s.run(step, **kw).ok
+    segs, version = list(s.segments), s.view_version
+    out = {}
+    t = threading.Thread(target=lambda: out.setdefault("r", s.run("plan")))
+    t.start()
+    deadline = time.monotonic() + 30
+    while s.progress() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.3)
+    assert s.progress() is not None and "plan" in s.progress().line()
+    assert s.cancel()
+    t.join(60)
+    r = out["r"]
+    assert r.cancelled and not r.ok and "cancelled" in r.error
+    assert s.plan is None and s.segments == segs and s.view_version >= version
+    assert not s.busy and s.progress() is None and not s.cancel()   # nothing runs now
+    assert s.run("plan").ok and s.plan is not None

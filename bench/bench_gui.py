@@ -1,0 +1,148 @@
+"""The window on a software renderer: is it responsive, and what does it cost?
+
+    python bench/bench_gui.py [--part plate] [--spacing 0.5] [--repeats 3] [--out docs/bench/gui.md]
+
+The scan: ``ndi-studio sample PART --spacing 0.5`` (a full-resolution 0.5 mm scan).
+Two runs of the same steps — scan, mesh, segment, plan, refine, robot, export — each
+in a fresh process, ``--repeats`` times:
+
+* **window**: ``ndi-studio gui SCAN --script mesh,segment,plan,refine,robot,export
+  --shots DIR`` on a virtual screen (Xvfb, Mesa's software Vulkan driver). After every
+  step the window waits until a screen grab shows the frame drawn after the step's
+  result was uploaded (the status bar's marker shade) and saves that picture;
+  ``DIR/shots.json`` gives, per step, its own compute time and the seconds from its
+  end until its result was on the screen.
+* **no window**: the same steps through the same session object
+  (:class:`ndi_studio.gui.session.Session`) in a plain process.
+
+Targets (issue 16): each step's result on screen within 5 s of the step's own
+compute; the scripted window run at most 1.3 × the run without a window. Medians of
+the repeats; wall seconds from outside the process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ndi_studio.atomic import write_text  # noqa: E402
+
+STEPS = ("mesh", "segment", "plan", "refine", "robot", "export")
+SHOWN_TARGET_S = 5.0
+RATIO_TARGET = 1.3
+
+
+def headless(scan: str, out: str) -> None:
+    """The steps without a window (run in a child process by :func:`main`)."""
+    from ndi_studio.gui.session import Session
+    from ndi_studio.job.options import PlanOptions
+
+    s = Session(options=PlanOptions(picture=False), out_dir=out)
+    for step, kw in (("scan", {"path": scan}), *((st, {}) for st in STEPS)):
+        r = s.run(step, **kw)
+        if not r.ok:
+            raise SystemExit(f"{step} failed: {r.error}")
+
+
+def _xvfb() -> tuple[subprocess.Popen, str]:
+    exe = shutil.which("Xvfb")
+    if exe is None:
+        raise SystemExit("Xvfb is missing: run `make setup`")
+    r, w = os.pipe()
+    proc = subprocess.Popen([exe, "-displayfd", str(w), "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
+                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(w)
+    number = os.read(r, 64).decode().strip()
+    os.close(r)
+    return proc, f":{number}"
+
+
+def _timed(cmd: list[str], env: dict, cwd: Path, timeout: float) -> tuple[float, subprocess.CompletedProcess]:
+    t = time.monotonic()
+    r = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    return time.monotonic() - t, r
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--part", default="plate")
+    ap.add_argument("--spacing", type=float, default=0.5)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--size", default="1440x900")
+    ap.add_argument("--out", default=str(ROOT / "docs" / "bench" / "gui.md"))
+    ap.add_argument("--headless", nargs=2, metavar=("SCAN", "OUT"), help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.headless:
+        headless(*a.headless)
+        return 0
+    work = Path(tempfile.mkdtemp(prefix="bench_gui_"))
+    scan = work / f"{a.part}.ply"
+    subprocess.run([sys.executable, "-m", "ndi_studio", "sample", a.part, "--out", str(scan), "--spacing",
+                    str(a.spacing)], check=True, capture_output=True)
+    xvfb, display = _xvfb()
+    env = dict(os.environ, DISPLAY=display)
+    walls: dict[str, list[float]] = {"window": [], "no window": []}
+    shown: dict[str, list[float]] = {s: [] for s in STEPS}
+    compute: dict[str, list[float]] = {s: [] for s in STEPS}
+    try:
+        for k in range(a.repeats):
+            shots = work / f"shots{k}"
+            dt, r = _timed([sys.executable, "-m", "ndi_studio.cli.gui", str(scan), "--out", str(work / f"w{k}"),
+                            "--script", ",".join(STEPS), "--shots", str(shots), "--size", a.size,
+                            "--timeout", "1500"], env, work, 1600)
+            if r.returncode != 0:
+                print(r.stdout[-3000:], r.stderr[-3000:], file=sys.stderr)
+                raise SystemExit(f"the window run failed (exit {r.returncode})")
+            walls["window"].append(dt)
+            for rec in json.loads((shots / "shots.json").read_text()):
+                if rec["item"] in shown:
+                    shown[rec["item"]].append(rec["seconds_to_shown"] if rec["shown"] else float("inf"))
+                    compute[rec["item"]].append(rec["step_seconds"])
+            dt, r = _timed([sys.executable, str(Path(__file__).resolve()), "--headless", str(scan),
+                            str(work / f"h{k}")], env, work, 1600)
+            if r.returncode != 0:
+                raise SystemExit(f"the run without a window failed: {r.stderr[-2000:]}")
+            walls["no window"].append(dt)
+    finally:
+        xvfb.terminate()
+    med = {k: statistics.median(v) for k, v in walls.items()}
+    ratio = med["window"] / med["no window"]
+    lines = ["## The window on a software renderer (`bench/bench_gui.py`)", "",
+             f"`ndi-studio sample {a.part} --spacing {a.spacing:g}` "
+             f"({_points(scan):,} points), window {a.size} on Xvfb with Mesa's llvmpipe (Vulkan); "
+             f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; median of {a.repeats} runs.", "",
+             "| step | its compute (s) | then on screen after (s) | target ≤ 5 s |", "| --- | ---: | ---: | --- |"]
+    for s in STEPS:
+        c, w = statistics.median(compute[s]), statistics.median(shown[s])
+        lines.append(f"| {s} | {c:.1f} | {w:.1f} | {'met' if w <= SHOWN_TARGET_S else 'missed'} |")
+    lines += ["", "| run of scan → export | wall (s) |", "| --- | ---: |",
+              f"| scripted window (`ndi-studio gui --script … --shots`) | {med['window']:.1f} |",
+              f"| same steps, no window | {med['no window']:.1f} |",
+              f"| ratio | {ratio:.2f} ({'met' if ratio <= RATIO_TARGET else 'missed'}: target ≤ {RATIO_TARGET}) |",
+              "", "The window run includes a screen grab after every step (waiting for the frame that shows "
+              "it), which a technician's run does not.", ""]
+    write_text(a.out, "\n".join(lines))
+    print("\n".join(lines))
+    return 0
+
+
+def _points(path: Path) -> int:
+    import open3d as o3d
+
+    return len(o3d.io.read_point_cloud(str(path)).points)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
