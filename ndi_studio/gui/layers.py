@@ -148,11 +148,6 @@ def session_layers(s: Any, selected: int | None = None) -> list[Layer]:
     return out
 
 
-def scene_triangles(layers: list[Layer]) -> int:
-    """Triangles the layers put in the scene (the level-of-detail budget's measure)."""
-    return sum(len(layer.geometry.triangles) for layer in layers if layer.kind == "mesh")
-
-
 class SegmentPicker:
     """Ray casts at the segments (Open3D RaycastingScene, built once per segmentation)."""
 
