@@ -34,6 +34,7 @@ class ToolConfig:
     tcp_quat: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0)
     mass_kg: float = 0.8
     cog_xyz: tuple[float, ...] = (0.0, 0.0, 70.0)
+    body_radius: float = 22.0
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,14 @@ class RobotConfig:
 
 
 @dataclass(frozen=True)
+class CollisionConfig:
+    margin: float = 5.0
+    water_margin: float = 1.0
+    via_step: float = 50.0
+    via_max_height: float = 400.0
+
+
+@dataclass(frozen=True)
 class RoiConfig:
     box: tuple[float, ...] = (-10000.0, -10000.0, -10000.0, 10000.0, 10000.0, 10000.0)
 
@@ -81,6 +90,7 @@ class CellConfig:
     motion: MotionConfig = field(default_factory=MotionConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     roi: RoiConfig = field(default_factory=RoiConfig)
+    collision: CollisionConfig = field(default_factory=CollisionConfig)
 
     def probe_spec(self) -> ProbeSpec:
         return ProbeSpec(self.probe.scan_width, self.probe.breadth, self.probe.standoff)
@@ -106,10 +116,13 @@ _RANGE: dict[tuple[str, str], tuple[float, float, bool]] = {
     ("motion", "home_deg"): (-400.0, 400.0, True), ("motion", "max_targets_per_module"): (1, 100000, True),
     ("robot", "wrist_singularity_deg"): (0.0, 45.0, True), ("robot", "reach_margin"): (0.0, 200.0, True),
     ("roi", "box"): (-1e5, 1e5, True),
+    ("tool", "body_radius"): (0.0, 300.0, False),
+    ("collision", "margin"): (0.0, 100.0, True), ("collision", "water_margin"): (0.0, 50.0, True), ("collision", "via_step"): (1.0, 500.0, True),
+    ("collision", "via_max_height"): (0.0, 2000.0, True),
 }
 
 
-_UNITS = {"probe": " mm", "tool": "", "speeds": "", "motion": "", "robot": "", "roi": " mm"}
+_UNITS = {"probe": " mm", "tool": "", "speeds": "", "motion": "", "robot": "", "roi": " mm", "collision": " mm"}
 
 
 def _coerce(section: str, key: str, typ: Any, value: Any, source: str) -> Any:

@@ -63,7 +63,7 @@ def _os_error(e: OSError, what: str, path: Path) -> NdiError:
 
 #: names ndi-studio writes into an output folder (all of a folder's entries matching
 #: these also mark it as ndi-studio's)
-_OUTPUT_NAME = re.compile(r"^(segment_\d+\.ply|mesh\.ply|scanmap\.png|rapid|segments|setups|parts|report\.html|"
+_OUTPUT_NAME = re.compile(r"^(segment_\d+\.ply|mesh\.ply|scanmap\.png|rapid|segments|setups|parts|report\.html|environment\.json|obstacles|"
                           r"log\.txt|\..*\.tmp.*)$")
 
 

@@ -24,6 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cell", metavar="CELL.toml", help="cell configuration (default: the built-in cell)")
     parser.add_argument("--name", metavar="NAME",
                         help="program/module name (default: the part name in the plan, else the file name)")
+    parser.add_argument("--environment", metavar="ENV.json",
+                        help="the cell's obstacles for the collision check (default: environment.json beside "
+                             "the plan, written by `ndi-studio plan`)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,8 +36,17 @@ def run(args: argparse.Namespace) -> int:
     from ..transaction import final_path, output_folder
 
     with output_folder(args.out, "post", carry=True) as stage:
-        res = post_plan_file(args.plan, stage, cell, args.name)
+        res = post_plan_file(args.plan, stage, cell, args.name, environment=args.environment)
     s = res.summary
+    col = s["collision"]
+    if col["checked"]:
+        worst = min(col["closest_obstacle_per_link"].items(), key=lambda kv: kv[1]["clearance_mm"], default=None)
+        closest = f"; closest: {worst[0]} {worst[1]['clearance_mm']:.1f} mm from {worst[1]['obstacle']}" if worst else ""
+        print(f"collision: {col['n_motions']} motions clear of {', '.join(o['name'] for o in col['obstacles'])}"
+              f" ({len(col['lifted_transits'])} transit(s) lifted{closest})")
+    else:
+        print("WARNING: motions not checked for collision: no environment.json beside the plan "
+              "(give --environment, or post the plan from the folder `ndi-studio plan` wrote)")
     print(f"post: {res.n_targets} robot targets in {res.n_passes} passes, all verified "
           f"(min |j5| {s['min_abs_j5_deg']:.1f} deg, peak axis speed {100 * s['max_axis_speed_ratio']:.0f}% of max)")
     if s["axis_speed_flags"]:

@@ -72,6 +72,8 @@ class ProgramPreview:
     pass_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     note: list[str] = field(default_factory=list)
+    #: the motions that would hit the part, the table or a fixture even lifted (one line each)
+    collisions: list[str] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.position)
@@ -104,14 +106,23 @@ def _label(segment: int, pass_index: int, index: int, kind: int, scan: np.ndarra
     return f"seg {segment} pass {pass_index} target {index} ({what})"
 
 
-def preview_program(plan: Plan, cell: CellConfig, verifier: Verifier | None = None) -> ProgramPreview:
+def preview_program(plan: Plan, cell: CellConfig, verifier: Verifier | None = None,
+                    obstacles=None) -> ProgramPreview:
     """Check ``plan`` on the cell's robot exactly as ``ndi-studio post`` does (the same
     input checks, NdiError on a plan the post-processor refuses outright, e.g. another
     standoff; then :meth:`Verifier.verify`) and lay out every robot target. Writes
     nothing. ``verifier``: a :class:`Verifier` of ``cell`` to reuse (building one loads
-    the robot model)."""
+    the robot model); ``obstacles``: the cell's, to check every motion for collision
+    as the post-processor does (when every target passes)."""
     check_inputs(plan, cell)
-    ver = (verifier or Verifier(cell)).verify(plan)
+    verifier = verifier or Verifier(cell)
+    ver = verifier.verify(plan)
+    collisions: list[str] = []
+    if ver.ok and obstacles is not None:
+        from ..postproc.cell_check import check_program
+
+        check, _ = check_program(cell, verifier.solver, ver.solved, verifier.q_home, obstacles)
+        collisions = [c.line() for c in check.collisions]
     blocking, speed = _by_target(ver.offences), _by_target(ver.speed_flags)
     passes = [p for seg in plan.segments for p in seg.passes]
     if len(passes) != len(ver.solved):
@@ -138,7 +149,7 @@ def preview_program(plan: Plan, cell: CellConfig, verifier: Verifier | None = No
         q=np.concatenate(qs) if qs else np.zeros((0, 6)),
         confdata=np.concatenate(conf).astype(int) if conf else np.zeros((0, 4), dtype=int),
         ok=np.array(ok, dtype=bool), reason=reason, label=label, segment=np.array(sid, dtype=int),
-        pass_index=np.array(pid, dtype=int), index=np.array(idx, dtype=int), note=note)
+        pass_index=np.array(pid, dtype=int), index=np.array(idx, dtype=int), note=note, collisions=collisions)
 
 
 def _capsule_piece(a: np.ndarray, b: np.ndarray, radius: float, flat: bool, resolution: int

@@ -426,15 +426,20 @@ class Session(JobState, PanelText):
         if self.robot_model is None or self.robot_model[2] is not self.cell:
             robot = robot_for_cell(self.cell)
             self.robot_model = (robot, shapes_for_cell(self.cell, robot), self.cell)
-        self.preview = pv = preview_program(self.plan, self.cell)
+        from ..job.export import cell_obstacles
+
+        obstacles = cell_obstacles(self.job) if self.job.part is not None else None
+        self.preview = pv = preview_program(self.plan, self.cell, obstacles=obstacles)
         self.robot_index = 0
         self._bump("robot")
+        if pv.collisions:
+            return f"{len(pv.collisions)} motion(s) collide: {pv.collisions[0]}; export would refuse the program"
         if pv.n_failed:
             first = int(np.flatnonzero(~pv.ok)[0])
             self.robot_index = first
             return (f"{pv.n_failed} of {len(pv)} targets fail the robot checks (first: {pv.label[first]}: "
                     f"{pv.reason[first]}); export would refuse the program")
-        return f"all {len(pv)} targets pass the robot checks"
+        return f"all {len(pv)} targets pass the robot checks" + ("" if obstacles is None else ", every motion clear")
 
     def robot_at(self, index: int) -> None:
         """Draw the robot at program target ``index`` (clipped to the program)."""

@@ -18,11 +18,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .. import __version__
 from ..atomic import write_text
 from ..errors import NdiError
 from ..meshio import write_triangle_mesh
 from ..planio import write_plan
+from ..postproc.obstacles import ENV_FILE, write_environment
 from ..segment.files import write_segments
 from .report_html import write_report_html
 from .steps import Job, fit, judge, program_name, surface
@@ -161,8 +164,11 @@ def _post(job: Job, out: Path) -> None:
 
     t = time.perf_counter()
     job.post_error = None
+    obstacles = cell_obstacles(job)
+    write_environment(out, obstacles)
+    job.files["environment"] = str(out / ENV_FILE)
     try:
-        pr = post_process(job.plan, job.cell, out, program_name(job), source="plan.json")
+        pr = post_process(job.plan, job.cell, out, program_name(job), source="plan.json", obstacles=obstacles)
         job.files["rapid"] = [str(m) for m in pr.modules]
         job.files["trajectory"] = str(pr.trajectory)
         job.files["post_report"] = str(pr.report)
@@ -171,10 +177,30 @@ def _post(job: Job, out: Path) -> None:
     except NdiError as e:
         job.post_error = str(e)
     job.seconds["post_s"] = time.perf_counter() - t
-    if job.post_error and job.verifier is not None:
+    if job.post_error and job.verifier is not None and not _collided(out):
         t = time.perf_counter()
         place(job, out)
         job.seconds["placement_s"] = time.perf_counter() - t
+
+
+def _collided(out: Path) -> bool:
+    """Whether the refused program was refused for a collision (moving the part for
+    reach would not help: the placement search is skipped)."""
+    try:
+        doc = json.loads((out / "post_report.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return bool((doc.get("collision") or {}).get("collisions"))
+
+
+def cell_obstacles(job: Job) -> list:
+    """The cell's obstacles as the scan shows them: the part's mesh, the table plane and
+    the pieces cleaning removed (:func:`~ndi_studio.postproc.obstacles.scan_obstacles`)."""
+    from ..postproc.obstacles import scan_obstacles
+
+    clean, mesh = job.part.clean, job.part.mesh
+    return scan_obstacles(np.asarray(mesh.vertices), np.asarray(mesh.triangles), clean.table_plane,
+                          clean.removed_pieces, clean.spacing or 1.0)
 
 
 def _relative(files: dict, base: Path) -> dict:
@@ -209,6 +235,7 @@ def write_report(job: Job) -> None:
         "rapid": None if not files.get("rapid") else {"modules": files["rapid"],
                                                       "trajectory": files.get("trajectory")},
         "post_error": job.post_error,
+        "collision": job.post.summary.get("collision") if job.post is not None else None,
         "robot_fit": job.fit_report,
         "suggested_placement": job.placement,
         "setups": job.setups,

@@ -90,7 +90,23 @@ def _robot(out: Path, job: Job) -> str:
             ("smallest |j5| (wrist singularity)", _e(f"{doc.get('min_abs_j5_deg', 0):.1f} deg")),
             ("peak axis speed", _e(f"{100 * doc.get('max_axis_speed_ratio', 0):.0f} % of the axis limit")),
             ("modules", _e(", ".join(doc.get("modules", []))))]
-    return '<p class="good">Every target is reachable, within the joint limits and verified.</p>' + _table(rows)
+    return ('<p class="good">Every target is reachable, within the joint limits and verified.</p>' + _table(rows)
+            + _clearance(doc.get("collision") or {}))
+
+
+def _clearance(col: dict[str, Any]) -> str:
+    """The collision check: what was checked and each link's smallest clearance."""
+    if not col.get("checked"):
+        return f'<p class="bad">Motions not checked for collision: {_e(col.get("reason", "no obstacles"))}</p>'
+    names = [o["name"] for o in col.get("obstacles", [])]
+    head = ("link",) + tuple(names)
+    rows = [(_e(link),) + tuple(_e(f"{v[n]:.1f}") if n in v else "exempt" for n in names)
+            for link, v in col.get("min_clearance_mm", {}).items()]
+    lifted = col.get("lifted_transits", [])
+    return (f'<p class="good">Every motion is clear of the part, the table and the fixtures: '
+            f'{_e(col.get("n_motions"))} motions, {_e(col.get("n_samples"))} samples, links grown by '
+            f'{_e(col.get("margin_mm"))} mm; {len(lifted)} transit(s) lifted over an obstacle.</p>'
+            "<p>Smallest clearance over the program, mm:</p>" + _table(rows, head))
 
 
 def _picture(out: Path, name: str, alt: str, key: str = "") -> str:

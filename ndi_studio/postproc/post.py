@@ -33,9 +33,11 @@ from ..errors import NdiError
 from ..planio import validate_plan
 from ..types import Plan
 from . import rapid
+from .cell_check import check_program, collision_report
 from .checks import FLAG_NAMES, SPEED, CheckLimits, describe
 from .confdata import confdata
 from .ik import PassSolver
+from .obstacles import ENV_FILE, read_environment
 from .robot_model import RobotModel, ToolFrame
 from .targets import KIND_NAMES, PassTargets, pass_samples, pass_targets, round_quat
 from .trajectory import HEADER, format_rows, write_trajectory
@@ -90,6 +92,8 @@ class Offence:
                 "reason": self.reason}
 
     def line(self) -> str:
+        if self.kind == "motion":
+            return self.reason
         x, y, z = self.position
         what = f"index {self.index}" if self.kind == "point" else f"{self.kind} (index {self.index})"
         return (f"segment {self.segment} pass {self.pass_index} {what} at ({x:.3f}, {y:.3f}, {z:.3f}) mm: "
@@ -118,6 +122,7 @@ class _SolvedPass:
     branch: int
     min_wrist_deg: float
     max_speed_ratio: float
+    q_path: np.ndarray     # (S, 6) rad at every sample of the pass's linear moves
 
 
 def robot_for_cell(cell: CellConfig) -> RobotModel:
@@ -275,8 +280,8 @@ class Verifier:
                                     (float(pos[0]), float(pos[1]), float(pos[2])), ("configuration change",),
                                     f"cfx {int(conf[row, 3])} differs from the pass's cfx {int(conf[0, 3])}"))
         wrist = np.degrees(np.abs(np.nan_to_num(sol.q[:, robot.wrist_joint], nan=0.0)))
-        return (_SolvedPass(t, q_t, conf, sol.branch, float(wrist.min()), float(sol.checks.speed_ratio.max())),
-                offences, speed)
+        return (_SolvedPass(t, q_t, conf, sol.branch, float(wrist.min()), float(sol.checks.speed_ratio.max()),
+                            sol.q), offences, speed)
 
     def verify(self, plan: Plan) -> Verification:
         """Every pass of ``plan`` in run order, each starting from the last posture of
@@ -295,12 +300,14 @@ class Verifier:
 
 
 def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = "NdiScan",
-                 options: PostOptions = PostOptions(), source: str = "") -> PostResult:
+                 options: PostOptions = PostOptions(), source: str = "", obstacles=None) -> PostResult:
     """Verify ``plan`` on the cell's robot and write RAPID + trajectory.csv to ``out_dir``.
 
     name: program name (sanitised into the main module's name); source: text naming the
-    plan in the module header. Raises NdiError listing the offending targets when any
-    target is unsafe (then no RAPID is written; ``out_dir/post_report.json`` lists them).
+    plan in the module header; obstacles: the cell's
+    (:mod:`~ndi_studio.postproc.obstacles`; None: no collision check, said in the
+    report). Raises NdiError listing the offending targets or the colliding motions when
+    any is unsafe (then no RAPID is written; ``out_dir/post_report.json`` lists them).
     """
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
@@ -322,18 +329,30 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
     ver = verifier.verify(plan)
     solved, offences, speed_flags = ver.solved, ver.offences, ver.speed_flags
     t_ik = time.perf_counter() - t0
+    check, t_collision = None, 0.0
+    if not offences and obstacles is not None:
+        check, t_collision = check_program(cell, verifier.solver, solved, verifier.q_home, obstacles)
+        offences = [_collision_offence(c) for c in check.collisions]
+    collision = collision_report(check, obstacles, cell)
     n_targets = sum(len(sp.targets) for sp in solved)
+    if check is not None:
+        n_targets += sum(len(v) for v in check.entry.values()) + len(check.exit)
     report_path = out_dir / "post_report.json"
     if offences:
         removed = _clean_stale(out_dir, set())
         doc = {"schema": REPORT_SCHEMA, "ok": False, "program": module_name, "source": source,
                "n_targets": n_targets, "n_passes": len(solved), "n_offences": len(offences),
-               "offences": [o.to_dict() for o in offences],
+               "offences": [o.to_dict() for o in offences], "collision": collision,
                "removed_stale_outputs": [f.name for f in removed]}
         _write_report(report_path, doc)
         shown = "\n".join("  " + o.line() for o in offences[: options.max_listed])
         more = len(offences) - options.max_listed
         tail = f"\n  ... and {more} more" if more > 0 else ""
+        if check is not None and check.collisions:
+            raise NdiError(f"colliding program: {len(offences)} motion(s) would hit the part, the table or a "
+                           f"fixture even lifted over it; no RAPID written (details in {report_path}):\n{shown}{tail}",
+                           "move the part or the fixture, raise [collision] via_max_height, or re-plan the "
+                           "listed passes")
         raise NdiError(f"unsafe plan: {len(offences)} of {n_targets} robot targets fail the checks; "
                        f"no RAPID written (details in {report_path}):\n{shown}{tail}",
                        "move the part within reach, re-plan the listed passes, or adjust the cell "
@@ -341,7 +360,7 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
 
     # ---- RAPID
     t1 = time.perf_counter()
-    rapid_passes, traj_lines = _rapid_passes(solved, names, motion)
+    rapid_passes, traj_lines = _rapid_passes(solved, names, motion, check)
     modules = rapid.layout(module_name, rapid_passes, cell.motion.max_targets_per_module)
     context = _context(cell, options, names, motion, module_name, source, len(solved), n_targets)
     texts = rapid.render_modules(modules, context)
@@ -361,6 +380,7 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
         "min_abs_j5_deg": round(min(sp.min_wrist_deg for sp in solved), 3),
         "max_axis_speed_ratio": round(max(sp.max_speed_ratio for sp in solved), 4),
         "axis_speed_flags": [o.to_dict() for o in speed_flags],
+        "collision": collision,
         "passes": [{"segment": sp.targets.segment, "pass": sp.targets.pass_index, "targets": len(sp.targets),
                     "cfx": int(sp.conf[0, 3]), "min_abs_j5_deg": round(sp.min_wrist_deg, 3)} for sp in solved],
     }
@@ -370,7 +390,7 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
     t_write = time.perf_counter() - t2
     return PostResult(out_dir=out_dir, modules=paths, trajectory=traj, report=report_path, n_targets=n_targets,
                       n_passes=len(solved), summary=summary,
-                      timings={"ik_s": t_ik, "rapid_s": t_rapid, "write_s": t_write})
+                      timings={"ik_s": t_ik, "collision_s": t_collision, "rapid_s": t_rapid, "write_s": t_write})
 
 
 def check_inputs(plan: Plan, cell: CellConfig) -> None:
@@ -388,32 +408,59 @@ def check_inputs(plan: Plan, cell: CellConfig) -> None:
                        "re-plan with this cell file or post-process with the cell the plan was made for")
 
 
-def _rapid_passes(solved, names, motion) -> tuple[list, list[str]]:
+def _via_rows(t: PassTargets, vias, names, motion) -> tuple[list, list, list[str]]:
+    """RAPID targets, MoveJ steps and trajectory.csv rows of transit vias."""
+    if not vias:
+        return [], [], []
+    base = f"T_S{_id_part(t.segment)}_P{t.pass_index}_"
+    pos_txt = [rapid.fmt_vec(v.pos, 3) for v in vias]
+    quat_txt = [rapid.fmt_vec(v.quat, 6) for v in vias]
+    targets = [rapid.Target(base + v.tag, a, b, rapid.fmt_conf(v.conf)) for v, a, b in zip(vias, pos_txt, quat_txt)]
+    steps = [rapid.Step("movej", tg.name, names.v_transit, motion.transit_zone) for tg in targets]
+    rows = format_rows(t.segment, t.pass_index, np.array([v.index for v in vias]), np.zeros(len(vias), bool),
+                       pos_txt, quat_txt, np.degrees(np.array([v.q for v in vias])), np.array([v.conf for v in vias]))
+    return targets, steps, rows
+
+
+def _rapid_passes(solved, names, motion, check=None) -> tuple[list, list[str]]:
     """Per solved pass its RAPID procedure (name, comments, robtargets, steps) and its
-    trajectory.csv rows."""
+    trajectory.csv rows; the collision check's vias (``check``) go before a pass's
+    approach and, for the last pass, after its retract."""
     rapid_passes = []
     traj_lines: list[str] = []
     all_names: set[str] = set()
-    for sp in solved:
+    for i, sp in enumerate(solved):
         t = sp.targets
         tnames = _target_names(t)
-        dup = all_names.intersection(tnames)
-        if dup:
-            raise NdiError(f"duplicate robtarget name {sorted(dup)[0]}", "segment ids must be unique")
-        all_names.update(tnames)
         pos_txt = [rapid.fmt_vec(v, 3) for v in t.pos]
         quat_txt = [rapid.fmt_vec(v, 6) for v in t.quat]
         conf_txt = [rapid.fmt_conf(c) for c in sp.conf]
         targets = [rapid.Target(n, a, b, c) for n, a, b, c in zip(tnames, pos_txt, quat_txt, conf_txt)]
+        entry = _via_rows(t, check.entry.get(i, []) if check else [], names, motion)
+        exit_ = _via_rows(t, check.exit if check and i == len(solved) - 1 else [], names, motion)
+        all_targets = entry[0] + targets + exit_[0]
+        dup = all_names.intersection(tg.name for tg in all_targets)
+        if dup:
+            raise NdiError(f"duplicate robtarget name {sorted(dup)[0]}", "segment ids must be unique")
+        all_names.update(tg.name for tg in all_targets)
         proc = f"Pass_S{_id_part(t.segment)}_P{t.pass_index}"
         n_pts = len(t) - 2
         comments = [f"segment {t.segment}, pass {t.pass_index}: {n_pts} points, "
                     f"{int(t.inspect.sum())} inspecting move(s), cfx {int(sp.conf[0, 3])}"]
-        steps = rapid.pass_steps(names, motion, targets, [bool(v) for v in t.inspect])
-        rapid_passes.append((proc, comments, targets, steps))
+        if entry[0] or exit_[0]:
+            comments.append(f"transit lifted over an obstacle: {len(entry[0]) + len(exit_[0])} via target(s)")
+        steps = entry[1] + rapid.pass_steps(names, motion, targets, [bool(v) for v in t.inspect]) + exit_[1]
+        rapid_passes.append((proc, comments, all_targets, steps))
+        traj_lines.extend(entry[2])
         traj_lines.extend(format_rows(t.segment, t.pass_index, t.index, t.acquire, pos_txt, quat_txt,
                                       np.degrees(sp.q), sp.conf))
+        traj_lines.extend(exit_[2])
     return rapid_passes, traj_lines
+
+
+def _collision_offence(c) -> Offence:
+    """A colliding motion as an offence (it blocks the program like an unsafe target)."""
+    return Offence(-1, -1, -1, "motion", c.tcp, ("collision",), c.line())
 
 
 def _context(cell: CellConfig, options: PostOptions, names, motion, module_name: str, source: str, n_passes: int,
@@ -452,12 +499,17 @@ def default_program_name(plan: Plan, plan_path: str | Path | None = None) -> str
 
 
 def post_plan_file(plan_path: str | Path, out_dir: str | Path, cell: CellConfig | None = None,
-                   name: str | None = None, options: PostOptions = PostOptions()) -> PostResult:
-    """Read ``plan_path`` and run :func:`post_process` (what ``ndi-studio post`` and the
-    end of ``ndi-studio plan`` call). ``cell`` defaults to the embedded default cell."""
+                   name: str | None = None, options: PostOptions = PostOptions(),
+                   environment: str | Path | None = None) -> PostResult:
+    """Read ``plan_path`` and run :func:`post_process` (what ``ndi-studio post`` calls).
+    ``cell`` defaults to the embedded default cell; ``environment``: the cell's
+    obstacles (``environment.json``; default: the one beside the plan, if any)."""
     from ..config import load_cell
     from ..planio import read_plan
 
     plan = read_plan(plan_path)
+    env = Path(plan_path).parent / ENV_FILE if environment is None else Path(environment)
+    obstacles = read_environment(env) if environment is not None or env.is_file() else None
     return post_process(plan, cell if cell is not None else load_cell(None), out_dir,
-                        name or default_program_name(plan, plan_path), options, source=Path(plan_path).name)
+                        name or default_program_name(plan, plan_path), options, source=Path(plan_path).name,
+                        obstacles=obstacles)

@@ -5,7 +5,10 @@ x..qz are the TCP pose exactly as written in the robtarget (base frame, mm with 
 decimals, unit quaternion w first with 6); j1..j6 the joint solution in degrees (ABB
 signs and zero), 6 decimals; cf* the robtarget's confdata; scan 1 where the probe
 acquires on the move ending at the target. ``pass`` counts passes within the segment;
-``index`` is the plan point index (-1 for the approach target, N for the retract).
+``index`` is the plan point index (-1 for the approach target, N for the retract); a
+transit lifted over an obstacle adds its via targets: -3 and -2 before the approach
+(above the previous pass's retract, above the approach), N+1 (and N+2) after the last
+pass's retract on the way home.
 """
 
 from __future__ import annotations

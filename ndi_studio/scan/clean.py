@@ -252,6 +252,9 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
     best = select_part(pts, labels, w, roi, table, params, rep)
     record_removed(pts, labels, best, w, rep)
     record_removed_clusters(rep, pts, labels, best, w, lambda k: pts[labels == k], params, 2.0 * gap)
+    order = np.argsort(labels, kind="stable")
+    groups = np.split(pts[order], np.flatnonzero(np.diff(labels[order])) + 1)
+    rep.keep_pieces([g for g, k in zip(groups, np.unique(labels)) if k != best])
     pts = pts[labels == best]
     if len(pts) < MIN_POINTS:
         raise NdiError(f"the part is only {len(pts)} points after cleaning; at least {MIN_POINTS} are needed",
@@ -330,6 +333,7 @@ def _clean_mesh(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d.g
     if rep.removed_clusters:
         record_removed_clusters(rep, cen, labels, best, area, lambda k: v2[np.unique(tri2[labels == k].ravel())], params,
                           5.0 * rep.spacing)
+    rep.keep_pieces([v2[np.unique(tri2[labels == k].ravel())] for k in np.unique(labels[other])])
     v3, tri3 = compact(v2, tri2[~other])
     rep.kept_points, rep.kept_triangles = int(len(v3)), int(len(tri3))
     rep.kept_area = float(area[~other].sum())

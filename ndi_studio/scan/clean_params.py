@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+import copy
+from dataclasses import dataclass, field, fields
 from typing import Any
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -87,9 +90,18 @@ class CleanReport:
     remnant: bool = False
     remnant_reasons: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    #: the points (N, 3) mm of each removed piece that is not the table (fixtures,
+    #: clamps, other parts; at least 5 points, at most the 50 largest), kept as the cell's
+    #: obstacles (:mod:`ndi_studio.postproc.obstacles`); not written to the report
+    removed_pieces: list[Any] = field(default_factory=list, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return {f.name: copy.deepcopy(getattr(self, f.name)) for f in fields(self) if f.name != "removed_pieces"}
+
+    def keep_pieces(self, pieces: list[Any], min_points: int = 5, max_pieces: int = 50) -> None:
+        """Keep the removed pieces (arrays of points) as obstacles: the largest first."""
+        big = sorted((p for p in pieces if len(p) >= min_points), key=len, reverse=True)
+        self.removed_pieces = [np.asarray(p, dtype=float).copy() for p in big[:max_pieces]]
 
     def summary(self) -> str:
         unit = "vertices" if self.kind == "mesh" else "points"

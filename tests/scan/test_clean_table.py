@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 
 from ndi_studio.cli import main
 from ndi_studio.samples.parts import PART_NAMES, ParamSurface, build_part, line, make_part, rounded_rectangle
-from ndi_studio.samples.scanner import LABEL_PART, ScanParams, simulate_scan
+from ndi_studio.samples.scanner import LABEL_FIXTURE, LABEL_PART, ScanParams, simulate_scan
 from ndi_studio.scan.clean import clean_scan
 from ndi_studio.scan.clean_params import CleanParams
 from ndi_studio.scan.handeye_frame import hand_eye_to_dict
@@ -153,6 +153,13 @@ def test_every_sample_part_on_its_table_keeps_the_part(name):
     assert rep.table_plane is not None and rep.table_tilt_deg < 0.5
     assert kept[good].mean() > 0.99 and (sim.labels[kept] != LABEL_PART).mean() < 0.005
     assert not rep.remnant, rep.remnant_reasons
+    # the fixture is not thrown away: its seen top is kept as an obstacle of the cell
+    fixture = sim.points[(sim.labels == LABEL_FIXTURE) & ~sim.outlier]
+    top = fixture[fixture[:, 2] > np.median(fixture[:, 2]) - 0.5]
+    pieces = np.vstack(rep.removed_pieces)
+    near = cKDTree(pieces).query(top, distance_upper_bound=1.5)[0]
+    assert np.isfinite(near).mean() > 0.9
+    assert "removed_pieces" not in rep.to_dict()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
