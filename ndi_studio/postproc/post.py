@@ -339,24 +339,10 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
         n_targets += sum(len(v) for v in check.entry.values()) + len(check.exit)
     report_path = out_dir / "post_report.json"
     if offences:
-        removed = _clean_stale(out_dir, set())
         doc = {"schema": REPORT_SCHEMA, "ok": False, "program": module_name, "source": source,
                "n_targets": n_targets, "n_passes": len(solved), "n_offences": len(offences),
-               "offences": [o.to_dict() for o in offences], "collision": collision,
-               "removed_stale_outputs": [f.name for f in removed]}
-        _write_report(report_path, doc)
-        shown = "\n".join("  " + o.line() for o in offences[: options.max_listed])
-        more = len(offences) - options.max_listed
-        tail = f"\n  ... and {more} more" if more > 0 else ""
-        if check is not None and check.collisions:
-            raise NdiError(f"colliding program: {len(offences)} motion(s) would hit the part, the table or a "
-                           f"fixture even lifted over it; no RAPID written (details in {report_path}):\n{shown}{tail}",
-                           "move the part or the fixture, raise [collision] via_max_height, or re-plan the "
-                           "listed passes")
-        raise NdiError(f"unsafe plan: {len(offences)} of {n_targets} robot targets fail the checks; "
-                       f"no RAPID written (details in {report_path}):\n{shown}{tail}",
-                       "move the part within reach, re-plan the listed passes, or adjust the cell "
-                       "(tool, [robot] margins)")
+               "offences": [o.to_dict() for o in offences], "collision": collision}
+        _refuse(out_dir, report_path, doc, offences, options, collided=bool(check and check.collisions))
 
     # ---- RAPID
     t1 = time.perf_counter()
@@ -391,6 +377,26 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
     return PostResult(out_dir=out_dir, modules=paths, trajectory=traj, report=report_path, n_targets=n_targets,
                       n_passes=len(solved), summary=summary,
                       timings={"ik_s": t_ik, "collision_s": t_collision, "rapid_s": t_rapid, "write_s": t_write})
+
+
+def _refuse(out_dir: Path, report_path: Path, doc: dict[str, Any], offences: list[Offence], options: PostOptions,
+            collided: bool) -> None:
+    """Remove stale NDI Studio outputs, write the refusing report and raise NdiError
+    naming the offending targets or motions."""
+    doc["removed_stale_outputs"] = [f.name for f in _clean_stale(out_dir, set())]
+    _write_report(report_path, doc)
+    shown = "\n".join("  " + o.line() for o in offences[: options.max_listed])
+    more = len(offences) - options.max_listed
+    tail = f"\n  ... and {more} more" if more > 0 else ""
+    if collided:
+        raise NdiError(f"colliding program: {len(offences)} motion(s) would hit the part, the table or a "
+                       f"fixture even lifted over it; no RAPID written (details in {report_path}):\n{shown}{tail}",
+                       "move the part or the fixture, raise [collision] via_max_height, or re-plan the "
+                       "listed passes")
+    raise NdiError(f"unsafe plan: {len(offences)} of {doc['n_targets']} robot targets fail the checks; "
+                   f"no RAPID written (details in {report_path}):\n{shown}{tail}",
+                   "move the part within reach, re-plan the listed passes, or adjust the cell "
+                   "(tool, [robot] margins)")
 
 
 def check_inputs(plan: Plan, cell: CellConfig) -> None:
