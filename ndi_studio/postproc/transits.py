@@ -10,8 +10,8 @@ post-processor's Cartesian samples with their joint solutions; both are then den
 margin between samples.
 
 **Avoidance.** A transit (a joint move between passes, or from or to home) that
-collides is replaced by: straight up from where it starts to a via height, across at
-that height, straight down above where it ends — two via targets (``V1``/``V2``
+collides is replaced by joint moves through two via targets at a via height, directly
+above where it starts and above where it ends (each leg checked like any joint move) (``V1``/``V2``
 before a pass's approach, ``X1``/``X2`` before the final move home), keeping the
 orientations of the two ends. Heights are tried lowest first: each end's height and the
 top of the tallest obstacle plus the cell's clearance, each raised in steps of
