@@ -10,10 +10,10 @@ post-processor's Cartesian samples with their joint solutions; both are then den
 margin between samples.
 
 **Avoidance.** A transit (a joint move between passes, or from or to home) that
-collides is replaced by joint moves through two via targets at a via height, directly
-above where it starts and above where it ends (each leg checked like any joint move) (``V1``/``V2``
-before a pass's approach, ``X1``/``X2`` before the final move home), keeping the
-orientations of the two ends. Heights are tried lowest first: each end's height and the
+collides is replaced by joint moves through via targets at a via height, directly
+above where it starts and above where it ends (``V1``/``V2`` before a pass's approach;
+from home only ``V2``; before the final move home only ``X1``), keeping the
+orientations of the two ends; each leg is checked like any joint move. Heights are tried lowest first: each end's height and the
 top of the tallest obstacle plus the cell's clearance, each raised in steps of
 ``[collision] via_step`` up to ``via_max_height``; the first height whose joint moves
 are clear and whose vias pass the robot checks is taken. A linear move of a pass that collides
