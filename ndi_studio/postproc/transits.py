@@ -86,10 +86,6 @@ class ProgramCheck:
     n_motions: int = 0
     lifted: list[str] = field(default_factory=list)
 
-    @property
-    def ok(self) -> bool:
-        return not self.collisions
-
 
 def _joint_line(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     return np.vstack([qa, qb])
@@ -125,12 +121,17 @@ class ProgramChecker:
         _, p_tcp = self.solver.robot.fk(qs[worst.sample])
         return Collision(label, worst.shape, worst.obstacle, worst.distance, worst.point, tuple(p_tcp))
 
-    def _measure(self, label: str, qs: np.ndarray, check: ProgramCheck) -> Collision | None:
-        """Check one motion, keep its clearances (exact for half-spaces and hits; for
-        meshes an estimate and its nearest samples, measured once at the end by
-        :meth:`_settle`); its worst collision, if any."""
+    def _measure(self, label: str, qs: np.ndarray, check: ProgramCheck, keep_if_hit: bool = True
+                 ) -> Collision | None:
+        """Check one motion; its worst collision, if any. Its clearances are kept (exact
+        for half-spaces and hits; for meshes an estimate and its nearest samples,
+        measured once at the end by :meth:`_settle`) unless it hits and not
+        ``keep_if_hit`` (a direct transit about to be lifted is not run)."""
         dense = self._samples(qs)
         results = self.model.check(dense, exact=False)
+        hit = self._first_hit(label, dense, results)
+        if hit is not None and not keep_if_hit:
+            return hit
         check.n_samples += len(dense)
         check.n_motions += 1
         for p in results:
@@ -139,7 +140,7 @@ class ProgramChecker:
                 self._candidates.setdefault(key, []).extend(p.candidates)
             else:
                 check.clearance[key] = min(check.clearance.get(key, np.inf), p.distance)
-        return self._first_hit(label, dense, results)
+        return hit
 
     def _settle(self, check: ProgramCheck) -> None:
         """The mesh clearances: coal's distance at the program's nearest estimates."""
@@ -191,8 +192,8 @@ class ProgramChecker:
         return self.model.clear(self._samples(qs))
 
     def _transit(self, label: str, qa, qb, tags, indices, check: ProgramCheck, from_home=False, to_home=False):
-        if self._clear(_joint_line(qa, qb)):
-            self._measure(label, _joint_line(qa, qb), check)
+        hit = self._measure(label, _joint_line(qa, qb), check, keep_if_hit=False)
+        if hit is None:
             return []
         robot = self.solver.robot
         vias = self._lift(label, qa, robot.fk(qa), qb, robot.fk(qb), tags, indices, check, from_home, to_home)
