@@ -29,6 +29,15 @@ PUMP_S = 2.0              # keep pumping this long after a change
 UPLOAD_PERIOD_S = 0.15    # at most one geometry uploaded per this many seconds
 
 
+UI_QUIET_S = 1.0          # ... and only once the panel's text has not changed for this long:
+                          # measured under Xvfb on Mesa's llvmpipe (0.5 mm plate, 90,704-
+                          # triangle mesh): uploaded in the frames right after a label changed,
+                          # Filament never finished another frame in 6 of 9 runs (the main
+                          # thread in BeginFrame, llvmpipe's threads busy for over 15 min);
+                          # uploaded 0.6 s or 1.5 s after the last text change, 8 of 8 runs
+                          # drew it at once, and text changed after the upload did no harm
+
+
 SETTLE_STEP_S = 0.2       # seconds between screen grabs while waiting for the final frame
 
 
@@ -67,6 +76,10 @@ class FramePump:
             return True
         return bool(np.all(np.abs(img[y, x].astype(int) - np.asarray(self._settle["shade"])) <= 1))
 
+    def _texts_changed(self) -> None:
+        """Note that the panel's text changed now: geometry waits :data:`UI_QUIET_S`."""
+        self._text_changed = time.monotonic()
+
     def _kick(self, seconds: float = PUMP_S) -> None:
         """Keep redrawing for a while: Filament presents a frame only as later frames are
         drawn, so one redraw would leave the last change off the screen."""
@@ -75,8 +88,10 @@ class FramePump:
 
     def _on_tick(self) -> bool:
         now = time.monotonic()
-        if self._pending and self._running is None and now - self._last_upload >= UPLOAD_PERIOD_S:
-            # not while a step runs: the renderer then competes with the step for the CPU
+        if self._pending and self._running is None and now - self._last_upload >= UPLOAD_PERIOD_S \
+                and now - self._text_changed >= UI_QUIET_S:
+            # not while a step runs: the renderer then competes with the step for the CPU;
+            # not right after the panel's text changed (UI_QUIET_S)
             self._last_upload = now
             self._upload_next()
         redraw = False

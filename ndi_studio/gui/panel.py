@@ -195,6 +195,7 @@ class PanelSections:
     def _segment_key(self) -> None:
         """Colour swatches for the first segments (the list's rows, in order)."""
         segs = self.session.segments
+        self._texts_changed()
         for k, lab in enumerate(self.seg_key_labels):
             if k < len(segs):
                 seg = segs[k]
