@@ -18,6 +18,11 @@ in a fresh process, ``--repeats`` times:
 Targets (issue 16): each step's result on screen within 5 s of the step's own
 compute; the scripted window run at most 1.3 × the run without a window. Medians of
 the repeats; wall seconds from outside the process.
+
+A window run that does not finish within ``--run-timeout`` (Filament on Mesa's
+llvmpipe stalls now and then: no frame is finished again) is counted as stalled after
+the last step whose picture was saved; the table gives per step how many runs got its
+picture, and the wall-time ratio is over the runs that finished.
 """
 
 from __future__ import annotations
@@ -81,6 +86,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--spacing", type=float, default=0.5)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--size", default="1440x900")
+    ap.add_argument("--run-timeout", type=float, default=600.0, help="seconds a window run may take")
     ap.add_argument("--out", default=str(ROOT / "docs" / "bench" / "gui.md"))
     ap.add_argument("--headless", nargs=2, metavar=("SCAN", "OUT"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -88,6 +94,7 @@ def main(argv: list[str]) -> int:
         headless(*a.headless)
         return 0
     work = Path(tempfile.mkdtemp(prefix="bench_gui_"))
+    print(f"working in {work}", file=sys.stderr)
     scan = work / f"{a.part}.ply"
     subprocess.run([sys.executable, "-m", "ndi_studio", "sample", a.part, "--out", str(scan), "--spacing",
                     str(a.spacing)], check=True, capture_output=True)
@@ -96,20 +103,27 @@ def main(argv: list[str]) -> int:
     walls: dict[str, list[float]] = {"window": [], "no window": []}
     shown: dict[str, list[float]] = {s: [] for s in STEPS}
     compute: dict[str, list[float]] = {s: [] for s in STEPS}
+    stalls: list[str] = []
     try:
         for k in range(a.repeats):
             shots = work / f"shots{k}"
             dt, r = _timed([sys.executable, "-m", "ndi_studio.cli.gui", str(scan), "--out", str(work / f"w{k}"),
                             "--script", ",".join(STEPS), "--shots", str(shots), "--size", a.size,
-                            "--timeout", "1500"], env, work, 1600)
-            if r.returncode != 0:
-                print(r.stdout[-3000:], r.stderr[-3000:], file=sys.stderr)
-                raise SystemExit(f"the window run failed (exit {r.returncode})")
-            walls["window"].append(dt)
-            for rec in json.loads((shots / "shots.json").read_text()):
+                            "--timeout", f"{a.run_timeout:g}"], env, work, a.run_timeout + 120)
+            records = json.loads((shots / "shots.json").read_text()) if (shots / "shots.json").is_file() else []
+            for rec in records:
                 if rec["item"] in shown:
                     shown[rec["item"]].append(rec["seconds_to_shown"] if rec["shown"] else float("inf"))
                     compute[rec["item"]].append(rec["step_seconds"])
+            if r.returncode == 0:
+                walls["window"].append(dt)
+            elif any(k in r.stdout + r.stderr for k in ("did not finish within", "did not reach the screen")):
+                done = [rec["item"] for rec in records if rec["shown"]]
+                stalls.append(done[-1] if done else "start")
+                print(f"run {k + 1}: the window stalled after {stalls[-1]}", file=sys.stderr)
+            else:
+                print(r.stdout[-3000:], r.stderr[-3000:], file=sys.stderr)
+                raise SystemExit(f"the window run failed (exit {r.returncode})")
             dt, r = _timed([sys.executable, str(Path(__file__).resolve()), "--headless", str(scan),
                             str(work / f"h{k}")], env, work, 1600)
             if r.returncode != 0:
@@ -117,25 +131,45 @@ def main(argv: list[str]) -> int:
             walls["no window"].append(dt)
     finally:
         xvfb.terminate()
-    med = {k: statistics.median(v) for k, v in walls.items()}
+    lines = _table(a, scan, walls, shown, compute, stalls)
+    write_text(a.out, "\n".join(lines))
+    print("\n".join(lines))
+    return 0
+
+
+def _table(a, scan: Path, walls: dict, shown: dict, compute: dict, stalls: list[str]) -> list[str]:
+    """The markdown table of :func:`main`'s measurements."""
+    med = {k: (statistics.median(v) if v else float("nan")) for k, v in walls.items()}
     ratio = med["window"] / med["no window"]
     lines = ["## The window on a software renderer (`bench/bench_gui.py`)", "",
              f"`ndi-studio sample {a.part} --spacing {a.spacing:g}` "
              f"({_points(scan):,} points), window {a.size} on Xvfb with Mesa's llvmpipe (Vulkan); "
-             f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; median of {a.repeats} runs.", "",
-             "| step | its compute (s) | then on screen after (s) | target ≤ 5 s |", "| --- | ---: | ---: | --- |"]
+             f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; {a.repeats} runs, medians.", "",
+             "| step | runs with its picture | its compute (s) | then on screen after (s) | target ≤ 5 s |",
+             "| --- | ---: | ---: | ---: | --- |"]
     for s in STEPS:
-        c, w = statistics.median(compute[s]), statistics.median(shown[s])
-        lines.append(f"| {s} | {c:.1f} | {w:.1f} | {'met' if w <= SHOWN_TARGET_S else 'missed'} |")
-    lines += ["", "| run of scan → export | wall (s) |", "| --- | ---: |",
-              f"| scripted window (`ndi-studio gui --script … --shots`) | {med['window']:.1f} |",
-              f"| same steps, no window | {med['no window']:.1f} |",
-              f"| ratio | {ratio:.2f} ({'met' if ratio <= RATIO_TARGET else 'missed'}: target ≤ {RATIO_TARGET}) |",
-              "", "The window run includes a screen grab after every step (waiting for the frame that shows "
+        ok = [w for w in shown[s] if w != float("inf")]
+        if not compute[s]:
+            lines.append(f"| {s} | 0 of {a.repeats} | – | – | not measured |")
+            continue
+        c = statistics.median(compute[s])
+        w = f"{statistics.median(ok):.1f}" if ok else "never (stalled)"
+        met = bool(ok) and len(ok) == len(shown[s]) and statistics.median(ok) <= SHOWN_TARGET_S
+        lines.append(f"| {s} | {len(ok)} of {a.repeats} | {c:.1f} | {w} | {'met' if met else 'missed'} |")
+    verdict = "not measured: no window run finished" if not walls["window"] else \
+        f"{'met' if ratio <= RATIO_TARGET else 'missed'}: target ≤ {RATIO_TARGET}"
+    lines += ["", "| run of scan → export | runs | wall (s) |", "| --- | ---: | ---: |",
+              f"| scripted window (`ndi-studio gui --script … --shots`) | {len(walls['window'])} finished | "
+              f"{med['window']:.1f} |",
+              f"| same steps, no window | {len(walls['no window'])} | {med['no window']:.1f} |",
+              f"| ratio | | {ratio:.2f} ({verdict}) |", ""]
+    if stalls:
+        lines += [f"Stalled window runs (no new frame on the screen within 120 s, or the run not done within "
+                  f"--run-timeout {a.run_timeout:g} s): "
+                  f"{len(stalls)} of {a.repeats}, after " + ", ".join(stalls) + ".", ""]
+    lines += ["The window run includes a screen grab after every step (waiting for the frame that shows "
               "it), which a technician's run does not.", ""]
-    write_text(a.out, "\n".join(lines))
-    print("\n".join(lines))
-    return 0
+    return lines
 
 
 def _points(path: Path) -> int:

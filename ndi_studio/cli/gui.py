@@ -127,8 +127,9 @@ def _report(results, shot, screenshot) -> None:
         print(f"{r.step}: {state}: {r.summary if r.ok else r.error.splitlines()[0]}")
     if screenshot:
         print(f"screenshot: {screenshot}: {shot}")
-        if shot is None or shot.startswith("screenshot failed") or "did not reach" in shot:
-            raise NdiError(f"no up-to-date screenshot was written: {shot}",
+    if (screenshot and shot is None) or (shot is not None and (shot.startswith("screenshot failed")
+                                                               or "did not reach" in shot)):
+        raise NdiError(f"no up-to-date screenshot was written: {shot}",
                            "the software renderer is overloaded: try a smaller --size or a coarser scan")
     failed = [r for r in results if not r.ok and not r.cancelled]   # a cancel was asked for
     if failed:

@@ -29,13 +29,16 @@ PUMP_S = 2.0              # keep pumping this long after a change
 UPLOAD_PERIOD_S = 0.15    # at most one geometry uploaded per this many seconds
 
 
-UI_QUIET_S = 1.0          # ... and only once the panel's text has not changed for this long:
-                          # measured under Xvfb on Mesa's llvmpipe (0.5 mm plate, 90,704-
-                          # triangle mesh): uploaded in the frames right after a label changed,
-                          # Filament never finished another frame in 6 of 9 runs (the main
-                          # thread in BeginFrame, llvmpipe's threads busy for over 15 min);
-                          # uploaded 0.6 s or 1.5 s after the last text change, 8 of 8 runs
-                          # drew it at once, and text changed after the upload did no harm
+UI_QUIET_S = 1.0          # ... and only once the panel's text has not changed for this long.
+                          # Measured under Xvfb on Mesa's llvmpipe (0.5 mm plate, a 90,704-
+                          # triangle mesh, scripted runs without pictures): uploaded in the
+                          # frames right after a label changed, Filament never finished another
+                          # frame in 2 of 3 runs (main thread in BeginFrame, llvmpipe's threads
+                          # busy for over 15 min); 0.6 s or 1.5 s later, 8 of 8 runs drew it.
+                          # With a screen grab after every step the stall still comes in most
+                          # runs, at 18,000 triangles too: its cause (in Filament's Vulkan
+                          # backend on llvmpipe, the only backend of this Open3D build) is not
+                          # found. See docs/bench/gui.md.
 
 
 SETTLE_STEP_S = 0.2       # seconds between screen grabs while waiting for the final frame
@@ -113,8 +116,8 @@ class FramePump:
         st = self._settle
         now = time.monotonic()
         if not st["marked"]:
-            if self._pending and now - st["t0"] <= UPLOAD_MAX_S:
-                return False
+            if (self._pending or now - self._last_upload < UI_QUIET_S) and now - st["t0"] <= UPLOAD_MAX_S:
+                return False        # (the marker is a change of the panel too: not right after an upload)
             # everything is uploaded (or waiting is over): the next frames show the final state
             st["marked"] = True
             st["t_mark"] = now
@@ -150,6 +153,7 @@ class FramePump:
                                 "uploads_s": round(st["t_mark"] - st["t0"], 2),
                                 "step": res.step if res is not None else None,
                                 "step_seconds": round(res.seconds, 2) if res is not None else None, "note": note})
+        self._write_shots()
         if st["final"] or not shown:
             self._shot_note = note
             self._quit()
@@ -157,9 +161,14 @@ class FramePump:
             self.app.post_to_main_thread(self.window, self._after_shot)
         return False
 
-    def _quit(self) -> None:
-        if getattr(self, "shots", None) is not None:   # what each picture waited for (bench/bench_gui.py)
+    def _write_shots(self) -> None:
+        """``shots/shots.json``: what each picture so far waited for (bench/bench_gui.py;
+        rewritten after every picture, so a run that stalls later still tells)."""
+        if getattr(self, "shots", None) is not None:
             write_text(self.shots / "shots.json", json.dumps(self.shot_notes, indent=1) + "\n")
+
+    def _quit(self) -> None:
+        self._write_shots()
         if self.on_finish is not None:
             self.on_finish(self.session.results, self._shot_note)
         self.app.post_to_main_thread(self.window, self.app.quit)
