@@ -130,7 +130,7 @@ def _report(results, shot, screenshot) -> None:
     if (screenshot and shot is None) or (shot is not None and (shot.startswith("screenshot failed")
                                                                or "did not reach" in shot)):
         raise NdiError(f"no up-to-date screenshot was written: {shot}",
-                           "the software renderer is overloaded: try a smaller --size or a coarser scan")
+                       "the software renderer is overloaded: try a smaller --size or a coarser scan")
     failed = [r for r in results if not r.ok and not r.cancelled]   # a cancel was asked for
     if failed:
         raise NdiError(f"step {failed[0].step} failed: {failed[0].error}")
