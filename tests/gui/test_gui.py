@@ -12,11 +12,8 @@ from __future__ import annotations
 
 import json
 import os
-import select
-import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -24,7 +21,7 @@ import open3d as o3d
 import pytest
 
 from ndi_studio.calibration.hand_eye import Camera, synthesize_captures
-from ndi_studio.cli import gui as gui_cli, main as cli_main
+from ndi_studio.cli import gui as gui_cli
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import frames_from_x_z, matrix_to_quat
 from ndi_studio.gui.session import Session, refine_available
@@ -37,13 +34,6 @@ from tests.helpers.cells import charuco_cell
 
 PLATE_LO = np.array([220.0, -90.0, 40.0])   # the sample plate's box, mm (ndi-studio sample plate)
 PLATE_HI = np.array([480.0, 90.0, 40.0])
-
-
-@pytest.fixture(scope="module")
-def plate(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("plate") / "plate.ply"
-    assert cli_main(["sample", "plate", "--out", str(path), "--spacing", "2.0"]) == 0
-    return path
 
 
 @pytest.fixture(scope="module")
@@ -323,30 +313,6 @@ def test_gui_cli_refuses_bad_arguments_without_a_display(monkeypatch, capsys):
 
 
 # ------------------------------------------------------------------------------ under Xvfb
-@pytest.fixture(scope="module")
-def xvfb_display():
-    exe = shutil.which("Xvfb")
-    if exe is None:
-        pytest.fail("the Xvfb binary is missing: run `make setup`, which installs xvfb")
-    r, w = os.pipe()
-    proc = subprocess.Popen([exe, "-displayfd", str(w), "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
-                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    os.close(w)
-    try:
-        ready, _, _ = select.select([r], [], [], 20.0)
-        number = os.read(r, 64).decode().strip() if ready else ""
-        if not number.isdigit():
-            raise RuntimeError(f"Xvfb did not report a display number (got {number!r})")
-        yield f":{number}"
-    finally:
-        os.close(r)
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-
-
 def _run_gui(display, cwd, *args, timeout=600):
     env = dict(os.environ, DISPLAY=display)
     return subprocess.run([sys.executable, "-m", "ndi_studio.cli.gui", *map(str, args)], env=env, cwd=cwd,

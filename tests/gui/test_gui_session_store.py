@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ndi_studio.cli import main as cli_main
 from ndi_studio.errors import NdiError
 from ndi_studio.gui import session_store
 from ndi_studio.gui.session import Session
@@ -26,13 +25,6 @@ from ndi_studio.planio import dumps_plan, write_plan
 
 PLATE_LO = np.array([220.0, -90.0, 40.0])   # the sample plate's box, mm (ndi-studio sample plate)
 PLATE_HI = np.array([480.0, 90.0, 40.0])
-
-
-@pytest.fixture(scope="module")
-def plate(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("plate") / "plate.ply"
-    assert cli_main(["sample", "plate", "--out", str(path), "--spacing", "2.0"]) == 0
-    return path
 
 
 @pytest.fixture(scope="module")

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.gui.test_gui import STALLS, _run_gui, plate, xvfb_display  # noqa: F401 - fixtures
+from tests.gui.test_gui import STALLS, _run_gui
 
 BACKGROUND = np.array([0.93, 0.94, 0.95]) * 255      # the view's background (gui/app.py)
 STEPS = ("scan", "mesh", "segment", "plan", "refine", "robot")
@@ -47,7 +47,7 @@ def _part_mask(view: np.ndarray) -> np.ndarray:
 @pytest.mark.skipif(os.environ.get("NDI_GUI_WHOLE_WINDOW") != "1",
                     reason="opt-in (NDI_GUI_WHOLE_WINDOW=1): on Mesa's llvmpipe the per-step screen grabs "
                            "stall the renderer in most runs (docs/bench/gui.md), up to 7 min per try")
-def test_gui_every_step_is_drawn_under_xvfb(xvfb_display, plate, tmp_path):  # noqa: F811
+def test_gui_every_step_is_drawn_under_xvfb(xvfb_display, plate, tmp_path):
     shots = tmp_path / "shots"
     args = (plate, "--out", tmp_path / "out", "--script", ",".join(STEPS[1:]), "--shots", shots,
             "--size", "1000x700", "--timeout", "300")

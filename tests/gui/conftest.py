@@ -1,0 +1,45 @@
+"""Fixtures of the GUI tests: the sample plate's scan (2 mm spacing: small and fast)
+and a private Xvfb screen."""
+
+from __future__ import annotations
+
+import os
+import select
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from ndi_studio.cli import main as cli_main
+
+
+@pytest.fixture(scope="module")
+def plate(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("plate") / "plate.ply"
+    assert cli_main(["sample", "plate", "--out", str(path), "--spacing", "2.0"]) == 0
+    return path
+
+
+@pytest.fixture(scope="module")
+def xvfb_display():
+    exe = shutil.which("Xvfb")
+    if exe is None:
+        pytest.fail("the Xvfb binary is missing: run `make setup`, which installs xvfb")
+    r, w = os.pipe()
+    proc = subprocess.Popen([exe, "-displayfd", str(w), "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
+                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(w)
+    try:
+        ready, _, _ = select.select([r], [], [], 20.0)
+        number = os.read(r, 64).decode().strip() if ready else ""
+        if not number.isdigit():
+            raise RuntimeError(f"Xvfb did not report a display number (got {number!r})")
+        yield f":{number}"
+    finally:
+        os.close(r)
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
