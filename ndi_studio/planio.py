@@ -45,6 +45,15 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
+def _unit(quats: np.ndarray) -> np.ndarray:
+    """Unit quaternions, normalising only the rows that are not unit already to within
+    the file's 1e-9 rounding: a quaternion read back from plan.json is written again
+    unchanged, so write → read → write gives the same bytes."""
+    q = np.asarray(quats, dtype=float)
+    n = np.linalg.norm(q, axis=1, keepdims=True)
+    return np.where(np.abs(n - 1.0) > 1e-8, q / n, q)
+
+
 def plan_to_dict(plan: Plan) -> dict[str, Any]:
     """The plan.json document as a dict (core keys first, then extras)."""
     doc: dict[str, Any] = {
@@ -57,7 +66,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
     for seg in plan.segments:
         s: dict[str, Any] = {"id": int(seg.id), "passes": []}
         for p in seg.passes:
-            q = p.quats / np.linalg.norm(p.quats, axis=1, keepdims=True)
+            q = _unit(p.quats)
             s["passes"].append(
                 {
                     "points": np.round(p.points, 6).tolist(),

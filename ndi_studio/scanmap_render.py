@@ -12,14 +12,12 @@ axes are in mm in the view plane (base-frame x and y for a part seen from +z).
 Two renderers, both ending in a PNG composed by matplotlib (legend, figures) and
 written atomically:
 
-- ``open3d``: Open3D's ``Visualizer`` rendering offscreen; with no display it uses an
-  EGL offscreen context, here Mesa's llvmpipe (Debian packages libegl1, libegl-mesa0,
-  libgl1-mesa-dri). Orthographic, unlit flat colours. It runs in a child process, so
-  that a missing driver (which can abort the process) or the library's prints to
-  stdout never reach the caller, under a watchdog with one retry.
-  (Open3D's Filament ``OffscreenRenderer`` also starts headless here, through Mesa's
-  software Vulkan driver, but on this stack it spun forever in ``render_to_image`` for
-  a good share of ordinary scenes, so it is not used.)
+- ``open3d``: Filament's ``OffscreenRenderer`` (Open3D 0.19, Filament's OpenGL
+  backend) on an EGL surfaceless context, here Mesa's llvmpipe (Debian packages
+  libegl1, libegl-mesa0, libgl1-mesa-dri): no display needed. Orthographic, unlit,
+  post-processing off, so the palette's colours come out exact. It runs in a child
+  process, so that a missing driver (which can abort the process) or the library's
+  prints to stdout never reach the caller, under a watchdog with one retry.
 - ``matplotlib``: Agg, painter's algorithm on the projected triangles; always works.
 
 ``renderer="auto"`` tries Open3D and falls back to matplotlib with a logged warning;
@@ -221,6 +219,15 @@ class Scene:
     px_h: int
 
 
+def render_env() -> dict[str, str]:
+    """The environment of a headless Open3D render: EGL on Mesa's surfaceless platform
+    (needs no X server; without it EGL looks for a display and fails with
+    "eglInitialize failed"), unless the caller chose a platform."""
+    env = dict(os.environ)
+    env.setdefault("EGL_PLATFORM", "surfaceless")
+    return env
+
+
 def render_open3d(scenes: list[Scene]) -> tuple[list[np.ndarray] | None, str]:
     """Render every scene with Open3D's offscreen renderer in one child process;
     ((H, W, 3) uint8 images, "") or (None, reason).
@@ -241,15 +248,16 @@ def render_open3d(scenes: list[Scene]) -> tuple[list[np.ndarray] | None, str]:
                      toward=v.toward, half=np.array([v.half_w, v.half_h]), size=np.array([sc.px_w, sc.px_h]))
             pairs += [str(scene_npz), str(out_png)]
         cmd = [sys.executable, "-m", "ndi_studio.scanmap_render", f"{watchdog_s:.1f}", *pairs]
+        env = render_env()
         for attempt in (1, 2):
             try:
-                proc = subprocess.run(cmd, capture_output=True, text=True, stdin=subprocess.DEVNULL,
+                proc = subprocess.run(cmd, capture_output=True, text=True, stdin=subprocess.DEVNULL, env=env,
                                       timeout=_CHILD_TIMEOUT_S + 3 * watchdog_s)
             except subprocess.TimeoutExpired:
                 why = f"timed out after {_CHILD_TIMEOUT_S + 3 * watchdog_s:.0f} s"
                 break
-            for line in proc.stderr.splitlines():
-                if line.startswith("scanmap:"):
+            for line in proc.stderr.splitlines() + proc.stdout.splitlines():
+                if line.startswith("scanmap:") or "resolved backend" in line:
                     log.debug("open3d child (attempt %d): %s", attempt, line)
             pngs = [Path(x) for x in pairs[1::2]]
             if proc.returncode == 0 and all(p.exists() for p in pngs):
@@ -277,8 +285,8 @@ def _child_render(watchdog_s: float, *pairs: str) -> int:
     """Child-process entry: render each prepared scene (``scene.npz out.png`` pairs) with
     Open3D, one after the other in one process.
 
-    Uses Open3D's Visualizer offscreen (no display → EGL offscreen context on Mesa),
-    orthographic (field of view at its minimum), unlit flat vertex colours. A
+    Uses Filament's OffscreenRenderer (EGL surfaceless on Mesa: no display),
+    orthographic, unlit flat vertex colours. A
     faulthandler watchdog (GIL-free) ends the process if a frame never completes.
     """
     import faulthandler
@@ -296,6 +304,7 @@ def _child_render_one(scene_npz: str, out_png: str) -> int:
     import time
 
     import open3d as o3d
+    import open3d.visualization.rendering as rendering
 
     d = np.load(scene_npz)
     V, T, C = d["vertices"], d["triangles"], d["colors"]
@@ -303,10 +312,12 @@ def _child_render_one(scene_npz: str, out_png: str) -> int:
     half_w, half_h = (float(v) for v in d["half"])
     center, toward, up = d["center"], d["toward"], d["up"]
     t0 = time.monotonic()
-    # unshared vertices so each triangle keeps its own flat colour
+    # unshared vertices so each triangle keeps its own flat colour; both windings, so a
+    # triangle facing away from the viewer is drawn too
     tv = V[T].reshape(-1, 3)
+    idx = np.arange(len(tv)).reshape(-1, 3).astype(np.int32)
     mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(tv),
-                                     o3d.utility.Vector3iVector(np.arange(len(tv)).reshape(-1, 3).astype(np.int32)))
+                                     o3d.utility.Vector3iVector(np.concatenate([idx, idx[:, ::-1]])))
     mesh.vertex_colors = o3d.utility.Vector3dVector(np.repeat(C, 3, axis=0))
     geoms = [mesh]
     segs = d["segs"]
@@ -323,35 +334,30 @@ def _child_render_one(scene_npz: str, out_png: str) -> int:
         marks = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(mv), o3d.utility.Vector3iVector(mt.astype(np.int32)))
         marks.paint_uniform_color(ORANGE)
         geoms.append(marks)
-    vis = o3d.visualization.Visualizer()
-    if not vis.create_window(window_name="scanmap", width=px_w, height=px_h, visible=False):
-        print("scanmap: could not create an offscreen window", file=sys.stderr)
-        return 3
-    vis.add_geometry(mesh)  # sets the view's bounding box
-    for g in geoms[1:]:
-        vis.add_geometry(g, reset_bounding_box=False)
-    opt = vis.get_render_option()
-    opt.background_color = np.array([1.0, 1.0, 1.0])
-    opt.light_on = False
-    opt.mesh_show_back_face = True
-    ctr = vis.get_view_control()
-    ctr.change_field_of_view(step=-90.0)  # minimum field of view = orthographic
-    # orthographic half-height = zoom × largest extent of the view's bounding box (the surface's)
-    lo, hi = np.asarray(mesh.get_min_bound()), np.asarray(mesh.get_max_bound())
-    ctr.set_front(toward)
-    ctr.set_up(up)
-    ctr.set_lookat(center)
-    ctr.set_zoom(half_h / float(np.max(hi - lo)))
-    vis.poll_events()
-    vis.update_renderer()
-    img = np.asarray(vis.capture_screen_float_buffer(do_render=True))
-    vis.destroy_window()
-    print(f"scanmap: rendered {len(T)} triangles in {time.monotonic() - t0:.2f} s, "
-          f"fov {ctr.get_field_of_view():.0f}", file=sys.stderr, flush=True)
+    r = rendering.OffscreenRenderer(px_w, px_h)
+    r.scene.view.set_post_processing(False)   # no tone mapping: the palette's exact colours
+    r.scene.set_background([1.0, 1.0, 1.0, 1.0])
+    mat = rendering.MaterialRecord()
+    mat.shader = "defaultUnlit"
+    for k, g in enumerate(geoms):
+        r.scene.add_geometry(f"g{k}", g, mat)
+    # orthographic, looking against ``toward`` at the view's centre; the depth range
+    # spans everything drawn, with a margin
+    allv = np.concatenate([np.asarray(g.vertices) for g in geoms])
+    depth = (allv - center) @ toward
+    margin = 1.0 + 0.01 * float(np.ptp(depth))
+    eye = center + (float(depth.max()) + margin) * toward
+    far = float(depth.max() - depth.min()) + 2 * margin
+    r.scene.camera.set_projection(rendering.Camera.Projection.Ortho, -half_w, half_w, -half_h, half_h,
+                                  0.5 * margin, far)
+    r.scene.camera.look_at(center, eye, up)
+    img = np.asarray(r.render_to_image())
+    print(f"scanmap: rendered {len(T)} triangles in {time.monotonic() - t0:.2f} s", file=sys.stderr, flush=True)
     if img.shape[:2] != (px_h, px_w):
         print(f"scanmap: image is {img.shape}, expected {(px_h, px_w)}", file=sys.stderr)
         return 4
-    out = o3d.geometry.Image(np.ascontiguousarray(np.clip(np.round(img * 255), 0, 255).astype(np.uint8)))
+    out = o3d.geometry.Image(np.ascontiguousarray(img[:, :, :3]))
+    del r
     return 0 if o3d.io.write_image(out_png, out) else 1
 
 

@@ -40,6 +40,20 @@ def test_plan_roundtrip_is_exact_and_deterministic(tmp_path):
     assert back.segments[0].diagnostics["n_passes"] == 2
 
 
+def test_plan_written_read_and_written_again_is_byte_identical(tmp_path):
+    """Arbitrary unit quaternions (not only the identity) survive write → read → write
+    to the byte: re-normalising a quaternion rounded to 1e-9 used to move it by 1e-9."""
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(2000, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    pts = rng.uniform(-500, 500, (2000, 3))
+    plan = Plan(ProbeSpec(), [SegmentPlan(0, [Pass(pts, q, np.ones(2000, bool))], {})], {})
+    first = write_plan(plan, tmp_path / "a.json").read_text()
+    second = write_plan(read_plan(tmp_path / "a.json"), tmp_path / "b.json").read_text()
+    assert second == first
+    assert dumps_plan(read_plan(tmp_path / "b.json")) == first
+
+
 @pytest.mark.parametrize(
     "mutate, words",
     [

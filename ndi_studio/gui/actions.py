@@ -123,7 +123,6 @@ class OperatorActions:
         from .robot_view import robot_text
 
         pv = self.session.preview
-        self._texts_changed()
         if pv is None or not len(pv):
             self.robot_info.text = "check the plan to draw the robot"
             return

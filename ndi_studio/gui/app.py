@@ -88,10 +88,7 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
         self._shown_version = -1
         self._pump_until = 0.0
         self._last_redraw = 0.0
-        self._pending: list = []
         self._planned_groups: set[str] = set()
-        self._last_upload = 0.0
-        self._text_changed = 0.0
         self._camera_set = False
         self._framed = None
         self._buttons: list[gui.Button] = []
@@ -168,7 +165,6 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
             if p is not None:
                 self.progress.value = p.fraction
                 self.status.text = shown(p.line())
-                self._texts_changed()
                 self.window.set_needs_layout()     # the label grows with its text
                 self._kick(0.3)
         return FramePump._on_tick(self)
@@ -367,7 +363,6 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
     def _status(self, text: str) -> None:
         line = shown(text.splitlines()[0] if text else "")
         self.status.text = line
-        self._texts_changed()
         bad = " failed" in line or line.startswith("busy")
         self.status.text_color = gui.Color(1.0, 0.45, 0.40) if bad else gui.Color(0.9, 0.9, 0.9)
         self._kick()
@@ -384,7 +379,6 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
 
     def _refresh_text(self) -> None:
         s = self.session
-        self._texts_changed()
         self.seg_list.set_items([shown(r) for r in s.segment_rows()] or ["(no segments yet)"])
         ids = [int(g.id) for g in s.segments]
         if s.selected_segment in ids:                      # keep the selection through the refresh
@@ -422,18 +416,20 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
         self._show_layers(self.session.layers())
 
     def _show_layers(self, layers) -> None:
-        """Make the view show ``layers``: queue the removal of what changed or went, then
-        the upload of what is new. The queue is worked off one item per
-        :data:`UPLOAD_PERIOD_S` from the tick handler, once the panel's text has been
-        still for :data:`UI_QUIET_S`: Filament on a software renderer has stalled for
-        minutes when several large buffers were uploaded in one frame, or one was
-        uploaded or dropped right after a label changed."""
+        """Make the view show ``layers``: drop what changed or went, add what is new."""
         wanted = {layer.name: layer for layer in layers}
         stale = [name for name in self._layers
                  if name not in wanted or wanted[name].key != self._layers[name].key or not wanted[name].key]
-        self._pending = [("remove", name) for name in stale] + \
-                        [("add", layer) for layer in layers if layer.name not in self._layers or layer.name in stale]
+        sc = self.scene.scene
+        for name in stale:
+            if sc.has_geometry(name):
+                sc.remove_geometry(name)
+            self._layers.pop(name, None)
         self._planned_groups = {layer.group for layer in layers}
+        for layer in layers:
+            if layer.name not in self._layers:
+                sc.add_geometry(layer.name, layer.geometry, self._material(layer))
+                self._layers[layer.name] = layer
         self._apply_visibility()
         b = self.session.bounds()
         if b is not None and (not self._camera_set or bounds_moved(self._framed, b)):
@@ -441,20 +437,6 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
             self._camera_set, self._framed = True, b
         if b is None:
             self._camera_set = False
-
-    def _upload_next(self) -> None:
-        """The next queued change of the view: drop one stale layer or add one new one."""
-        what, item = self._pending.pop(0)
-        sc = self.scene.scene
-        if what == "remove":
-            if sc.has_geometry(item):
-                sc.remove_geometry(item)
-            self._layers.pop(item, None)
-        else:
-            sc.add_geometry(item.name, item.geometry, self._material(item))
-            self._layers[item.name] = item
-            sc.show_geometry(item.name, self._visible(item))
-        self._kick()
 
     def _visible(self, layer) -> bool:
         group = {"mesh": "scan", "selection": "segments"}.get(layer.group, layer.group)

@@ -1,4 +1,4 @@
-"""Frame pumping for a software renderer, and the scripted end's wait for the final frame
+"""Frame pumping (Filament presents a frame only as later frames are drawn), and the scripted end's wait for the final frame
 (the status bar's marker shade seen in a screen grab) before the screenshot."""
 
 from __future__ import annotations
@@ -19,41 +19,12 @@ from .screen import grab_window, write_png
 log = logging.getLogger(__name__)
 
 
-REDRAW_PERIOD_S = 0.15   # while pumping frames, redraw at most this often (a software
-
-
-                          # renderer falls ever further behind when asked for every tick)
+REDRAW_PERIOD_S = 0.15    # while pumping frames, redraw at most this often
 PUMP_S = 2.0              # keep pumping this long after a change
-
-
-UPLOAD_PERIOD_S = 0.15    # at most one geometry uploaded per this many seconds
-
-
-UI_QUIET_S = 1.0          # ... and only once the panel's text has not changed for this long.
-                          # Measured under Xvfb on Mesa's llvmpipe (0.5 mm plate, a 90,704-
-                          # triangle mesh, scripted runs without pictures): uploaded in the
-                          # frames right after a label changed, Filament never finished another
-                          # frame in 2 of 3 runs (main thread in BeginFrame, llvmpipe's threads
-                          # busy for over 15 min); 0.6 s or 1.5 s later, 8 of 8 runs drew it.
-                          # With a screen grab after every step the stall still comes in most
-                          # runs, at 18,000 triangles too: its cause (in Filament's Vulkan
-                          # backend on llvmpipe, the only backend of this Open3D build) is not
-                          # found. See docs/bench/gui.md.
-
-
 SETTLE_STEP_S = 0.2       # seconds between screen grabs while waiting for the final frame
-
-
-UPLOAD_MAX_S = 120.0      # scripted end: give up waiting for the last uploads after this
-
-
-SETTLE_MAX_S = 120.0      # ... and for the final frame to reach the screen after this (an
-
-
-                          # overloaded software renderer has been seen to need over 30 s)
+SETTLE_MAX_S = 120.0      # scripted end: give up waiting for the final frame to reach the
+                          # screen after this
 STATUS_RGB = (41, 43, 48)   # status bar, 8-bit
-
-
 MARKERS_RGB = ((41, 43, 51), (41, 43, 54))   # the status bar's shade once a scripted step is drawn
 
 
@@ -79,10 +50,6 @@ class FramePump:
             return True
         return bool(np.all(np.abs(img[y, x].astype(int) - np.asarray(self._settle["shade"])) <= 1))
 
-    def _texts_changed(self) -> None:
-        """Note that the panel's text changed now: geometry waits :data:`UI_QUIET_S`."""
-        self._text_changed = time.monotonic()
-
     def _kick(self, seconds: float = PUMP_S) -> None:
         """Keep redrawing for a while: Filament presents a frame only as later frames are
         drawn, so one redraw would leave the last change off the screen."""
@@ -91,12 +58,6 @@ class FramePump:
 
     def _on_tick(self) -> bool:
         now = time.monotonic()
-        if self._pending and self._running is None and now - self._last_upload >= UPLOAD_PERIOD_S \
-                and now - self._text_changed >= UI_QUIET_S:
-            # not while a step runs: the renderer then competes with the step for the CPU;
-            # not right after the panel's text changed (UI_QUIET_S)
-            self._last_upload = now
-            self._upload_next()
         redraw = False
         if now < self._pump_until and now - self._last_redraw >= REDRAW_PERIOD_S:
             self._last_redraw = now
@@ -116,9 +77,7 @@ class FramePump:
         st = self._settle
         now = time.monotonic()
         if not st["marked"]:
-            if (self._pending or now - self._last_upload < UI_QUIET_S) and now - st["t0"] <= UPLOAD_MAX_S:
-                return False        # (the marker is a change of the panel too: not right after an upload)
-            # everything is uploaded (or waiting is over): the next frames show the final state
+            # everything is uploaded: the next frames show the final state
             st["marked"] = True
             st["t_mark"] = now
             st["shade"] = MARKERS_RGB[len(self.shot_notes) % 2]   # alternate: a stale grab never matches

@@ -44,7 +44,7 @@ class PanelSections:
         self.calib_out = self._text(calibration_out or "calibration/hand_eye.json", "",
                                     "where the camera -> base transform is written (read by the scan import)")
         c.add_child(self._row("write", self.calib_out))
-        self.calib_report = gui.Label(" ")   # never an empty label (see texts.label_text)
+        self.calib_report = gui.Label("")
         c.add_child(self.calib_report)
         c.add_child(self._button("Calibrate", self._do_calibrate, "detect the board in every view, solve AX = XB, refine on "
                                  "every corner, check each view and give a verdict"))
@@ -90,7 +90,7 @@ class PanelSections:
         self.seg_list.set_on_selection_changed(lambda text, dbl: self._select_segment(self.seg_list.selected_index))
         c.add_child(self.seg_list)
         self.seg_key = gui.Horiz(int(0.3 * self.em))        # the colour key of the list's first rows
-        self.seg_key_labels = [gui.Label(" ") for _ in range(KEY_SEGMENTS)]
+        self.seg_key_labels = [gui.Label("") for _ in range(KEY_SEGMENTS)]
         for lab in self.seg_key_labels:
             self.seg_key.add_child(lab)
         c.add_child(self.seg_key)
@@ -160,7 +160,7 @@ class PanelSections:
         for x in (self.sw_refine, self.sw_red, self.sw_fill):
             c.add_child(x)
         c.add_child(self._button("Refine", self._do_refine, "tool-path modifiers on the planned plan"))
-        self.refine_note = gui.Label(" " if refine_available() else REFINE_UNAVAILABLE)
+        self.refine_note = gui.Label("" if refine_available() else REFINE_UNAVAILABLE)
         c.add_child(self.refine_note)
 
     def _build_robot(self) -> None:
@@ -195,7 +195,6 @@ class PanelSections:
     def _segment_key(self) -> None:
         """Colour swatches for the first segments (the list's rows, in order)."""
         segs = self.session.segments
-        self._texts_changed()
         for k, lab in enumerate(self.seg_key_labels):
             if k < len(segs):
                 seg = segs[k]
@@ -203,7 +202,7 @@ class PanelSections:
                 lab.text = f"#{seg.id}"
                 lab.text_color = gui.Color(*(float(x) for x in np.clip(color, 0, 1)))
             else:
-                lab.text = " "
+                lab.text = ""
 
     def _build_export(self) -> None:
         s = self.session
@@ -254,5 +253,5 @@ class PanelSections:
         self.fig_box.add_child(legend)
         self.log_box = gui.Vert(0, gui.Margins(int(0.5 * em), int(0.3 * em), int(0.5 * em), int(0.3 * em)))
         self.log_box.background_color = box_bg
-        self.log_label = gui.Label(" ")
+        self.log_label = gui.Label("")
         self.log_box.add_child(self.log_label)

@@ -100,7 +100,5 @@ _ASCII = str.maketrans({"\u2192": "->", "\u2190": "<-", "\u2264": "<=", "\u2265"
 
 
 def shown(text: str) -> str:
-    """``text`` as the UI font can draw it (Latin-1; other symbols spelled out or '?'),
-    and never empty: a label set to "" has left Filament on Mesa's llvmpipe rasterizing
-    garbage for minutes (the window froze), so an empty text is drawn as one space."""
-    return "".join(c if ord(c) < 256 else "?" for c in str(text).translate(_ASCII)) or " "
+    """``text`` as the UI font can draw it (Latin-1; other symbols spelled out or '?')."""
+    return "".join(c if ord(c) < 256 else "?" for c in str(text).translate(_ASCII))
