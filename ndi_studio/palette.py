@@ -19,6 +19,7 @@ TRANSIT_LINE = (0.55, 0.55, 0.55)
 SKIP_POINT = ORANGE
 PASS_POINT = (0.10, 0.10, 0.10)
 CORNER_POINT = (0.85, 0.0, 0.85)
+EDGE_PICK = (0.0, 0.75, 0.85)           # the outline points picked as primary edges
 PLANNER_CORNER = (1.0, 0.85, 0.0)      # the corners the planner used (detected or given)
 EDGE_CURVE = (0.95, 0.40, 0.0)         # the fitted Bézier primary edges E1, E2
 CONTROL_POLYGON = (0.55, 0.25, 0.65)   # their control points and polygons

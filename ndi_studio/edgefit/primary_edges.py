@@ -123,3 +123,87 @@ def primary_edges(points: np.ndarray, xy: np.ndarray, breaks: np.ndarray,
     for k in r2:
         edges[k].role = "E2"
     return PrimaryEdges(chain(r1), chain(r2)[::-1], edges, np.unique(np.asarray(breaks, np.int64)))
+
+
+@dataclass(frozen=True)
+class PickedEdges:
+    """The operator's two picked outline edges, read as a primary-edge choice.
+
+    choice: "v1" (the passes run along PCA v1) or "v2" (along v2, the frame turned);
+    tangents: (2, 3) unit directions of the outline at the two picks (mm, base frame);
+    off_axis_deg: the angle between the picked edges' mean direction and the chosen
+    axis; gap_mm: how far apart the two edges lie, across their direction."""
+
+    choice: str
+    tangents: np.ndarray
+    off_axis_deg: float
+    gap_mm: float
+
+
+def choice_from_picked_edges(vertices: np.ndarray, triangles: np.ndarray, picks,
+                             window_mm: float = 10.0, max_pick_mm: float = 15.0,
+                             max_angle_deg: float = 45.0) -> PickedEdges:
+    """Which primary-edge choice makes the passes run between the two outline edges the
+    operator picked at ``picks`` ((2, 3) points near the outline, mm, base frame) on the
+    segment mesh ``vertices`` (N, 3) mm / ``triangles`` (T, 3).
+
+    The scan frame is the planner's own (:func:`.directions.scan_axes` on the cleaned
+    mesh). Each pick is snapped to the nearest point of the outer outline (within
+    ``max_pick_mm``); the outline's direction there is the chord of the outline within
+    ``window_mm`` either side. The picked edges must be roughly parallel (within
+    ``max_angle_deg``: two edges meeting at a corner are refused) and lie apart
+    across that direction (two picks on one edge are refused). The passes then run
+    along the PCA axis nearer the edges' mean direction: "v1" or "v2".
+    Raises :class:`~ndi_studio.errors.NdiError` with what to pick instead.
+    """
+    from ..errors import NdiError
+    from .boundary import clean_topology, outer_loop
+    from .directions import scan_axes
+
+    picks = np.asarray(picks, dtype=float).reshape(-1, 3)
+    if len(picks) != 2 or not np.all(np.isfinite(picks)):
+        raise NdiError("pick two outline edges (two points), got "
+                       f"{len(picks)}", "Ctrl + click once on each of the two edges the passes should run between")
+    clean = clean_topology(np.asarray(vertices, dtype=float), np.asarray(triangles, dtype=np.int64))
+    axes = scan_axes(clean.vertices, clean.triangles)
+    loop = outer_loop(clean.vertices, clean.triangles, axes.project)
+    pts = loop.points
+    s = loop.arclength
+    per = loop.length_mm
+    tangents, snapped = [], []
+    for k, p in enumerate(picks):
+        d = np.linalg.norm(pts - p, axis=1)
+        i = int(np.argmin(d))
+        if d[i] > max_pick_mm:
+            raise NdiError(f"pick {k + 1} at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) mm is {d[i]:.1f} mm from the "
+                           f"segment's outline (more than {max_pick_mm:g} mm)",
+                           "Ctrl + click on the segment next to the edge you mean")
+        ds = (s - s[i] + 0.5 * per) % per - 0.5 * per          # signed arc length from the pick, wrapping
+        near = np.abs(ds) <= window_mm
+        a, b = pts[near][np.argmin(ds[near])], pts[near][np.argmax(ds[near])]
+        t = b - a
+        t -= (t @ axes.v3) * axes.v3
+        if np.linalg.norm(t) < 1e-9:
+            raise NdiError(f"the outline at pick {k + 1} has no direction", "pick nearer the middle of an edge")
+        tangents.append(t / np.linalg.norm(t))
+        snapped.append(pts[i])
+    t1, t2 = tangents
+    if t1 @ t2 < 0:
+        t2 = -t2
+    cos = float(np.clip(t1 @ t2, -1.0, 1.0))
+    if cos < math.cos(math.radians(max_angle_deg)):
+        raise NdiError(f"the two picked edges meet at {math.degrees(math.acos(cos)):.0f}° (more than "
+                       f"{max_angle_deg:g}°): they are neighbours, not a pair the passes can run between",
+                       "pick two opposite edges of the outline")
+    mean = t1 + t2
+    mean /= np.linalg.norm(mean)
+    across = np.cross(axes.v3, mean)
+    gap = abs(float((snapped[1] - snapped[0]) @ across))
+    extent = np.ptp(pts @ across)
+    if gap < 0.25 * extent:
+        raise NdiError(f"the two picks lie {gap:.0f} mm apart across the edge (the segment is {extent:.0f} mm "
+                       "across): both are on the same edge", "pick the opposite edge for the second click")
+    c1, c2 = abs(float(mean @ axes.v1)), abs(float(mean @ axes.v2))
+    choice = "v1" if c1 >= c2 else "v2"
+    off = math.degrees(math.acos(min(1.0, max(c1, c2))))
+    return PickedEdges(choice, np.stack([t1, t2]), off, gap)

@@ -25,7 +25,8 @@ ACTIONS = {"select": "segment id", "edges": "v1 | v2 | auto (the selected segmen
            "corner": "x;y;z mm (a corner for the selected segment)", "move": "k;x;y;z (corner k of the selected)",
            "delete": "k (corner k of the selected segment)", "undo": "-", "robot_at": "target index",
            "save": "session folder", "open": "session folder", "cancel": "step to start and cancel",
-           "cell": "cell file", "plan_one": "- (the selected segment)"}
+           "cell": "cell file", "plan_one": "- (the selected segment)",
+           "edge": "x;y;z mm (an outline edge of the selected segment; two opposite ones set its primary edges)"}
 
 
 class OperatorActions:
@@ -74,8 +75,9 @@ class OperatorActions:
 
     def _on_mouse(self, ev) -> int:
         """Ctrl + click: add a corner, or grab the corner under the cursor and move it
-        with the next Ctrl + click; Ctrl + Shift + click: delete the nearest corner."""
-        if not (ev.type == gui.MouseEvent.Type.BUTTON_DOWN and self.pick.checked
+        with the next Ctrl + click; Ctrl + Shift + click: delete the nearest corner.
+        With *pick primary edges* on, Ctrl + click picks an outline edge instead."""
+        if not (ev.type == gui.MouseEvent.Type.BUTTON_DOWN and (self.pick.checked or self.pick_edges.checked)
                 and ev.is_modifier_down(gui.KeyModifier.CTRL)):
             return gui.Widget.EventCallbackResult.IGNORED
         if self._running is not None:
@@ -86,8 +88,22 @@ class OperatorActions:
         if hit is None:
             self._status("no segment under the cursor")
             return gui.Widget.EventCallbackResult.CONSUMED
-        self._corner_click(hit[0], hit[1], ev.is_modifier_down(gui.KeyModifier.SHIFT))
+        if self.pick_edges.checked:
+            self._edge_click(hit[0], hit[1])
+        else:
+            self._corner_click(hit[0], hit[1], ev.is_modifier_down(gui.KeyModifier.SHIFT))
         return gui.Widget.EventCallbackResult.CONSUMED
+
+    def _edge_click(self, segment_id: int, point) -> None:
+        """One primary-edge pick at ``point`` (mm) on segment ``segment_id``; the
+        second of a segment's picks sets its primary edges (shown in the list)."""
+        if segment_id is None:
+            self._error("plan", "select a segment in the list first")
+            return
+        if self._decide("pick_edge", segment_id, point):
+            choice = self.session.decisions.directions.get(int(segment_id))
+            if int(segment_id) == self._selected_id():
+                self.edges.selected_index = [v for _, v in EDGE_ITEMS].index(choice)
 
     def _corner_click(self, segment_id: int, point, delete: bool = False) -> None:
         """One corner edit at ``point`` (mm, base frame) on segment ``segment_id``."""
@@ -171,7 +187,8 @@ class OperatorActions:
         """Press what a scripted action names (:data:`ACTIONS`); the next script item
         follows when it is done."""
         sid = self._selected_id()
-        vals = [float(v) for v in arg.split(";")] if name in ("corner", "move", "delete", "robot_at", "select") \
+        vals = [float(v) for v in arg.split(";")] if name in ("corner", "move", "delete", "robot_at", "select",
+                                                              "edge") \
             and arg else []
         if name == "select":
             ids = [int(s.id) for s in self.session.segments]
@@ -181,6 +198,8 @@ class OperatorActions:
             self._set_edges(None if arg in ("", "auto") else arg)
         elif name == "corner":
             self._decide("add_corner", sid, vals[:3])
+        elif name == "edge":
+            self._edge_click(sid, vals[:3])
         elif name == "move":
             self._decide("move_corner", sid, int(vals[0]), vals[1:4])
         elif name == "delete":
@@ -210,7 +229,7 @@ class OperatorActions:
 
 
 #: how many numbers an action's argument holds
-_NUMBERS = {"select": 1, "corner": 3, "move": 4, "delete": 1, "robot_at": 1}
+_NUMBERS = {"select": 1, "corner": 3, "move": 4, "delete": 1, "robot_at": 1, "edge": 3}
 
 
 def _arg_problem(name: str, arg: str, steps) -> str | None:

@@ -1,7 +1,8 @@
 """The operator's decisions in the window, kept apart from the results: corners picked
 per segment (base-frame points, mm, snapped by the planner to the segment's outline),
 the primary edges chosen per segment (the pair of outline edges the passes run
-between: along PCA v1 or along v2), and the history that undoes the last one.
+between: along PCA v1 or along v2, chosen from the list or by picking the two edges
+in the view), and the history that undoes the last one.
 
 Plain data: :meth:`Decisions.to_dict` / :meth:`Decisions.from_dict` are what a saved
 session holds; :mod:`ndi_studio.job.steps` takes ``corners`` and ``directions`` as
@@ -37,17 +38,21 @@ def corner_key(point) -> tuple[float, float, float]:
 class Decisions:
     """``corners``: segment id → picked corners (mm, base frame) in pick order;
     ``directions``: segment id → "v1" | "v2" (primary edges; absent: the planner
-    chooses); ``duplicate_mm``: a pick closer than this to a corner of the same segment
-    is refused as a duplicate (two picks would snap to the same outline point)."""
+    chooses); ``edge_picks``: segment id → the outline points picked as its primary
+    edges (one while the second is awaited; two once they set ``directions``);
+    ``duplicate_mm``: a pick closer than this to a corner of the same segment is
+    refused as a duplicate (two picks would snap to the same outline point)."""
 
     corners: dict[int, list[tuple[float, float, float]]] = field(default_factory=dict)
     directions: dict[int, str] = field(default_factory=dict)
     duplicate_mm: float = 5.0
-    history: list[tuple[str, dict, dict]] = field(default_factory=list, repr=False)
+    edge_picks: dict[int, list[tuple[float, float, float]]] = field(default_factory=dict)
+    history: list[tuple[str, dict, dict, dict]] = field(default_factory=list, repr=False)
 
     # ------------------------------------------------------------------ edits
     def _push(self, what: str) -> None:
-        self.history.append((what, copy.deepcopy(self.corners), dict(self.directions)))
+        self.history.append((what, copy.deepcopy(self.corners), dict(self.directions),
+                             copy.deepcopy(self.edge_picks)))
         del self.history[:-UNDO_DEPTH]
 
     def add_corner(self, segment_id: int, point) -> str:
@@ -111,14 +116,37 @@ class Decisions:
         sid = int(segment_id)
         if choice not in (None, *EDGE_CHOICES):
             raise NdiError(f"unknown primary-edge choice {choice!r}", f"use one of {', '.join(EDGE_CHOICES)} or none")
-        if self.directions.get(sid) == choice:
+        if self.directions.get(sid) == choice and sid not in self.edge_picks:
             return f"segment {sid}: primary edges unchanged"
         self._push(f"primary edges of segment {sid}")
+        self.edge_picks.pop(sid, None)
         if choice is None:
             self.directions.pop(sid, None)
             return f"segment {sid}: primary edges chosen by the planner"
         self.directions[sid] = choice
         return f"segment {sid}: primary edges {EDGE_CHOICES[choice]}"
+
+    def pick_edge(self, segment_id: int, point, resolve) -> str:
+        """The operator picked an outline edge of ``segment_id`` at ``point`` (mm). The
+        first pick waits for the second; the second makes the pair the segment's
+        primary edges: ``resolve(points (2, 3))`` (the session's geometry, e.g.
+        :func:`ndi_studio.edgefit.primary_edges.choice_from_picked_edges`) returns
+        the choice ("v1" / "v2") or raises NdiError, which keeps the first pick."""
+        sid, p = int(segment_id), corner_key(point)
+        have = self.edge_picks.get(sid, [])
+        if len(have) != 1:
+            self._push(f"first primary edge of segment {sid}")
+            self.edge_picks[sid] = [p]
+            return (f"segment {sid}: first primary edge picked at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) mm; "
+                    "Ctrl + click the opposite edge")
+        picked = resolve(np.array([have[0], p]))
+        choice = getattr(picked, "choice", picked)
+        if choice not in EDGE_CHOICES:
+            raise NdiError(f"unknown primary-edge choice {choice!r}")
+        self._push(f"primary edges of segment {sid} (picked)")
+        self.edge_picks[sid] = [have[0], p]
+        self.directions[sid] = choice
+        return f"segment {sid}: the passes run between the two picked edges ({EDGE_CHOICES[choice]})"
 
     def clear(self, segment_id: int | None = None) -> str:
         """Forget the corners of one segment (or of all)."""
@@ -135,13 +163,13 @@ class Decisions:
         """Undo the last decision; returns what was undone, or None when nothing is left."""
         if not self.history:
             return None
-        what, corners, directions = self.history.pop()
-        self.corners, self.directions = corners, directions
+        what, corners, directions, edge_picks = self.history.pop()
+        self.corners, self.directions, self.edge_picks = corners, directions, edge_picks
         return what
 
     def forget(self) -> None:
         """Drop every decision and the history (the segments they referred to are gone)."""
-        self.corners, self.directions, self.history = {}, {}, []
+        self.corners, self.directions, self.edge_picks, self.history = {}, {}, {}, []
 
     # ------------------------------------------------------------------ plain data
     def corner_points(self) -> np.ndarray:
@@ -149,9 +177,15 @@ class Decisions:
         pts = [p for sid in sorted(self.corners) for p in self.corners[sid]]
         return np.asarray(pts, dtype=float).reshape(-1, 3)
 
+    def edge_pick_points(self) -> np.ndarray:
+        """Every picked primary-edge point, (K, 3) mm."""
+        pts = [p for sid in sorted(self.edge_picks) for p in self.edge_picks[sid]]
+        return np.asarray(pts, dtype=float).reshape(-1, 3)
+
     def to_dict(self) -> dict[str, Any]:
         return {"corners": {str(k): [list(p) for p in v] for k, v in sorted(self.corners.items()) if v},
                 "primary_edges": {str(k): v for k, v in sorted(self.directions.items())},
+                "edge_picks": {str(k): [list(p) for p in v] for k, v in sorted(self.edge_picks.items()) if v},
                 "duplicate_mm": self.duplicate_mm}
 
     @classmethod
@@ -161,10 +195,13 @@ class Decisions:
             corners = {int(k): [corner_key(p) for p in v] for k, v in (doc.get("corners") or {}).items()}
             directions = {int(k): str(v) for k, v in (doc.get("primary_edges") or {}).items()}
             dup = float(doc.get("duplicate_mm", 5.0))
+            picks = {int(k): [corner_key(p) for p in v] for k, v in (doc.get("edge_picks") or {}).items()}
         except (TypeError, ValueError, AttributeError) as e:
             raise NdiError(f"the saved operator decisions cannot be read: {e}", "save the session again") from None
         bad = sorted(set(directions.values()) - set(EDGE_CHOICES))
         if bad:
             raise NdiError(f"unknown primary-edge choice(s) {bad} in the saved decisions",
                            f"use {', '.join(EDGE_CHOICES)}")
-        return cls(corners, directions, dup)
+        if any(len(v) > 2 for v in picks.values()):
+            raise NdiError("the saved primary-edge picks hold more than two points for a segment", "save the session again")
+        return cls(corners, directions, dup, picks)

@@ -17,7 +17,7 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial import cKDTree
 
-from ..palette import CORNER_POINT, FAILED_COLOR, MESH_COLOR, SCAN_COLOR, SEGMENT_COLORS, triangle_colors
+from ..palette import CORNER_POINT, EDGE_PICK, FAILED_COLOR, MESH_COLOR, SCAN_COLOR, SEGMENT_COLORS, triangle_colors
 from .view import LIGHT, VIEW_POINTS, Layer, decision_geometry, for_view, painted, pass_geometry
 
 #: triangles in the whole scene at most (segments + scan map; the scan or mesh alone
@@ -145,6 +145,11 @@ def session_layers(s: Any, selected: int | None = None) -> list[Layer]:
         pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
         pc.paint_uniform_color(CORNER_POINT)
         out.append(Layer("corners", pc, "points", "decisions", 10.0, s.key("corners")))
+    picks = s.decisions.edge_pick_points()
+    if len(picks):
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(picks))
+        pc.paint_uniform_color(EDGE_PICK)
+        out.append(Layer("edge_picks", pc, "points", "decisions", 10.0, s.key("corners")))
     return out
 
 

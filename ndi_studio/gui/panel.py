@@ -145,6 +145,12 @@ class PanelSections:
         self.pick.tooltip = ("Ctrl + click near a segment's edge adds a corner; Ctrl + click on a corner selects it "
                              "and the next Ctrl + click moves it there; Ctrl + Shift + click deletes the nearest")
         c.add_child(self.pick)
+        self.pick_edges = gui.Checkbox("pick primary edges (Ctrl + click two opposite edges)")
+        self.pick_edges.tooltip = ("Ctrl + click near one outline edge of a segment, then near the opposite one: the "
+                                   "passes run between them when the segment is planned again")
+        self.pick_edges.set_on_checked(lambda on: setattr(self.pick, "checked", False) if on else None)
+        self.pick.set_on_checked(lambda on: setattr(self.pick_edges, "checked", False) if on else None)
+        c.add_child(self.pick_edges)
         h = gui.Horiz(int(0.25 * em))
         h.add_child(self._button("Plan all", self._do_plan_all, "plan every segment that passed"))
         h.add_child(self._button("Clear corners", self._clear_corners))

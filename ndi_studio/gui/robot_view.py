@@ -87,6 +87,36 @@ class ProgramPreview:
         """Row numbers of the failing targets, in program order."""
         return np.nonzero(~self.ok)[0]
 
+    def to_dict(self) -> dict:
+        """Plain data (a saved session's ``results/robot_preview.json``): positions mm,
+        joints rad rounded to 1e-9 (null where unsolved), the rest as they are."""
+        q = np.round(np.asarray(self.q, dtype=float), 9)
+        return {"position": np.round(self.position, 6).tolist(),
+                "q": [[None if not np.isfinite(v) else float(v) for v in row] for row in q],
+                "confdata": np.asarray(self.confdata, dtype=int).tolist(), "ok": [bool(v) for v in self.ok],
+                "reason": list(self.reason), "label": list(self.label),
+                "segment": np.asarray(self.segment, dtype=int).tolist(),
+                "pass_index": np.asarray(self.pass_index, dtype=int).tolist(),
+                "index": np.asarray(self.index, dtype=int).tolist(), "note": list(self.note),
+                "collisions": list(self.collisions)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ProgramPreview":
+        """The preview :meth:`to_dict` wrote; ValueError / KeyError / TypeError when it
+        is not one (rows of different lengths, wrong shapes)."""
+        q = np.array([[np.nan if v is None else float(v) for v in row] for row in d["q"]], dtype=float)
+        pv = cls(position=np.asarray(d["position"], dtype=float).reshape(-1, 3), q=q.reshape(-1, 6),
+                 confdata=np.asarray(d["confdata"], dtype=int).reshape(-1, 4),
+                 ok=np.asarray(d["ok"], dtype=bool), reason=[str(x) for x in d["reason"]],
+                 label=[str(x) for x in d["label"]], segment=np.asarray(d["segment"], dtype=int),
+                 pass_index=np.asarray(d["pass_index"], dtype=int), index=np.asarray(d["index"], dtype=int),
+                 note=[str(x) for x in d["note"]], collisions=[str(x) for x in d["collisions"]])
+        n = len(pv.position)
+        if any(len(x) != n for x in (pv.q, pv.confdata, pv.ok, pv.reason, pv.label, pv.segment, pv.pass_index,
+                                     pv.index, pv.note)):
+            raise ValueError("the preview's rows differ in length")
+        return pv
+
 
 def _by_target(offences: Sequence[Offence]) -> dict[tuple[int, int, int], str]:
     """(segment, pass, index) → the offences' text ("problems: reason", joined by "; ")."""

@@ -417,15 +417,11 @@ class Session(JobState, PanelText):
         """Check the plan on the cell's robot as the post-processor will (inverse
         kinematics, reach, joint limits, wrist, configuration; nothing written): the
         robot can then be drawn at any target and the failing ones are marked."""
-        from ..postproc.link_shapes import shapes_for_cell
-        from ..postproc.post import robot_for_cell
         from .robot_view import preview_program
 
         if self.plan is None:
             raise NdiError("plan first (Plan step)")
-        if self.robot_model is None or self.robot_model[2] is not self.cell:
-            robot = robot_for_cell(self.cell)
-            self.robot_model = (robot, shapes_for_cell(self.cell, robot), self.cell)
+        self._load_robot_model()
         from ..job.export import cell_obstacles
 
         obstacles = cell_obstacles(self.job) if self.job.part is not None else None
@@ -440,6 +436,26 @@ class Session(JobState, PanelText):
             return (f"{pv.n_failed} of {len(pv)} targets fail the robot checks (first: {pv.label[first]}: "
                     f"{pv.reason[first]}); export would refuse the program")
         return f"all {len(pv)} targets pass the robot checks" + ("" if obstacles is None else ", every motion clear")
+
+    def _load_robot_model(self) -> None:
+        """The cell's robot and its drawn shapes (loaded once per cell)."""
+        from ..postproc.link_shapes import shapes_for_cell
+        from ..postproc.post import robot_for_cell
+
+        if self.robot_model is None or self.robot_model[2] is not self.cell:
+            robot = robot_for_cell(self.cell)
+            self.robot_model = (robot, shapes_for_cell(self.cell, robot), self.cell)
+
+    def restore_preview(self, preview, index: int = 0) -> None:
+        """Put back a saved robot check of the current plan (a restored session) and
+        the target the robot was drawn at."""
+        if self.plan is None:
+            raise NdiError("a robot check needs the plan it checked", "restore the plan first")
+        self._load_robot_model()
+        self.preview = preview
+        self.robot_index = int(np.clip(index, 0, max(len(preview) - 1, 0)))
+        self._bump("robot")
+        self.view_version += 1
 
     def robot_at(self, index: int) -> None:
         """Draw the robot at program target ``index`` (clipped to the program)."""
@@ -511,13 +527,17 @@ class Session(JobState, PanelText):
 
     def decide(self, action: str, *args) -> str:
         """Apply one operator decision — a method of :class:`~.decisions.Decisions`
-        ("add_corner", "move_corner", "delete_corner", "set_direction", "clear" or
-        "undo") — note it in the log and mark the view changed. NdiError (a duplicate,
-        a fifth corner …) changes nothing."""
-        if action not in ("add_corner", "move_corner", "delete_corner", "set_direction", "clear", "undo"):
+        ("add_corner", "move_corner", "delete_corner", "set_direction", "pick_edge",
+        "clear" or "undo") — note it in the log and mark the view changed. NdiError (a
+        duplicate, a fifth corner, two neighbouring edges picked …) changes nothing."""
+        if action not in ("add_corner", "move_corner", "delete_corner", "set_direction", "pick_edge", "clear",
+                          "undo"):
             raise NdiError(f"unknown decision {action!r}")
-        if action in ("add_corner", "set_direction") and int(args[0]) not in {int(s.id) for s in self.segments}:
+        if action in ("add_corner", "set_direction", "pick_edge") and \
+                int(args[0]) not in {int(s.id) for s in self.segments}:
             raise NdiError(f"there is no segment {args[0]}", "segment the mesh first and pick on a segment")
+        if action == "pick_edge":
+            args = (*args, self._edge_resolver(int(args[0])))
         text = getattr(self.decisions, action)(*args)
         if action == "undo":
             text = f"undone: {text}" if text else "nothing to undo"
@@ -525,6 +545,20 @@ class Session(JobState, PanelText):
         self._bump("corners")
         self.note("plan", "info", text + ("; plan the segment to use it" if action != "undo" else ""))
         return text
+
+    def _edge_resolver(self, segment_id: int):
+        """The geometry that reads two picked outline points of a segment as its
+        primary edges (:func:`ndi_studio.edgefit.primary_edges.choice_from_picked_edges`)."""
+        from ..edgefit.primary_edges import choice_from_picked_edges
+        from ..scan.topology import mesh_arrays
+
+        seg = next(s for s in self.segments if int(s.id) == segment_id)
+
+        def resolve(points):
+            V, T = mesh_arrays(seg.mesh)
+            return choice_from_picked_edges(V, T, points)
+
+        return resolve
 
     def add_corner(self, segment_id: int, point) -> None:
         """Add an operator corner (base-frame point near the segment's outline) for the

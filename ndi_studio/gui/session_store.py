@@ -14,6 +14,9 @@ Layout of a saved session (schema :data:`SCHEMA`)::
       results/plan.json         the plan to judge and export (the refined one when refined)
       results/figures.json      the coverage figures of results/plan.json
       results/refine_report.json  what the refinement did (when refined)
+      results/robot_preview.json  the robot check of results/plan.json (when the Robot
+                                step ran): every target's joints, confdata, verdict
+                                and reason, and the target the robot was drawn at
 
 ``session.json`` holds the schema, the NDI Studio version, the scan's name and
 sha256, the plan options as plain data (a hand-eye matrix as a list, a hand-eye file
@@ -71,9 +74,10 @@ HAND_EYE_NAME = "hand_eye"
 CELL_NAME = "cell.toml"
 #: the steps re-run on opening (deterministic); plan and refine are restored from files
 RERUN_STEPS = ("scan", "mesh", "segment")
-RESULT_STEPS = ("scan", "mesh", "segment", "plan", "refine")
+RESULT_STEPS = ("scan", "mesh", "segment", "plan", "refine", "robot")
 RESULT_FILES = {"plan_planned": f"{RESULTS}/plan_planned.json", "plan": f"{RESULTS}/plan.json",
-                "figures": f"{RESULTS}/figures.json", "refine_report": f"{RESULTS}/refine_report.json"}
+                "figures": f"{RESULTS}/figures.json", "refine_report": f"{RESULTS}/refine_report.json",
+                "robot_preview": f"{RESULTS}/robot_preview.json"}
 #: relative tolerance on a segment's area between the saved and the re-made segmentation
 AREA_RTOL = 0.01
 _OPEN_HINT = "open the scan anew (Scan step) and plan again"
@@ -175,7 +179,8 @@ def _session_doc(session: Session, inputs: _Inputs) -> dict[str, Any]:
     options = _options_doc(session.options, inputs)
     done = {"scan": session.scan is not None, "mesh": session.pipeline is not None,
             "segment": bool(session.segments), "plan": session.planned_plan is not None,
-            "refine": bool(session.refined and session.plan is not None)}
+            "refine": bool(session.refined and session.plan is not None),
+            "robot": session.preview is not None and session.plan is not None}
     files = {k: rel for k, rel in RESULT_FILES.items() if _has_result(session, k)}
     return {"schema": SCHEMA, "ndi_studio": __version__, "units": "mm", "frame": "robot_base",
             "scan": scan, "cell": cell, "options": options,
@@ -244,7 +249,8 @@ def _segment_row(seg) -> dict[str, Any]:
 
 def _has_result(session: Session, kind: str) -> bool:
     return {"plan_planned": session.planned_plan, "plan": session.plan, "figures": session.figures,
-            "refine_report": session.refine_report if session.refined else None}[kind] is not None
+            "refine_report": session.refine_report if session.refined else None,
+            "robot_preview": session.preview if session.plan is not None else None}[kind] is not None
 
 
 def _result_texts(session: Session) -> dict[str, str | Plan]:
@@ -260,6 +266,9 @@ def _result_texts(session: Session) -> dict[str, str | Plan]:
         out[RESULT_FILES["figures"]] = _dumps(_plain(session.figures))
     if _has_result(session, "refine_report"):
         out[RESULT_FILES["refine_report"]] = _dumps(_plain(session.refine_report))
+    if _has_result(session, "robot_preview"):
+        out[RESULT_FILES["robot_preview"]] = _dumps({"robot_index": int(session.robot_index),
+                                                     "preview": session.preview.to_dict()})
     return out
 
 
@@ -382,6 +391,8 @@ def open_session(folder: str | Path, out_dir: str | Path | None = None) -> Sessi
     _restore_decisions(session, folder, doc)
     if done["plan"]:
         _restore_plans(session, folder, doc, done["refine"])
+        if done["robot"]:
+            _restore_robot(session, folder, doc)
     session.note("session", "info", f"session opened from {folder}")
     return session
 
@@ -537,6 +548,29 @@ def _restore_plans(session: Session, folder: Path, doc: dict[str, Any], refined:
         session.results.append(StepResult(step, True, summary))
         session.note(step, "info", summary)
     _compare_figures(session, folder, files.get("figures"))
+
+
+def _restore_robot(session: Session, folder: Path, doc: dict[str, Any]) -> None:
+    """The saved robot check of the restored plan, and the target the robot was drawn
+    at; refused when it does not belong to that plan (its targets are not the plan's)."""
+    from .robot_view import ProgramPreview
+
+    saved = _read_json(folder, doc["files"].get("robot_preview"), "the robot check")
+    try:
+        pv = ProgramPreview.from_dict(saved["preview"])
+        index = int(saved.get("robot_index", 0))
+    except (KeyError, TypeError, ValueError) as e:
+        raise _corrupt(folder, f"the robot check cannot be read: {e}") from None
+    passes = [p for seg in session.plan.segments for p in seg.passes]
+    # every pass's rows: its approach (-1), its points 0 … n-1 and its retract (n)
+    rows = np.concatenate([np.arange(-1, len(p) + 1) for p in passes]) if passes else np.zeros(0, int)
+    if len(pv) != len(rows) or not np.array_equal(pv.index, rows):
+        raise NdiError(f"{folder}: the saved robot check has {len(pv)} targets that are not those of the restored "
+                       f"plan ({len(rows)})", "check the plan on the robot again (Robot step)")
+    session.restore_preview(pv, index)
+    session.step_args.setdefault("robot", {})
+    session.results.append(StepResult("robot", True, f"restored from {folder / RESULT_FILES['robot_preview']}"))
+    session.note("robot", "info", f"robot check restored from {folder / RESULT_FILES['robot_preview']}")
 
 
 def _read_json(folder: Path, rel: Any, what: str) -> Any:

@@ -204,6 +204,40 @@ def test_corner_overrides_reach_the_planner(plate, tmp_path):
     assert not r.ok and "boundary" in r.error
 
 
+def test_primary_edges_picked_in_the_view(plate, tmp_path):
+    """Two clicks on opposite outline edges set the segment's primary edges (the short
+    sides: the passes run along v2, between them); neighbouring edges are refused and
+    keep the first pick; undo takes the picks back one by one."""
+    s = Session(out_dir=tmp_path)
+    for step, kw in (("scan", {"path": plate, "hand_eye": np.eye(4)}), ("mesh", {}), ("segment", {})):
+        assert s.run(step, **kw).ok
+    sid = s.segments[0].id
+    west, east = [PLATE_LO[0] + 1.0, 0.0, 40.0], [PLATE_HI[0] - 1.0, 0.0, 40.0]
+    south = [350.0, PLATE_LO[1] + 1.0, 40.0]
+    assert "opposite edge" in s.decide("pick_edge", sid, west)
+    assert any(layer.name == "edge_picks" for layer in s.layers())
+    with pytest.raises(NdiError, match="neighbours"):
+        s.decide("pick_edge", sid, south)
+    assert s.decisions.edge_picks[sid] == [tuple(west)] and sid not in s.decisions.directions
+    s.decide("pick_edge", sid, east)
+    assert s.decisions.directions[sid] == "v2"
+    r = s.run("plan", segment_id=sid)
+    assert r.ok, r.error
+    seg = s.plan.segments[0]
+    assert seg.diagnostics["direction"]["mode"] == "v2"
+    e = [np.asarray(seg.diagnostics["edges"][k]["control_points"]) for k in ("E1", "E2")]
+    assert sorted(round(float(c[:, 0].mean())) for c in e) == pytest.approx([220, 480], abs=15)   # the short sides
+    s.decide("undo")
+    assert s.decisions.edge_picks[sid] == [tuple(west)] and sid not in s.decisions.directions
+    s.decide("undo")
+    assert not s.decisions.edge_picks
+    s.decide("pick_edge", sid, south)
+    s.decide("pick_edge", sid, [350.0, PLATE_HI[1] - 1.0, 40.0])
+    assert s.decisions.directions[sid] == "v1"                        # the long sides: along v1
+    s.decide("set_direction", sid, None)                              # the list's choice drops the picks
+    assert not s.decisions.edge_picks and not s.decisions.directions
+
+
 def _pose(points, x_dir):
     pts = np.asarray(points, dtype=float)
     R = frames_from_x_z(np.tile(x_dir, (len(pts), 1)), np.tile([0.0, 0.0, 1.0], (len(pts), 1)))
@@ -319,20 +353,17 @@ def _run_gui(display, cwd, *args, timeout=600):
                           capture_output=True, text=True, timeout=timeout)
 
 
-STALLS = ("did not reach the screen", "did not finish within", "Timeout (0:")
-
-
 def test_gui_scripted_screenshot_under_xvfb(xvfb_display, plate, tmp_path):
+    """Mesh, segment, the plate's short sides picked as primary edges, plan, export: the
+    plan runs between them and the screenshot shows the scan map."""
     png = tmp_path / "gui.png"
-    args = ("--out", tmp_path / "out", "--script", "mesh,segment,plan", "--screenshot", png, "--size", "1200x800",
-            "--timeout", "200")
+    args = ("--out", tmp_path / "out", "--script", "mesh,segment,select:0,edge:221;0;40,edge:479;0;40,plan,export",
+            "--screenshot", png, "--size", "1200x800", "--timeout", "200")
     r = _run_gui(xvfb_display, tmp_path, plate, *args)
-    if r.returncode != 0 and any(k in r.stdout + r.stderr for k in STALLS):
-        # Mesa's software Vulkan renderer under Xvfb now and then stalls for minutes on a
-        # loaded machine (seen on CI; the GUI then reports it and exits): one more try
-        r = _run_gui(xvfb_display, tmp_path, plate, *args)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert "plan: ok" in r.stdout and "window 1200x800 (X11)" in r.stdout
+    doc = json.loads((tmp_path / "out" / "plan.json").read_text())
+    assert doc["segments"][0]["direction"]["mode"] == "v2"          # between the two picked short sides
     img = cv2.imread(str(png))[:, :, ::-1].astype(int)
     assert img.shape == (800, 1200, 3)
     assert img.std() > 20.0                               # not blank
@@ -366,8 +397,6 @@ def test_gui_calibration_reaches_the_scan_under_xvfb(xvfb_display, plate, tmp_pa
     args = (cam_scan, "--script", "calibrate,scan", "--captures", caps, "--calibration-out", he,
             "--screenshot", tmp_path / "cal.png", "--size", "1000x700", "--timeout", "200")
     r = _run_gui(xvfb_display, tmp_path, *args)
-    if r.returncode != 0 and any(k in r.stdout + r.stderr for k in STALLS):
-        r = _run_gui(xvfb_display, tmp_path, *args)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert "calibrate: ok: good: 10 views" in r.stdout
     assert f"frame: {he}" in r.stdout

@@ -1,9 +1,10 @@
 """Saving and opening a technician's session (:mod:`ndi_studio.gui.session_store`).
 
 One session on the sample plate (2 mm scan spacing: small and fast) is taken through
-scan, mesh, segment, plan with four picked corners and the primary edges along v2,
-and refine; it is saved once and opened once for the module. Opening restores the
-segments, the decisions, the plans (byte for byte) and the figures; saving is
+scan, mesh, segment, plan with four picked corners and the primary edges picked in
+the view (the plate's two short sides: along v2), refine, and the robot check drawn at
+one target; it is saved once and opened once for the module. Opening restores the
+segments, the decisions, the plans (byte for byte), the figures and the robot check; saving is
 deterministic and one transaction; a damaged save is refused with a clear message.
 Units mm, robot base frame.
 """
@@ -29,8 +30,8 @@ PLATE_HI = np.array([480.0, 90.0, 40.0])
 
 @pytest.fixture(scope="module")
 def refined(plate, tmp_path_factory) -> Session:
-    """Scan, mesh, segment; four corners and primary edges along v2; plan; refine
-    (tests must not change it)."""
+    """Scan, mesh, segment; four corners and the two short sides picked as primary
+    edges; plan; refine; the robot check, drawn at target 7 (tests must not change it)."""
     s = Session(out_dir=tmp_path_factory.mktemp("out"))
     for step, kw in (("scan", {"path": plate, "hand_eye": np.eye(4)}), ("mesh", {}), ("segment", {})):
         assert s.run(step, **kw).ok, s.log[-1].line()
@@ -41,10 +42,13 @@ def refined(plate, tmp_path_factory) -> Session:
         hit = s.pick([x, y, 200.0], [0, 0, -1])
         assert hit is not None
         s.add_corner(*hit)
-    s.decide("set_direction", sid, "v2")
-    for step in ("plan", "refine"):
+    for x in (PLATE_LO[0] + 1.0, PLATE_HI[0] - 1.0):                # the middles of the short sides
+        s.decide("pick_edge", sid, [x, 0.0, 40.0])
+    assert s.decisions.directions == {sid: "v2"} and len(s.decisions.edge_picks[sid]) == 2
+    for step in ("plan", "refine", "robot"):
         r = s.run(step)
         assert r.ok, r.error
+    s.robot_at(7)
     assert s.refined and s.plan.segments[0].diagnostics["direction"]["mode"] == "v2"
     return s
 
@@ -71,10 +75,12 @@ def test_the_saved_folder_holds_inputs_parameters_decisions_and_results(refined,
     assert doc["options"]["hand_eye"] == {"matrix": np.eye(4).tolist()}
     assert doc["step_args"]["scan"] == {"path": "inputs/plate.ply", "hand_eye": np.eye(4).tolist()}
     assert doc["cell"]["source"] == "builtin"
-    assert doc["results"] == {"scan": True, "mesh": True, "segment": True, "plan": True, "refine": True}
+    assert doc["results"] == {"scan": True, "mesh": True, "segment": True, "plan": True, "refine": True,
+                              "robot": True}
+    assert doc["decisions"]["edge_picks"] and doc["decisions"]["primary_edges"] == {"0": "v2"}
     assert doc["decisions"] == refined.decisions.to_dict() and doc["refined"] is True
     assert str(plate.parent) not in (saved / SESSION_FILE).read_text()     # no absolute input path
-    for name in ("plan_planned.json", "plan.json", "figures.json", "refine_report.json"):
+    for name in ("plan_planned.json", "plan.json", "figures.json", "refine_report.json", "robot_preview.json"):
         assert (saved / "results" / name).is_file()
     assert json.loads((saved / "results" / "figures.json").read_text()) == refined.figures
 
@@ -89,8 +95,9 @@ def test_open_restores_the_session(refined, reopened, saved, tmp_path):
     assert s.figures == refined.figures
     assert s.refine_report == json.loads((saved / "results" / "refine_report.json").read_text())
     assert not [e for e in s.log if e.level != "info"], [e.line() for e in s.log]
-    assert [r.step for r in s.results] == ["scan", "mesh", "segment", "plan", "refine"]
-    assert {layer.name for layer in s.layers()} >= {"segments", "corners"}
+    assert [r.step for r in s.results] == ["scan", "mesh", "segment", "plan", "refine", "robot"]
+    assert s.preview is not None and s.preview.to_dict() == refined.preview.to_dict() and s.robot_index == 7
+    assert {layer.name for layer in s.layers()} >= {"segments", "corners", "edge_picks", "robot"}
 
 
 def test_saving_twice_gives_byte_identical_files(refined, reopened, saved, tmp_path):
