@@ -1,13 +1,14 @@
 """The window on a software renderer: is it responsive, and what does it cost?
 
-    python bench/bench_gui.py [--part plate] [--spacing 0.5] [--repeats 3] [--out docs/bench/gui.md]
+    python bench/bench_gui.py [--parts plate,plate_hole] [--spacing 0.5] [--repeats 3] [--out docs/bench/gui.md]
 
-The scan: ``ndi-studio sample PART --spacing 0.5`` (a full-resolution 0.5 mm scan).
+The scans: ``ndi-studio sample PART --spacing 0.5`` (full-resolution 0.5 mm scans).
 Two runs of the same steps — scan, mesh, segment, plan, refine, robot, export — each
 in a fresh process, ``--repeats`` times:
 
 * **window**: ``ndi-studio gui SCAN --script mesh,segment,plan,refine,robot,export
-  --shots DIR`` on a virtual screen (Xvfb, Mesa's software Vulkan driver). After every
+  --shots DIR`` on a virtual screen (Xvfb; Filament's OpenGL backend on Mesa's
+  llvmpipe). After every
   step the window waits until a screen grab shows the frame drawn after the step's
   result was uploaded (the status bar's marker shade) and saves that picture;
   ``DIR/shots.json`` gives, per step, its own compute time and the seconds from its
@@ -15,14 +16,14 @@ in a fresh process, ``--repeats`` times:
 * **no window**: the same steps through the same session object
   (:class:`ndi_studio.gui.session.Session`) in a plain process.
 
-Targets (issue 16): each step's result on screen within 5 s of the step's own
-compute; the scripted window run at most 1.3 × the run without a window. Medians of
-the repeats; wall seconds from outside the process.
+Targets (issue 26): no stalled run; each step's result on screen within 5 s of the
+step's own compute; the scripted window run at most 1.3 × the run without a window.
+Medians of the repeats; wall seconds from outside the process.
 
-A window run that does not finish within ``--run-timeout`` (Filament on Mesa's
-llvmpipe stalls now and then: no frame is finished again) is counted as stalled after
-the last step whose picture was saved; the table gives per step how many runs got its
-picture, and the wall-time ratio is over the runs that finished.
+A window run that does not finish within ``--run-timeout`` (no new frame reaches the
+screen) is counted as stalled after the last step whose picture was saved; the table
+gives per step how many runs got its picture, and the wall-time ratio is over the runs
+that finished.
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def _timed(cmd: list[str], env: dict, cwd: Path, timeout: float) -> tuple[float,
 
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", default="plate")
+    ap.add_argument("--parts", default="plate,plate_hole", help="comma-separated sample parts")
     ap.add_argument("--spacing", type=float, default=0.5)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--size", default="1440x900")
@@ -95,56 +96,73 @@ def main(argv: list[str]) -> int:
         return 0
     work = Path(tempfile.mkdtemp(prefix="bench_gui_"))
     print(f"working in {work}", file=sys.stderr)
-    scan = work / f"{a.part}.ply"
-    subprocess.run([sys.executable, "-m", "ndi_studio", "sample", a.part, "--out", str(scan), "--spacing",
-                    str(a.spacing)], check=True, capture_output=True)
+    import open3d
+
+    lines = ["## The window on a software renderer (`bench/bench_gui.py`)", "",
+             f"Open3D {open3d.__version__}, Filament's OpenGL backend on Mesa's llvmpipe; window {a.size} on "
+             f"Xvfb; {platform.processor() or platform.machine()}, {os.cpu_count()} cores; {a.repeats} runs per "
+             "part, medians.", ""]
+    stalled_all = 0
     xvfb, display = _xvfb()
-    env = dict(os.environ, DISPLAY=display)
-    walls: dict[str, list[float]] = {"window": [], "no window": []}
-    shown: dict[str, list[float]] = {s: [] for s in STEPS}
-    compute: dict[str, list[float]] = {s: [] for s in STEPS}
-    stalls: list[str] = []
     try:
-        for k in range(a.repeats):
-            shots = work / f"shots{k}"
-            dt, r = _timed([sys.executable, "-m", "ndi_studio.cli.gui", str(scan), "--out", str(work / f"w{k}"),
-                            "--script", ",".join(STEPS), "--shots", str(shots), "--size", a.size,
-                            "--timeout", f"{a.run_timeout:g}"], env, work, a.run_timeout + 120)
-            records = json.loads((shots / "shots.json").read_text()) if (shots / "shots.json").is_file() else []
-            for rec in records:
-                if rec["item"] in shown:
-                    shown[rec["item"]].append(rec["seconds_to_shown"] if rec["shown"] else float("inf"))
-                    compute[rec["item"]].append(rec["step_seconds"])
-            if r.returncode == 0:
-                walls["window"].append(dt)
-            elif any(k in r.stdout + r.stderr for k in ("did not finish within", "did not reach the screen")):
-                done = [rec["item"] for rec in records if rec["shown"]]
-                stalls.append(done[-1] if done else "start")
-                print(f"run {k + 1}: the window stalled after {stalls[-1]}", file=sys.stderr)
-            else:
-                print(r.stdout[-3000:], r.stderr[-3000:], file=sys.stderr)
-                raise SystemExit(f"the window run failed (exit {r.returncode})")
-            dt, r = _timed([sys.executable, str(Path(__file__).resolve()), "--headless", str(scan),
-                            str(work / f"h{k}")], env, work, 1600)
-            if r.returncode != 0:
-                raise SystemExit(f"the run without a window failed: {r.stderr[-2000:]}")
-            walls["no window"].append(dt)
+        for part in a.parts.split(","):
+            part_lines, stalled = _bench_part(a, part, work, display)
+            lines += part_lines
+            stalled_all += stalled
     finally:
         xvfb.terminate()
-    lines = _table(a, scan, walls, shown, compute, stalls)
+    n_runs = a.repeats * len(a.parts.split(","))
+    lines += [f"Stalled window runs, all parts: **{stalled_all} of {n_runs}** (target 0).", "",
+              "The window run includes a screen grab after every step (waiting for the frame that shows "
+              "it), which a technician's run does not.", ""]
     write_text(a.out, "\n".join(lines))
     print("\n".join(lines))
     return 0
 
 
-def _table(a, scan: Path, walls: dict, shown: dict, compute: dict, stalls: list[str]) -> list[str]:
-    """The markdown table of :func:`main`'s measurements."""
+def _bench_part(a, part: str, work: Path, display: str) -> tuple[list[str], int]:
+    """Window and headless runs of one sample part; its table lines and stalled runs."""
+    scan = work / f"{part}.ply"
+    subprocess.run([sys.executable, "-m", "ndi_studio", "sample", part, "--out", str(scan), "--spacing",
+                    str(a.spacing)], check=True, capture_output=True)
+    env = dict(os.environ, DISPLAY=display)
+    walls: dict[str, list[float]] = {"window": [], "no window": []}
+    shown: dict[str, list[float]] = {s: [] for s in STEPS}
+    compute: dict[str, list[float]] = {s: [] for s in STEPS}
+    stalls: list[str] = []
+    for k in range(a.repeats):
+        shots = work / f"{part}_shots{k}"
+        dt, r = _timed([sys.executable, "-m", "ndi_studio.cli.gui", str(scan), "--out", str(work / f"{part}_w{k}"),
+                        "--script", ",".join(STEPS), "--shots", str(shots), "--size", a.size,
+                        "--timeout", f"{a.run_timeout:g}"], env, work, a.run_timeout + 120)
+        records = json.loads((shots / "shots.json").read_text()) if (shots / "shots.json").is_file() else []
+        for rec in records:
+            if rec["item"] in shown:
+                shown[rec["item"]].append(rec["seconds_to_shown"] if rec["shown"] else float("inf"))
+                compute[rec["item"]].append(rec["step_seconds"])
+        if r.returncode == 0:
+            walls["window"].append(dt)
+        elif any(k in r.stdout + r.stderr for k in ("did not finish within", "did not reach the screen")):
+            done = [rec["item"] for rec in records if rec["shown"]]
+            stalls.append(done[-1] if done else "start")
+            print(f"{part} run {k + 1}: the window stalled after {stalls[-1]}", file=sys.stderr)
+        else:
+            print(r.stdout[-3000:], r.stderr[-3000:], file=sys.stderr)
+            raise SystemExit(f"the window run failed (exit {r.returncode})")
+        dt, r = _timed([sys.executable, str(Path(__file__).resolve()), "--headless", str(scan),
+                        str(work / f"{part}_h{k}")], env, work, 1600)
+        if r.returncode != 0:
+            raise SystemExit(f"the run without a window failed: {r.stderr[-2000:]}")
+        walls["no window"].append(dt)
+        print(f"{part} run {k + 1}: window {walls['window'][-1:]} s, no window {dt:.1f} s", file=sys.stderr)
+    return _table(a, part, scan, walls, shown, compute, stalls), len(stalls)
+
+
+def _table(a, part: str, scan: Path, walls: dict, shown: dict, compute: dict, stalls: list[str]) -> list[str]:
+    """The markdown tables of one part's measurements."""
     med = {k: (statistics.median(v) if v else float("nan")) for k, v in walls.items()}
     ratio = med["window"] / med["no window"]
-    lines = ["## The window on a software renderer (`bench/bench_gui.py`)", "",
-             f"`ndi-studio sample {a.part} --spacing {a.spacing:g}` "
-             f"({_points(scan):,} points), window {a.size} on Xvfb with Mesa's llvmpipe (Vulkan); "
-             f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; {a.repeats} runs, medians.", "",
+    lines = [f"### `ndi-studio sample {part} --spacing {a.spacing:g}` ({_points(scan):,} points)", "",
              "| step | runs with its picture | its compute (s) | then on screen after (s) | target ≤ 5 s |",
              "| --- | ---: | ---: | ---: | --- |"]
     for s in STEPS:
@@ -153,8 +171,8 @@ def _table(a, scan: Path, walls: dict, shown: dict, compute: dict, stalls: list[
             lines.append(f"| {s} | 0 of {a.repeats} | – | – | not measured |")
             continue
         c = statistics.median(compute[s])
-        w = f"{statistics.median(ok):.1f}" if ok else "never (stalled)"
-        met = bool(ok) and len(ok) == len(shown[s]) and statistics.median(ok) <= SHOWN_TARGET_S
+        w = f"{statistics.median(ok):.1f} (max {max(ok):.1f})" if ok else "never (stalled)"
+        met = bool(ok) and len(ok) == len(shown[s]) and max(ok) <= SHOWN_TARGET_S
         lines.append(f"| {s} | {len(ok)} of {a.repeats} | {c:.1f} | {w} | {'met' if met else 'missed'} |")
     verdict = "not measured: no window run finished" if not walls["window"] else \
         f"{'met' if ratio <= RATIO_TARGET else 'missed'}: target ≤ {RATIO_TARGET}"
@@ -167,8 +185,8 @@ def _table(a, scan: Path, walls: dict, shown: dict, compute: dict, stalls: list[
         lines += [f"Stalled window runs (no new frame on the screen within 120 s, or the run not done within "
                   f"--run-timeout {a.run_timeout:g} s): "
                   f"{len(stalls)} of {a.repeats}, after " + ", ".join(stalls) + ".", ""]
-    lines += ["The window run includes a screen grab after every step (waiting for the frame that shows "
-              "it), which a technician's run does not.", ""]
+    else:
+        lines += [f"Stalled window runs: 0 of {a.repeats}.", ""]
     return lines
 
 

@@ -50,7 +50,7 @@ log = logging.getLogger(__name__)
 
 TITLE = "NDI Studio"
 INPUT_WIDGETS = (gui.Button, gui.TextEdit, gui.NumberEdit, gui.Checkbox, gui.Combobox, gui.Slider)
-PROGRESS_PERIOD_S = 0.5  # the progress bar and elapsed time are updated this often
+PROGRESS_PERIOD_S = 1.0  # the progress bar and elapsed time are updated this often (frames.BUSY_REDRAW_S)
 PANEL_EM = 25            # side panel width, in font heights
 LOG_LINES = 7
 LOG_CHARS = 64
@@ -100,7 +100,7 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
         self.scene.scene = rendering.Open3DScene(w.renderer)
         self.scene.scene.set_background([0.93, 0.94, 0.95, 1.0])
         # no shadows and no post-processing: exact scan-map colours, and cheap frames on a
-        # software renderer (with shadow maps, Mesa's llvmpipe stops presenting new frames)
+        # software renderer
         self.scene.scene.set_lighting(rendering.Open3DScene.LightingProfile.NO_SHADOWS, (0.3, 0.4, -1.0))
         self.scene.scene.view.set_post_processing(False)
         self.scene.scene.show_axes(False)
@@ -273,8 +273,8 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
 
     def _set_inputs(self, on: bool) -> None:
         """Enable or disable the side panel's input widgets (the Cancel button stays).
-        Only the inputs themselves: a disabled container (the scrolling panel, a list)
-        has left Filament on Mesa's llvmpipe rasterizing for minutes."""
+        Only the inputs themselves: the containers (the scrolling panel, a list) stay
+        enabled, so the panel still scrolls while a step runs."""
         if not on:
             todo, self._disabled = list(self.panel.get_children()), []
             while todo:

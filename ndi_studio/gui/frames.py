@@ -20,6 +20,9 @@ log = logging.getLogger(__name__)
 
 
 REDRAW_PERIOD_S = 0.15    # while pumping frames, redraw at most this often
+BUSY_REDRAW_S = 1.0       # ... and while a step runs, at most this often: on a software
+                          # renderer each frame takes both cores from the step (0.5 mm
+                          # plate, 2 cores: the steps ran 25 % slower at 0.15 s)
 PUMP_S = 2.0              # keep pumping this long after a change
 SETTLE_STEP_S = 0.2       # seconds between screen grabs while waiting for the final frame
 SETTLE_MAX_S = 120.0      # scripted end: give up waiting for the final frame to reach the
@@ -59,7 +62,8 @@ class FramePump:
     def _on_tick(self) -> bool:
         now = time.monotonic()
         redraw = False
-        if now < self._pump_until and now - self._last_redraw >= REDRAW_PERIOD_S:
+        period = REDRAW_PERIOD_S if self._running is None else BUSY_REDRAW_S
+        if now < self._pump_until and now - self._last_redraw >= period:
             self._last_redraw = now
             redraw = True
         if self._settle is None:

@@ -2,7 +2,7 @@
 
 What the window draws is a display copy, never the data the figures come from:
 meshes are decimated so the whole scene holds at most :data:`SCENE_TRIANGLES`
-triangles (a software renderer stalls on large buffers), the segments are one merged
+triangles (a software renderer draws large buffers slowly), the segments are one merged
 mesh (one upload, each segment its colour), the scan map one decimated mesh split by
 coverage class (the classes share every vertex, so thin multi-pass bands show as
 bands, not as cracks between separately simplified classes), and lines and points
@@ -66,8 +66,8 @@ def scanmap_meshes(mesh: o3d.geometry.TriangleMesh, pass_count: np.ndarray,
                    budget: int = SCENE_TRIANGLES // 2) -> list[tuple[str, o3d.geometry.TriangleMesh]]:
     """The scan map for the view (:func:`scanmap_classes`) as one compact mesh per class
     present, each its colour (:func:`ndi_studio.palette.triangle_colors`) with the light
-    baked in by the shared vertex normals. (Per class, not one mesh with unshared
-    vertices: Filament on Mesa's llvmpipe has taken minutes to present that.)"""
+    baked in by the shared vertex normals (per class, not one mesh with unshared
+    vertices: a third of the vertices to upload and draw)."""
     v, t, cls = scanmap_classes(mesh, pass_count, budget)
     full = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v), o3d.utility.Vector3iVector(t.astype(np.int32)))
     full.compute_vertex_normals()

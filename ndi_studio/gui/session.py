@@ -593,8 +593,7 @@ class Session(JobState, PanelText):
             v = self.scan.points
         else:
             return None
-        # (the robot is not framed: re-framing the view to take it in has left Filament
-        # on Mesa's llvmpipe stalled for minutes; the view stays on the part)
+        # (the robot is not framed: the view stays on the part, which is what is inspected)
         lo, hi = v.min(axis=0), v.max(axis=0)
         return lo, hi
 

@@ -53,8 +53,8 @@ def shade(mesh: o3d.geometry.TriangleMesh, color) -> o3d.geometry.TriangleMesh:
 def for_view(mesh: o3d.geometry.TriangleMesh, max_triangles: int = VIEW_TRIANGLES) -> o3d.geometry.TriangleMesh:
     """A copy of ``mesh`` for drawing with at most ``max_triangles``: as is when small
     enough, else simplified by vertex clustering (voxel from the area per allowed
-    triangle, coarsened until the count fits) — the software renderer stalls on large
-    buffers. Display only: every figure is computed on the full mesh."""
+    triangle, coarsened until the count fits) — a software renderer draws large buffers
+    slowly. Display only: every figure is computed on the full mesh."""
     m = o3d.geometry.TriangleMesh(mesh.vertices, mesh.triangles)
     n = len(m.triangles)
     if n <= max_triangles:
