@@ -21,6 +21,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     from the extension (Open3D, matplotlib) still work. On error it is removed.
     """
     path = Path(path)
+    check_target(path, "the output file")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
     os.close(fd)
@@ -34,6 +35,24 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def check_target(path: str | os.PathLike, what: str = "--out") -> None:
+    """NdiError when ``path`` cannot be written as asked, before any work is done: a
+    symbolic link that leads nowhere (a loop, a missing target), or a path under a
+    file. (The system would say "File exists" or "Not a directory" at the end.)"""
+    from .errors import NdiError
+
+    path = Path(os.path.abspath(path))
+    for p in (path, *path.parents):
+        if os.path.islink(p) and not p.exists():
+            raise NdiError(f"{what} {path}: {p} is a symbolic link that leads nowhere (a loop or a missing target)",
+                           "give a real folder, or remove the link")
+        if p != path and p.exists():
+            if not p.is_dir():
+                raise NdiError(f"{what} {path} lies under {p}, which is a file, not a folder",
+                               "give a path in a folder")
+            break
 
 
 def write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:

@@ -16,7 +16,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, get_type_hints
 
-from .errors import NdiError
+from .errors import NdiError, quoted
 from .types import DEFAULT_BREADTH, DEFAULT_SCAN_WIDTH, DEFAULT_STANDOFF, ProbeSpec
 
 
@@ -128,7 +128,7 @@ _UNITS = {"probe": " mm", "tool": "", "speeds": "", "motion": "", "robot": "", "
 def _coerce(section: str, key: str, typ: Any, value: Any, source: str) -> Any:
     where = f"[{section}] {key}"
     bad = lambda want: NdiError(  # noqa: E731
-        f"{source}: {where} must be {want}, got {value!r}", "fix the value in the cell file")
+        f"{source}: {where} must be {want}, got {quoted(value)}", "fix the value in the cell file")
     if typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad("a number")

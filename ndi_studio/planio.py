@@ -25,6 +25,9 @@ from .types import Pass, Plan, ProbeSpec, SegmentPlan
 SCHEMA = "ndi-studio/plan@1"
 _CORE_TOP = ("schema", "units", "frame", "probe", "segments")
 _QUAT_TOL = 1e-6
+#: a quaternion read from a file is renormalised when its norm is within this of 1 (what
+#: printing it to 2 or more decimals leaves); further off it is not a rotation: refused
+QUAT_READ_TOL = 0.02
 
 
 def _clean(obj: Any) -> Any:
@@ -132,7 +135,8 @@ def validate_plan(plan: Plan) -> None:
             bad = np.abs(n - 1.0) > _QUAT_TOL
             if bad.any():
                 i = int(np.argmax(bad))
-                raise _err(f"{where} point {i}", f"quaternion is not unit (norm {n[i]:.6g})")
+                raise _err(f"{where} point {i}", f"quaternion is not a rotation (norm {n[i]:.6g}; a unit "
+                           f"quaternion rounded to its printed digits is within {QUAT_READ_TOL:g} of 1)")
 
 
 def plan_from_dict(doc: Any) -> Plan:
@@ -178,6 +182,9 @@ def plan_from_dict(doc: Any) -> Plan:
                 raise _err(where, "scan must be a list of true/false")
             if not (len(pts) == len(qs) == len(p["scan"])):
                 raise _err(where, f"points ({len(pts)}), quats ({len(qs)}) and scan ({len(p['scan'])}) differ in length")
+            n = np.linalg.norm(qs, axis=1) if np.isfinite(qs).all() else None
+            if n is not None and len(qs) and np.abs(n - 1.0).max() <= QUAT_READ_TOL:
+                qs = _unit(qs)      # rounded to the printed digits: the rotation it names
             passes.append(Pass(pts, qs, np.array(p["scan"], dtype=bool)))
         diag = {k: v for k, v in s.items() if k not in ("id", "passes")}
         out.append(SegmentPlan(int(sid), passes, diag))

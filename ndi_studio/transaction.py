@@ -42,7 +42,8 @@ import traceback
 from pathlib import Path
 from typing import Iterator
 
-from .errors import NdiError
+from .atomic import check_target
+from .errors import NdiError, clipped
 
 MARKER = ".ndi-studio"
 #: files that show a folder was written by ndi-studio (before the marker existed)
@@ -157,6 +158,7 @@ def output_folder(out: str | os.PathLike, command: str, carry: bool = False) -> 
     cannot be used (a file, under a file, read-only, locked by another run, holding
     files ndi-studio did not write)."""
     out = Path(os.path.abspath(out))
+    check_target(out)
     if out.exists() and not out.is_dir():
         raise NdiError(f"--out {out} exists and is not a folder", "give a folder for the results")
     if out.exists() and not _is_ours(out):
@@ -229,10 +231,16 @@ def _keep_failed(stage: Path, out: Path, command: str, e: BaseException) -> bool
     """Move what a failed run wrote to ``<out>.failed/`` with its failure report;
     best effort (a full disk may refuse even that: then the staging folder goes)."""
     failed = failed_folder(out)
-    doc = {"command": command, "argv": sys.argv[1:], "out": str(out),
-           "error": getattr(e, "message", str(e)), "hint": getattr(e, "hint", None),
-           "kind": "user error" if isinstance(e, NdiError) else f"internal error ({type(e).__name__})"}
-    if not isinstance(e, NdiError):
+    user = isinstance(e, (NdiError, OSError))   # the system refused a file: the CLI exits 2 for it too
+    if isinstance(e, OSError) and not isinstance(e, NdiError):
+        where = f" {e.filename}" if e.filename else f" under {out}"
+        error, hint = f"cannot read or write{where}: {e.strerror or e}", "check the path, its permissions and the free disk space"
+    else:
+        error, hint = getattr(e, "message", str(e)), getattr(e, "hint", None)
+    doc = {"command": command, "argv": [clipped(a, 1000) for a in sys.argv[1:]], "out": str(out),
+           "error": clipped(error), "hint": clipped(hint) if hint else hint,
+           "kind": "user error" if user else f"internal error ({type(e).__name__})"}
+    if not user:
         doc["traceback"] = traceback.format_exception(type(e), e, e.__traceback__)[-6:]
     try:
         (stage / "failed_run.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")

@@ -27,6 +27,7 @@ from .. import __version__
 from ..atomic import write_text
 from ..config import CellConfig, cell_to_dict, merge_cell
 from ..errors import NdiError
+from ..logfmt import ShortFormatter
 from ..transaction import failed_folder, output_folder
 
 DONE_FILE = "batch.json"
@@ -77,7 +78,7 @@ def run_part(task: dict[str, Any]) -> dict[str, Any]:
         cell, options = task["cell"], PlanOptions(**task["options"])
         with output_folder(out, "batch") as stage:
             handler = logging.FileHandler(stage / "log.txt", encoding="utf-8")
-            handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+            handler.setFormatter(ShortFormatter())
             root.addHandler(handler)
             root.setLevel(logging.INFO)
             try:

@@ -63,10 +63,9 @@ def main(argv: list[str] | None = None) -> int:
         if e.code in (0, None):
             raise
         return 2
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING,
-        format="%(levelname)s %(name)s: %(message)s",
-    )
+    from ..logfmt import configure
+
+    configure(logging.INFO if args.verbose else logging.WARNING)
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
@@ -81,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ndi-studio {args.command}: error: {e}", file=sys.stderr)
         return 2
     except OSError as e:  # the system refused a file: a user's matter, not a bug
-        where = f" {e.filename}" if e.filename else ""
+        out = getattr(args, "out", None)
+        where = f" {e.filename}" if e.filename else (f" under {out} (--out)" if out else "")
         print(f"ndi-studio {args.command}: error: cannot read or write{where}: {e.strerror or e}\n"
               "  hint: check the path, its permissions and the free disk space", file=sys.stderr)
         return 2

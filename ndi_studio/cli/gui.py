@@ -158,7 +158,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ndi-studio gui", description=HELP)
     add_arguments(parser)
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from ..logfmt import configure
+
+    configure(logging.WARNING)
     try:
         return run(args)
     except NdiError as e:

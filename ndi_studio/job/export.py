@@ -225,6 +225,7 @@ def write_report(job: Job) -> None:
         "figures_on_scanned_mesh": job.figures,
         "figures_on_true_surface": job.truth_coverage.to_dict() if job.truth_coverage is not None else None,
         "warnings": job.warnings,
+        "warnings_more": job.all_warnings[len(job.warnings) - 1:] if job.all_warnings != job.warnings else [],
         "segments": [s.to_dict() for s in res.segments],
         "filled_gaps": res.mesh_report.filled_gaps,
         "dropped_clusters": res.clean.dropped_clusters,

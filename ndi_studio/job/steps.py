@@ -22,6 +22,7 @@ from typing import Any
 from ..config import CellConfig
 from ..errors import NdiError
 from ..scan.importer import CalibrationWarning, Scan, load_scan
+from ..scan.meshing import gaps_line
 from ..segment.decomposition import FALLBACK_PLANNER, Segment, SegmentReport, decompose
 from ..types import Plan, ProbeSpec
 from .chain import PipelineResult, chain_params, mesh_scan
@@ -91,9 +92,19 @@ class Job:
         return clean, mesh, seg
 
     @property
-    def warnings(self) -> list[str]:
+    def all_warnings(self) -> list[str]:
         """The notes, each once, in the order they were made."""
-        return [n for i, n in enumerate(self.notes) if n not in self.notes[:i]]
+        return list(dict.fromkeys(self.notes))
+
+    @property
+    def warnings(self) -> list[str]:
+        """What a person reads: the first :data:`MAX_WARNINGS` notes (each once), the
+        last saying how many more there are (all of them: :attr:`all_warnings`)."""
+        notes = self.all_warnings
+        if len(notes) <= MAX_WARNINGS:
+            return notes
+        rest = len(notes) - (MAX_WARNINGS - 1)
+        return notes[:MAX_WARNINGS - 1] + [f"… and {rest} more note(s): report.json warnings_more"]
 
     def note(self, text: str, loud: bool = False) -> None:
         self.notes.append(text)
@@ -102,6 +113,10 @@ class Job:
 
 
 PARTS_DIR = "parts"
+#: a kind of note listed one by one up to this many; beyond, one line for all of them
+LISTED_EACH = 3
+#: report.json ``warnings`` holds at most this many lines (the rest: ``warnings_more``)
+MAX_WARNINGS = 20
 
 
 def part_folder(index: int) -> str:
@@ -223,11 +238,17 @@ def segment(job: Job, min_cell_area: float | None = None, station_step: float | 
             job.note(f"segment {s.id} ({s.area:.0f} mm²) comes from a re-split: {s.split}")
         if not s.ok and not s.fallback:
             job.note(f"segment {s.id} ({s.area:.0f} mm²) is not planned: {s.reason}")
-    for d in job.segment_report.dropped:
-        job.note(f"a {d['area_mm2']:.0f} mm² sliver at {d['centroid']} is not planned: {d['reason']}")
-    for g in job.part.mesh_report.filled_gaps:
-        job.note(f"data gap {g['diameter_mm']:.1f} mm across ({g['area']:.0f} mm²) at {g['centre']} was filled: "
-                 "the surface there was not measured")
+    dropped = job.segment_report.dropped
+    if len(dropped) <= LISTED_EACH:
+        for d in dropped:
+            job.note(f"a {d['area_mm2']:.0f} mm² sliver at {d['centroid']} is not planned: {d['reason']}")
+    else:
+        reasons = sorted({d["reason"] for d in dropped})
+        job.note(f"{len(dropped)} slivers ({sum(d['area_mm2'] for d in dropped):.0f} mm² in all) are not planned: "
+                 + "; ".join(reasons[:LISTED_EACH]) + (" …" if len(reasons) > LISTED_EACH else "")
+                 + " (each in report.json: dropped_segments)")
+    if job.part.mesh_report.filled_gaps:
+        job.note(gaps_line(job.part.mesh_report.filled_gaps) + ": the surface there was not measured")
     job.planned = job.fallback = job.plan = None
     return job
 

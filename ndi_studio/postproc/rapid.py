@@ -26,7 +26,7 @@ from typing import Any
 
 import jinja2
 
-from ..errors import NdiError
+from ..errors import NdiError, quoted
 
 RESERVED = frozenset("""
 ALIAS AND BACKWARD CASE CONNECT CONST DEFAULT DIV DO ELSE ELSEIF ENDFOR ENDFUNC ENDIF
@@ -75,7 +75,7 @@ def check_identifier(name: str, what: str, allow: tuple[str, ...] = ()) -> str:
     if name in allow:
         return name
     if not is_identifier(name) or name.upper() in PREDEFINED:
-        raise NdiError(f"{what} = {name!r} is not a usable RAPID name",
+        raise NdiError(f"{what} = {quoted(name)} is not a usable RAPID name",
                        "use a letter followed by letters, digits or _, at most 32 characters, "
                        "not a RAPID reserved word or predefined name")
     return name

@@ -207,9 +207,11 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
     rep.removed_outliers = int((~keep).sum())
     slope = params.max_slope_deg is not None and params.max_slope_deg < 90
     kept = np.flatnonzero(keep)
-    _check_sheet(pts, _neighbours(tree, pts, kept[::max(1, len(pts) // 4000)], params.slope_neighbors + 1), params)
     rep.spacing = measure_spacing(pts[kept])
     thin = bool(params.target_spacing and rep.spacing < params.target_spacing)
+    if not thin:   # a denser scan is judged at the spacing the chain works at, once thinned
+        _check_sheet(pts, _neighbours(tree, pts, kept[::max(1, len(pts) // 4000)], params.slope_neighbors + 1),
+                     params)
     nrm = _normals(tree, pts, kept, params.slope_neighbors) if slope and not thin else None
     pts = pts[kept]
     del tree
@@ -219,6 +221,10 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
         rep.voxel_size = float(params.target_spacing)
         rep.removed_by_voxel = n0 - len(pts)
         rep.spacing = measure_spacing(pts)
+        t2 = cKDTree(pts)
+        _check_sheet(pts, _neighbours(t2, pts, np.arange(0, len(pts), max(1, len(pts) // 4000)),
+                                      params.slope_neighbors + 1), params)
+        del t2
         nrm = local_planes(pts, params.slope_neighbors)[1] if slope else None
     # table
     info: dict[str, Any] = {}

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import open3d as o3d
 
-from ..errors import NdiError
+from ..errors import NdiError, quoted
 from .handeye_frame import DEFAULT_PATH, apply_transform, hand_eye_verdict, read_hand_eye, validate_transform
 
 log = logging.getLogger(__name__)
@@ -54,6 +54,8 @@ _SCALE = {"mm": 1.0, "m": 1000.0}
 #: a scan wider than this (mm, after units) is refused: no inspection cell is that
 #: large, the units are wrong (a file in mm read with --units m)
 MAX_EXTENT_MM = 50_000.0
+#: a scan smaller than this across (mm, after units) is no part: most likely metres read as mm
+MIN_EXTENT_MM = 5.0
 
 
 class CalibrationWarning(UserWarning):
@@ -192,7 +194,28 @@ def ply_header(path: Path) -> dict[str, int]:
             raise NdiError(f"{path} is truncated: its header declares {declared} ({need_rows:,} rows), "
                            f"the file holds {rows:,}",
                            "copy or export the scan again; a cut-off file would be planned as part of the part")
+        _check_ascii_rows(path, header_bytes)
     return counts
+
+
+def _check_ascii_rows(path: Path, header_bytes: int, rows: int = 50) -> None:
+    """NdiError when the first data rows of an ASCII PLY are not numbers (the reader
+    would read them as NaN or as coinciding points and name the wrong cause)."""
+    with open(path, "rb") as fh:
+        fh.seek(header_bytes)
+        for k, raw in enumerate(fh):
+            if k >= rows:
+                break
+            line = raw.decode("utf-8", errors="replace").strip()
+            if not line:
+                continue
+            for tok in line.split():
+                try:
+                    float(tok)
+                except ValueError:
+                    raise NdiError(f"{path} is an ASCII PLY whose data cannot be read: row {k + 1} after the header "
+                                   f"is {quoted(line)}, not numbers",
+                                   "re-export the scan (ASCII or binary PLY, one vertex per row)") from None
 
 
 def _read_ascii_points(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
@@ -303,6 +326,11 @@ def scan_from_arrays(points, triangles=None, normals=None, *, units: str | None 
     if bad.any():
         raise NdiError(f"{source}: {int(bad.sum())} of {len(pts)} points have NaN or infinite coordinates",
                        "remove invalid points (scanner drop-outs) before import, or re-export the scan")
+    if tri is not None and len(tri) and tri.min() >= 0 and tri.max() < len(pts):
+        p = pts[tri]
+        area2 = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+        if not (area2 > 1e-12 * max(float(np.ptp(pts, axis=0).max()), 1e-300) ** 2).any():
+            raise NdiError(f"{source}: every triangle of the mesh is degenerate (zero area)", "check the mesh export")
     if tri is None:
         if len(pts) < MIN_POINTS:
             raise NdiError(f"{source}: only {len(pts)} points; at least {MIN_POINTS} are needed to mesh a surface",
@@ -332,6 +360,10 @@ def scan_from_arrays(points, triangles=None, normals=None, *, units: str | None 
             log.info("%s", verdict)
     pts, nrm = apply_transform(T, pts, nrm)
     extent = float(np.ptp(pts, axis=0).max())
+    if 0.0 < extent < MIN_EXTENT_MM:
+        alt = " (the file may be in metres: --units m)" if units == "mm" else ""
+        raise NdiError(f"{source}: the scan is {extent:.3g} mm across in {units}: too small for a part to inspect{alt}",
+                       "check --units and the hand-eye calibration")
     if extent > MAX_EXTENT_MM:
         alt = " (the file may be in mm: --units mm)" if units == "m" else ""
         raise NdiError(f"{source}: the scan is {extent / 1000:.0f} m across in {units}; no inspection cell is that "

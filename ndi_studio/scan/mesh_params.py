@@ -30,7 +30,11 @@ class MeshParams:
     bridge_factor: on a meshed scan, triangles with an edge longer than this many
     spacings span a region without points (ball pivoting bridged it); with the filled
     triangles they make the reported ``filled_gaps`` when they lie inside the part
-    (touch no boundary) and are at least ``gap_report_factor`` spacings across.
+    (touch no boundary) and the scanner did not measure there: no measured point lies
+    within ``gap_empty_factor`` spacings of some point of it, or it covers over
+    ``gap_area_factor`` square spacings. Anything smaller (a pinhole ball pivoting
+    left between measured points, a few spacings across) is meshing, not missing data:
+    it is filled and only counted (``RepairStats.pinholes_filled``).
     """
 
     spacing: float | None = None
@@ -43,7 +47,8 @@ class MeshParams:
     gap_fraction: float = 0.5
     fill_gaps: bool = True
     bridge_factor: float = 2.5
-    gap_report_factor: float = 2.5
+    gap_empty_factor: float = 2.0
+    gap_area_factor: float = 100.0
 
     def max_gap_diameter(self) -> float:
         """Interior loops narrower than this (mm) are filled: ``gap_fraction x probe_width``."""

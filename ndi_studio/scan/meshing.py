@@ -147,10 +147,21 @@ class MeshReport:
                 f"{r.non_manifold_edges} non-manifold edge(s) ({r.non_manifold_edge_triangles_removed} triangles), "
                 f"{r.non_manifold_vertices} non-manifold vertex fan(s), {r.degenerate_triangles_removed} degenerate "
                 f"and {r.duplicated_triangles_removed} duplicated triangles, {r.small_components_removed} small "
-                f"component(s); filled {r.holes_filled} hole(s) under {r.max_gap_diameter:g} mm across; "
-                f"{len(r.filled_gaps)} data gap(s) not measured: "
-                + (", ".join(f"{g['diameter_mm']:.1f} mm at ({g['centre'][0]:.0f}, {g['centre'][1]:.0f}, "
-                             f"{g['centre'][2]:.0f})" for g in r.filled_gaps) or "none"))
+                f"component(s); filled {r.holes_filled} hole(s) under {r.max_gap_diameter:g} mm across "
+                f"({r.pinholes_filled} pinhole(s) of the meshing, {r.pinhole_area:.1f} mm² in all); "
+                + gaps_line(r.filled_gaps))
+
+
+def gaps_line(gaps: list[dict[str, Any]], listed: int = 3) -> str:
+    """One line for the data gaps: their count, total area and the largest ones."""
+    if not gaps:
+        return "no data gap"
+    big = sorted(gaps, key=lambda g: (-g["area"], g["centre"]))
+    where = ", ".join(f"{g['diameter_mm']:.1f} mm at ({g['centre'][0]:.0f}, {g['centre'][1]:.0f}, "
+                      f"{g['centre'][2]:.0f})" for g in big[:listed])
+    more = f" and {len(gaps) - listed} more" if len(gaps) > listed else ""
+    return (f"{len(gaps)} data gap(s) filled, not measured ({sum(g['area'] for g in gaps):.0f} mm² in all; "
+            f"largest {where}{more}; listed in filled_gaps)")
 
 
 # --------------------------------------------------------------------------------------

@@ -38,6 +38,11 @@ class RepairStats:
     hole_vertices_added: int = 0
     max_gap_diameter: float = 0.0
     filled_gaps: list = field(default_factory=list)
+    #: pinholes filled: unmeasured patches inside the part too small to be a data gap
+    #: (measured points all round, within MeshParams.gap_empty_factor spacings), and
+    #: their total area, mm²
+    pinholes_filled: int = 0
+    pinhole_area: float = 0.0
     #: (K, 3) mm, centroids of the triangles that fill data gaps (no scan point there):
     #: the planner may cross them, but the refinement's judge does not count on surface
     #: there (it may be a hole). Bridged triangles (long ones over sparse points) are
@@ -389,13 +394,20 @@ def _fill_gaps(v: np.ndarray, tri: np.ndarray, max_diameter: float, spacing: flo
     return v2, np.vstack([tri, t_add]), filled, len(t_add), len(v2) - nv
 
 
-def _gap_records(v: np.ndarray, tri: np.ndarray, unmeasured: np.ndarray, min_diameter: float) -> list[dict[str, Any]]:
+def _gap_records(v: np.ndarray, tri: np.ndarray, unmeasured: np.ndarray, measured: np.ndarray, spacing: float,
+                 params: MeshParams, st: RepairStats) -> list[dict[str, Any]]:
     """The clusters of ``unmeasured`` triangles that lie inside the part (no vertex on
-    the boundary) and are at least ``min_diameter`` across, as {centre, area,
-    diameter_mm}, sorted by centre (deterministic)."""
+    the boundary) where the scanner did not measure — some point of the cluster lies
+    over ``params.gap_empty_factor × spacing`` from every ``measured`` vertex ((V,)
+    bool), or the cluster covers over ``params.gap_area_factor × spacing²`` — as
+    {centre, area, diameter_mm}, sorted by centre (deterministic). The smaller ones are
+    pinholes of the meshing: counted in ``st``, not listed."""
+    from scipy.spatial import cKDTree
+
     idx = np.flatnonzero(unmeasured)
-    if not len(idx):
+    if not len(idx) or not measured.any():
         return []
+    tree = cKDTree(v[measured])
     topo = Topology(tri, len(v))
     bhe = topo.boundary_he()
     on_b = np.zeros(len(v), dtype=bool)
@@ -411,9 +423,12 @@ def _gap_records(v: np.ndarray, tri: np.ndarray, unmeasured: np.ndarray, min_dia
         if on_b[vid].any():
             continue
         d = loop_diameter(v[vid])
-        if d < min_diameter:
-            continue
         a = float(area[sel].sum())
+        empty = float(tree.query(cen[sel], workers=-1)[0].max())
+        if empty < params.gap_empty_factor * spacing and a < params.gap_area_factor * spacing ** 2:
+            st.pinholes_filled += 1
+            st.pinhole_area += a
+            continue
         c = (cen[sel] * area[sel, None]).sum(axis=0) / max(a, 1e-300)
         out.append({"centre": [round(float(x), 3) for x in c], "area": round(a, 3), "diameter_mm": round(d, 3)})
     out.sort(key=lambda g: tuple(g["centre"]))
@@ -497,14 +512,19 @@ def repair_mesh(mesh: o3d.geometry.TriangleMesh, params: MeshParams = MeshParams
     s = spacing if spacing is not None else float(np.median(np.linalg.norm(v[tri[:, 0]] - v[tri[:, 1]], axis=1)))
     max_d = params.max_gap_diameter()
     st.max_gap_diameter = float(max_d)
+    n_measured = len(v)
     v, tri, filled = _fill_data_gaps(v, tri, topo, max_d, s, st)
+    used = np.zeros(len(v), dtype=bool)
+    used[tri.ravel()] = True
+    measured = (np.arange(len(v)) < n_measured)[used]        # the vertices that are points, not fill
     v, tri = compact(v, tri)
     unmeasured = filled
     if bridged:
         p = v[tri]
         longest = np.max(np.linalg.norm(p - np.roll(p, -1, axis=1), axis=2), axis=1)
         unmeasured = unmeasured | (longest > params.bridge_factor * s)
-    st.filled_gaps = _gap_records(v, tri, unmeasured, params.gap_report_factor * s) if max_d > 0 else []
+    st.filled_gaps = _gap_records(v, tri, unmeasured, measured, s, params, st) if max_d > 0 else []
+    st.pinhole_area = round(st.pinhole_area, 3)
     st.unmeasured_centroids = v[tri[filled]].mean(axis=1) if filled.any() else np.zeros((0, 3))
     out = _mesh(v, tri)
     out.compute_triangle_normals()

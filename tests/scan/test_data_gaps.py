@@ -39,17 +39,22 @@ def _cut(points, cuts):
 
 
 # the plate's outline runs x 220..480, y -90..90: the third gap is 16 mm from its edge
-GAPS = [((290.0, 20.0), 1.5), ((400.0, -30.0), 4.0), ((236.0, 10.0), 1.5)]
+GAPS = [((290.0, 20.0), 2.5), ((400.0, -30.0), 4.0), ((236.0, 10.0), 2.5)]
+#: holes 3 spacings across: the scanner measured all round them, so they are the
+#: meshing's pinholes (filled and counted), not data gaps (MeshParams.gap_empty_factor)
+PINHOLES = [((330.0, -50.0), 1.5), ((430.0, 40.0), 1.5)]
 
 
 def test_small_gaps_are_filled_and_reported_a_big_hole_is_a_hole(plate_scan):
     part, pts = plate_scan
     clean, mesh, seg = chain_params()
-    res = scan_to_segments(scan_from_arrays(_cut(pts, GAPS), source="gaps"), clean=clean, mesh=mesh, segment=seg)
+    res = scan_to_segments(scan_from_arrays(_cut(pts, GAPS + PINHOLES), source="gaps"), clean=clean, mesh=mesh,
+                           segment=seg)
     assert len(res.segments) == 1 and res.segments[0].ok, [s.reason for s in res.segments]
     assert res.segments[0].boundary_loops == 1
     gaps = res.mesh_report.filled_gaps
     assert len(gaps) == len(GAPS), gaps
+    assert res.mesh_report.repair.pinholes_filled >= len(PINHOLES)
     for (x, y), r in GAPS:
         d = [math.hypot(g["centre"][0] - x, g["centre"][1] - y) for g in gaps]
         g = gaps[int(np.argmin(d))]

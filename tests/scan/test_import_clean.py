@@ -74,8 +74,10 @@ def test_units_guessed_from_extent_and_said(tmp_path):
     assert s.units_read == "m" and s.units_assumed
     assert np.allclose(s.points, p, atol=1e-3)
     assert any("metres" in n for n in s.notes)
-    s2 = load_scan(tmp_path / "m.ply", units="mm", hand_eye=I4)  # told: no guessing, no scaling
-    assert not s2.units_assumed and np.allclose(s2.points, p / 1000.0)
+    with pytest.raises(NdiError, match="--units m"):   # told mm: a 0.1 mm "part" is metres read as mm
+        load_scan(tmp_path / "m.ply", units="mm", hand_eye=I4)
+    s2 = load_scan(tmp_path / "m.ply", units="m", hand_eye=I4)   # told: no guessing
+    assert not s2.units_assumed and np.allclose(s2.points, p, atol=1e-6)
     _write_pc(tmp_path / "mm.ply", p)
     s3 = load_scan(tmp_path / "mm.ply", hand_eye=I4)
     assert s3.units_read == "mm" and s3.units_assumed and any("mm" in n for n in s3.notes)
