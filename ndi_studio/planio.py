@@ -182,9 +182,10 @@ def plan_from_dict(doc: Any) -> Plan:
                 raise _err(where, "scan must be a list of true/false")
             if not (len(pts) == len(qs) == len(p["scan"])):
                 raise _err(where, f"points ({len(pts)}), quats ({len(qs)}) and scan ({len(p['scan'])}) differ in length")
-            n = np.linalg.norm(qs, axis=1) if np.isfinite(qs).all() else None
-            if n is not None and len(qs) and np.abs(n - 1.0).max() <= QUAT_READ_TOL:
-                qs = _unit(qs)      # rounded to the printed digits: the rotation it names
+            with np.errstate(invalid="ignore"):
+                n = np.linalg.norm(qs, axis=1, keepdims=True)
+                near = np.abs(n - 1.0) <= QUAT_READ_TOL       # rounded to the printed digits: the rotation it names
+            qs = np.where(near, _unit(np.where(near, qs, 1.0)), qs)
             passes.append(Pass(pts, qs, np.array(p["scan"], dtype=bool)))
         diag = {k: v for k, v in s.items() if k not in ("id", "passes")}
         out.append(SegmentPlan(int(sid), passes, diag))

@@ -1,17 +1,36 @@
-"""The process of one batch part: ``python -m ndi_studio.batch.child TASK.pkl ROW.json``.
+"""The process of one batch part: ``python -m ndi_studio.batch.child TASK.pkl ROW.json PARENT_PID``.
 
 Reads the pickled task, plans the part (:func:`~.part.run_part`) and writes its row as
 JSON (atomically); SIGTERM (a timeout) stops it cleanly: the part's transaction
-removes its staging folder and no row is written.
+removes its staging folder and no row is written. It dies with the batch: on Linux
+the kernel sends it SIGTERM when its parent dies (``PR_SET_PDEATHSIG``, even after a
+``kill -9`` of the batch), and it then also removes the task's temporary folder.
 """
 
 from __future__ import annotations
 
+import ctypes
 import json
+import os
 import pickle
+import shutil
 import signal
 import sys
 from pathlib import Path
+
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(parent: int) -> None:
+    """Ask the kernel for SIGTERM when the parent process dies (Linux), and leave at
+    once if it is already gone."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):      # not Linux: the batch's own cleanup only
+        pass
+    if parent and os.getppid() != parent:
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def main(argv: list[str]) -> int:
@@ -23,10 +42,14 @@ def main(argv: list[str]) -> int:
         raise Interrupted()
 
     signal.signal(signal.SIGTERM, stop)
-    task = pickle.loads(Path(argv[0]).read_bytes())
+    parent = int(argv[2]) if len(argv) > 2 else 0
     try:
+        die_with_parent(parent)
+        task = pickle.loads(Path(argv[0]).read_bytes())
         row = run_part(task)
     except Interrupted:
+        if parent and os.getppid() != parent:       # the batch died: nobody else removes its folder
+            shutil.rmtree(Path(argv[0]).parent, ignore_errors=True)
         return 143
     write_text(argv[1], json.dumps(row, default=str) + "\n")
     return 0

@@ -18,13 +18,14 @@ Every part is checked here (NdiError naming the part and the key), before anythi
 
 from __future__ import annotations
 
+import os
 import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import NdiError
+from ..errors import NdiError, quoted
 from ..scan.importer import SUPPORTED
 
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$")
@@ -63,13 +64,30 @@ def _from_folder(folder: Path) -> list[PartSpec]:
     manifest = folder / "batch.toml"
     if manifest.is_file():
         return _from_manifest(manifest)
-    scans = sorted(f for f in folder.iterdir() if f.is_file() and f.suffix.lower() in SUPPORTED)
+    # every entry named like a scan is a part, a folder or a device too: the runner
+    # fails it with its reason, so nothing named like a scan is left out unsaid
+    scans = sorted(f for f in folder.iterdir() if f.suffix.lower() in SUPPORTED)
     out = []
     for f in scans:
         if not NAME.match(f.stem):
-            raise NdiError(f"scan {f.name}: its name {f.stem!r} cannot name an output folder",
+            raise NdiError(f"scan {f.name}: its name {quoted(f.stem)} cannot name an output folder",
                            "rename it to letters, digits, _ - . (or list it in batch.toml with a name)")
-        out.append(PartSpec(f.stem, f.resolve()))
+        out.append(PartSpec(f.stem, f.resolve() if f.is_file() else Path(os.path.abspath(f))))
+    return out
+
+
+def ignored_entries(path: str | Path) -> list[dict[str, str]]:
+    """The entries of an inbox folder that are no part, each with why: other files
+    (not a scan format), folders; none for a manifest (it names its parts)."""
+    p = Path(path)
+    if not p.is_dir() or (p / "batch.toml").is_file():
+        return []
+    out = []
+    for f in sorted(p.iterdir()):
+        if f.suffix.lower() in SUPPORTED:
+            continue
+        what = "a folder" if f.is_dir() else f"not a scan format ({f.suffix or 'no extension'})"
+        out.append({"entry": f.name, "reason": f"ignored: {what}; scans are {', '.join(SUPPORTED)}"})
     return out
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 import pickle
 import subprocess
 import sys
@@ -31,6 +32,8 @@ from ..logfmt import ShortFormatter
 from ..transaction import failed_folder, output_folder
 
 DONE_FILE = "batch.json"
+#: the temporary folder of a part process: ndi-part-<batch pid>-…
+TMP_PREFIX = "ndi-part-"
 GRACE_S = 15.0
 
 
@@ -124,11 +127,12 @@ def run_isolated(task: dict[str, Any], timeout: float | None) -> dict[str, Any]:
     worker, whose daemonic processes may not fork children of their own), stopped
     after ``timeout`` s (None: no limit); a timeout or a crash is the part's failure."""
     t0 = time.monotonic()
-    with tempfile.TemporaryDirectory(prefix="ndi-part-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"{TMP_PREFIX}{os.getpid()}-") as tmp:
         task_file, row_file, err_file = Path(tmp) / "task.pkl", Path(tmp) / "row.json", Path(tmp) / "stderr.txt"
         task_file.write_bytes(pickle.dumps(task))
         with open(err_file, "wb") as err:
-            proc = subprocess.Popen([sys.executable, "-m", "ndi_studio.batch.child", str(task_file), str(row_file)],
+            proc = subprocess.Popen([sys.executable, "-m", "ndi_studio.batch.child", str(task_file), str(row_file),
+                                     str(os.getpid())],
                                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err)
             try:
                 proc.wait(timeout=timeout)
@@ -145,6 +149,29 @@ def run_isolated(task: dict[str, Any], timeout: float | None) -> dict[str, Any]:
         tail = [ln for ln in err_file.read_text(encoding="utf-8", errors="replace").splitlines() if ln.strip()]
         why = f": {tail[-1][:200]}" if tail else ""
         return _failed(task, f"the part's process crashed (exit code {proc.returncode}){why}", time.monotonic() - t0)
+
+
+def sweep_stale_temp(root: str | None = None) -> list[Path]:
+    """Remove the temporary folders of part processes whose batch is gone (named
+    ``ndi-part-<batch pid>-…``; a batch killed outright cannot remove its own);
+    returns what was removed."""
+    import shutil
+
+    gone = []
+    for p in Path(root or tempfile.gettempdir()).glob(f"{TMP_PREFIX}*"):
+        pid = p.name[len(TMP_PREFIX):].split("-", 1)[0]
+        if not pid.isdigit() or not p.is_dir():
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue                                  # its batch still runs
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            continue                                  # another user's
+        shutil.rmtree(p, ignore_errors=True)
+        gone.append(p)
+    return gone
 
 
 def _failed(task: dict[str, Any], reason: str, seconds: float) -> dict[str, Any]:

@@ -10,6 +10,7 @@ unless ``retry_failed``. Rows come back in the inbox's order.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -20,7 +21,18 @@ from ..config import CellConfig
 from ..errors import NdiError
 from ..transaction import failed_folder
 from .inbox import PartSpec
-from .part import done_record, make_task, run_isolated
+from .part import done_record, make_task, run_isolated, sweep_stale_temp
+
+
+def not_a_scan(path: Path) -> str:
+    """Why ``path`` (no regular file) cannot be planned."""
+    if path.is_dir():
+        return f"{path} is a folder, not a scan file"
+    if path.exists():
+        return f"{path} is not a regular file (a device, a pipe or a socket): not a scan"
+    if os.path.islink(path):
+        return f"{path} is a link that leads nowhere"
+    return f"scan {path} not found"
 
 
 def plan_tasks(parts: list[PartSpec], out_root: Path, cell: CellConfig, options: dict[str, Any],
@@ -30,7 +42,7 @@ def plan_tasks(parts: list[PartSpec], out_root: Path, cell: CellConfig, options:
     for spec in parts:
         if not spec.scan.is_file():
             rows[spec.name] = {"name": spec.name, "scan": str(spec.scan), "status": "failed",
-                               "reason": f"scan {spec.scan} not found"}
+                               "reason": not_a_scan(spec.scan)}
             continue
         task = make_task(spec, out_root, cell, options)
         folder = Path(task["out"])
@@ -110,6 +122,7 @@ def run_batch(parts: list[PartSpec], out_root: Path, cell: CellConfig, options: 
               progress: bool | None = None) -> list[dict]:
     """Every part of the batch; its rows in the inbox's order (see the module)."""
     out_root.mkdir(parents=True, exist_ok=True)
+    sweep_stale_temp()
     todo, rows = plan_tasks(parts, out_root, cell, options, retry_failed)
     show = sys.stdout.isatty() if progress is None else progress
     if show and todo:

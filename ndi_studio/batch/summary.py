@@ -34,12 +34,15 @@ def summary_row(row: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def write_summary(out_root: Path, rows: list[dict[str, Any]], seconds: float) -> dict[str, Any]:
-    """summary.json and summary.html in ``out_root``; returns the summary document."""
+def write_summary(out_root: Path, rows: list[dict[str, Any]], seconds: float,
+                  ignored: list[dict[str, str]] | None = None) -> dict[str, Any]:
+    """summary.json and summary.html in ``out_root``; returns the summary document.
+    ``ignored``: the inbox's entries that are no part ({entry, reason})."""
     lines = [summary_row(r) for r in rows]
     doc = {"schema": SCHEMA, "tool": f"ndi-studio {__version__}", "parts": lines,
            "ok": sum(r["status"] == "ok" for r in lines), "skipped": sum(r["status"] == "skipped" for r in lines),
-           "failed": sum(r["status"] == "failed" for r in lines), "seconds": round(seconds, 1)}
+           "failed": sum(r["status"] == "failed" for r in lines), "ignored": list(ignored or []),
+           "seconds": round(seconds, 1)}
     write_text(out_root / "summary.json", json.dumps(doc, indent=1, default=str) + "\n")
     write_text(out_root / "summary.html", _html(doc))
     return doc
@@ -67,7 +70,11 @@ def _html(doc: dict[str, Any]) -> str:
             "tr.bad{background:#fde2e2}tr.ok{background:#e7f6e7}</style></head><body>\n"
             f"<h1>NDI Studio batch</h1><p>{e(doc['tool'])}: {doc['ok']} planned, {doc['skipped']} unchanged, "
             f"{doc['failed']} failed, {doc['seconds']:.0f} s</p>\n<table><tr>"
-            + "".join(f"<th>{h}</th>" for h in head) + "</tr>\n" + "\n".join(body) + "\n</table></body></html>\n")
+            + "".join(f"<th>{h}</th>" for h in head) + "</tr>\n" + "\n".join(body) + "\n</table>\n"
+            + ("<h2>Inbox entries that are no part</h2><ul>" + "".join(
+                f"<li>{e(i['entry'])}: {e(i['reason'])}</li>" for i in doc.get("ignored", [])) + "</ul>\n"
+               if doc.get("ignored") else "")
+            + "</body></html>\n")
 
 
 def print_table(doc: dict[str, Any]) -> None:
@@ -85,3 +92,5 @@ def print_table(doc: dict[str, Any]) -> None:
                  {True: "met", False: "missed", None: ""}[r["targets_met"]], r["reason"] or "")
         t.add_row(*(Text(c) for c in cells))
     Console(width=160).print(t)
+    for i in doc.get("ignored", []):
+        print(f"{i['entry']}: {i['reason']}")

@@ -6,8 +6,8 @@ cell overrides: see :mod:`ndi_studio.batch.inbox`). Per part ``OUTDIR/NAME/`` ho
 what ``plan`` writes plus ``log.txt`` and ``batch.json``, always the old complete result
 or the new complete one (a locked transaction); a part that fails leaves its reason in
 ``OUTDIR/NAME.failed/``. Across parts: ``summary.json``, ``summary.html`` and a table.
-Exit 0 when every part is planned (or unchanged), 1 when some failed, 2 for a usage
-error.
+Exit 0 when every part is planned (or unchanged), 3 when some parts failed (listed),
+2 for a usage error, 1 for an internal error (a bug), 130 / 143 when interrupted.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ from ..errors import NdiError
 from .numbers import number
 
 NAME = "batch"
+#: the exit status when the batch ran but some parts failed (a cron job tells it from a bug's 1)
+SOME_FAILED = 3
 HELP = "plan a folder (or manifest) of scans, each part in its own process; skip the unchanged ones"
 EXAMPLE = "ndi-studio batch inbox/ --out night/ --cell cell.toml --jobs 2 --timeout 600"
 
@@ -55,7 +57,7 @@ def _check_hand_eye() -> None:
 
 
 def run(args) -> int:
-    from ..batch.inbox import read_inbox
+    from ..batch.inbox import ignored_entries, read_inbox
     from ..batch.runner import run_batch
     from ..batch.summary import print_table, write_summary
     from .plan import parse_mesh_spacing
@@ -75,10 +77,10 @@ def run(args) -> int:
     t0 = time.perf_counter()
     rows = run_batch(parts, out, cell, options, jobs=jobs, timeout=args.timeout, scheduler=args.scheduler,
                      retry_failed=args.retry_failed)
-    doc = write_summary(out, rows, time.perf_counter() - t0)
+    doc = write_summary(out, rows, time.perf_counter() - t0, ignored_entries(args.inbox))
     print_table(doc)
     failed = [r for r in doc["parts"] if r["status"] == "failed"]
     for r in failed:
         print(f"failed: {r['name']}: {r['reason']}")
     print(f"summary: {out / 'summary.json'}, {out / 'summary.html'}")
-    return 1 if failed else 0
+    return SOME_FAILED if failed else 0

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..atomic import write_text
 from ..config import CellConfig
-from ..errors import NdiError
+from ..errors import NdiError, clipped
 from ..planio import validate_plan
 from ..types import Plan
 from . import rapid
@@ -385,18 +385,53 @@ def _refuse(out_dir: Path, report_path: Path, doc: dict[str, Any], offences: lis
     naming the offending targets or motions."""
     doc["removed_stale_outputs"] = [f.name for f in _clean_stale(out_dir, set())]
     _write_report(report_path, doc)
-    shown = "\n".join("  " + o.line() for o in offences[: options.max_listed])
-    more = len(offences) - options.max_listed
-    tail = f"\n  ... and {more} more" if more > 0 else ""
+    shown = summarize_offences(offences, min(options.max_listed, 10))
     if collided:
         raise NdiError(f"colliding program: {len(offences)} motion(s) would hit the part, the table or a "
-                       f"fixture even lifted over it; no RAPID written (details in {report_path}):\n{shown}{tail}",
+                       f"fixture even lifted over it; no RAPID written (each one in {report_path}):\n{shown}",
                        "move the part or the fixture, raise [collision] via_max_height, or re-plan the "
                        "listed passes")
     raise NdiError(f"unsafe plan: {len(offences)} of {doc['n_targets']} robot targets fail the checks; "
-                   f"no RAPID written (details in {report_path}):\n{shown}{tail}",
+                   f"no RAPID written (each target in {report_path}):\n{shown}",
                    "move the part within reach, re-plan the listed passes, or adjust the cell "
                    "(tool, [robot] margins)")
+
+
+def _ranges(values) -> str:
+    """Sorted integers as "1-4, 7"."""
+    v = sorted(set(int(x) for x in values))
+    out, start = [], None
+    for a, b in zip(v, v[1:] + [None]):
+        start = a if start is None else start
+        if b != a + 1:
+            out.append(f"{start}" if start == a else f"{start}-{a}")
+            start = None
+    return ", ".join(out)
+
+
+def summarize_offences(offences: list[Offence], max_lines: int = 20) -> str:
+    """One screen for a refused program: per segment, how many targets (or motions)
+    fail, by kind of problem with the passes it is in, and one example; at most
+    ``max_lines`` segments (the full list is in post_report.json)."""
+    by_seg: dict[int, list[Offence]] = {}
+    for o in offences:
+        by_seg.setdefault(int(o.segment), []).append(o)
+    lines = []
+    for sid in sorted(by_seg)[:max_lines]:
+        offs = by_seg[sid]
+        kinds: dict[str, list[Offence]] = {}
+        for o in offs:
+            for p in (o.problems or ("other",)):
+                kinds.setdefault(p, []).append(o)
+        parts = [f"{k} {len(v)} (pass{'es' if len({o.pass_index for o in v}) > 1 else ''} "
+                 f"{_ranges(o.pass_index for o in v)})" for k, v in sorted(kinds.items(), key=lambda kv: -len(kv[1]))]
+        unit = "motion" if all(o.kind == "motion" for o in offs) else "target"
+        lines.append(f"  segment {sid}: {len(offs)} {unit}{'s' if len(offs) != 1 else ''}: " + "; ".join(parts)
+                     + f"; e.g. {clipped(offs[0].line(), 200)}")
+    if len(by_seg) > max_lines:
+        rest = sorted(by_seg)[max_lines:]
+        lines.append(f"  ... and {len(rest)} more segment(s) ({sum(len(by_seg[s]) for s in rest)} more)")
+    return "\n".join(lines)
 
 
 def check_inputs(plan: Plan, cell: CellConfig) -> None:

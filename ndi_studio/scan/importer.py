@@ -351,9 +351,8 @@ def scan_from_arrays(points, triangles=None, normals=None, *, units: str | None 
         assumed = False
     pts = pts * _SCALE[units]
     T, frame_source = resolve_hand_eye(hand_eye)
-    if frame_source.startswith("identity"):
-        notes.append("no hand-eye calibration found: scan taken as already in the base frame")
-    elif frame_source != "given":
+    # (no calibration: resolve_hand_eye's CalibrationWarning says so, once)
+    if not frame_source.startswith("identity") and frame_source != "given":
         verdict = hand_eye_verdict(frame_source)
         if verdict:
             notes.append(verdict)

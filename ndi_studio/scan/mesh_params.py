@@ -47,7 +47,7 @@ class MeshParams:
     gap_fraction: float = 0.5
     fill_gaps: bool = True
     bridge_factor: float = 2.5
-    gap_empty_factor: float = 2.0
+    gap_empty_factor: float = 2.5
     gap_area_factor: float = 100.0
 
     def max_gap_diameter(self) -> float:

@@ -394,6 +394,25 @@ def _fill_gaps(v: np.ndarray, tri: np.ndarray, max_diameter: float, spacing: flo
     return v2, np.vstack([tri, t_add]), filled, len(t_add), len(v2) - nv
 
 
+def _far_points(v: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Per triangle the points farthest from its corners: the centroid, the edge
+    midpoints and the circumcentre where it lies inside (a triangle ball pivoting
+    stretched over a hole has its circumcentre in the hole's middle)."""
+    a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
+    ab, ac = b - a, c - a
+    n = np.cross(ab, ac)
+    nn = np.einsum("ij,ij->i", n, n)
+    ok = nn > 1e-18
+    cc = a + (np.cross(n, ab) * np.einsum("ij,ij->i", ac, ac)[:, None]
+              + np.cross(ac, n) * np.einsum("ij,ij->i", ab, ab)[:, None]) / (2.0 * np.where(ok, nn, 1.0))[:, None]
+    # barycentric test: inside when every sub-triangle has the normal's orientation
+    inside = ok.copy()
+    for p, q in ((a, b), (b, c), (c, a)):
+        inside &= np.einsum("ij,ij->i", np.cross(q - p, cc - p), n) >= 0
+    pts = [(a + b + c) / 3.0, (a + b) / 2.0, (b + c) / 2.0, (c + a) / 2.0, cc[inside]]
+    return np.concatenate(pts)
+
+
 def _gap_records(v: np.ndarray, tri: np.ndarray, unmeasured: np.ndarray, measured: np.ndarray, spacing: float,
                  params: MeshParams, st: RepairStats) -> list[dict[str, Any]]:
     """The clusters of ``unmeasured`` triangles that lie inside the part (no vertex on
@@ -424,7 +443,7 @@ def _gap_records(v: np.ndarray, tri: np.ndarray, unmeasured: np.ndarray, measure
             continue
         d = loop_diameter(v[vid])
         a = float(area[sel].sum())
-        empty = float(tree.query(cen[sel], workers=-1)[0].max())
+        empty = float(tree.query(_far_points(v, sub[sel]), workers=-1)[0].max())
         if empty < params.gap_empty_factor * spacing and a < params.gap_area_factor * spacing ** 2:
             st.pinholes_filled += 1
             st.pinhole_area += a

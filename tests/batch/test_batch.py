@@ -56,7 +56,7 @@ def inbox(tmp_path_factory):
 @pytest.fixture(scope="module")
 def night(inbox, tmp_path_factory):
     out = tmp_path_factory.mktemp("night") / "out"
-    assert main(["batch", str(inbox), "--out", str(out), "--jobs", "2", "--timeout", "600"]) == 1
+    assert main(["batch", str(inbox), "--out", str(out), "--jobs", "2", "--timeout", "600"]) == 3
     return out
 
 
@@ -82,7 +82,7 @@ def test_bad_parts_fail_alone_and_are_named(night, capsys):
 def test_a_rerun_skips_what_is_done_and_retries_on_request(inbox, night, capsys):
     before = {n: _bytes(night / n) for n in ("plate", "stiffener")}
     t0 = time.perf_counter()
-    assert main(["batch", str(inbox), "--out", str(night), "--jobs", "2"]) == 1
+    assert main(["batch", str(inbox), "--out", str(night), "--jobs", "2"]) == 3
     assert time.perf_counter() - t0 < 30
     rows = {r["name"]: r for r in json.loads((night / "summary.json").read_text())["parts"]}
     assert rows["plate"]["status"] == rows["stiffener"]["status"] == "skipped"
@@ -91,7 +91,7 @@ def test_a_rerun_skips_what_is_done_and_retries_on_request(inbox, night, capsys)
     assert {n: _bytes(night / n) for n in ("plate", "stiffener")} == before
     capsys.readouterr()
     # a changed scan is planned again; --retry-failed runs the failures again
-    assert main(["batch", str(inbox), "--out", str(night), "--jobs", "2", "--retry-failed"]) == 1
+    assert main(["batch", str(inbox), "--out", str(night), "--jobs", "2", "--retry-failed"]) == 3
     rows = {r["name"]: r for r in json.loads((night / "summary.json").read_text())["parts"]}
     assert "unchanged since" not in rows["cut"]["reason"] and rows["plate"]["status"] == "skipped"
 
@@ -116,7 +116,7 @@ def test_a_killed_batch_leaves_no_half_written_part_and_the_next_run_finishes(in
 def test_a_timeout_stops_the_part_and_cleans_up(inbox, tmp_path):
     one = _inbox_of(inbox, tmp_path, "plate")
     out = tmp_path / "out"
-    assert main(["batch", str(one), "--out", str(out), "--jobs", "1", "--timeout", "4"]) == 1
+    assert main(["batch", str(one), "--out", str(out), "--jobs", "1", "--timeout", "4"]) == 3
     (row,) = json.loads((out / "summary.json").read_text())["parts"]
     assert row["status"] == "failed" and row["reason"].startswith("timeout")
     assert not (out / "plate").exists() and not list(out.glob(".plate.staging.*"))
@@ -131,7 +131,7 @@ def test_two_batches_on_one_folder_never_mix(inbox, tmp_path):
         assert p.poll() is None, p.stderr.read()
         assert time.monotonic() - t0 < 120
         time.sleep(0.05)
-    assert main(["batch", str(one), "--out", str(out), "--jobs", "1", "--retry-failed"]) == 1
+    assert main(["batch", str(one), "--out", str(out), "--jobs", "1", "--retry-failed"]) == 3
     rows = json.loads((out / "summary.json").read_text())["parts"]
     assert "another ndi-studio run is writing" in rows[0]["reason"]
     assert p.wait(timeout=300) == 0, p.stderr.read()
@@ -155,7 +155,7 @@ def test_inbox_and_manifest_errors_are_clear(tmp_path, capsys):
     assert main(["batch", str(m), "--out", str(tmp_path / "o")]) == 2
     assert "cannot name an output folder" in capsys.readouterr().err
     m.write_text('[[part]]\nname = "p1"\nscan = "<script>alert(1)</script>.ply"\n')
-    assert main(["batch", str(m), "--out", str(tmp_path / "o")]) == 1
+    assert main(["batch", str(m), "--out", str(tmp_path / "o")]) == 3
     html = (tmp_path / "o" / "summary.html").read_text()
     assert "<script>" not in html and "&lt;script&gt;" in html
 

@@ -91,6 +91,26 @@ def _broken(d: Path) -> None:
         (bad / f"captures_{name}" / "captures.json").write_text(body)
     (bad / "captures_binary").mkdir()
     (bad / "captures_binary" / "captures.json").write_bytes(b"\xff\xfe\x00" * 40)
+    _misnamed(d, bad)
+
+
+def _misnamed(d: Path, bad: Path) -> None:
+    """Inputs whose failure used to be blamed on another cause."""
+    import numpy as np
+    import open3d as o3d
+
+    hdr = "ply\nformat ascii 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
+    (bad / "ascii_words.ply").write_text(hdr.format(n=400) + "end_header\n" + "abc def ghi\n" * 400)
+    pts = np.asarray(o3d.io.read_point_cloud(str(d / "scan.ply")).points) / 1000.0   # the plate in metres
+    o3d.io.write_point_cloud(str(bad / "metres.ply"), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)))
+    n = 300                                           # a mesh of zero-area triangles (points on a line)
+    line = "".join(f"{x:.3f} 0 40\n" for x in np.linspace(300, 400, n))
+    faces = "".join(f"3 {i} {i + 1} {i + 2}\n" for i in range(n - 2))
+    (bad / "zero_area.ply").write_text(hdr.format(n=n) + f"element face {n - 2}\n"
+                                       "property list uchar int vertex_indices\nend_header\n" + line + faces)
+    (bad / "cell_long.toml").write_text('[tool]\nname = "' + "T" * 1_000_000 + '"\n')   # a 1 MB string
+    (bad / "loop_a").symlink_to(bad / "loop_b")
+    (bad / "loop_b").symlink_to(bad / "loop_a")
 
 
 # (case id, argv template, the --out the command would write, words one of which the message holds)
@@ -124,6 +144,17 @@ CASES = [
      ("units",)),
     ("plan-scan-width-nan", ["plan", "{d}/scan.ply", "--scan-width", "nan", "--out", "{d}/plan_out"], "plan_out",
      ("scan-width", "finite", "number")),
+    # the real cause, not another one
+    ("plan-ascii_words", ["plan", "{b}/ascii_words.ply", "--out", "{d}/plan_out", *FAST], "plan_out",
+     ("not numbers",)),
+    ("plan-metres_as_mm", ["plan", "{b}/metres.ply", "--units", "mm", "--out", "{d}/plan_out", *FAST], "plan_out",
+     ("--units m",)),
+    ("plan-zero_area", ["plan", "{b}/zero_area.ply", "--out", "{d}/plan_out", *FAST], "plan_out", ("degenerate",)),
+    ("plan-cell_long", ["plan", "{d}/scan.ply", "--cell", "{b}/cell_long.toml", "--out", "{d}/plan_out", *FAST],
+     "plan_out", ("1,000,000 characters",)),
+    ("sample-under-a-file", ["sample", "plate", "--out", "{d}/plan_out/plan.json/scan.ply"], "plan_out",
+     ("which is a file",)),
+    ("plan-out-symlink-loop", ["plan", "{d}/scan.ply", "--out", "{b}/loop_a", *FAST], None, ("leads nowhere",)),
 ]
 
 
@@ -137,6 +168,7 @@ def test_a_broken_input_is_a_clear_error_and_changes_nothing(world, capsys, case
     assert main(argv) == 2, case
     err = capsys.readouterr().err
     assert "Traceback" not in err and "error:" in err, err
+    assert len(err) < 5000, (case, len(err))              # one screen, never a file echoed whole
     assert any(w.lower() in err.lower() for w in words), (case, err)
     if target is not None:
         assert _tree(target) == before, case

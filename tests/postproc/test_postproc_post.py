@@ -36,7 +36,7 @@ def test_unreachable_writes_no_rapid(tmp_path):
         post_process(unreachable_plan(), cell, tmp_path, name="part")
     msg = str(e.value)
     assert "no RAPID written" in msg
-    assert "segment 3 pass 0 index 4 at (700.000, 0.000, 50.000) mm: out of reach" in msg
+    assert "segment 3: 4 targets: unreachable 4 (pass 0)" in msg and ": out of reach" in msg  # by kind, counted
     assert "segment 0" not in msg.split("\n", 1)[1]  # the good pass is not listed
     # ...which are removed, so nothing stale can be loaded; the user's own module stays
     assert sorted(p.name for p in (tmp_path / "rapid").glob("*.mod")) == ["UserTools.mod"]

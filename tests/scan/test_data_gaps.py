@@ -39,7 +39,7 @@ def _cut(points, cuts):
 
 
 # the plate's outline runs x 220..480, y -90..90: the third gap is 16 mm from its edge
-GAPS = [((290.0, 20.0), 2.5), ((400.0, -30.0), 4.0), ((236.0, 10.0), 2.5)]
+GAPS = [((290.0, 20.0), 3.0), ((400.0, -30.0), 4.0), ((236.0, 10.0), 3.0)]
 #: holes 3 spacings across: the scanner measured all round them, so they are the
 #: meshing's pinholes (filled and counted), not data gaps (MeshParams.gap_empty_factor)
 PINHOLES = [((330.0, -50.0), 1.5), ((430.0, 40.0), 1.5)]
