@@ -33,6 +33,19 @@ def die_with_parent(parent: int) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
+def _orphaned(parent: int, wait_s: float = 2.0) -> bool:
+    """Whether the parent is gone (the kernel's death signal comes while the parent
+    exits, before this process is handed to another parent: wait a moment for that)."""
+    import time
+
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < wait_s:
+        if os.getppid() != parent:
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def main(argv: list[str]) -> int:
     from ..atomic import write_text
     from ..transaction import Interrupted
@@ -48,7 +61,8 @@ def main(argv: list[str]) -> int:
         task = pickle.loads(Path(argv[0]).read_bytes())
         row = run_part(task)
     except Interrupted:
-        if parent and os.getppid() != parent:       # the batch died: nobody else removes its folder
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)     # stopping already
+        if parent and _orphaned(parent):      # the batch died: nobody else removes its folder
             shutil.rmtree(Path(argv[0]).parent, ignore_errors=True)
         return 143
     write_text(argv[1], json.dumps(row, default=str) + "\n")

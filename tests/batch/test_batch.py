@@ -113,6 +113,68 @@ def test_a_killed_batch_leaves_no_half_written_part_and_the_next_run_finishes(in
     assert (out / "plate" / "plan.json").is_file() and not list(out.glob(".plate.*"))
 
 
+def _children_of_batch(pid: int) -> list[int]:
+    """Part processes started by the batch ``pid`` (their task file lies in ndi-part-<pid>-…)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                cmd = (d / "cmdline").read_bytes().decode(errors="replace")
+            except OSError:
+                continue
+            if "ndi_studio.batch.child" in cmd and f"ndi-part-{pid}-" in cmd:
+                out.append(int(d.name))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc (Linux)")
+def test_a_batch_killed_outright_takes_its_part_with_it(inbox, tmp_path):
+    """kill -9 of the batch alone (not its group): the part process stops, removes its
+    staging and temporary folders, and an immediate re-run plans the part."""
+    import tempfile
+
+    one = _inbox_of(inbox, tmp_path, "plate")
+    out = tmp_path / "out"
+    p = _cli("batch", one, "--out", out, "--jobs", "1")
+    t0 = time.monotonic()
+    while not _children_of_batch(p.pid) or not list(out.glob(".plate.staging.*")):
+        assert p.poll() is None, p.stderr.read()
+        assert time.monotonic() - t0 < 120
+        time.sleep(0.1)
+    os.kill(p.pid, signal.SIGKILL)                         # the batch only
+    p.wait(timeout=30)
+    t0 = time.monotonic()
+    left = lambda: _children_of_batch(p.pid) or list(Path(tempfile.gettempdir()).glob(f"ndi-part-{p.pid}-*"))  # noqa
+    while left() and time.monotonic() - t0 < 60:     # the part process stops and cleans up by itself
+        time.sleep(0.2)
+    assert not _children_of_batch(p.pid), "the part process outlived its batch"
+    assert not list(Path(tempfile.gettempdir()).glob(f"ndi-part-{p.pid}-*"))
+    assert not list(out.glob(".plate.staging.*"))
+    assert main(["batch", str(one), "--out", str(out), "--jobs", "1"]) == 0
+
+
+def test_every_inbox_entry_is_accounted_for(inbox, tmp_path, capsys):
+    """A folder named like a scan, a link to a device, a link to nothing: failed parts
+    with their reasons; other files: listed as ignored. Exit 3 (some parts failed)."""
+    d = tmp_path / "inbox"
+    d.mkdir()
+    (d / "plate.ply").write_bytes((inbox / "plate.ply").read_bytes())
+    (d / "box.ply").mkdir()
+    (d / "zero.ply").symlink_to("/dev/zero")
+    (d / "gone.ply").symlink_to(d / "nothing-here.ply")
+    (d / "notes.txt").write_text("scanned on Monday\n")
+    out = tmp_path / "out"
+    assert main(["batch", str(d), "--out", str(out), "--jobs", "1"]) == 3
+    doc = json.loads((out / "summary.json").read_text())
+    rows = {r["name"]: r for r in doc["parts"]}
+    assert rows["plate"]["status"] == "ok"
+    assert "is a folder" in rows["box"]["reason"] and "not a regular file" in rows["zero"]["reason"]
+    assert "leads nowhere" in rows["gone"]["reason"]
+    assert doc["ignored"] == [{"entry": "notes.txt", "reason": doc["ignored"][0]["reason"]}]
+    assert "not a scan format (.txt)" in doc["ignored"][0]["reason"]
+    assert "notes.txt: ignored" in capsys.readouterr().out
+
+
 def test_a_timeout_stops_the_part_and_cleans_up(inbox, tmp_path):
     one = _inbox_of(inbox, tmp_path, "plate")
     out = tmp_path / "out"
