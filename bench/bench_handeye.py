@@ -2,6 +2,9 @@
 
     python bench/bench_handeye.py [--out docs/bench/handeye.md]
 
+Then the outlier test's recovery study over ``--seeds`` simulated capture sets
+(false-drop rate with honest noise; bad views found).
+
 Cases: both setups (eye-to-hand, eye-in-hand), 20 views; the corners projected
 exactly with 0.2 px Gaussian noise, and (eye-to-hand) the board rendered into images
 with 1 grey level of noise and detected by the project's ChArUco detector. For each of
@@ -54,6 +57,7 @@ def _rows(label, cal, truth):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "docs" / "bench" / "handeye.md"))
+    ap.add_argument("--seeds", type=int, default=50, help="capture sets per row of the outlier study")
     a = ap.parse_args(argv)
     spec = BoardSpec()
     lines = ["# Hand-eye calibration against a known cell", "",
@@ -82,10 +86,42 @@ def main(argv=None) -> int:
     for label, cal in verdicts:
         lines.append(f"| {label} | {cal.verdict.quality} | {cal.reprojection_px:.3f} | {cal.refined.std_mm:.3f} | "
                      f"{cal.refined.std_deg:.4f} | {cal.views_used} | {'; '.join(cal.verdict.reasons) or '-'} |")
+    lines += _recovery(a.seeds)
     text = "\n".join(lines) + "\n"
     write_text(a.out, text)
     print(text)
     return 0
+
+
+def _recovery(seeds: int) -> list[str]:
+    """The outlier test on simulated sets (tests/helpers/handeye_recovery.py): honest
+    noise only, then 0-3 bad views of the sizes the tests use, then smaller ones."""
+    from tests.helpers.handeye_recovery import trial
+
+    rows = [("honest noise only", dict(n_bad=0)),
+            ("0-3 bad views: pose 10-30 mm, board 8-15 mm, blur 6-10 px", {}),
+            ("0-3 bad views: pose 4-8 mm, board 3-6 mm, blur 2.5-4 px", dict(pose_mm=(4.0, 8.0), board_mm=(3.0, 6.0),
+                                                                           blur_px=(2.5, 4.0)))]
+    out = ["", "## The outlier test: does it keep the good views?", "",
+           f"`tests/helpers/handeye_recovery.py`, {seeds} seeds per row: 20 views, eye-to-hand, honest noise drawn "
+           "per set and per view (corners 0.3–1 px, robot poses 0.2–1 mm and 0.01–0.05°); bad views of the "
+           "kinds named (a wrong robot pose, the board moved on the flange, a blurred image). A view is left out "
+           "when its corners, predicted by the chain fitted without it, miss by over 4 σ of that fit and the fit "
+           "without it is better (F-test, 1 %), or by over 10 σ; a blurred image is left out earlier, its own PnP "
+           "pose fitting its corners worse than 2 px.", "",
+           "| case | sets | good views | good views dropped (false-drop rate) | bad views | bad views found |",
+           "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    for label, kw in rows:
+        good = false = bad = found = 0
+        for seed in range(seeds):
+            t = trial(seed, **kw)
+            good += 20 - len(t.bad)
+            false += len(t.false_drops)
+            bad += len(t.bad)
+            found += len(t.bad) - len(t.missed)
+        rate = f"{false} ({100.0 * false / max(good, 1):.2f} %)"
+        out.append(f"| {label} | {seeds} | {good} | {rate} | {bad} | {found} of {bad} |")
+    return out
 
 
 if __name__ == "__main__":

@@ -237,8 +237,9 @@ def _keep_failed(stage: Path, out: Path, command: str, e: BaseException) -> bool
         error, hint = f"cannot read or write{where}: {e.strerror or e}", "check the path, its permissions and the free disk space"
     else:
         error, hint = getattr(e, "message", str(e)), getattr(e, "hint", None)
+    here = (lambda t: t.replace(str(stage), str(failed)) if t else t)     # where the files will be
     doc = {"command": command, "argv": [clipped(a, 1000) for a in sys.argv[1:]], "out": str(out),
-           "error": clipped(error), "hint": clipped(hint) if hint else hint,
+           "error": clipped(here(error)), "hint": clipped(here(hint)) if hint else hint,
            "kind": "user error" if user else f"internal error ({type(e).__name__})"}
     if not user:
         doc["traceback"] = traceback.format_exception(type(e), e, e.__traceback__)[-6:]

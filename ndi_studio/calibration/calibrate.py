@@ -10,12 +10,19 @@ The steps (each figure is in :class:`Calibration` and in ``hand_eye.json``):
    Daniilidis) on the views' PnP board poses; each is a starting point.
 3. **Refine** (:mod:`.refine`): both unknowns fitted to every detected corner from each
    start; the lowest error wins.
-4. **Outliers**: per view, the difference between its PnP board pose and the one the
-   calibrated chain predicts (mm, degrees). A view whose difference stands far out
-   (modified z-score over ``outlier_z`` of the views' median absolute deviation, and
-   over ``outlier_floor_mm``), or whose corners the calibration reprojects far worse
-   than the others' (over ``outlier_floor_px``), is dropped and the solve repeated, one at a
-   time, the worst first; each dropped view is named with its figures.
+4. **Outliers**, judged against the fit's own noise: σ is the robust RMS per corner of
+   the reprojection (from the median squared residual, so a few bad views do not
+   inflate it). The view whose corners miss most, in units of σ, is the candidate;
+   the chain is fitted again without it. It is left out only when its corners, as the
+   chain fitted without it predicts them, miss by over ``outlier_sigma`` (4) times that
+   fit's σ, *and* the fit without it is significantly better: an F-test on the other
+   views' squared residuals at ``outlier_p`` (1 %) over the 12 parameters (or the
+   view misses by over 2.5 times the threshold, 10 σ: unmistakable, whatever its pull
+   on the fit). A wrong robot pose or a board moved on the flange shows there, in pixels
+   (the chain difference in mm / ° of every view is in the table). Then the next
+   candidate; leaving views out stops at the first that is consistent with the fit —
+   never because a view sits above the median of the rest. A view over
+   ``weaker_sigma`` (2) σ that is kept is named "weaker" in the table.
 5. **Verdict** (:mod:`.verdict`): good, marginal or poor, with the reasons and what to
    do; the other setup (eye-in-hand for eye-to-hand) and a free board scale are tried
    when the verdict is not good, to name the likely mistake.
@@ -53,9 +60,9 @@ class CalibrationParams:
     min_corners: int = 8
     max_homography_px: float = 2.0
     max_reprojection_px: float = 2.0
-    outlier_z: float = 3.5
-    outlier_floor_mm: float = 2.0
-    outlier_floor_px: float = 1.0
+    outlier_sigma: float = 4.0
+    outlier_p: float = 0.01
+    weaker_sigma: float = 2.0
     min_views_kept: int = 4
     thresholds: QualityThresholds = field(default_factory=QualityThresholds)
 
@@ -74,13 +81,16 @@ class ViewRecord:
     chain_deg: float | None = None
     used: bool = False
     reason: str | None = None
+    #: its corners' miss in units of the fit's noise σ (the fit without it, if dropped)
+    sigma_ratio: float | None = None
+    weaker: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         r = (lambda x, n: None if x is None else round(float(x), n))
         return {"image": self.name, "corners": self.corners, "homography_px": r(self.homography_px, 3),
                 "pnp_px": r(self.pnp_px, 3), "reprojection_px": r(self.reprojection_px, 3),
                 "chain_mm": r(self.chain_mm, 3), "chain_deg": r(self.chain_deg, 4), "used": self.used,
-                "reason": self.reason}
+                "reason": self.reason, "sigma_ratio": r(self.sigma_ratio, 2), "weaker": self.weaker}
 
 
 @dataclass
@@ -130,12 +140,13 @@ class Calibration:
         lines += [f"  why: {r}" for r in self.verdict.reasons]
         if self.refined.correlations:
             lines.append("  correlated: " + ", ".join(f"{a}–{b} {c:+.2f}" for a, b, c in self.refined.correlations))
-        lines.append(f"  {'view':<{width}} corners  PnP px  calib px  chain mm  chain °")
+        lines.append(f"  {'view':<{width}} corners  PnP px  calib px  chain mm  chain °  × σ")
         for v in self.views:
             f = (lambda x, spec: "-" if x is None else format(x, spec))
             lines.append(f"  {v.name[:width]:<{width}} {v.corners:>7}  {f(v.pnp_px, '6.3f'):>6}  "
                          f"{f(v.reprojection_px, '8.3f'):>8}  {f(v.chain_mm, '8.3f'):>8}  {f(v.chain_deg, '7.3f'):>7}"
-                         + ("" if v.used else f"  DROPPED: {v.reason}"))
+                         f"  {f(v.sigma_ratio, '4.1f'):>4}"
+                         + ("  weaker" if v.used and v.weaker else "") + ("" if v.used else f"  DROPPED: {v.reason}"))
         lines += [f"  to do: {a}" for a in self.verdict.advice]
         return "\n".join(lines)
 
@@ -178,19 +189,25 @@ def solve(views: list[ViewRecord], obs: list[Observation], pnp: list[np.ndarray]
         sub = [obs[k] for k in keep]
         fit, method, solvers = _best_fit(params.mode, sub, [pnp[k] for k in keep], cam, params.methods)
         mm, deg = chain_differences(params.mode, fit.X, fit.Y, [o.T_base_flange for o in sub], [pnp[k] for k in keep])
-        worst = _outlier(mm, np.asarray(fit.view_rms_px), params)
-        if worst is None or len(keep) <= params.min_views_kept:
+        if len(keep) <= params.min_views_kept:
             break
-        v = used[keep[worst]]
-        v.reason = (f"outlier: its board pose lies {mm[worst]:.2f} mm / {deg[worst]:.3f}° from the calibrated chain "
-                    f"(the others' median {np.median(mm):.2f} mm / {np.median(deg):.3f}°): a wrong robot pose, or "
-                    "the board moved on the flange")
-        v.chain_mm, v.chain_deg = float(mm[worst]), float(deg[worst])
+        worst = _outlier(params.mode, fit, sub, cam, params)
+        if worst is None:
+            break
+        j, ratio, why = worst
+        v = used[keep[j]]
+        v.reason = (f"outlier: its corners miss by {ratio:.1f} σ of the fit without it ({why}); its board pose lies "
+                    f"{mm[j]:.2f} mm / {deg[j]:.3f}° from the calibrated chain: a wrong robot pose, a board moved "
+                    "on the flange, or a bad image")
+        v.chain_mm, v.chain_deg, v.sigma_ratio = float(mm[j]), float(deg[j]), float(ratio)
         log.warning("hand-eye: dropped view %s", f"{v.name}: {v.reason}")
-        keep.pop(worst)
+        keep.pop(j)
+    sigma = noise_rms(reprojections(params.mode, fit.X, fit.Y, sub, cam))
     for j, k in enumerate(keep):
         v = used[k]
         v.used, v.chain_mm, v.chain_deg, v.reprojection_px = True, float(mm[j]), float(deg[j]), fit.view_rms_px[j]
+        v.sigma_ratio = fit.view_rms_px[j] / sigma
+        v.weaker = v.sigma_ratio > params.weaker_sigma
     for k in set(range(len(obs))) - set(keep):  # the dropped: their figures under the final calibration
         res = reprojections(params.mode, fit.X, fit.Y, [obs[k]], cam)[0]
         used[k].reprojection_px = float(np.sqrt(np.mean(np.sum(res ** 2, axis=1))))
@@ -229,12 +246,20 @@ def _detect_views(folder: Path, doc: dict, cam: Camera, spec: BoardSpec, params:
             rec.reason = f"the corners miss a plane's homography by {rec.homography_px:.2f} px: a bad detection"
             continue
         T_cb, rec.pnp_px = board_pose(det, spec, cam)
-        if rec.pnp_px > params.max_reprojection_px:
-            rec.reason = f"its board pose fits its corners to {rec.pnp_px:.2f} px only"
+        if not pnp_fits(rec, params):
             continue
         obs.append(Observation(name, T_bf, spec.corner_points()[det.ids], det.pixels))
         pnp.append(T_cb)
     return views, obs, pnp
+
+
+def pnp_fits(rec: ViewRecord, params: CalibrationParams) -> bool:
+    """Whether the view's own PnP board pose fits its corners (``rec.pnp_px``) within
+    ``params.max_reprojection_px``; else its reason is set (a blurred or warped image)."""
+    if rec.pnp_px is not None and rec.pnp_px > params.max_reprojection_px:
+        rec.reason = f"its board pose fits its corners to {rec.pnp_px:.2f} px only: a blurred or bad image"
+        return False
+    return True
 
 
 def _best_fit(mode: str, obs: list[Observation], pnp: list[np.ndarray], cam: Camera,
@@ -272,20 +297,47 @@ def _rms_of(mode, X, Y, obs, cam) -> float:
     return v if np.isfinite(v) else float("inf")
 
 
-def _outlier(mm: np.ndarray, px: np.ndarray, params: CalibrationParams) -> int | None:
-    """The index of the view that stands out most, or None: its chain difference (mm)
-    or its reprojection under the calibration (px) has a modified z-score over
-    ``outlier_z`` and is over its floor. (A view's PnP orientation alone is not used:
-    a nearly frontal board leaves it uncertain by a degree while its corners fit.)"""
-    def z(x):
-        med = np.median(x)
-        mad = np.median(np.abs(x - med))
-        return 0.6745 * (x - med) / max(mad, 1e-9)
+#: a view that misses by this many times ``outlier_sigma`` is left out whatever its pull on the fit
+UNMISTAKABLE = 2.5
 
-    score = np.maximum(np.where(mm > params.outlier_floor_mm, z(mm), 0.0),
-                       np.where(px > params.outlier_floor_px, z(px), 0.0))
-    k = int(np.argmax(score))
-    return k if score[k] > params.outlier_z else None
+
+def noise_rms(res: list[np.ndarray]) -> float:
+    """The fit's noise: a robust RMS per corner (px) from the median squared residual
+    (a 2-D Gaussian's squared miss has median 2 ln 2 σ², its mean 2 σ²), so a few bad
+    views do not inflate it."""
+    r2 = np.concatenate([np.sum(np.asarray(r) ** 2, axis=1) for r in res])
+    return float(max(np.sqrt(np.median(r2) / np.log(2.0)), 1e-9))
+
+
+def _outlier(mode: str, fit: Refined, obs: list[Observation], cam: Camera,
+             params: CalibrationParams) -> tuple[int, float, str] | None:
+    """(index, miss in σ, why) of the view to leave out, or None when the views agree
+    within the fit's noise (module docstring, step 4)."""
+    from scipy.stats import f as f_dist
+
+    sigma = noise_rms(reprojections(mode, fit.X, fit.Y, obs, cam))
+    ratios = np.asarray(fit.view_rms_px) / sigma
+    j = int(np.argmax(ratios))
+    if ratios[j] <= params.outlier_sigma:
+        return None
+    others = [o for i, o in enumerate(obs) if i != j]
+    loo = refine(mode, fit.X, fit.Y, others, cam)
+    res_loo = reprojections(mode, loo.X, loo.Y, others, cam)
+    sigma_loo = noise_rms(res_loo)
+    miss = float(np.sqrt(np.mean(np.sum(reprojections(mode, loo.X, loo.Y, [obs[j]], cam)[0] ** 2, axis=1))))
+    ratio = miss / sigma_loo
+    if ratio <= params.outlier_sigma:
+        return None
+    c_all = float(sum(np.sum(r ** 2) for r in reprojections(mode, fit.X, fit.Y, others, cam)))
+    c_loo = float(sum(np.sum(r ** 2) for r in res_loo))
+    n, p = 2 * sum(len(o.pixels) for o in others), 12
+    F = ((c_all - c_loo) / p) / max(c_loo / max(n - p, 1), 1e-300)
+    crit = float(f_dist.ppf(1.0 - params.outlier_p, p, max(n - p, 1)))
+    if F > crit:
+        return j, ratio, f"the fit without it is better: F = {F:.1f} > {crit:.1f}"
+    if ratio > UNMISTAKABLE * params.outlier_sigma:
+        return j, ratio, f"over {UNMISTAKABLE * params.outlier_sigma:g} σ"
+    return None
 
 
 def _explain(verdict: Verdict, fit: Refined, obs, pnp, cam: Camera, params: CalibrationParams) -> None:

@@ -67,6 +67,48 @@ def test_views_with_a_wrong_robot_pose_are_named_and_dropped(mode):
     assert any("view_04" in a and "view_13" in a for a in cal.verdict.advice)
 
 
+@pytest.mark.parametrize("seed", range(8))
+def test_every_bad_view_is_found_and_no_good_one_dropped(seed):
+    """0-3 bad views (a wrong pose 10-30 mm, the board moved 8-15 mm on the flange, a
+    blurred image: 6-10 px corners) among 20 with honest, uneven noise."""
+    from tests.helpers.handeye_recovery import trial
+
+    t = trial(seed, n_bad=seed % 4)
+    assert not t.missed and not t.false_drops, (t.bad, t.dropped)
+
+
+@pytest.mark.parametrize("seed", range(50, 56))
+def test_honest_noise_drops_no_view(seed):
+    from tests.helpers.handeye_recovery import trial
+
+    t = trial(seed, n_bad=0)
+    assert not t.dropped, t.dropped
+
+
+def test_a_sixteen_view_set_with_one_clear_outlier_keeps_its_good_views():
+    """The real 16-view set's kind, rendered as corners: uneven views (0.3-1.5 px, 0.5 mm
+    pose noise) and one view 39 mm off the chain. Only that one is dropped, and the
+    result lies within 1.5 mm / 0.1° of the reprojection optimum over the set with that
+    clear outlier left out (the issue's reference), and nearer the truth than the robust
+    fit to every corner of all 16 views."""
+    from ndi_studio.calibration.calibrate import _best_fit
+    from tests.helpers.handeye_recovery import CAM as C, SPEC as S
+
+    X, Y, poses = charuco_cell(n_views=16, seed=11)
+    noise = np.random.default_rng(5).uniform(0.3, 1.5, 16)
+    views, obs, pnp = corner_views("eye_to_hand", X, Y, poses, C, S, noise_px=noise, seed=4, moved={9: 39.0},
+                                   pose_noise=(0.5, 0.03))
+    cal = solve(views, obs, pnp, C, S, CalibrationParams())
+    assert [v.name for v in cal.views if not v.used] == ["view_09"]
+    keep = [k for k in range(16) if k != 9]
+    ref, _, _ = _best_fit("eye_to_hand", [obs[k] for k in keep], [pnp[k] for k in keep], C)
+    mm, deg = _errors(cal.transform, ref.X)
+    assert mm < 1.5 and deg < 0.1, (mm, deg)
+    every, _, _ = _best_fit("eye_to_hand", obs, pnp, C)
+    assert _errors(cal.transform, X)[1] < _errors(every.X, X)[1]
+    assert all(v.sigma_ratio is not None for v in cal.views if v.used)
+
+
 def test_few_views_turning_about_one_axis_are_poor():
     X, Y, poses = charuco_cell(n_views=20, seed=4)
     axis = [0.0, 0.0, 1.0]

@@ -43,26 +43,46 @@ def eye_in_hand_cell(n_views=20, seed=0):
     return T_fc, T_bb, poses
 
 
-def corner_views(mode, X, Y, poses, camera, spec, noise_px=0.0, seed=0, moved=()):
+def corner_views(mode, X, Y, poses, camera, spec, noise_px=0.0, seed=0, moved=(), pose_noise=(0.0, 0.0),
+                 board_moved=(), blurred=(), screen=None):
     """Views of the board's corners projected exactly by the chain X, Y (then Gaussian
     pixel noise), with the PnP board pose of each: (ViewRecords, Observations, PnP
-    poses). ``moved``: {view index: mm added to the recorded flange x} (wrong robot poses)."""
-    from ndi_studio.calibration.calibrate import ViewRecord
+    poses). ``noise_px``: one value or one per view; ``moved``: {view index: mm added to
+    the recorded flange x} (wrong robot poses); ``pose_noise``: (mm, degrees) of honest
+    Gaussian noise on every recorded flange pose; ``board_moved``: {view index: mm the
+    board slipped along its x on the flange for that view}; ``blurred``: {view index:
+    px of corner noise} (a blurred image); ``screen``: CalibrationParams to leave out,
+    as detection does, the views whose own PnP pose does not fit their corners."""
+    from ndi_studio.calibration.calibrate import ViewRecord, pnp_fits
     from ndi_studio.calibration.refine import Observation, camera_board
 
     rng = np.random.default_rng(seed)
     P = spec.corner_points()
     K, dist = camera.matrix(), np.zeros(5)
+    noise = np.broadcast_to(np.asarray(noise_px, dtype=float), (len(poses),))
     views, obs, pnp = [], [], []
     for i, T in enumerate(poses):
-        Tcb = camera_board(mode, X, Y, T)
+        Yi = Y.copy()
+        if i in dict(board_moved):
+            Yi[:3, 3] += Yi[:3, :3] @ np.array([dict(board_moved)[i], 0.0, 0.0])
+        Tcb = camera_board(mode, X, Yi, T)
         px, _ = cv2.projectPoints(P, cv2.Rodrigues(Tcb[:3, :3])[0], Tcb[:3, 3], K, dist)
-        px = px.reshape(-1, 2) + (rng.normal(0.0, noise_px, (len(P), 2)) if noise_px else 0.0)
+        sd = dict(blurred).get(i, noise[i])
+        px = px.reshape(-1, 2) + (rng.normal(0.0, sd, (len(P), 2)) if sd else 0.0)
         _, rv, tv = cv2.solvePnP(P, px, K, dist, flags=cv2.SOLVEPNP_IPPE)
         rv, tv = cv2.solvePnPRefineLM(P, px, K, dist, rv, tv)
         recorded = T.copy()
         recorded[0, 3] += dict(moved).get(i, 0.0)
-        views.append(ViewRecord(f"view_{i:02d}", len(P)))
+        if pose_noise[0] or pose_noise[1]:
+            ax = rng.normal(size=3)
+            recorded[:3, :3] = recorded[:3, :3] @ rot(ax / np.linalg.norm(ax), rng.normal(0.0, pose_noise[1]))
+            recorded[:3, 3] += rng.normal(0.0, pose_noise[0], 3)
+        rec = ViewRecord(f"view_{i:02d}", len(P))
+        back, _ = cv2.projectPoints(P, rv, tv, K, dist)
+        rec.pnp_px = float(np.sqrt(np.mean(np.sum((back.reshape(-1, 2) - px) ** 2, axis=1))))
+        views.append(rec)
+        if screen is not None and not pnp_fits(rec, screen):     # as detection leaves such a view out
+            continue
         obs.append(Observation(f"view_{i:02d}", recorded, P, px))
         pnp.append(make_transform(cv2.Rodrigues(rv)[0], tv.ravel()))
     return views, obs, pnp
