@@ -100,3 +100,39 @@ def test_bad_captures_are_refused_clearly(captures, tmp_path, capsys, edit, word
     err = capsys.readouterr().err
     assert words in err and "Traceback" not in err, err
     assert not (tmp_path / "he.json").exists()
+
+
+def test_rendered_bad_views_are_found_and_the_good_ones_kept(tmp_path):
+    """16 rendered views: one robot pose 39 mm off, one image of the board moved 10 mm
+    on the flange, one badly blurred image. Exactly those three are left out, and the
+    result lies within 1.5 mm / 0.1° of the reprojection optimum of the 13 good views."""
+    import cv2
+
+    from ndi_studio.calibration.calibrate import _best_fit, calibrate
+    from ndi_studio.calibration.hand_eye import make_transform
+
+    T_bc, T_fb, poses = charuco_cell(n_views=16, seed=8)
+    cam = Camera(1400, 1400, 640, 480)
+    good = synthesize_captures(tmp_path / "good", T_bc, T_fb, poses, cam, (1280, 960), noise_px=1.0)
+    moved = synthesize_captures(tmp_path / "moved", T_bc, T_fb @ make_transform(np.eye(3), [10.0, 0.0, 0.0]),
+                                poses, cam, (1280, 960), noise_px=1.0)
+    doc = json.loads((good / "captures.json").read_text())
+    names = [v["image"] for v in doc["views"]]
+    shutil.copyfile(moved / names[6], good / names[6])                 # the board slipped for view 6
+    img = cv2.imread(str(good / names[4]), cv2.IMREAD_UNCHANGED)
+    cv2.imwrite(str(good / names[4]), cv2.GaussianBlur(img, (0, 0), 5.0))   # view 4 out of focus
+    doc["views"][9]["flange_xyz"][0] += 39.0                          # a wrong robot pose
+    (good / "captures.json").write_text(json.dumps(doc))
+    cal = calibrate(good)
+    assert sorted(v.name for v in cal.views if not v.used) == sorted(names[k] for k in (4, 6, 9)), \
+        [(v.name, v.reason) for v in cal.views if not v.used]
+    from ndi_studio.calibration.calibrate import CalibrationParams, _detect_views
+    from ndi_studio.calibration.hand_eye import load_captures
+
+    d, c, spec = load_captures(good)
+    views, obs, pnp = _detect_views(good, d, c, spec, CalibrationParams())
+    keep = [k for k, o in enumerate(obs) if o.name not in {names[4], names[6], names[9]}]
+    ref, _, _ = _best_fit("eye_to_hand", [obs[k] for k in keep], [pnp[k] for k in keep], c)
+    D = cal.transform[:3, :3].T @ ref.X[:3, :3]
+    assert np.linalg.norm(cal.transform[:3, 3] - ref.X[:3, 3]) < 1.5
+    assert np.degrees(np.linalg.norm(cv2.Rodrigues(np.ascontiguousarray(D))[0])) < 0.1
