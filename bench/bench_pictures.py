@@ -34,6 +34,9 @@ sys.path.insert(0, str(ROOT))
 from ndi_studio.atomic import write_text  # noqa: E402
 from ndi_studio.scanmap_render import render_env  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "bench"))
+from bench_scale import _cli, _points_in  # noqa: E402  (the scale benchmark's helpers)
+
 BEFORE_S = 4.9      # the pictures of a 200k-point airfoil plan on Open3D 0.20 (docs/bench/scale.md, 2 cores)
 
 _STARTUP = """
@@ -43,18 +46,6 @@ r = rendering.OffscreenRenderer(64, 48)
 r.render_to_image()
 print(time.perf_counter() - t)
 """
-
-
-def _cli(*args) -> list[str]:
-    return [sys.executable, "-m", "ndi_studio", *map(str, args)]
-
-
-def _points_in(ply: Path) -> int:
-    with open(ply, "rb") as f:
-        for line in f:
-            if line.startswith(b"element vertex"):
-                return int(line.split()[2])
-    raise ValueError(f"{ply}: no vertex count")
 
 
 def main(argv: list[str]) -> int:
