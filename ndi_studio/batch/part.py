@@ -104,16 +104,22 @@ def run_part(task: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+def failed_placement(out: Path) -> dict[str, Any] | None:
+    """The suggested placement in the failed run's report (``OUT.failed/report.json``), if any."""
+    try:
+        rep = json.loads((failed_folder(out) / "report.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return rep.get("suggested_placement") if isinstance(rep, dict) else None
+
+
 def _record_failure(out: Path, key: str, row: dict[str, Any]) -> None:
     """Beside the kept result: ``OUT.failed/batch.json`` with the key and the reason (and
     the suggested placement of a refused program, from its report.json)."""
     fold = failed_folder(out)
-    try:
-        rep = json.loads((fold / "report.json").read_text(encoding="utf-8"))
-        if rep.get("suggested_placement"):
-            row["placement"] = rep["suggested_placement"]
-    except (OSError, ValueError):
-        pass
+    placement = failed_placement(out)
+    if placement:
+        row["placement"] = placement
     if fold.is_dir():
         try:
             write_text(fold / DONE_FILE, json.dumps({"key": key, "status": "failed", "reason": row.get("reason"),

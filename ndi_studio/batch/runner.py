@@ -21,7 +21,7 @@ from ..config import CellConfig
 from ..errors import NdiError
 from ..transaction import failed_folder
 from .inbox import PartSpec
-from .part import done_record, make_task, run_isolated, sweep_stale_temp
+from .part import done_record, failed_placement, make_task, run_isolated, sweep_stale_temp
 
 
 def not_a_scan(path: Path) -> str:
@@ -57,7 +57,7 @@ def plan_tasks(parts: list[PartSpec], out_root: Path, cell: CellConfig, options:
         if not retry_failed and frec and frec.get("key") == task["key"] and frec.get("status") == "failed":
             rows[spec.name] = {"name": spec.name, "scan": task["scan"], "status": "failed", "key": task["key"],
                                "reason": f"{frec.get('reason')} (unchanged since it failed; --retry-failed runs it "
-                                         "again)", "not_rerun": True}
+                                         "again)", "not_rerun": True, "placement": failed_placement(folder)}
             continue
         todo.append(task)
     return todo, rows

@@ -88,6 +88,7 @@ def test_a_rerun_skips_what_is_done_and_retries_on_request(inbox, night, capsys)
     assert rows["plate"]["status"] == rows["stiffener"]["status"] == "skipped"
     assert rows["plate"]["coverage"] > 0.98                  # the kept result's figures
     assert "unchanged since it failed" in rows["cut"]["reason"]
+    assert rows["far"]["suggested_placement"]        # an unchanged failure still says where to put the part
     assert {n: _bytes(night / n) for n in ("plate", "stiffener")} == before
     capsys.readouterr()
     # a changed scan is planned again; --retry-failed runs the failures again
