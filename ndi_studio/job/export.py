@@ -105,6 +105,7 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
                        "check the scan and the ROI (--roi, the cell's [roi] box); if the kept part is right, "
                        "pass --accept-remnant")
     if rapid:
+        measure_reachability(job)
         _post(job, out)
     write_report(job)
     if job.post_error:
@@ -115,6 +116,23 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
             hint = (f"no single placement reaches the whole part: {len(job.setups)} setups proposed in report.json "
                     f"(setups), " + "; ".join(f"setup {k + 1}: {s['instruction']}" for k, s in enumerate(job.setups)))
         raise NdiError(f"the plan was written ({out / 'plan.json'}) but no RAPID: {job.post_error}", hint or None)
+    return job
+
+
+def measure_reachability(job: Job) -> Job:
+    """``job.reachability``: the share of the part's area the cell's robot can inspect
+    where the part lies (:mod:`ndi_studio.postproc.reachability`)."""
+    from ..postproc.reachability import reachability
+    from ..scan.topology import mesh_arrays
+
+    t = time.perf_counter()
+    r = reachability(*mesh_arrays(job.part.mesh), job.cell)
+    job.reachability = r.to_dict() if r is not None else None
+    if r is not None and r.share < 1.0:
+        why = ", ".join(f"{n} × {k}" for k, n in sorted(r.reasons.items(), key=lambda kv: -kv[1]))
+        job.note(f"reachability {100 * r.share:.1f} %: {r.unreachable_mm2:.0f} mm² of the part has no inspection "
+                 f"pose the robot reaches where the part lies ({why})")
+    job.seconds["reachability_s"] = time.perf_counter() - t
     return job
 
 
@@ -224,6 +242,7 @@ def write_report(job: Job) -> None:
         "schema": "ndi-studio/plan-report@1",
         "figures_on_scanned_mesh": job.figures,
         "figures_on_true_surface": job.truth_coverage.to_dict() if job.truth_coverage is not None else None,
+        "reachability": job.reachability,
         "warnings": job.warnings,
         "warnings_more": job.all_warnings[len(job.warnings) - 1:] if job.all_warnings != job.warnings else [],
         "segments": [s.to_dict() for s in res.segments],

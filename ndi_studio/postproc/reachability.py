@@ -1,0 +1,120 @@
+"""Reachability: can the robot inspect the part where it lies?
+
+The share of the part's area whose inspection pose has a valid joint solution at the
+scanned placement, checked with the post-processor's own models: the probe's TCP on the
+surface point, its z along the surface normal (the plan's pose convention,
+:func:`~.targets.plan_to_tool_rotation` to the tool frame), turned about the normal in
+``turns`` steps (the travel direction is free); every arm configuration of the closed
+-form IK (:class:`~.analytic.SphericalWristIK`), and the same checks as every robot
+target (:func:`~.checks.check_samples`: joint limits, the wrist-singularity and reach
+margins). A point is reachable when any turn in any configuration passes.
+
+The surface is sampled by its triangles (at most ``max_samples``, a deterministic
+stride over them), each weighted by its area. Units mm, mm², robot base frame.
+Beyond the paper; what a technician reads before anything is planned: whether the
+part can be done where it lies, and why not where it cannot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..config import CellConfig
+from .analytic import SphericalWristIK, geometry_of
+from .checks import FLAG_NAMES, CheckLimits, check_samples
+from .robot_model import plan_to_tool_rotation
+
+
+@dataclass
+class Reachability:
+    """share: reachable fraction of the sampled area; area_mm2 / unreachable_mm2: the
+    part's area and the unreachable part of it (the share applied to the whole);
+    samples: triangles checked; reasons: per unreachable sample its closest miss's
+    problems, counted (the configuration and turn that failed fewest checks);
+    unreachable_points: (K, 3) mm, the unreachable samples' centroids (for a picture)."""
+
+    share: float
+    area_mm2: float
+    unreachable_mm2: float
+    samples: int
+    turns: int
+    reasons: dict[str, int] = field(default_factory=dict)
+    unreachable_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"share": round(self.share, 6), "area_mm2": round(self.area_mm2, 3),
+                "unreachable_mm2": round(self.unreachable_mm2, 3), "samples": self.samples, "turns": self.turns,
+                "reasons": dict(sorted(self.reasons.items(), key=lambda kv: (-kv[1], kv[0]))),
+                "method": "closed-form IK, every configuration, the probe turned about the normal; "
+                          "joint limits, wrist and reach margins as for every robot target"}
+
+
+#: the number of problems in a flag mask (checks.py's flags are bits below 256)
+_POPCOUNT = np.array([bin(k).count("1") for k in range(256)], dtype=np.int64)
+
+
+def _frames(normals: np.ndarray, turns: int) -> np.ndarray:
+    """(turns, N, 3, 3) plan-convention rotations: z the normal, x turned about it."""
+    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    ref = np.where(np.abs(n[:, [0]]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    x0 = np.cross(ref, n)
+    x0 /= np.linalg.norm(x0, axis=1, keepdims=True)
+    y0 = np.cross(n, x0)
+    out = []
+    for k in range(turns):
+        a = 2.0 * np.pi * k / turns
+        x = np.cos(a) * x0 + np.sin(a) * y0
+        out.append(np.stack([x, np.cross(n, x), n], axis=-1))
+    return np.stack(out)
+
+
+def reachability(vertices: np.ndarray, triangles: np.ndarray, cell: CellConfig, robot=None,
+                 limits: CheckLimits | None = None, max_samples: int = 4000, turns: int = 8) -> Reachability | None:
+    """The reachability of the surface ``vertices`` (V, 3) mm / ``triangles`` (T, 3)
+    (normals towards the probe, as the meshed part's are) for the cell's robot (module
+    docstring); None for a robot without a closed-form IK (not measured)."""
+    from .post import robot_for_cell
+
+    robot = robot if robot is not None else robot_for_cell(cell)
+    geom = geometry_of(robot)
+    if geom is None:
+        return None
+    limits = limits if limits is not None else CheckLimits(wrist_margin_deg=cell.robot.wrist_singularity_deg,
+                                                           reach_margin_mm=cell.robot.reach_margin)
+    limits = dataclasses.replace(limits, max_step_deg=1e9)      # independent points: no jumps between them
+    V, T = np.asarray(vertices, dtype=float), np.asarray(triangles, dtype=np.int64)
+    p = V[T]
+    cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    keep = np.flatnonzero(area > 0)
+    sel = keep[:: max(1, int(np.ceil(len(keep) / max_samples)))]
+    if not len(sel):
+        return Reachability(0.0, 0.0, 0.0, 0, turns)
+    pos, w = p[sel].mean(axis=1), area[sel]
+    ik = SphericalWristIK(robot, geom)
+    rot = plan_to_tool_rotation(_frames(cross[sel], turns).reshape(-1, 3, 3))
+    br = ik.solve(rot, np.tile(pos, (turns, 1)))
+    best = np.full(len(sel), np.iinfo(np.int64).max)            # per sample: the miss with fewest problems
+    best_flags = np.zeros(len(sel), dtype=np.int64)
+    for b in range(br.q.shape[0]):
+        fl = check_samples(robot, br.q[b], None, limits, geom, br.reach, br.radial).flags.reshape(turns, -1)
+        bits = _POPCOUNT[np.clip(fl, 0, 255)]
+        k = np.argmin(bits, axis=0)
+        f = fl[k, np.arange(len(sel))]
+        nb = bits[k, np.arange(len(sel))]
+        better = nb < best
+        best = np.where(better, nb, best)
+        best_flags = np.where(better, f, best_flags)
+    ok = best == 0
+    total = float(area.sum())
+    share = float(w[ok].sum() / w.sum())
+    reasons: dict[str, int] = {}
+    for f in best_flags[~ok]:
+        for bit, name in FLAG_NAMES.items():
+            if int(f) & bit:
+                reasons[name] = reasons.get(name, 0) + 1
+    return Reachability(share, total, total * (1.0 - share), int(len(sel)), turns, reasons, pos[~ok])

@@ -1,0 +1,55 @@
+"""Reachability at the scanned placement (:mod:`ndi_studio.postproc.reachability`):
+the share of a part's area the robot can inspect where it lies, with the reasons."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ndi_studio.cli import main
+from ndi_studio.config import load_cell
+from ndi_studio.postproc.post import Verifier
+from ndi_studio.postproc.reachability import reachability
+from ndi_studio.scan.topology import mesh_arrays
+from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
+from tests.helpers.planner_meshes import panel, rectangle
+
+CELL = load_cell(None)
+
+
+def _plate(cx: float):
+    return mesh_arrays(panel(rectangle(200, 150, cx, 0), lambda x, y: 40.0 + 0.0 * x, h=4.0))
+
+
+def test_a_plate_in_front_of_the_robot_is_reachable_everywhere():
+    r = reachability(*_plate(350.0), CELL)
+    assert r.share == 1.0 and r.unreachable_mm2 == 0.0 and not r.reasons
+    assert r.area_mm2 == pytest.approx(200 * 150, rel=1e-6) and r.samples > 1000
+
+
+def test_a_plate_half_out_of_reach_says_how_much_and_why():
+    shares = [reachability(*_plate(cx), CELL).share for cx in (500.0, 560.0, 620.0, 800.0)]
+    assert shares == sorted(shares, reverse=True) and shares[-1] == 0.0
+    r = reachability(*_plate(560.0), CELL)
+    assert 0.2 < r.share < 0.8 and r.reasons.get("unreachable", 0) > 0
+    assert r.unreachable_mm2 == pytest.approx((1 - r.share) * r.area_mm2)
+    assert reachability(*_plate(560.0), CELL).to_dict() == r.to_dict()          # deterministic
+    # the post-processor agrees: a pass over the unreachable points fails, one over the reachable ones passes
+    def offences(points):
+        pts = np.column_stack([np.full(5, points[0]), np.linspace(-20.0, 20.0, 5), np.full(5, 40.0)])
+        q = np.tile([np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)], (5, 1))            # x along +y (travel), z up
+        plan = Plan(ProbeSpec(), [SegmentPlan(0, [Pass(pts, q, np.ones(5, bool))])])
+        return Verifier(CELL).verify(plan).offences
+
+    far_x = float(r.unreachable_points[:, 0].max())
+    assert offences([far_x]) and not offences([470.0])      # the plate's far rim fails, its near side passes
+
+
+def test_report_json_says_the_reachability(tmp_path):
+    scan = tmp_path / "plate.ply"
+    assert main(["sample", "plate", "--out", str(scan), "--spacing", "2.0"]) == 0
+    assert main(["plan", str(scan), "--out", str(tmp_path / "out"), "--no-picture", "--mesh-spacing", "2"]) == 0
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert rep["reachability"]["share"] == 1.0 and rep["reachability"]["samples"] > 500
