@@ -126,7 +126,8 @@ def measure_reachability(job: Job) -> Job:
     from ..scan.topology import mesh_arrays
 
     t = time.perf_counter()
-    r = reachability(*mesh_arrays(job.part.mesh), job.cell)
+    robot = job.verifier.robot if job.verifier is not None else None      # the model is loaded once
+    r = reachability(*mesh_arrays(job.part.mesh), job.cell, robot=robot)
     job.reachability = r.to_dict() if r is not None else None
     if r is not None and r.share < 1.0:
         why = ", ".join(f"{n} × {k}" for k, n in sorted(r.reasons.items(), key=lambda kv: -kv[1]))

@@ -3,8 +3,10 @@
 The share of the part's area whose inspection pose has a valid joint solution at the
 scanned placement, checked with the post-processor's own models: the probe's TCP on the
 surface point, its z along the surface normal (the plan's pose convention,
-:func:`~.targets.plan_to_tool_rotation` to the tool frame), turned about the normal in
-``turns`` steps (the travel direction is free); every arm configuration of the closed
+:func:`~.robot_model.plan_to_tool_rotation` to the tool frame), turned about the normal
+in ``turns`` steps (the travel direction is free) and, where that fails, tilted as the
+robot fit tilts a pass (``RobotFitParams.tilts_deg``, inside the water column's
+tolerance); every arm configuration of the closed
 -form IK (:class:`~.analytic.SphericalWristIK`), and the same checks as every robot
 target (:func:`~.checks.check_samples`: joint limits, the wrist-singularity and reach
 margins). A point is reachable when any turn in any configuration passes.
@@ -49,8 +51,9 @@ class Reachability:
         return {"share": round(self.share, 6), "area_mm2": round(self.area_mm2, 3),
                 "unreachable_mm2": round(self.unreachable_mm2, 3), "samples": self.samples, "turns": self.turns,
                 "reasons": dict(sorted(self.reasons.items(), key=lambda kv: (-kv[1], kv[0]))),
-                "method": "closed-form IK, every configuration, the probe turned about the normal; "
-                          "joint limits, wrist and reach margins as for every robot target"}
+                "method": "closed-form IK, every configuration, the probe turned about the normal and "
+                          "tilted as the robot fit tilts; joint limits, wrist and reach margins as for every "
+                          "robot target"}
 
 
 #: the number of problems in a flag mask (checks.py's flags are bits below 256)
@@ -72,13 +75,29 @@ def _frames(normals: np.ndarray, turns: int) -> np.ndarray:
     return np.stack(out)
 
 
+def _tilts(tilts_deg) -> list[np.ndarray]:
+    """Rotations applied in the pose frame: none, then each tilt about the pose's x and
+    y axes, both ways (the robot fit's tilts, inside the water column's tolerance)."""
+    out = [np.eye(3)]
+    for t in tilts_deg:
+        for sign in (1.0, -1.0):
+            a = np.radians(sign * t)
+            c, s_ = np.cos(a), np.sin(a)
+            out.append(np.array([[1.0, 0.0, 0.0], [0.0, c, -s_], [0.0, s_, c]]))
+            out.append(np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]]))
+    return out
+
+
 def reachability(vertices: np.ndarray, triangles: np.ndarray, cell: CellConfig, robot=None,
-                 limits: CheckLimits | None = None, max_samples: int = 4000, turns: int = 8) -> Reachability | None:
+                 limits: CheckLimits | None = None, max_samples: int = 4000, turns: int = 8,
+                 tilts_deg: tuple[float, ...] | None = None) -> Reachability | None:
     """The reachability of the surface ``vertices`` (V, 3) mm / ``triangles`` (T, 3)
     (normals towards the probe, as the meshed part's are) for the cell's robot (module
     docstring); None for a robot without a closed-form IK (not measured)."""
     from .post import robot_for_cell
+    from .robot_fit import RobotFitParams
 
+    tilts_deg = RobotFitParams().tilts_deg if tilts_deg is None else tuple(tilts_deg)
     robot = robot if robot is not None else robot_for_cell(cell)
     geom = geometry_of(robot)
     if geom is None:
@@ -96,19 +115,25 @@ def reachability(vertices: np.ndarray, triangles: np.ndarray, cell: CellConfig, 
         return Reachability(0.0, 0.0, 0.0, 0, turns)
     pos, w = p[sel].mean(axis=1), area[sel]
     ik = SphericalWristIK(robot, geom)
-    rot = plan_to_tool_rotation(_frames(cross[sel], turns).reshape(-1, 3, 3))
-    br = ik.solve(rot, np.tile(pos, (turns, 1)))
-    best = np.full(len(sel), np.iinfo(np.int64).max)            # per sample: the miss with fewest problems
+    frames = _frames(cross[sel], turns)                             # (turns, N, 3, 3)
+    best = np.full(len(sel), np.iinfo(np.int64).max)              # per sample: the miss with fewest problems
     best_flags = np.zeros(len(sel), dtype=np.int64)
-    for b in range(br.q.shape[0]):
-        fl = check_samples(robot, br.q[b], None, limits, geom, br.reach, br.radial).flags.reshape(turns, -1)
-        bits = _POPCOUNT[np.clip(fl, 0, 255)]
-        k = np.argmin(bits, axis=0)
-        f = fl[k, np.arange(len(sel))]
-        nb = bits[k, np.arange(len(sel))]
-        better = nb < best
-        best = np.where(better, nb, best)
-        best_flags = np.where(better, f, best_flags)
+    todo = np.arange(len(sel))
+    for tilt in _tilts(tilts_deg):                                  # untilted first; tilts where that fails
+        if not len(todo):
+            break
+        rot = plan_to_tool_rotation((frames[:, todo] @ tilt).reshape(-1, 3, 3))
+        br = ik.solve(rot, np.tile(pos[todo], (turns, 1)))
+        for b in range(br.q.shape[0]):
+            fl = check_samples(robot, br.q[b], None, limits, geom, br.reach, br.radial).flags.reshape(turns, -1)
+            bits = _POPCOUNT[np.clip(fl, 0, 255)]
+            k = np.argmin(bits, axis=0)
+            cols = np.arange(len(todo))
+            f, nb = fl[k, cols], bits[k, cols]
+            better = nb < best[todo]
+            best[todo] = np.where(better, nb, best[todo])
+            best_flags[todo] = np.where(better, f, best_flags[todo])
+        todo = todo[best[todo] > 0]
     ok = best == 0
     total = float(area.sum())
     share = float(w[ok].sum() / w.sum())

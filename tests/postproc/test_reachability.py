@@ -53,3 +53,15 @@ def test_report_json_says_the_reachability(tmp_path):
     assert main(["plan", str(scan), "--out", str(tmp_path / "out"), "--no-picture", "--mesh-spacing", "2"]) == 0
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
     assert rep["reachability"]["share"] == 1.0 and rep["reachability"]["samples"] > 500
+
+
+def test_the_tilts_the_robot_fit_uses_count():
+    """The sample taper, which gets RAPID where it lies, is reachable everywhere only
+    with the robot fit's probe tilts (its wrist-singular poses untilted)."""
+    from ndi_studio.samples.parts import make_part
+
+    V, T = mesh_arrays(make_part("taper").mesh)
+    flat = reachability(V, T, CELL, tilts_deg=())
+    full = reachability(V, T, CELL)
+    assert flat.share < 1.0 and "wrist singularity" in flat.reasons
+    assert full.share == 1.0
