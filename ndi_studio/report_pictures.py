@@ -19,7 +19,7 @@ import numpy as np
 
 from .atomic import atomic_path
 from .errors import NdiError
-from .palette import FAILED_COLOR, MESH_COLOR, SEGMENT_COLORS, TRANSIT_LINE
+from .palette import FAILED_COLOR, GREEN, MESH_COLOR, RED, SEGMENT_COLORS, TRANSIT_LINE
 from .scanmap_render import Picture, Scene, View, choose_view, draw_surface
 from .scan.topology import union_arrays
 from .types import Plan
@@ -47,6 +47,19 @@ def segment_picture(meshes: Sequence, ids: Sequence[int], ok: Sequence[bool], pl
     legend = [(tuple(seg_rgb[k]), f"segment {sid}" + ("" if ok[k] else " (not planned alone)"))
               for k, sid in enumerate(ids)][:12]
     return Picture(scene, lambda image: _compose(path, scene, image, labels, legend, title))
+
+
+def reachability_picture(surface, ok, plan: Plan, path: str | os.PathLike, *, width_px: int = 1280,
+                         title: str = "") -> Picture:
+    """The part's surface (a SurfaceModel) with the triangles the robot can inspect where
+    the part lies (``ok`` (T,) bool) green and the others red; written to ``path``."""
+    view = choose_view(surface, plan)
+    px_w, px_h = _size(view, width_px)
+    colors = np.where(np.asarray(ok, dtype=bool)[:, None], np.asarray(GREEN), np.asarray(RED))
+    scene = Scene(surface.vertices, surface.triangles, colors, np.zeros((0, 2, 3)), np.zeros((0, 3)),
+                  np.zeros((0, 3)), view, px_w, px_h)
+    legend = [(tuple(GREEN), "reachable where it lies"), (tuple(RED), "no inspection pose the robot reaches")]
+    return Picture(scene, lambda image: _compose(path, scene, image, [], legend, title))
 
 
 def pass_order_picture(plan: Plan, surface, path: str | os.PathLike, *, width_px: int = 1280,

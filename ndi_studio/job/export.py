@@ -92,6 +92,7 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
     job.files["plan"] = str(write_plan(plan, out / "plan.json"))
     if o.truth:
         judge_truth(job)
+    measure_reachability(job)
     if picture:
         t = time.perf_counter()
         draw_pictures(job, out)
@@ -105,7 +106,6 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
                        "check the scan and the ROI (--roi, the cell's [roi] box); if the kept part is right, "
                        "pass --accept-remnant")
     if rapid:
-        measure_reachability(job)
         _post(job, out)
     write_report(job)
     if job.post_error:
@@ -127,8 +127,7 @@ def measure_reachability(job: Job) -> Job:
 
     t = time.perf_counter()
     robot = job.verifier.robot if job.verifier is not None else None      # the model is loaded once
-    r = reachability(*mesh_arrays(job.part.mesh), job.cell, robot=robot)
-    job.reachability = r.to_dict() if r is not None else None
+    r = job.reachability = reachability(*mesh_arrays(job.part.mesh), job.cell, robot=robot)
     if r is not None and r.share < 1.0:
         why = ", ".join(f"{n} × {k}" for k, n in sorted(r.reasons.items(), key=lambda kv: -kv[1]))
         job.note(f"reachability {100 * r.share:.1f} %: {r.unreachable_mm2:.0f} mm² of the part has no inspection "
@@ -167,12 +166,18 @@ def draw_pictures(job: Job, out: Path) -> None:
                                                title=f"{name}: {len(job.segments)} segment{'s' if len(job.segments) != 1 else ''}")
     pics["passes_png"] = pass_order_picture(plan, sm, out / "passes.png",
                                             title=f"{name}: {len(plan.passes())} passes, numbered in run order")
+    if job.reachability is not None and job.reachability.share < 1.0:
+        from ..report_pictures import reachability_picture
+
+        pics["reachability_png"] = reachability_picture(
+            sm, job.reachability.triangle_ok(sm.vertices, sm.triangles), plan, out / "reachability.png",
+            title=f"{name}: {100 * job.reachability.share:.1f} % reachable where the part lies")
     if job.truth_coverage is not None:
         pics["scanmap_truth"] = scan_map_picture(job.truth_model, job.truth_coverage, plan, out / "scanmap_truth.png",
                                                  title=f"{name}: judged on the true surface")
     render_pictures(list(pics.values()))
     files = {"scanmap": "scanmap.png", "segments_png": "segments.png", "passes_png": "passes.png",
-             "scanmap_truth": "scanmap_truth.png"}
+             "scanmap_truth": "scanmap_truth.png", "reachability_png": "reachability.png"}
     for key in pics:
         job.files[key] = str(out / files[key])
 
@@ -243,7 +248,7 @@ def write_report(job: Job) -> None:
         "schema": "ndi-studio/plan-report@1",
         "figures_on_scanned_mesh": job.figures,
         "figures_on_true_surface": job.truth_coverage.to_dict() if job.truth_coverage is not None else None,
-        "reachability": job.reachability,
+        "reachability": job.reachability.to_dict() if job.reachability is not None else None,
         "warnings": job.warnings,
         "warnings_more": job.all_warnings[len(job.warnings) - 1:] if job.all_warnings != job.warnings else [],
         "segments": [s.to_dict() for s in res.segments],

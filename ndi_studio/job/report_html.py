@@ -117,6 +117,20 @@ def _picture(out: Path, name: str, alt: str, key: str = "") -> str:
     return f'<img alt="{_e(alt)}" src="data:image/png;base64,{b64}">' + key
 
 
+def _reach(out: Path, job: Job) -> str:
+    """The reachability figure (postproc.reachability) and, under 100 %, its picture."""
+    r = job.reachability
+    if r is None:
+        return "<p>Not measured (the cell's robot has no closed-form inverse kinematics).</p>"
+    if r.share >= 1.0:
+        return (f"<p class=\"good\">Every point of the part ({r.area_mm2:.0f} mm², {r.samples} samples) has an "
+                "inspection pose the robot reaches where the part lies.</p>")
+    why = ", ".join(f"{_e(k)} {n}" for k, n in sorted(r.reasons.items(), key=lambda kv: -kv[1]))
+    return (f"<p class=\"bad\">{100 * r.share:.1f} % reachable: {r.unreachable_mm2:.0f} mm² of "
+            f"{r.area_mm2:.0f} mm² has no inspection pose the robot reaches where the part lies "
+            f"(closest misses: {why}).</p>" + _picture(out, "reachability.png", "reachability"))
+
+
 def write_report_html(job: Job, out: str | Path) -> Path:
     """Write ``out/report.html`` for the job's plan (see the module)."""
     out = Path(out)
@@ -159,6 +173,7 @@ def write_report_html(job: Job, out: str | Path) -> Path:
         "<h2>Filled data gaps (not measured)</h2>",
         _table(gap_rows, ("diameter mm", "area mm²", "centre mm")) if gap_rows else "<p>None.</p>",
         "<h2>Segments</h2>", _table(seg_rows, ("id", "area mm²", "state")),
+        "<h2>Reachability where the part lies</h2>", _reach(out, job),
         "<h2>Robot program</h2>", _robot(out, job),
         "<h2>Notes</h2>", f"<ul>{notes}</ul>" if notes else "<p>None.</p>",
         "<h2>Parameters</h2>",

@@ -70,7 +70,7 @@ class Job:
     post_error: str | None = None
     placement: dict[str, Any] | None = None
     setups: list[dict[str, Any]] = field(default_factory=list)
-    reachability: dict[str, Any] | None = None   # postproc.reachability, at the scanned placement
+    reachability: Any = None   # postproc.reachability.Reachability at the scanned placement (None: not measured)
     unplaced_passes: list[list[int]] = field(default_factory=list)
     post: Any = None
     segment_params: Any = None

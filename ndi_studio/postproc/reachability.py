@@ -37,7 +37,8 @@ class Reachability:
     part's area and the unreachable part of it (the share applied to the whole);
     samples: triangles checked; reasons: per unreachable sample its closest miss's
     problems, counted (the configuration and turn that failed fewest checks);
-    unreachable_points: (K, 3) mm, the unreachable samples' centroids (for a picture)."""
+    points: (S, 3) mm, the samples' centroids, and ok (S,) which are reachable (for a
+    picture; not in :meth:`to_dict`)."""
 
     share: float
     area_mm2: float
@@ -45,7 +46,21 @@ class Reachability:
     samples: int
     turns: int
     reasons: dict[str, int] = field(default_factory=dict)
-    unreachable_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+    ok: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
+
+    @property
+    def unreachable_points(self) -> np.ndarray:
+        return self.points[~self.ok]
+
+    def triangle_ok(self, vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+        """(T,) bool: each triangle of a surface takes its nearest sample's verdict."""
+        from scipy.spatial import cKDTree
+
+        if not len(self.points):
+            return np.zeros(len(triangles), dtype=bool)
+        cen = np.asarray(vertices, dtype=float)[np.asarray(triangles, dtype=np.int64)].mean(axis=1)
+        return self.ok[cKDTree(self.points).query(cen, workers=-1)[1]]
 
     def to_dict(self) -> dict[str, Any]:
         return {"share": round(self.share, 6), "area_mm2": round(self.area_mm2, 3),
@@ -142,4 +157,4 @@ def reachability(vertices: np.ndarray, triangles: np.ndarray, cell: CellConfig, 
         for bit, name in FLAG_NAMES.items():
             if int(f) & bit:
                 reasons[name] = reasons.get(name, 0) + 1
-    return Reachability(share, total, total * (1.0 - share), int(len(sel)), turns, reasons, pos[~ok])
+    return Reachability(share, total, total * (1.0 - share), int(len(sel)), turns, reasons, pos, ok)

@@ -53,6 +53,19 @@ def test_report_json_says_the_reachability(tmp_path):
     assert main(["plan", str(scan), "--out", str(tmp_path / "out"), "--no-picture", "--mesh-spacing", "2"]) == 0
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
     assert rep["reachability"]["share"] == 1.0 and rep["reachability"]["samples"] > 500
+    assert "Every point of the part" in (tmp_path / "out" / "report.html").read_text()
+    # the same plate 250 mm further out: refused, and the report says how much the robot reaches, with a picture
+    import open3d as o3d
+
+    pc = o3d.io.read_point_cloud(str(scan))
+    pc.points = o3d.utility.Vector3dVector(np.asarray(pc.points) + [250.0, 0.0, 0.0])
+    o3d.io.write_point_cloud(str(tmp_path / "far.ply"), pc)
+    assert main(["plan", str(tmp_path / "far.ply"), "--out", str(tmp_path / "far"), "--mesh-spacing", "2"]) == 2
+    failed = tmp_path / "far.failed"
+    rep = json.loads((failed / "report.json").read_text())
+    assert 0.2 < rep["reachability"]["share"] < 0.7 and rep["reachability"]["reasons"]["unreachable"] > 0
+    assert any(w.startswith("reachability ") for w in rep["warnings"])
+    assert (failed / "reachability.png").is_file() and "% reachable" in (failed / "report.html").read_text()
 
 
 def test_the_tilts_the_robot_fit_uses_count():
