@@ -89,8 +89,9 @@ def run_part(task: dict[str, Any]) -> dict[str, Any]:
             finally:
                 root.removeHandler(handler)
                 handler.close()
-            row.update(status="ok", figures=job.figures, warnings=job.warnings, rapid=bool(job.files.get("rapid")),
-                       placement=job.placement)
+            row.update(status="ok", figures=job.figures, warnings=job.warnings,
+                       rapid=bool(job.files.get("rapid")) or bool(job.setups), placement=job.placement,
+                       setups=[s["instruction"] for s in job.setups])
             record = {"key": task["key"], "status": "ok", "tool": __version__, "figures": job.figures,
                       "warnings": job.warnings, "rapid": row["rapid"], "placement": job.placement}
             write_text(stage / DONE_FILE, json.dumps(record, indent=1, default=str) + "\n")

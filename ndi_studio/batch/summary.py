@@ -29,6 +29,7 @@ def summary_row(row: dict[str, Any]) -> dict[str, Any]:
         "coverage": f.get("coverage"), "edge_coverage": f.get("edge_coverage"), "redundant": f.get("redundant"),
         "inspection_time_s": f.get("inspection_time_s"), "targets_met": met, "rapid": row.get("rapid"),
         "warnings": len(row.get("warnings") or []), "suggested_placement": placement.get("instruction"),
+        "setups": list(row.get("setups") or []),
         "report": f"{row['name']}/report.html" if row["status"] in ("ok", "skipped") else
         f"{row['name']}.failed/failed_run.json", "seconds": row.get("seconds"),
     }

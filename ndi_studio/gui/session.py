@@ -508,6 +508,9 @@ class Session(JobState, PanelText):
         if job.files.get("rapid"):
             return (f"plan.json and RAPID ({len(job.files['rapid'])} module(s), {job.post.n_targets} targets) "
                     f"written to {out}")
+        if job.setups:
+            return (f"plan.json and {len(job.setups)} setups, each with its RAPID (setups/NN/), written to {out}: "
+                    "no single placement reaches the whole part")
         return f"plan.json written to {out}"
 
     # ------------------------------------------------------------------ judge

@@ -108,7 +108,7 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
     if rapid:
         _post(job, out)
     write_report(job)
-    if job.post_error:
+    if job.post_error and not setups_complete(job):
         hint = ""
         if job.placement is not None:
             hint = f"suggested placement: {job.placement['instruction']} (report.json: suggested_placement)"
@@ -203,8 +203,34 @@ def _post(job: Job, out: Path) -> None:
     job.seconds["post_s"] = time.perf_counter() - t
     if job.post_error and job.verifier is not None and not _collided(out):
         t = time.perf_counter()
-        place(job, out)
+        place(job, out, obstacles)
         job.seconds["placement_s"] = time.perf_counter() - t
+        if setups_complete(job):       # every pass in a setup with its program: a result, not a refusal
+            job.note(f"no single placement reaches the whole part: {len(job.setups)} setups, each with its "
+                     "verified, collision-checked RAPID in setups/NN/ — " + "; ".join(
+                         f"setup {k + 1}: {s['instruction']}" for k, s in enumerate(job.setups)), loud=True)
+            job.setups_union = setups_union(job)
+
+
+def setups_complete(job: Job) -> bool:
+    """Whether the setups are the result: there are some, every pass is in one, and
+    each has its program."""
+    return bool(job.setups) and not job.unplaced_passes and all(s.get("rapid") for s in job.setups)
+
+
+def setups_union(job: Job) -> dict[str, Any]:
+    """The figures of every setup's passes together, judged on the part where it lies
+    (the setups move the part rigidly: each pass inspects the same surface)."""
+    from ..coverage import judge as judge_plan
+    from ..types import Plan, SegmentPlan
+    from .steps import surface
+
+    placed = {tuple(p) for s in job.setups for p in s["passes"]}
+    segs = [SegmentPlan(seg.id, [p for i, p in enumerate(seg.passes) if (int(seg.id), i) in placed], seg.diagnostics)
+            for seg in job.plan.segments]
+    sub = Plan(job.plan.probe, [s for s in segs if s.passes], {})
+    d = judge_plan(surface(job), sub, job.cell.speeds).to_dict()
+    return {k: d[k] for k in ("coverage", "edge_coverage", "redundant", "passes")} | {"setups": len(job.setups)}
 
 
 def _collided(out: Path) -> bool:
@@ -265,6 +291,7 @@ def write_report(job: Job) -> None:
         "robot_fit": job.fit_report,
         "suggested_placement": job.placement,
         "setups": job.setups,
+        "setups_union": job.setups_union,
         "unplaced_passes": job.unplaced_passes,
         "seconds": {k: round(v, 3) for k, v in job.seconds.items()},
         "files": files,

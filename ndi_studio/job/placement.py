@@ -2,8 +2,10 @@
 
 :func:`place` asks the post-processor's placement search (:mod:`ndi_studio.postproc.placement`)
 for the smallest move of the part that makes every target safe, or else the fewest
-setups, each written with its verified RAPID under ``setups/NN/`` (valid for the part
-placed as suggested: re-scan to confirm). Units mm, degrees, robot base frame.
+setups, each written with its verified and collision-checked RAPID under ``setups/NN/``
+(checked against the cell as it will be: the part and its fixtures moved, the table
+where it is; valid for the part placed as suggested: re-scan to confirm). Units mm,
+degrees, robot base frame.
 """
 
 from __future__ import annotations
@@ -19,10 +21,11 @@ from .steps import Job, program_name
 log = logging.getLogger(__name__)
 
 
-def place(job: Job, out: Path) -> None:
+def place(job: Job, out: Path, obstacles: list | None = None) -> None:
     """After a refused program: the smallest move of the part that makes every target
     safe, or else the fewest setups, each with its verified RAPID under
     ``setups/NN/`` (valid for the part placed as suggested: re-scan to confirm)."""
+    from ..postproc.obstacles import moved_obstacles
     from ..postproc.placement import plan_setups, search_placement, transform_plan
     from ..postproc.post import post_process
 
@@ -52,7 +55,9 @@ def place(job: Job, out: Path) -> None:
         sub.extras["setup"] = {k2: d[k2] for k2 in ("T", "instruction", "passes")}
         d["plan"] = str(write_plan(sub, sdir / "plan.json").relative_to(out))
         try:
-            pr = post_process(sub, cell, sdir, f"{name}_setup{k + 1}", source=f"setups/{k + 1:02d}/plan.json")
+            moved = moved_obstacles(obstacles, st.T) if obstacles is not None else None
+            pr = post_process(sub, cell, sdir, f"{name}_setup{k + 1}", source=f"setups/{k + 1:02d}/plan.json",
+                              obstacles=moved)
             d["rapid"] = [str(Path(m).relative_to(out)) for m in pr.modules]
         except NdiError as e:
             d["rapid"] = None

@@ -72,6 +72,7 @@ class Job:
     setups: list[dict[str, Any]] = field(default_factory=list)
     reachability: Any = None   # postproc.reachability.Reachability at the scanned placement (None: not measured)
     unplaced_passes: list[list[int]] = field(default_factory=list)
+    setups_union: dict[str, Any] | None = None   # the setups' figures together (export.setups_union)
     post: Any = None
     segment_params: Any = None
     #: the coverage model's surface of the measured part (built once per mesh)

@@ -163,6 +163,15 @@ def scan_obstacles(part_vertices: np.ndarray, part_triangles: np.ndarray, table_
     return obstacles
 
 
+def moved_obstacles(obstacles: list[Obstacle], T: np.ndarray) -> list[Obstacle]:
+    """The cell as it will be once the part is moved by ``T`` (4×4, mm, base frame): the
+    part and the fixtures that hold it (every mesh obstacle) move with it, the table (a
+    half-space) stays."""
+    r, t = np.asarray(T, dtype=float)[:3, :3], np.asarray(T, dtype=float)[:3, 3]
+    return [o if o.kind == "halfspace" else
+            Obstacle(o.name, o.kind, o.vertices @ r.T + t, o.triangles, o.plane, o.exempt) for o in obstacles]
+
+
 # ------------------------------------------------------------------------- files
 def write_environment(out_dir: str | Path, obstacles: list[Obstacle], part_file: str = "mesh.ply") -> Path:
     """``out_dir/environment.json`` and ``out_dir/obstacles/NAME.ply`` for the mesh
