@@ -187,7 +187,7 @@ def _post(job: Job, out: Path) -> None:
     from .placement import place
 
     t = time.perf_counter()
-    job.post_error = None
+    job.post_error, job.placement, job.setups, job.unplaced_passes, job.setups_union = None, None, [], [], None
     obstacles = cell_obstacles(job)
     write_environment(out, obstacles)
     job.files["environment"] = str(out / ENV_FILE)
