@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import sys
 import tempfile
 import time
@@ -111,7 +112,8 @@ def run_seed(seed: int | str, tmp: str) -> dict:
                coverage=fig["coverage"], edge=fig["edge_coverage"], redundant=fig["redundant"],
                efficiency=fig["efficiency"], seconds=sum(sec.get(k, 0.0) for k in PLAN_STEPS),
                filled_gaps=len(rep.get("filled_gaps", []) or []),
-               fits=len((rep.get("robot_fit") or {}).get("changed_passes", [])))
+               fits=len((rep.get("robot_fit") or {}).get("changed_passes", [])),
+               reach=(rep.get("reachability") or {}).get("share"))
     if rep.get("rapid"):
         row["rapid"] = "yes"
     elif rep.get("suggested_placement"):
@@ -125,7 +127,10 @@ def run_seed(seed: int | str, tmp: str) -> dict:
         row["rapid"] = f"after move ({sp['instruction']}): {verdict}"
         row["placement_ok"] = bool(rep2.get("rapid"))
     elif rep.get("setups"):
-        row["rapid"] = f"{len(rep['setups'])} setups"
+        u = rep.get("setups_union")
+        row["rapid"] = (f"{len(rep['setups'])} setups, each with RAPID ({100 * u['coverage']:.2f} % / "
+                        f"{100 * u['edge_coverage']:.2f} % together)" if u else f"{len(rep['setups'])} setups, refused")
+        row["setups_ok"] = bool(u)
     else:
         row["rapid"] = "no: " + (err or "?").splitlines()[0][:100]
     row["total_s"] = time.perf_counter() - t0
@@ -148,18 +153,21 @@ def report(rows: list[dict], title: str = "Generated corpus") -> str:
              "*fits*: passes the robot fit ran another way; *gaps*: data gaps filled in the mesh.\n",
              "*unscanned*: share of the true area the simulated scan has no point within max(2 mm, 3 spacings) "
              "of (dropouts, a missing band on steep faces): no plan made from the scan can know it is there.\n",
+             "*reach*: `report.json: reachability` — the share of the part's area with an inspection pose the robot "
+             "reaches where the part lies.\n",
              "| seed | outline | holes | surface | table | points | unscanned | segments | passes | coverage | edge | "
-             "redundant | efficiency | s | gaps | fits | RAPID |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "redundant | efficiency | s | gaps | fits | reach | RAPID |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         head = (f"| {r['seed']} | {r['outline']} | {r['holes']} | {r['surface']} | {'yes' if r['table'] else 'no'} | "
                 f"{r['points']:,} | {100 * r['unscanned']:.2f} % |")
         if "error" in r:
-            lines.append(head + " | | | | | | | | | | error: " + r["error"] + " |")
+            lines.append(head + " | | | | | | | | | | | error: " + r["error"] + " |")
             continue
         lines.append(head + f" {r['segments']} | {r['passes']} | {100 * r['coverage']:.2f} % | "
                      f"{100 * r['edge']:.2f} % | {100 * r['redundant']:.2f} % | {r['efficiency']:.3f} | "
-                     f"{r['seconds']:.1f} | {r['filled_gaps']} | {r['fits']} | {r['rapid']} |")
+                     f"{r['seconds']:.1f} | {r['filled_gaps']} | {r['fits']} | "
+                     f"{'–' if r.get('reach') is None else format(100 * r['reach'], '.1f') + ' %'} | {r['rapid']} |")
     lines += ["", "| figure | min | 10th percentile | median |", "|---|---|---|---|"]
     for key, name, scale, unit in (("coverage", "coverage", 100, " %"), ("edge", "edge coverage", 100, " %"),
                                    ("redundant", "redundant", 100, " %"), ("efficiency", "efficiency", 1, ""),
@@ -170,14 +178,19 @@ def report(rows: list[dict], title: str = "Generated corpus") -> str:
     n = len(rows)
     good = sum(1 for r in ok if r["coverage"] >= 0.99 and r["edge"] >= 0.98)
     floor = sum(1 for r in ok if r["coverage"] >= 0.97 and r["edge"] >= 0.95)
-    rapid = sum(1 for r in ok if r["rapid"] == "yes" or r.get("placement_ok"))
+    rapid = sum(1 for r in ok if r["rapid"] == "yes" or r.get("placement_ok") or r.get("setups_ok"))
+    in_place = sum(1 for r in ok if r["rapid"] == "yes")
+    full = [r for r in ok if r.get("reach") == 1.0]
+    full_rapid = sum(1 for r in full if r["rapid"] == "yes")
     med = {k: _pct([r[k] for r in ok], 50) for k in ("redundant", "efficiency", "seconds")}
     seen = [r for r in ok if r["unscanned"] <= 0.01]
     good_seen = sum(1 for r in seen if r["coverage"] >= 0.99 and r["edge"] >= 0.98)
     floor_seen = sum(1 for r in seen if r["coverage"] >= 0.97 and r["edge"] >= 0.95)
     lines += ["", "Targets (as measured):", "",
-              f"- plan.json written: {len(ok)} of {n}; RAPID written, or a placement whose moved scan writes RAPID: "
-              f"{rapid} of {n}",
+              f"- plan.json written: {len(ok)} of {n}; RAPID written, or a placement whose moved scan writes RAPID, "
+              f"or setups each with RAPID: {rapid} of {n}",
+              f"- RAPID at the scanned placement: {in_place} of {n}; of the {len(full)} parts whose reachability is "
+              f"100 %: {full_rapid}",
               f"- coverage ≥ 99 % and edge ≥ 98 %: {good} of {n} ({100 * good / n:.0f} %; target ≥ 90 %)",
               f"- coverage ≥ 97 % and edge ≥ 95 %: {floor} of {n} (target: all)",
               f"- of the {len(seen)} parts whose scan saw at least 99 % of the true area: coverage ≥ 99 % and "
@@ -212,7 +225,9 @@ def main(argv=None) -> int:
         args.out = str(ROOT / "docs" / "bench" / ("samples_job.md" if args.samples else "corpus.md"))
     with tempfile.TemporaryDirectory(prefix="ndi_corpus_") as d:
         if args.jobs > 1:
-            with ProcessPoolExecutor(args.jobs) as ex:
+            # spawn, not fork: a forked worker of this process (Open3D's and BLAS's threads
+            # already started) sat idle without running a part
+            with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as ex:
                 rows = list(ex.map(run_seed, seeds, [d] * len(seeds)))
         else:
             rows = []
