@@ -255,8 +255,8 @@ def _has_result(session: Session, kind: str) -> bool:
 
 def _result_texts(session: Session) -> dict[str, str | Plan]:
     """What to write under results/: a plan (for write_plan) or a text. A plan is
-    written as it reads back (a fixed point of write_plan → read_plan: the rounding to
-    1e-6 mm / 1e-9 is applied once), so the opened session's plan writes the same bytes."""
+    written as it reads back (:func:`_stable_plan`), so the opened session's plan writes
+    the same bytes."""
     out: dict[str, str | Plan] = {}
     if session.planned_plan is not None:
         out[RESULT_FILES["plan_planned"]] = _stable_plan(session.planned_plan)
@@ -273,14 +273,9 @@ def _result_texts(session: Session) -> dict[str, str | Plan]:
 
 
 def _stable_plan(plan: Plan) -> Plan:
-    text = dumps_plan(plan)
-    for _ in range(4):
-        back = plan_from_dict(json.loads(text))    # validates, as write_plan does
-        again = dumps_plan(back)
-        if again == text:
-            break
-        text = again
-    return back
+    """The plan as plan.json reads back (validated, rounded once: write → read → write
+    gives the same bytes, so a reopened session saves what was saved)."""
+    return plan_from_dict(json.loads(dumps_plan(plan)))
 
 
 def _plain(v: Any, inputs: _Inputs | None = None) -> Any:

@@ -18,7 +18,6 @@ the robot's pixels 0.054 of the view (0.02).
 from __future__ import annotations
 
 import json
-import os
 
 import cv2
 import numpy as np

@@ -7,15 +7,13 @@ import errno
 import json
 import logging
 import math
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from ndi_studio.cli import main
 from ndi_studio.config import load_cell
 from ndi_studio.errors import NdiError
-from ndi_studio.job.chain import chain_params, scan_to_segments
+from ndi_studio.job.chain import chain_params
 from ndi_studio.logfmt import MAX_LINE, ShortFormatter
 from ndi_studio.planio import plan_to_dict, read_plan
 from ndi_studio.postproc.post import post_process
@@ -116,23 +114,13 @@ def test_an_os_error_is_a_user_error_in_failed_run_json(tmp_path):
 
 
 def test_a_full_disk_names_the_output_folder(tmp_path, monkeypatch, capsys):
+    """An OS error without a file name (a write() on a full disk) names --out."""
     from ndi_studio.cli import plan as plan_cli
 
     def full(args):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(plan_cli, "run", full)
-    from ndi_studio import cli
-
-    parser_run = cli.build_parser
-    monkeypatch.setattr(cli, "build_parser", lambda: _with_run(parser_run(), full))
+    monkeypatch.setattr(plan_cli, "run", full)         # the parser takes each command's run when it is built
     assert main(["plan", "x.ply", "--out", str(tmp_path / "night")]) == 2
     err = capsys.readouterr().err
     assert f"under {tmp_path / 'night'} (--out)" in err and "No space left" in err
-
-
-def _with_run(parser, fn):
-    for action in parser._subparsers._group_actions:
-        for sub in action.choices.values():
-            sub.set_defaults(_run=fn)
-    return parser
