@@ -114,24 +114,39 @@ def run_seed(seed: int | str, tmp: str) -> dict:
                filled_gaps=len(rep.get("filled_gaps", []) or []),
                fits=len((rep.get("robot_fit") or {}).get("changed_passes", [])),
                reach=(rep.get("reachability") or {}).get("share"))
-    if rep.get("rapid"):
+    given = {}
+    for u in rep.get("uncovered", []):
+        if u["reason"].startswith(("blocked by", "unreachable")):
+            given[u["reason"]] = given.get(u["reason"], 0.0) + u["area_mm2"]
+    row["given_up_mm2"] = sum(given.values())
+    sp = rep.get("suggested_placement")
+    if rep.get("rapid") and not given:
         row["rapid"] = "yes"
-    elif rep.get("suggested_placement"):
-        sp = rep["suggested_placement"]
+    elif rep.get("rapid"):
+        row["rapid"] = "yes, leaving out " + ", ".join(f"{a:.0f} mm² {k}" for k, a in sorted(given.items()))
+        row["partial"] = True
+    if sp and (not rep.get("rapid") or given):
         moved = tmpd / f"{name}_moved.ply"
         pcd = o3d.io.read_point_cloud(str(scan))
         pcd.transform(np.asarray(sp["T"]))
         o3d.io.write_point_cloud(str(moved), pcd)
         rep2, err2 = _job(moved, tmpd / f"{name}_moved")
-        verdict = "RAPID" if rep2.get("rapid") else "no RAPID: " + (err2 or "?").splitlines()[0][:60]
-        row["rapid"] = f"after move ({sp['instruction']}): {verdict}"
-        row["placement_ok"] = bool(rep2.get("rapid"))
+        left2 = sum(u["area_mm2"] for u in rep2.get("uncovered", [])
+                    if u["reason"].startswith(("blocked by", "unreachable")))
+        verdict = ("complete RAPID" if rep2.get("rapid") and left2 == 0 else
+                   f"RAPID leaving out {left2:.0f} mm²" if rep2.get("rapid") else
+                   "no RAPID: " + (err2 or "?").splitlines()[0][:60])
+        row["rapid"] = (row["rapid"] + "; for all of it" if rep.get("rapid") else "") + \
+            f" after move ({sp['instruction']}): {verdict}"
+        row["placement_ok"] = bool(rep2.get("rapid")) and left2 == 0
     elif rep.get("setups"):
         u = rep.get("setups_union")
-        row["rapid"] = (f"{len(rep['setups'])} setups, each with RAPID ({100 * u['coverage']:.2f} % / "
-                        f"{100 * u['edge_coverage']:.2f} % together)" if u else f"{len(rep['setups'])} setups, refused")
+        what = (f"{len(rep['setups'])} setups, each with RAPID ({100 * u['coverage']:.2f} % / "
+                f"{100 * u['edge_coverage']:.2f} % together; no single placement of the search makes every "
+                "target feasible)" if u else f"{len(rep['setups'])} setups, refused")
+        row["rapid"] = (row["rapid"] + "; for all of it: " if rep.get("rapid") else "") + what
         row["setups_ok"] = bool(u)
-    else:
+    elif not rep.get("rapid"):
         row["rapid"] = "no: " + (err or "?").splitlines()[0][:100]
     row["total_s"] = time.perf_counter() - t0
     return row
@@ -180,8 +195,10 @@ def report(rows: list[dict], title: str = "Generated corpus") -> str:
     floor = sum(1 for r in ok if r["coverage"] >= 0.97 and r["edge"] >= 0.95)
     rapid = sum(1 for r in ok if r["rapid"] == "yes" or r.get("placement_ok") or r.get("setups_ok"))
     in_place = sum(1 for r in ok if r["rapid"] == "yes")
+    partial = sum(1 for r in ok if r.get("partial"))
     full = [r for r in ok if r.get("reach") == 1.0]
     full_rapid = sum(1 for r in full if r["rapid"] == "yes")
+    full_any = sum(1 for r in full if r["rapid"].startswith("yes"))
     med = {k: _pct([r[k] for r in ok], 50) for k in ("redundant", "efficiency", "seconds")}
     seen = [r for r in ok if r["unscanned"] <= 0.01]
     good_seen = sum(1 for r in seen if r["coverage"] >= 0.99 and r["edge"] >= 0.98)
@@ -189,8 +206,9 @@ def report(rows: list[dict], title: str = "Generated corpus") -> str:
     lines += ["", "Targets (as measured):", "",
               f"- plan.json written: {len(ok)} of {n}; RAPID written, or a placement whose moved scan writes RAPID, "
               f"or setups each with RAPID: {rapid} of {n}",
-              f"- RAPID at the scanned placement: {in_place} of {n}; of the {len(full)} parts whose reachability is "
-              f"100 %: {full_rapid}",
+              f"- RAPID at the scanned placement: {in_place + partial} of {n} ({in_place} complete, {partial} leaving "
+              f"out what the robot cannot inspect safely there, listed with its reasons); of the {len(full)} parts "
+              f"whose reachability is 100 %: {full_any} ({full_rapid} complete)",
               f"- coverage ≥ 99 % and edge ≥ 98 %: {good} of {n} ({100 * good / n:.0f} %; target ≥ 90 %)",
               f"- coverage ≥ 97 % and edge ≥ 95 %: {floor} of {n} (target: all)",
               f"- of the {len(seen)} parts whose scan saw at least 99 % of the true area: coverage ≥ 99 % and "

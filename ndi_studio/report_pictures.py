@@ -62,6 +62,22 @@ def reachability_picture(surface, ok, plan: Plan, path: str | os.PathLike, *, wi
     return Picture(scene, lambda image: _compose(path, scene, image, [], legend, title))
 
 
+def given_up_picture(surface, kind: np.ndarray, plan: Plan, path: str | os.PathLike, *, width_px: int = 1280,
+                     title: str = "") -> Picture:
+    """The area the program leaves out because of the robot or the cell: per triangle
+    ``kind`` (T,) int, 0 in the program's reach, 1 blocked by an obstacle (orange), 2
+    unreachable where the part lies (red); written to ``path``."""
+    view = choose_view(surface, plan)
+    px_w, px_h = _size(view, width_px)
+    palette = np.array([GREEN, (0.95, 0.55, 0.1), RED])
+    colors = palette[np.clip(np.asarray(kind, dtype=int), 0, 2)]
+    scene = Scene(surface.vertices, surface.triangles, colors, np.zeros((0, 2, 3)), np.zeros((0, 3)),
+                  np.zeros((0, 3)), view, px_w, px_h)
+    legend = [(tuple(GREEN), "in the program's reach"), ((0.95, 0.55, 0.1), "blocked by a fixture, the table or "
+              "the part"), (tuple(RED), "unreachable where the part lies")]
+    return Picture(scene, lambda image: _compose(path, scene, image, [], legend, title))
+
+
 def pass_order_picture(plan: Plan, surface, path: str | os.PathLike, *, width_px: int = 1280,
                        title: str = "") -> Picture:
     """The plan's passes in run order over ``surface`` (grey); written to ``path``."""

@@ -28,7 +28,7 @@ from ..planio import write_plan
 from ..postproc.obstacles import ENV_FILE, write_environment
 from ..segment.files import write_segments
 from .report_html import write_report_html
-from .steps import Job, fit, judge, program_name, surface
+from .steps import Job, cell_obstacles, fit, judge, program_name, surface
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +84,7 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
         job.figures = None
     if job.figures is None:
         judge(job)
+    given_up_areas(job)
     plan = job.plan
     plan.extras["metrics"] = {"judged_on": "scanned mesh", **job.figures}
     plan.extras["provenance"] = provenance(job, extra_provenance)
@@ -116,6 +117,66 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
             hint = (f"no single placement reaches the whole part: {len(job.setups)} setups proposed in report.json "
                     f"(setups), " + "; ".join(f"setup {k + 1}: {s['instruction']}" for k, s in enumerate(job.setups)))
         raise NdiError(f"the plan was written ({out / 'plan.json'}) but no RAPID: {job.post_error}", hint or None)
+    return job
+
+
+def given_up_areas(job: Job) -> Job:
+    """The stretches the robot fit cut (:class:`~ndi_studio.postproc.robot_fit.FitReport`)
+    as ``uncovered`` entries of their segments: the area each would have inspected that
+    no kept pass does (mm², on the scanned mesh), with its reason (``blocked by
+    fixture_N``, ``unreachable where the part lies``, ...) and what stopped it. Run once
+    per fit, after the plan is judged."""
+    from ..coverage.judge import pass_inspected
+    from ..refine.refill import stopped_by
+
+    fr = job.fit
+    if fr is None or not fr.trimmed or job.coverage is None or getattr(fr, "areas_done", False):
+        return job
+    sm = surface(job)
+    taken = job.coverage.tri_inspected.copy()
+    segs = {int(s.id): s for s in job.plan.segments}
+    edge = sm.boundary_distance_within(10.0 * job.plan.probe.scan_width)
+    for sid, k, piece in fr.removed:
+        e = fr.trimmed[k]
+        lost = pass_inspected(sm, piece, job.plan.probe) & ~taken
+        taken |= lost
+        area = float(sm.areas[lost].sum())
+        e["area_mm2"] = round(area, 1)
+        seg = segs.get(sid)
+        if seg is None or area <= 0.0:
+            continue
+        pts = sm.vertices[sm.triangles[lost]].reshape(-1, 3)
+        w = sm.areas[lost]
+        d_edge = edge[lost]
+        entry = {
+            "area_mm2": round(area, 3),
+            "centroid": [round(float(x), 3) for x in (sm.centroids[lost] * w[:, None]).sum(axis=0) / w.sum()],
+            "bbox": [[round(float(x), 3) for x in pts.min(axis=0)], [round(float(x), 3) for x in pts.max(axis=0)]],
+            "distance_to_edge_mm": round(float(d_edge.min()), 3) if np.isfinite(d_edge).any() else None,
+            "reason": e["reason"],
+            "detail": f"pass {e['pass']} cut over {e['points']} point(s), {e['scan_mm']:.0f} mm of scan: "
+                      + stopped_by(e),
+        }
+        if e.get("obstacle"):
+            entry["obstacle"] = e["obstacle"]
+            entry["clearance_mm"] = e["clearance_mm"]
+        diag = dict(seg.diagnostics)
+        diag["uncovered"] = list(diag.get("uncovered", [])) + [entry]
+        seg.diagnostics = diag
+    fr.areas_done = True
+    by_reason: dict[str, float] = {}
+    for seg in job.plan.segments:
+        for u in seg.diagnostics.get("uncovered", []):
+            if u["reason"].startswith(("blocked by", "unreachable")):
+                by_reason[u["reason"]] = by_reason.get(u["reason"], 0.0) + float(u["area_mm2"])
+    total = sum(by_reason.values())
+    job.fit_report = fr.to_dict()
+    if total <= 0.0:
+        return job
+    job.note(f"the program leaves out {total:.0f} mm² ({100 * total / max(sm.total_area, 1e-9):.1f} % of the part) "
+             "that the robot cannot inspect safely where the part lies: "
+             + "; ".join(f"{a:.0f} mm² {r}" for r, a in sorted(by_reason.items(), key=lambda kv: -kv[1]))
+             + " (report.json: uncovered; the figures are the program's)", loud=True)
     return job
 
 
@@ -172,14 +233,43 @@ def draw_pictures(job: Job, out: Path) -> None:
         pics["reachability_png"] = reachability_picture(
             sm, job.reachability.triangle_ok(sm.vertices, sm.triangles), plan, out / "reachability.png",
             title=f"{name}: {100 * job.reachability.share:.1f} % reachable where the part lies")
+    kind = given_up_kind(job, sm)
+    if kind is not None:
+        from ..report_pictures import given_up_picture
+
+        pics["given_up_png"] = given_up_picture(sm, kind, plan, out / "given_up.png",
+                                                title=f"{name}: what the program leaves out, and why")
     if job.truth_coverage is not None:
         pics["scanmap_truth"] = scan_map_picture(job.truth_model, job.truth_coverage, plan, out / "scanmap_truth.png",
                                                  title=f"{name}: judged on the true surface")
     render_pictures(list(pics.values()))
     files = {"scanmap": "scanmap.png", "segments_png": "segments.png", "passes_png": "passes.png",
-             "scanmap_truth": "scanmap_truth.png", "reachability_png": "reachability.png"}
+             "scanmap_truth": "scanmap_truth.png", "reachability_png": "reachability.png",
+             "given_up_png": "given_up.png"}
     for key in pics:
         job.files[key] = str(out / files[key])
+
+
+def given_up_entries(job: Job) -> list[dict[str, Any]]:
+    """The ``uncovered`` entries the robot or the cell account for (``blocked by …``,
+    ``unreachable where the part lies``)."""
+    return [u for s in job.plan.segments for u in s.diagnostics.get("uncovered", [])
+            if u["reason"].startswith(("blocked by", "unreachable"))]
+
+
+def given_up_kind(job: Job, sm) -> np.ndarray | None:
+    """(T,) per triangle of the scanned surface: 1 not inspected inside a blocked
+    entry's box, 2 inside an unreachable one's, else 0; None when nothing was given up."""
+    entries = given_up_entries(job)
+    if not entries or job.coverage is None:
+        return None
+    kind = np.zeros(sm.n_triangles, dtype=int)
+    red = ~job.coverage.tri_inspected
+    for u in entries:
+        lo, hi = np.asarray(u["bbox"][0]) - 0.5, np.asarray(u["bbox"][1]) + 0.5
+        inside = red & np.all((sm.centroids >= lo) & (sm.centroids <= hi), axis=1)
+        kind[inside] = np.maximum(kind[inside], 2 if u["reason"].startswith("unreachable") else 1)
+    return kind
 
 
 def _post(job: Job, out: Path) -> None:
@@ -201,9 +291,24 @@ def _post(job: Job, out: Path) -> None:
     except NdiError as e:
         job.post_error = str(e)
     job.seconds["post_s"] = time.perf_counter() - t
+    cut_for_reach = job.fit is not None and any(e["reason"].startswith("unreachable") for e in job.fit.trimmed)
+    if job.post_error is None and cut_for_reach and job.verifier is not None:
+        # the program covers what the robot reaches here; where to put the part for the rest
+        t = time.perf_counter()
+        place(job, out, obstacles, plan=job.fit.whole, why="to inspect all of the part")
+        job.seconds["placement_s"] = time.perf_counter() - t
+        if job.placement is not None:
+            job.note(f"to inspect what the program leaves out: {job.placement['instruction']} "
+                     "(report.json: suggested_placement)", loud=True)
+        elif setups_complete(job):
+            job.note(f"to inspect what the program leaves out: {len(job.setups)} setups, each with its verified, "
+                     "collision-checked RAPID in setups/NN/ — " + "; ".join(
+                         f"setup {k + 1}: {s['instruction']}" for k, s in enumerate(job.setups)), loud=True)
+            job.setups_union = setups_union(job)
+        return
     if job.post_error and job.verifier is not None and not _collided(out):
         t = time.perf_counter()
-        place(job, out, obstacles)
+        place(job, out, obstacles, plan=job.fit.whole if job.fit is not None else None)
         job.seconds["placement_s"] = time.perf_counter() - t
         if setups_complete(job):       # every pass in a setup with its program: a result, not a refusal
             job.note(f"no single placement reaches the whole part: {len(job.setups)} setups, each with its "
@@ -226,11 +331,23 @@ def setups_union(job: Job) -> dict[str, Any]:
     from .steps import surface
 
     placed = {tuple(p) for s in job.setups for p in s["passes"]}
+    plan = job.plan if job.fit is None or job.fit.whole is None else job.fit.whole
     segs = [SegmentPlan(seg.id, [p for i, p in enumerate(seg.passes) if (int(seg.id), i) in placed], seg.diagnostics)
-            for seg in job.plan.segments]
+            for seg in plan.segments]
     sub = Plan(job.plan.probe, [s for s in segs if s.passes], {})
     d = judge_plan(surface(job), sub, job.cell.speeds).to_dict()
     return {k: d[k] for k in ("coverage", "edge_coverage", "redundant", "passes")} | {"setups": len(job.setups)}
+
+
+def _setups_plan(job: Job) -> dict[str, Any] | None:
+    """Which plan the setups' pass numbers refer to: the program's (plan.json), or the
+    whole plan before the robot fit cut what it cannot reach where the part lies."""
+    if not job.setups:
+        return None
+    whole = job.fit is not None and job.fit.whole is not None
+    plan = job.fit.whole if whole else job.plan
+    return {"plan": "the whole plan, before the robot fit cut it" if whole else "plan.json",
+            "passes_per_segment": {str(int(s.id)): len(s.passes) for s in plan.segments}}
 
 
 def _collided(out: Path) -> bool:
@@ -241,16 +358,6 @@ def _collided(out: Path) -> bool:
     except (OSError, ValueError):
         return False
     return bool((doc.get("collision") or {}).get("collisions"))
-
-
-def cell_obstacles(job: Job) -> list:
-    """The cell's obstacles as the scan shows them: the part's mesh, the table plane and
-    the pieces cleaning removed (:func:`~ndi_studio.postproc.obstacles.scan_obstacles`)."""
-    from ..postproc.obstacles import scan_obstacles
-
-    clean, mesh = job.part.clean, job.part.mesh
-    return scan_obstacles(np.asarray(mesh.vertices), np.asarray(mesh.triangles), clean.table_plane,
-                          clean.removed_pieces, clean.spacing or 1.0)
 
 
 def _relative(files: dict, base: Path) -> dict:
@@ -292,6 +399,7 @@ def write_report(job: Job) -> None:
         "suggested_placement": job.placement,
         "setups": job.setups,
         "setups_union": job.setups_union,
+        "setups_plan": _setups_plan(job),
         "unplaced_passes": job.unplaced_passes,
         "seconds": {k: round(v, 3) for k, v in job.seconds.items()},
         "files": files,

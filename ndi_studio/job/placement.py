@@ -21,17 +21,20 @@ from .steps import Job, program_name
 log = logging.getLogger(__name__)
 
 
-def place(job: Job, out: Path, obstacles: list | None = None) -> None:
-    """After a refused program: the smallest move of the part that makes every target
-    safe, or else the fewest setups, each with its verified RAPID under
-    ``setups/NN/`` (valid for the part placed as suggested: re-scan to confirm)."""
+def place(job: Job, out: Path, obstacles: list | None = None, plan=None, why: str | None = None) -> None:
+    """After a refused program, or one that leaves out what the robot cannot reach: the
+    smallest move of the part that makes every target of ``plan`` (default: the job's)
+    safe, or else the fewest setups, each with its verified RAPID under ``setups/NN/``
+    (valid for the part placed as suggested: re-scan to confirm)."""
     from ..postproc.obstacles import moved_obstacles
     from ..postproc.placement import plan_setups, search_placement, transform_plan
     from ..postproc.post import post_process
 
-    plan, cell, verifier = job.plan, job.cell, job.verifier
+    plan = job.plan if plan is None else plan
+    cell, verifier = job.cell, job.verifier
     name = program_name(job)
-    why = "targets unsafe where the part was scanned: " + _offence_kinds(out / "post_report.json")
+    if why is None:
+        why = "targets unsafe where the part was scanned: " + _offence_kinds(out / "post_report.json")
     found = search_placement(plan, verifier)
     if found is not None:
         job.placement = found.to_dict(why)

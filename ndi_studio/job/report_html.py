@@ -131,6 +131,25 @@ def _reach(out: Path, job: Job) -> str:
             f"(closest misses: {why}).</p>" + _picture(out, "reachability.png", "reachability"))
 
 
+def _given_up(out: Path, job: Job) -> str:
+    """What the program leaves out because a fixture, the table or the part is in the
+    way, or the robot cannot reach it where the part lies: each area with its reason,
+    the obstacle and the signed distance that stopped it, and the picture."""
+    from .export import given_up_entries
+
+    entries = given_up_entries(job)
+    if not entries:
+        return "<p class=\"good\">Nothing: every pass runs as planned or another way that keeps its coverage.</p>"
+    rows = [(_e(f"{u['area_mm2']:.0f}"), _e(u["reason"]), _e(u.get("obstacle", "")),
+             _e("" if u.get("clearance_mm") is None else f"{u['clearance_mm']:.1f}"),
+             _e(", ".join(f"{x:.0f}" for x in u["centroid"]))) for u in entries]
+    total = sum(u["area_mm2"] for u in entries)
+    return (f"<p class=\"bad\">{total:.0f} mm² is not in the program: the robot cannot inspect it safely where the "
+            "part lies. The program inspects everything else.</p>"
+            + _table(rows, ("area mm²", "reason", "obstacle", "signed distance mm", "centre mm"))
+            + _picture(out, "given_up.png", "what the program leaves out"))
+
+
 def write_report_html(job: Job, out: str | Path) -> Path:
     """Write ``out/report.html`` for the job's plan (see the module)."""
     out = Path(out)
@@ -170,6 +189,7 @@ def write_report_html(job: Job, out: str | Path) -> Path:
         "<h2>Uncovered patches</h2>",
         _table(unc_rows, ("area mm²", "centre mm", "to edge mm", "reason", "detail")) if unc_rows
         else "<p>None listed.</p>",
+        "<h2>Left out for the robot and the cell</h2>", _given_up(out, job),
         "<h2>Filled data gaps (not measured)</h2>",
         _table(gap_rows, ("diameter mm", "area mm²", "centre mm")) if gap_rows else "<p>None.</p>",
         "<h2>Segments</h2>", _table(seg_rows, ("id", "area mm²", "state")),

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..config import CellConfig
 from ..errors import NdiError
 from ..scan.importer import CalibrationWarning, Scan, load_scan
@@ -57,6 +59,8 @@ class Job:
     plan: Plan | None = None
     refine_report: dict[str, Any] | None = None
     fit_report: dict[str, Any] | None = None
+    #: the robot fit's own report (postproc.robot_fit.FitReport: the stretches it cut, the whole plan)
+    fit: Any = None
     verifier: Any = None
     coverage: Any = None
     figures: dict[str, Any] | None = None
@@ -298,7 +302,7 @@ def plan(job: Job, segment_id: int | None = None,
                 job.note(f"segment {s.id} ({s.area:.0f} mm²) fails the preconditions ({s.fallback['reason']}): "
                          f"planned by the {FALLBACK_PLANNER} baseline, not refined")
     job.seconds["plan_s"] = time.perf_counter() - t
-    job.refine_report, job.fit_report = None, None
+    job.refine_report, job.fit_report, job.fit = None, None, None
     job.plan = with_fallback(job.planned, job.fallback)
     return job
 
@@ -356,14 +360,17 @@ def refine(job: Job) -> Job:
         job.seconds.update({f"refine_{k}_s": v for k, v in report.seconds.items()})
         job.refine_report = report.to_dict()
         job.plan = with_fallback(refined, job.fallback)
-    job.fit_report = None
+    job.fit_report, job.fit = None, None
     return job
 
 
 def fit(job: Job) -> Job:
     """The robot-aware tool-path modifier (:mod:`ndi_studio.postproc.robot_fit`): a
-    pass the robot cannot run as planned is run reversed, tilted or split; an unsafe
-    supplementary pass within the budget is left out. Needs the cell's robot."""
+    pass the robot cannot run as planned, or whose probe, water column or arm would
+    meet the part, the table or a fixture, is run reversed, tilted or split; what
+    nothing saves is cut out, with its reason (the program covers the rest). Needs the
+    cell's robot; the obstacles are the scan's (:func:`cell_obstacles`)."""
+    from ..postproc.cell_check import PassCollider
     from ..postproc.post import Verifier
     from ..postproc.robot_fit import fit_plan
 
@@ -374,8 +381,14 @@ def fit(job: Job) -> Job:
         job.verifier = Verifier(job.cell)
     except NdiError:  # a cell the post-processor refuses: the export says why
         job.verifier = None
+    job.fit = None
     if job.verifier is not None:
-        job.plan, result = fit_plan(job.plan, job.verifier)
+        collider = PassCollider(job.cell, job.verifier.robot, cell_obstacles(job)) if job.part is not None else None
+        plan, result = fit_plan(job.plan, job.verifier, collider=collider)
+        if result.removed and job.options.fill and job.segments:
+            plan, result = _refill(job, plan, result, collider)
+        job.plan = plan
+        job.fit = result
         job.fit_report = result.to_dict()
         for c in result.changes:
             job.note(f"segment {c['segment']} pass {c['pass']} ({', '.join(c['problems'])} as planned): {c['fix']}")
@@ -385,6 +398,49 @@ def fit(job: Job) -> Job:
                      f"robot cannot run it safely ({', '.join(c['problems'])}); the figures are without it")
     job.seconds["robot_fit_s"] = time.perf_counter() - t
     return job
+
+
+def _refill(job: Job, plan: Plan, first, collider):
+    """After the robot fit cut stretches: the coverage fill again over what they lost,
+    with passes the robot runs (:mod:`ndi_studio.refine.refill`), then the fit once more
+    in run order to confirm them. Returns (plan, the fit's report: every stretch cut,
+    the area the confirming fit still cuts in ``removed``, the refill's figures)."""
+    from ..postproc.reachability import reachability
+    from ..postproc.robot_fit import fit_plan, runnable, shaper
+    from ..refine.refill import refill_plan
+    from ..scan.topology import mesh_arrays
+
+    t = time.perf_counter()
+    if job.reachability is None:
+        job.reachability = reachability(*mesh_arrays(job.part.mesh), job.cell, robot=job.verifier.robot)
+    reach = job.reachability
+    stretches = [(sid, first.trimmed[k], st) for sid, k, st in first.removed]
+    meshes = {int(s.id): s.mesh for s in job.segments}
+    probe_r = max((s.radius for s in collider.model.shapes if s.name == "probe"), default=0.0) if collider else 0.0
+    refilled, rr = refill_plan(plan, meshes, job.probe, stretches, runnable(job.verifier, collider=collider),
+                               unmeasured=job.part.mesh_report.repair.unmeasured_centroids,
+                               reachable=None if reach is None else reach.triangle_ok,
+                               obstacles={o.name: o.vertices for o in collider.model.obstacles
+                                          if o.kind == "mesh" and o.name != "part"} if collider else None,
+                               clearance_mm=probe_r + 2.0, shape=shaper(job.verifier, collider=collider))
+    final, second = fit_plan(refilled, job.verifier, collider=collider)
+    n = len(first.trimmed)
+    first.changes += second.changes
+    first.trimmed += [dict(e, after_refill=True) for e in second.trimmed]
+    first.removed = [(sid, n + k, st) for sid, k, st in second.removed]
+    first.refill = rr.to_dict()
+    job.seconds["refill_s"] = time.perf_counter() - t
+    return final, first
+
+
+def cell_obstacles(job: Job) -> list:
+    """The cell's obstacles as the scan shows them: the part's mesh, the table plane and
+    the pieces cleaning removed (:func:`~ndi_studio.postproc.obstacles.scan_obstacles`)."""
+    from ..postproc.obstacles import scan_obstacles
+
+    clean, mesh = job.part.clean, job.part.mesh
+    return scan_obstacles(np.asarray(mesh.vertices), np.asarray(mesh.triangles), clean.table_plane,
+                          clean.removed_pieces, clean.spacing or 1.0)
 
 
 # ------------------------------------------------------------------------------ judge

@@ -92,9 +92,15 @@ def densify(robot_frames: JointFrames, shapes, qs: np.ndarray, step_mm) -> np.nd
     between neighbours (bound: the segment ends' travel plus the radius times the
     summed joint change). A shape grown by g and sampled every 2 g or less stays clear
     between its samples when it is clear at them."""
+    return densify_map(robot_frames, shapes, qs, step_mm)[0]
+
+
+def densify_map(robot_frames: JointFrames, shapes, qs: np.ndarray, step_mm) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`densify` and, per dense sample, the index of the sample of ``qs`` whose
+    incoming step it lies on (0 for the first): which move of a motion a hit is on."""
     qs = np.asarray(qs, dtype=float)
     if len(qs) < 2:
-        return qs
+        return qs, np.zeros(len(qs), dtype=int)
     a, b = _segment_points(robot_frames(qs), shapes)
     radius = np.array([s.radius for s in shapes])
     travel = np.maximum(np.linalg.norm(np.diff(a, axis=0), axis=2), np.linalg.norm(np.diff(b, axis=0), axis=2))
@@ -102,13 +108,14 @@ def densify(robot_frames: JointFrames, shapes, qs: np.ndarray, step_mm) -> np.nd
     step = np.maximum(np.broadcast_to(np.asarray(step_mm, dtype=float), radius.shape), 1e-6)
     move = ((travel + radius[None, :] * turn[:, None]) / step[None, :]).max(axis=1)
     n_sub = np.maximum(1, np.ceil(move).astype(int))
+    origin = np.concatenate([[0], np.repeat(np.arange(1, len(qs)), n_sub)])
     if (n_sub == 1).all():
-        return qs
+        return qs, origin
     rows = [qs[:1]]
     for k, m in enumerate(n_sub):
         t = (np.arange(1, m + 1) / m)[:, None]
         rows.append(qs[k] + t * (qs[k + 1] - qs[k]))
-    return np.vstack(rows)
+    return np.vstack(rows), origin
 
 
 @dataclass
@@ -353,6 +360,118 @@ class CollisionModel:
         si = [s.name for s in self.shapes].index(shape)
         oi = [o.name for o in self.obstacles].index(obstacle)
         return self._exact(self.frames(np.asarray(q, dtype=float)[None]), si, oi, 0)
+
+    def sample_hits(self, qs: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
+        """Every colliding pair over the samples ``qs`` (S, nq) rad: (shape, obstacle,
+        (S,) bool of the samples in collision) — the collision test alone, per sample
+        (what a pass must give up where it cannot be run another way)."""
+        qs = np.asarray(qs, dtype=float).reshape(-1, self.robot.nq)
+        frames = self.frames(qs)
+        a, b = _segment_points(frames, self.shapes)
+        near = np.zeros(len(qs), dtype=bool)
+        mesh_pairs = [(si, oi) for si, oi in self.pairs if self.obstacles[oi].kind == "mesh"]
+        for si, oi in mesh_pairs:
+            lo, hi = self._bounds[oi]
+            centre = 0.5 * (a[:, si] + b[:, si])
+            half = 0.5 * np.linalg.norm(b[:, si] - a[:, si], axis=1)
+            gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo - centre, centre - hi)), axis=1)
+            near |= gap - half - self.shapes[si].radius <= 0.0
+        hits = self._collisions(qs, near) if mesh_pairs else np.zeros((len(qs), 0), dtype=bool)
+        out = []
+        for si, oi in self.pairs:
+            shape, ob = self.shapes[si], self.obstacles[oi]
+            if ob.kind == "halfspace":
+                col = self._halfspace(a[:, si], b[:, si], shape, ob.plane) < 0
+            else:
+                col = hits[:, self._pair_ids[(si, oi)]]
+            if col.any():
+                out.append((shape.name, ob.name, col))
+        return out
+
+    def tool_hits(self, tcp_rot: np.ndarray, tcp_pos: np.ndarray) -> list[tuple[str, str, float] | None]:
+        """Per TCP pose (N, 3, 3) / (N, 3) mm, without inverse kinematics: a collision of
+        the shapes the tool carries (on the last joint: the probe body, the water
+        column) with the cell's obstacles other than the part that is certain — an
+        obstacle surface sample (every :data:`COARSE_MM`) strictly inside a shape, or a
+        shape below a half-space —
+        as (shape, obstacle, signed distance mm: minus the deepest sample's depth), or
+        None (clear, or too close to call: the full check decides). A fast screen
+        for poses the robot fit and the fill would otherwise solve to no avail."""
+        rot = np.asarray(tcp_rot, dtype=float).reshape(-1, 3, 3)
+        pos = np.asarray(tcp_pos, dtype=float).reshape(-1, 3)
+        out: list[tuple[str, str, float] | None] = [None] * len(pos)
+        last = max(s.parent_joint for s in self.shapes)
+        if not hasattr(self, "_tcp_in_last"):
+            q0 = np.zeros(self.robot.nq)
+            rs, ps = self.frames(q0[None])
+            r6, p6 = rs[0, last], ps[0, last]
+            rt, pt = self.robot.fk(q0)
+            self._tcp_in_last = (r6.T @ rt, r6.T @ (pt - p6))
+        rx, px = self._tcp_in_last
+        r6 = rot @ rx.T                                   # the last joint's frame at each pose
+        p6 = pos - np.einsum("nij,j->ni", r6, px)
+        for si, oi in self.pairs:
+            shape, ob = self.shapes[si], self.obstacles[oi]
+            if shape.parent_joint != last or ob.name == "part":   # the part itself: the full check's
+                continue
+            a = np.einsum("nij,j->ni", r6, shape.a) + p6
+            b = np.einsum("nij,j->ni", r6, shape.b) + p6
+            if ob.kind == "halfspace":
+                d = self._halfspace(a, b, shape, ob.plane)
+            else:
+                lo, hi = self._bounds[oi]
+                c = 0.5 * (a + b)
+                reach = np.sqrt(0.25 * np.sum((b - a) ** 2, axis=1) + shape.radius ** 2)
+                near = np.linalg.norm(np.maximum(0.0, np.maximum(lo - c, c - hi)), axis=1) < reach
+                d = np.full(len(a), np.inf)
+                if near.any():
+                    d[near] = self._inside_depth(a[near], b[near], shape, self._trees[oi])
+            for i in np.flatnonzero(d < 0):
+                if out[i] is None or d[i] < out[i][2]:
+                    out[i] = (shape.name, ob.name, float(d[i]))
+        return out
+
+    @staticmethod
+    def _inside_depth(a: np.ndarray, b: np.ndarray, shape: Capsule, tree: cKDTree) -> np.ndarray:
+        """(N,) minus the depth of the deepest obstacle sample found strictly inside the
+        shape (ends a, b per pose), or +inf when none is: the samples nearest points
+        along the shape's axis (every half radius), tested exactly."""
+        L = np.maximum(np.linalg.norm(b - a, axis=1), 1e-9)
+        u = (b - a) / L[:, None]
+        m = max(2, int(np.ceil(float(L.max()) / (0.5 * shape.radius))) + 1)
+        t_ax = np.linspace(0.0, 1.0, m)
+        axis = a[:, None, :] + t_ax[None, :, None] * (b - a)[:, None, :]
+        k = 4
+        d, idx = tree.query(axis.reshape(-1, 3), k=k, distance_upper_bound=shape.radius)
+        out = np.full(len(a), np.inf)
+        ok = np.isfinite(d).ravel()
+        if not ok.any():
+            return out
+        pose = np.repeat(np.arange(len(a)), m * k)[ok]
+        q = tree.data[idx.ravel()[ok]] - a[pose]
+        t = np.einsum("ij,ij->i", q, u[pose])
+        Lp = L[pose]
+        if shape.flat_ends:
+            radial = np.linalg.norm(q - t[:, None] * u[pose], axis=1)
+            depth = np.minimum(np.minimum(shape.radius - radial, t), Lp - t)
+        else:
+            tc = np.clip(t, 0.0, Lp)
+            depth = shape.radius - np.linalg.norm(q - tc[:, None] * u[pose], axis=1)
+        inside = depth > 0
+        np.minimum.at(out, pose[inside], -depth[inside])
+        return out
+
+    def depth_at(self, shape: str, obstacle: str, q: np.ndarray) -> float:
+        """Signed distance (mm, negative = penetration) of one shape to one obstacle at
+        joint values ``q`` (coal's on a mesh's collision copy; closed form on a plane)."""
+        si = [s.name for s in self.shapes].index(shape)
+        oi = [o.name for o in self.obstacles].index(obstacle)
+        ob = self.obstacles[oi]
+        frames = self.frames(np.asarray(q, dtype=float)[None])
+        if ob.kind == "halfspace":
+            a, b = _segment_points(frames, self.shapes)
+            return float(self._halfspace(a[:, si], b[:, si], self.shapes[si], ob.plane)[0])
+        return self._exact(frames, si, oi, 0)[0]
 
     def clear(self, qs: np.ndarray) -> bool:
         """Whether no pair collides at any of the samples (the collision test alone)."""

@@ -123,6 +123,7 @@ class _SolvedPass:
     min_wrist_deg: float
     max_speed_ratio: float
     q_path: np.ndarray     # (S, 6) rad at every sample of the pass's linear moves
+    sample_target: np.ndarray | None = None   # (S,) the target row each sample's move ends at
 
 
 def robot_for_cell(cell: CellConfig) -> RobotModel:
@@ -281,7 +282,7 @@ class Verifier:
                                     f"cfx {int(conf[row, 3])} differs from the pass's cfx {int(conf[0, 3])}"))
         wrist = np.degrees(np.abs(np.nan_to_num(sol.q[:, robot.wrist_joint], nan=0.0)))
         return (_SolvedPass(t, q_t, conf, sol.branch, float(wrist.min()), float(sol.checks.speed_ratio.max()),
-                            sol.q), offences, speed)
+                            sol.q, s.target), offences, speed)
 
     def verify(self, plan: Plan) -> Verification:
         """Every pass of ``plan`` in run order, each starting from the last posture of

@@ -88,7 +88,9 @@ class FillParams:
     area scanned twice; see docs/bench/corpus.md);
     join_max_mm:
     consecutive supplementary passes whose gap is at most this, over the part, are
-    joined into one pass by skip-ahead points (one water-on/settle instead of two)."""
+    joined into one pass by skip-ahead points (one water-on/settle instead of two);
+    max_attempts: candidate searches per segment at most (None: no limit; the refill
+    around obstacles, where most candidates fail the cell, sets one)."""
 
     link_mm: float = 2.0
     group_mm: float = 20.0
@@ -105,6 +107,7 @@ class FillParams:
     min_yield: float = 1.5
     edge_weight: float = 2.0
     join_max_mm: float = 200.0
+    max_attempts: int | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -301,6 +304,9 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
                 if len(red_now) != len(sub.tris):
                     sub = make_patch(ctx, red_now)
                 rep.attempts += 1
+                if prm.max_attempts is not None and rep.attempts > prm.max_attempts:
+                    budget_hit = True
+                    break
                 best = _best_candidate(ctx, sub, red_now, red_ids, red_model, sub_area, yield_area, insp, d, prm,
                                        low_yield)
                 if best is None:
@@ -354,6 +360,10 @@ def _best_candidate(ctx: FillContext, sub: Patch, red_now: np.ndarray, red_ids: 
         cd = cands[i]
         keep = _thin(cd.points[a:z + 1], d)
         p = Pass(cd.points[a:z + 1][keep], cd.quats[a:z + 1][keep], np.ones(int(keep.sum()), dtype=bool))
+        if ctx.runnable is not None:          # only passes the robot runs safely
+            p = ctx.runnable(p)
+            if p is None:
+                continue
         atlas = PassAtlas(m, p, ctx.probe, ctx.constants, lazy_below=np.inf, inspect=red_model)
         got = atlas.inspected(p.scan)
         g = float(sub_area[got & ~insp_sub].sum())
@@ -364,6 +374,13 @@ def _best_candidate(ctx: FillContext, sub: Patch, red_now: np.ndarray, red_ids: 
         fam = best[3]
         res = _skip_covered(best[1], best[2], insp_sub)
         best = None
+        if res is not None and ctx.runnable is not None:
+            cut = ctx.runnable(res[0])        # the cut pass has its own approach and retract
+            if cut is None:
+                res = None
+            elif cut is not res[0]:
+                at = PassAtlas(m, cut, ctx.probe, ctx.constants, lazy_below=np.inf, inspect=red_model)
+                res = (cut, at.inspected(cut.scan), at.scan_length(cut.scan))
         if res is not None:
             p, got, length = res
             new = got & ~insp_sub

@@ -61,6 +61,7 @@ def candidates(ctx: FillContext, patch: Patch, spacing: float, offsets: int) -> 
             for o in lateral_offsets(float(resid.min()), float(resid.max()), w, offsets):
                 base = patch.centroid + s[:, None] * u + (spine + o)[:, None] * v
                 lines.append((f"{fam}-{shape}", base))
+    lines += _around_lines(ctx, patch, cen)
     if not lines:
         return []
     # one batched projection for every candidate line
@@ -74,6 +75,31 @@ def candidates(ctx: FillContext, patch: Patch, spacing: float, offsets: int) -> 
         pts, nn = hp[lo:hi][h], nrm[lo:hi][h]
         rot = frames_from_x_z(travel_directions(pts), nn)
         out.append(_Candidate(pts, matrix_to_quat(rot), rot, fam))
+    return out
+
+
+def _around_lines(ctx: FillContext, patch: Patch, cen: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    """Candidate lines along the loops kept clear of an obstacle (``ctx.around``): the
+    longest stretch of each loop whose footprint reaches the patch, at the patch's
+    height — a pass that hugs a locating post or a clamp at the probe's clearance."""
+    out: list[tuple[str, np.ndarray]] = []
+    if not ctx.around:
+        return out
+    tree = cKDTree(cen)
+    reach = 0.5 * ctx.probe.scan_width + ctx.probe.breadth
+    for origin, e1, e2, e3, loop in ctx.around:
+        h = float((patch.centroid - origin) @ e3)
+        base = origin + loop[:, :1] * e1 + loop[:, 1:2] * e2 + h * e3
+        near = tree.query(base, distance_upper_bound=reach)[0] <= reach
+        if near.sum() < 2:
+            continue
+        if near.all():
+            out.append(("around", base))
+            continue
+        k = int(np.flatnonzero(~near)[0])          # start the cyclic loop where it is away from the patch
+        near, base = np.roll(near, -k), np.roll(base, -k, axis=0)
+        a, b = max(true_runs(near, 2), key=lambda r: r[1] - r[0])
+        out.append(("around", base[a:b]))
     return out
 
 

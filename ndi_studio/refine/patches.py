@@ -33,14 +33,23 @@ class Patch:
 
 class FillContext:
     """What the fill needs about one segment: the judge's surface, the ray-casting
-    query, oriented triangle normals, and the boundary for distances to the edge."""
+    query, oriented triangle normals, and the boundary for distances to the edge.
+
+    runnable: None, or a function pass → the pass as the cell's robot runs it safely
+    (as given, reversed or tilted) or None — then every supplementary pass the fill
+    considers must be one the robot runs (reach, limits, wrist, collisions). around:
+    closed loops around obstacles the probe must keep clear of, as (origin, e1, e2, e3,
+    (K, 2) loop in the e1/e2 plane, mm): the fill also tries passes along them (see
+    :func:`~.fill_candidates.candidates`)."""
 
     def __init__(self, model: SurfaceModel, query: SurfaceQuery, probe: ProbeSpec,
-                 constants: ModelConstants | None = None):
+                 constants: ModelConstants | None = None, runnable=None, around=()):
         self.model = model
         self.query = query
         self.probe = probe
         self.constants = constants or ModelConstants()
+        self.runnable = runnable
+        self.around = list(around)
         n = model.normals.copy()
         n[n @ query.v3 < 0] *= -1.0
         self.normals = n

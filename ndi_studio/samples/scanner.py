@@ -68,6 +68,8 @@ class ScanParams:
     outlier_fraction: float = 0.001
     seed: int = 0
     table: bool = False
+    #: further fixtures in the cell (clamps, locating posts): boxes (x0, y0, z0, x1, y1, z1) mm
+    fixtures: tuple[tuple[float, float, float, float, float, float], ...] = ()
     camera_height: float = 1000.0
     table_margin: float = 90.0
     table_drop: float = 60.0
@@ -165,6 +167,8 @@ def cell_scene(part: SamplePart, params: ScanParams) -> list[tuple[int, np.ndarr
         f_hi = np.array([centre[0] + half[0], centre[1] + half[1], lo[2] - params.part_thickness])
         fv, ft = _box(f_lo, f_hi)
         items += [(LABEL_FIXTURE, fv, ft), (LABEL_TABLE, tv, tt)]
+    for box in params.fixtures:
+        items.append((LABEL_FIXTURE, *_box(np.asarray(box[:3], dtype=float), np.asarray(box[3:], dtype=float))))
     return items
 
 

@@ -23,8 +23,8 @@ def test_a_part_larger_than_the_reach_is_planned_in_setups(tmp_path):
     assert main(["plan", str(scan), "--out", str(out), "--no-picture", "--mesh-spacing", "2.5"]) == 0
     rep = json.loads((out / "report.json").read_text())
     assert len(rep["setups"]) >= 2 and rep["unplaced_passes"] == []
-    plan = json.loads((out / "plan.json").read_text())
-    every = {(s["id"], i) for s in plan["segments"] for i in range(len(s["passes"]))}
+    whole = rep["setups_plan"]["passes_per_segment"]         # the plan before the fit cut what is out of reach
+    every = {(int(sid), i) for sid, n in whole.items() for i in range(n)}
     assert {tuple(p) for s in rep["setups"] for p in s["passes"]} == every          # every pass in a setup
     for k, s in enumerate(rep["setups"], start=1):
         folder = out / "setups" / f"{k:02d}"
@@ -34,4 +34,8 @@ def test_a_part_larger_than_the_reach_is_planned_in_setups(tmp_path):
     u = rep["setups_union"]
     assert u["coverage"] >= 0.99 and u["edge_coverage"] >= 0.98 and u["setups"] == len(rep["setups"])
     assert any("setups" in w and "collision-checked" in w for w in rep["warnings"])
-    assert not (out / "rapid").exists()                       # no program for the part where it lies
+    # where it lies, the program inspects what the robot reaches, and says what it leaves out
+    assert rep["rapid"] and (out / "rapid").is_dir()
+    left = [u for u in rep["uncovered"] if u["reason"] == "unreachable where the part lies"]
+    assert left and sum(u["area_mm2"] for u in left) > 0.2 * 500 * 500
+    assert 0.2 < rep["figures_on_scanned_mesh"]["coverage"] < 0.95

@@ -54,18 +54,28 @@ def test_report_json_says_the_reachability(tmp_path):
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
     assert rep["reachability"]["share"] == 1.0 and rep["reachability"]["samples"] > 500
     assert "Every point of the part" in (tmp_path / "out" / "report.html").read_text()
-    # the same plate 250 mm further out: refused, and the report says how much the robot reaches, with a picture
+    # the same plate 250 mm further out: a program for the part the robot reaches; the report says how much
+    # that is, with a picture, what the program leaves out, and where to put the part for all of it
     import open3d as o3d
 
     pc = o3d.io.read_point_cloud(str(scan))
     pc.points = o3d.utility.Vector3dVector(np.asarray(pc.points) + [250.0, 0.0, 0.0])
     o3d.io.write_point_cloud(str(tmp_path / "far.ply"), pc)
-    assert main(["plan", str(tmp_path / "far.ply"), "--out", str(tmp_path / "far"), "--mesh-spacing", "2"]) == 2
-    failed = tmp_path / "far.failed"
-    rep = json.loads((failed / "report.json").read_text())
-    assert 0.2 < rep["reachability"]["share"] < 0.7 and rep["reachability"]["reasons"]["unreachable"] > 0
+    assert main(["plan", str(tmp_path / "far.ply"), "--out", str(tmp_path / "far"), "--mesh-spacing", "2"]) == 0
+    far = tmp_path / "far"
+    rep = json.loads((far / "report.json").read_text())
+    r = rep["reachability"]
+    assert 0.2 < r["share"] < 0.7 and r["reasons"]["unreachable"] > 0
     assert any(w.startswith("reachability ") for w in rep["warnings"])
-    assert (failed / "reachability.png").is_file() and "% reachable" in (failed / "report.html").read_text()
+    assert (far / "reachability.png").is_file() and "% reachable" in (far / "report.html").read_text()
+    left = sum(u["area_mm2"] for u in rep["uncovered"] if u["reason"] == "unreachable where the part lies")
+    # what the program leaves out is what the reachability figure says the robot cannot reach (within
+    # a footprint's width along the boundary between the two)
+    assert abs(left - r["unreachable_mm2"]) < 0.1 * r["area_mm2"]
+    assert rep["rapid"] and rep["suggested_placement"]["instruction"].startswith("move the part")
+    assert (far / "given_up.png").is_file() and "is not in the program" in (far / "report.html").read_text()
+    post = json.loads((far / "post_report.json").read_text())
+    assert post["ok"] and post["collision"]["checked"] and not post["collision"]["collisions"]
 
 
 def test_the_tilts_the_robot_fit_uses_count():

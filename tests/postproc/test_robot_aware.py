@@ -12,7 +12,7 @@ from ndi_studio.errors import NdiError
 from ndi_studio.postproc.placement import (PlacementParams, _strict, move_matrix, plan_setups, search_placement,
                                            transform_plan)
 from ndi_studio.postproc.post import Verifier, post_process
-from ndi_studio.postproc.robot_fit import fit_plan, reversed_pass, tilted_pass
+from ndi_studio.postproc.robot_fit import RobotFitParams, fit_plan, reversed_pass, tilted_pass
 from ndi_studio.postproc.sample_plans import line_pass
 from ndi_studio.transaction import failed_folder
 from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
@@ -81,8 +81,11 @@ def test_an_out_of_reach_part_gets_the_smallest_move_that_makes_it_safe(verifier
     # a patch 590-650 mm out: the wrist centre is beyond the arm's reach
     plan = Plan(ProbeSpec(), [SegmentPlan(0, _rows(590, 650, -40, 40, 30.0, 3))])
     assert not verifier.verify(plan).ok
-    _, rep = fit_plan(plan, verifier)
+    _, rep = fit_plan(plan, verifier, RobotFitParams(trim_unsafe=False))
     assert rep.unsafe_passes  # no tilt or reversal reaches it
+    cut, rep_cut = fit_plan(plan, verifier)          # by default: cut, each stretch with its reason
+    assert not cut.passes() and rep_cut.whole is not None and len(rep_cut.whole.passes()) == 3
+    assert {e["reason"] for e in rep_cut.trimmed} == {"unreachable where the part lies"}
     found = search_placement(plan, verifier)
     assert found is not None
     assert found.shift_mm[0] < 0  # towards the robot
@@ -219,15 +222,17 @@ def test_an_unsafe_supplementary_pass_is_left_out_a_planned_one_is_not(verifier)
     short = _rows(600, 640, -5, 5, 30.0, 1)[0]                 # 10 mm, out of reach: no variant saves it
     diag = {"refinement": {"fill": {"supplementary_passes": 1}}}
     plan = Plan(ProbeSpec(), [SegmentPlan(0, safe + [short], diag)])
-    new, rep = fit_plan(plan, verifier)
+    new, rep = fit_plan(plan, verifier, RobotFitParams(trim_unsafe=False))
     assert len(new.segments[0].passes) == 5 and verifier.verify(new).ok
     (d,) = rep.dropped_supplementary
     assert d["pass"] == 5 and 5 < d["scan_mm"] < 15 and not rep.unsafe_passes
     assert new.segments[0].diagnostics["refinement"]["fill"] == {"supplementary_passes": 0, "dropped_by_robot_fit": 1}
     # the same pass as a planned one is kept and reported unsafe (the program is refused)
-    planned, rep2 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [short])]), verifier)
+    planned, rep2 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [short])]), verifier,
+                             RobotFitParams(trim_unsafe=False))
     assert len(planned.segments[0].passes) == 6 and rep2.unsafe_passes and not rep2.dropped_supplementary
     # too much fill to leave out (40 of 640 mm, over 3 %): kept, the program refused (a placement then)
     long = _rows(600, 640, -20, 20, 30.0, 1)[0]
-    kept, rep3 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [long], diag)]), verifier)
+    kept, rep3 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [long], diag)]), verifier,
+                          RobotFitParams(trim_unsafe=False))
     assert len(kept.segments[0].passes) == 6 and rep3.unsafe_passes and not rep3.dropped_supplementary
