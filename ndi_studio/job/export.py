@@ -278,6 +278,7 @@ def _post(job: Job, out: Path) -> None:
 
     t = time.perf_counter()
     job.post_error, job.placement, job.setups, job.unplaced_passes, job.setups_union = None, None, [], [], None
+    job.setup_plans, job.setups_left_points = [], 0
     obstacles = cell_obstacles(job)
     write_environment(out, obstacles)
     job.files["environment"] = str(out / ENV_FILE)
@@ -324,19 +325,16 @@ def setups_complete(job: Job) -> bool:
 
 
 def setups_union(job: Job) -> dict[str, Any]:
-    """The figures of every setup's passes together, judged on the part where it lies
-    (the setups move the part rigidly: each pass inspects the same surface)."""
+    """The figures of every setup's program together, judged on the part where it lies
+    (each setup's fitted plan moved back: the setups move the part rigidly)."""
     from ..coverage import judge as judge_plan
-    from ..types import Plan, SegmentPlan
-    from .steps import surface
+    from ..types import Plan
 
-    placed = {tuple(p) for s in job.setups for p in s["passes"]}
-    plan = job.plan if job.fit is None or job.fit.whole is None else job.fit.whole
-    segs = [SegmentPlan(seg.id, [p for i, p in enumerate(seg.passes) if (int(seg.id), i) in placed], seg.diagnostics)
-            for seg in plan.segments]
-    sub = Plan(job.plan.probe, [s for s in segs if s.passes], {})
+    segs = [g for p in job.setup_plans for g in p.segments]
+    sub = Plan(job.plan.probe, segs, {})
     d = judge_plan(surface(job), sub, job.cell.speeds).to_dict()
-    return {k: d[k] for k in ("coverage", "edge_coverage", "redundant", "passes")} | {"setups": len(job.setups)}
+    return {k: d[k] for k in ("coverage", "edge_coverage", "redundant", "passes")} | {
+        "setups": len(job.setups), "points_in_no_setup": job.setups_left_points}
 
 
 def _setups_plan(job: Job) -> dict[str, Any] | None:

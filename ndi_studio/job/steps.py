@@ -76,6 +76,10 @@ class Job:
     setups: list[dict[str, Any]] = field(default_factory=list)
     reachability: Any = None   # postproc.reachability.Reachability at the scanned placement (None: not measured)
     unplaced_passes: list[list[int]] = field(default_factory=list)
+    #: the setups' fitted plans moved back onto the part where it lies (job.placement), and the
+    #: points of the passes offered to every setup that none took
+    setup_plans: list[Any] = field(default_factory=list)
+    setups_left_points: int = 0
     setups_union: dict[str, Any] | None = None   # the setups' figures together (export.setups_union)
     post: Any = None
     segment_params: Any = None
@@ -387,6 +391,10 @@ def fit(job: Job) -> Job:
         plan, result = fit_plan(job.plan, job.verifier, collider=collider)
         if result.removed and job.options.fill and job.segments:
             plan, result = _refill(job, plan, result, collider)
+        if result.whole is not None and not plan.passes():
+            # nothing of it runs where it lies: the plan stays whole (no program here; the
+            # export proposes where to put the part)
+            plan, result.trimmed, result.removed, result.whole = result.whole, [], [], None
         job.plan = plan
         job.fit = result
         job.fit_report = result.to_dict()

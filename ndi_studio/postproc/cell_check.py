@@ -73,7 +73,8 @@ class PassCollider:
         self.model = collision_model(cell, robot, obstacles)
         self.step = np.maximum(np.asarray(_steps(cell, self.model), dtype=float), 1.0)
         #: clearance (mm, of the grown shapes) the approach and the retract pose keep from every
-        #: obstacle, so the transits to and from them can be lifted clear
+        #: obstacle but the part (a fixture, the table), so the transits to and from them can be
+        #: lifted clear
         self.end_clearance = float(cell.collision.margin)
 
     def pose_hits(self, p) -> dict[int, tuple[str, str, float]]:
@@ -109,7 +110,8 @@ class PassCollider:
             if row in out:
                 continue
             # the estimate (within COARSE_MM) first; coal's distance only where it is close
-            near = [c for c in self.model.check(qe[None], exact=False) if c.distance < self.end_clearance + COARSE_MM]
+            near = [c for c in self.model.check(qe[None], exact=False)
+                    if c.obstacle != "part" and c.distance < self.end_clearance + COARSE_MM]
             near = [(c.shape, c.obstacle, c.distance if not c.candidates else
                      self.model.exact_at(c.shape, c.obstacle, qe)[0]) for c in near]
             near = [n for n in near if n[2] < self.end_clearance]
