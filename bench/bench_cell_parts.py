@@ -136,7 +136,7 @@ def report(rows: list[dict]) -> str:
             f"{'–' if not su else _pct(su[0]) + ' / ' + _pct(su[1])} | {r['total_s']:.0f} |")
     n = len(rows)
     in_place = sum(1 for r in rows if r.get("rapid"))
-    full = [r for r in rows if r.get("reach") == 1.0]
+    full = [r for r in rows if (r.get("reach") or 0.0) >= 0.9995]
     lines += ["", "Measured:", "",
               f"- RAPID where the part lies: {in_place} of {n}; of the {len(full)} draws whose reachability is "
               f"100 %: {sum(1 for r in full if r.get('rapid'))}",

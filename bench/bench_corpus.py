@@ -170,6 +170,10 @@ def report(rows: list[dict], title: str = "Generated corpus") -> str:
              "of (dropouts, a missing band on steep faces): no plan made from the scan can know it is there.\n",
              "*reach*: `report.json: reachability` — the share of the part's area with an inspection pose the robot "
              "reaches where the part lies.\n",
+             "*coverage*, *edge*, *redundant*, *efficiency*: of the plan.json the job wrote, which is the program "
+             "where the part lies: what the robot cannot inspect safely there (out of reach, or blocked by a fixture, "
+             "the table or the part) is left out and listed, so a part lying partly out of reach scores low here and "
+             "the *RAPID* column says what a move or setups would add.\n",
              "| seed | outline | holes | surface | table | points | unscanned | segments | passes | coverage | edge | "
              "redundant | efficiency | s | gaps | fits | reach | RAPID |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]

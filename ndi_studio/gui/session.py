@@ -252,6 +252,7 @@ class Session(JobState, PanelText):
         if k <= STEPS.index("refine"):
             self._bump("plan")
             job.plan, job.refine_report, job.fit_report, job.verifier = self.planned_plan, None, None, None
+            job.fit = job.collider = None
             self.refined, self.preview = False, None
             job.coverage = job.figures = None
             if job.plan is not None:

@@ -526,7 +526,7 @@ def _restore_plans(session: Session, folder: Path, doc: dict[str, Any], refined:
     job.planned = Plan(planned.probe, main, planned.extras) if main else None
     job.fallback = Plan(planned.probe, fb, {} if main else planned.extras) if fb else None
     job.plan = session.planned_plan
-    job.refine_report = job.fit_report = job.verifier = None
+    job.refine_report = job.fit_report = job.verifier = job.fit = job.collider = None
     session.refined = False
     if refined:
         job.plan = _read_saved_plan(session, folder, files.get("plan"), ok_ids | fb_ids, "refine")

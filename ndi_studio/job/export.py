@@ -250,6 +250,11 @@ def draw_pictures(job: Job, out: Path) -> None:
         job.files[key] = str(out / files[key])
 
 
+#: the share of the part's area out of reach in place from which the job proposes a move (or
+#: setups) for the rest: below it, the program and its list of what it leaves out are the answer
+MOVE_FOR_SHARE = 0.005
+
+
 def given_up_entries(job: Job) -> list[dict[str, Any]]:
     """The ``uncovered`` entries the robot or the cell account for (``blocked by …``,
     ``unreachable where the part lies``)."""
@@ -279,11 +284,13 @@ def _post(job: Job, out: Path) -> None:
     t = time.perf_counter()
     job.post_error, job.placement, job.setups, job.unplaced_passes, job.setups_union = None, None, [], [], None
     job.setup_plans, job.setups_left_points = [], 0
-    obstacles = cell_obstacles(job)
+    reuse = job.collider is not None and job.obstacles is not None
+    obstacles = job.obstacles if reuse else cell_obstacles(job)
     write_environment(out, obstacles)
     job.files["environment"] = str(out / ENV_FILE)
     try:
-        pr = post_process(job.plan, job.cell, out, program_name(job), source="plan.json", obstacles=obstacles)
+        pr = post_process(job.plan, job.cell, out, program_name(job), source="plan.json", obstacles=obstacles,
+                          collision_model=job.collider.model if reuse else None)
         job.files["rapid"] = [str(m) for m in pr.modules]
         job.files["trajectory"] = str(pr.trajectory)
         job.files["post_report"] = str(pr.report)
@@ -292,7 +299,10 @@ def _post(job: Job, out: Path) -> None:
     except NdiError as e:
         job.post_error = str(e)
     job.seconds["post_s"] = time.perf_counter() - t
-    cut_for_reach = job.fit is not None and any(e["reason"].startswith("unreachable") for e in job.fit.trimmed)
+    # a move is proposed for what the program leaves out of reach when that is worth a re-fixture
+    out_of_reach = sum(u["area_mm2"] for u in given_up_entries(job) if u["reason"].startswith("unreachable"))
+    cut_for_reach = job.fit is not None and job.fit.whole is not None and \
+        out_of_reach >= MOVE_FOR_SHARE * surface(job).total_area
     if job.post_error is None and cut_for_reach and job.verifier is not None:
         # the program covers what the robot reaches here; where to put the part for the rest
         t = time.perf_counter()

@@ -61,6 +61,9 @@ class Job:
     fit_report: dict[str, Any] | None = None
     #: the robot fit's own report (postproc.robot_fit.FitReport: the stretches it cut, the whole plan)
     fit: Any = None
+    #: the cell's obstacles and their collision check as the robot fit used them (the export reuses them)
+    obstacles: Any = None
+    collider: Any = None
     verifier: Any = None
     coverage: Any = None
     figures: dict[str, Any] | None = None
@@ -306,7 +309,7 @@ def plan(job: Job, segment_id: int | None = None,
                 job.note(f"segment {s.id} ({s.area:.0f} mm²) fails the preconditions ({s.fallback['reason']}): "
                          f"planned by the {FALLBACK_PLANNER} baseline, not refined")
     job.seconds["plan_s"] = time.perf_counter() - t
-    job.refine_report, job.fit_report, job.fit = None, None, None
+    job.refine_report, job.fit_report, job.fit, job.collider = None, None, None, None
     job.plan = with_fallback(job.planned, job.fallback)
     return job
 
@@ -364,7 +367,7 @@ def refine(job: Job) -> Job:
         job.seconds.update({f"refine_{k}_s": v for k, v in report.seconds.items()})
         job.refine_report = report.to_dict()
         job.plan = with_fallback(refined, job.fallback)
-    job.fit_report, job.fit = None, None
+    job.fit_report, job.fit, job.collider = None, None, None
     return job
 
 
@@ -387,7 +390,9 @@ def fit(job: Job) -> Job:
         job.verifier = None
     job.fit = None
     if job.verifier is not None:
-        collider = PassCollider(job.cell, job.verifier.robot, cell_obstacles(job)) if job.part is not None else None
+        job.obstacles = cell_obstacles(job) if job.part is not None else None
+        collider = job.collider = PassCollider(job.cell, job.verifier.robot, job.obstacles) \
+            if job.obstacles is not None else None
         plan, result = fit_plan(job.plan, job.verifier, collider=collider)
         if result.removed and job.options.fill and job.segments:
             plan, result = _refill(job, plan, result, collider)

@@ -40,12 +40,14 @@ def collision_model(cell: CellConfig, robot: RobotModel, obstacles: list[Obstacl
     return CollisionModel(robot, shapes, obstacles)
 
 
-def check_program(cell: CellConfig, solver, solved, q_home: np.ndarray, obstacles: list[Obstacle]
-                  ) -> tuple[ProgramCheck, float]:
+def check_program(cell: CellConfig, solver, solved, q_home: np.ndarray, obstacles: list[Obstacle],
+                  model: CollisionModel | None = None) -> tuple[ProgramCheck, float]:
     """Check (and lift where needed) every motion of the solved program; returns the
-    check and its seconds."""
+    check and its seconds. ``model``: the collision model of these obstacles when one
+    is at hand (the robot fit's), else it is built."""
     t = time.perf_counter()
-    model = collision_model(cell, solver.robot, obstacles)
+    if model is None:
+        model = collision_model(cell, solver.robot, obstacles)
     c = cell.collision
     checker = ProgramChecker(model, solver, _steps(cell, model), c.via_step, c.via_max_height, cell.motion.clearance)
     return checker.check(solved, q_home), time.perf_counter() - t

@@ -301,7 +301,8 @@ class Verifier:
 
 
 def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = "NdiScan",
-                 options: PostOptions = PostOptions(), source: str = "", obstacles=None) -> PostResult:
+                 options: PostOptions = PostOptions(), source: str = "", obstacles=None,
+                 collision_model=None) -> PostResult:
     """Verify ``plan`` on the cell's robot and write RAPID + trajectory.csv to ``out_dir``.
 
     name: program name (sanitised into the main module's name); source: text naming the
@@ -309,6 +310,7 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
     (:mod:`~ndi_studio.postproc.obstacles`; None: no collision check, said in the
     report). Raises NdiError listing the offending targets or the colliding motions when
     any is unsafe (then no RAPID is written; ``out_dir/post_report.json`` lists them).
+    collision_model: the model of ``obstacles`` already built (the robot fit's), reused.
     """
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
@@ -332,7 +334,8 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
     t_ik = time.perf_counter() - t0
     check, t_collision = None, 0.0
     if not offences and obstacles is not None:
-        check, t_collision = check_program(cell, verifier.solver, solved, verifier.q_home, obstacles)
+        check, t_collision = check_program(cell, verifier.solver, solved, verifier.q_home, obstacles,
+                                           collision_model)
         offences = [_collision_offence(c) for c in check.collisions]
     collision = collision_report(check, obstacles, cell)
     n_targets = sum(len(sp.targets) for sp in solved)
