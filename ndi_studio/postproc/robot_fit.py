@@ -254,7 +254,16 @@ class _Fitter:
         ``max_trim_rounds``) when a piece fails in turn. Returns (pieces kept,
         stretches given up as report entries, the same stretches as passes, last
         posture)."""
-        label, v, c = min(tries, key=lambda t: len(self.bad_points(t[1], t[2])))
+        # a tilt only when it saves clearly more of the pass: a tilted probe holds its water
+        # column with less to spare where the scan's normals are off
+        bad = [len(self.bad_points(v, c)) for _, v, c in tries]
+        plain = [k for k, (lb, _, _) in enumerate(tries) if "tilted" not in lb]
+        best = min(plain, key=lambda k: bad[k]) if plain else 0
+        tilted = [k for k in range(len(tries)) if k not in plain and
+                  bad[k] <= bad[best] - max(2, 0.25 * bad[best])]
+        if tilted:
+            best = min(tilted, key=lambda k: bad[k])
+        label, v, c = tries[best]
         kept: list[Pass] = []
         lost: list[tuple[dict, Pass]] = []
         q = self._trim(sid, v, q_ref, c, 0, kept, lost)
