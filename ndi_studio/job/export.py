@@ -130,7 +130,7 @@ def given_up_areas(job: Job) -> Job:
     from ..refine.refill import stopped_by
 
     fr = job.fit
-    if fr is None or not fr.trimmed or job.coverage is None or getattr(fr, "areas_done", False):
+    if fr is None or not fr.trimmed or job.coverage is None or fr.areas_done:
         return job
     sm = surface(job)
     taken = job.coverage.tri_inspected.copy()
@@ -187,8 +187,12 @@ def measure_reachability(job: Job) -> Job:
     from ..scan.topology import mesh_arrays
 
     t = time.perf_counter()
+    of = job.reachability_of
+    if job.reachability is not None and of is not None and of[0] is job.part.mesh and of[1] is job.cell:
+        return job                                                         # measured for this mesh and cell
     robot = job.verifier.robot if job.verifier is not None else None      # the model is loaded once
     r = job.reachability = reachability(*mesh_arrays(job.part.mesh), job.cell, robot=robot)
+    job.reachability_of = (job.part.mesh, job.cell)
     if r is not None and r.share < 1.0:
         why = ", ".join(f"{n} × {k}" for k, n in sorted(r.reasons.items(), key=lambda kv: -kv[1]))
         job.note(f"reachability {100 * r.share:.1f} %: {r.unreachable_mm2:.0f} mm² of the part has no inspection "
@@ -312,20 +316,21 @@ def _post(job: Job, out: Path) -> None:
             job.note(f"to inspect what the program leaves out: {job.placement['instruction']} "
                      "(report.json: suggested_placement)", loud=True)
         elif setups_complete(job):
-            job.note(f"to inspect what the program leaves out: {len(job.setups)} setups, each with its verified, "
-                     "collision-checked RAPID in setups/NN/ — " + "; ".join(
-                         f"setup {k + 1}: {s['instruction']}" for k, s in enumerate(job.setups)), loud=True)
-            job.setups_union = setups_union(job)
+            _note_setups(job, "to inspect what the program leaves out")
         return
     if job.post_error and job.verifier is not None and not _collided(out):
         t = time.perf_counter()
         place(job, out, obstacles, plan=job.fit.whole if job.fit is not None else None)
         job.seconds["placement_s"] = time.perf_counter() - t
         if setups_complete(job):       # every pass in a setup with its program: a result, not a refusal
-            job.note(f"no single placement reaches the whole part: {len(job.setups)} setups, each with its "
-                     "verified, collision-checked RAPID in setups/NN/ — " + "; ".join(
-                         f"setup {k + 1}: {s['instruction']}" for k, s in enumerate(job.setups)), loud=True)
-            job.setups_union = setups_union(job)
+            _note_setups(job, "no single placement reaches the whole part")
+
+
+def _note_setups(job: Job, lead: str) -> None:
+    """The loud line naming the setups, and their figures together."""
+    job.note(f"{lead}: {len(job.setups)} setups, each with its verified, collision-checked RAPID in setups/NN/ — "
+             + "; ".join(f"setup {k + 1}: {s['instruction']}" for k, s in enumerate(job.setups)), loud=True)
+    job.setups_union = setups_union(job)
 
 
 def setups_complete(job: Job) -> bool:

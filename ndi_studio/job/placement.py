@@ -31,6 +31,8 @@ def place(job: Job, out: Path, obstacles: list | None = None, plan=None, why: st
     smallest move of the part that makes every target of ``plan`` (default: the job's)
     safe, or else the fewest setups, each with its verified RAPID under ``setups/NN/``
     (valid for the part placed as suggested: re-scan to confirm)."""
+    from scipy.spatial import cKDTree
+
     from ..postproc.placement import PlacementParams, plan_setups, search_placement
 
     plan = job.plan if plan is None else plan
@@ -58,13 +60,12 @@ def place(job: Job, out: Path, obstacles: list | None = None, plan=None, why: st
         more, left2 = plan_setups(pieces, verifier, dataclasses.replace(
             PlacementParams(), max_setups=PlacementParams().max_setups - len(setups)))
         if more:
-            todo2 = _write_setups(job, out, obstacles, pieces, more, left2, why, name, origin)
-            for (sid, i), rem in todo2.items():   # a piece still in no setup: its points stay left out
-                key, a = origin[(sid, i)]
-                todo[key][a:a + len(rem)] &= rem
-            for (sid, i) in {k for s in more for k in s.passes}:
-                key, a = origin[(sid, i)]
-                todo[key][a:a + len(pieces.segments[[int(g.id) for g in pieces.segments].index(sid)].passes[i])] = False
+            _write_setups(job, out, obstacles, pieces, more, left2, why, name, origin)
+            # what the setups' programs run, moved back onto the part where it lies
+            whole = {(int(s.id), i): p for s in plan.segments for i, p in enumerate(s.passes)}
+            ran = cKDTree(np.vstack([q.points for sp in job.setup_plans for q in sp.passes()]))
+            for key, rem in todo.items():
+                rem &= ran.query(whole[key].points)[0] > 1e-3
     job.unplaced_passes = [[int(a), int(b)] for (a, b), rem in todo.items() if rem.all()]
     job.setups_left_points = int(sum(int(rem.sum()) for rem in todo.values()))
 

@@ -78,6 +78,7 @@ class Job:
     placement: dict[str, Any] | None = None
     setups: list[dict[str, Any]] = field(default_factory=list)
     reachability: Any = None   # postproc.reachability.Reachability at the scanned placement (None: not measured)
+    reachability_of: Any = None   # (the mesh, the cell) it was measured for
     unplaced_passes: list[list[int]] = field(default_factory=list)
     #: the setups' fitted plans moved back onto the part where it lies (job.placement), and the
     #: points of the passes offered to every setup that none took
@@ -418,15 +419,12 @@ def _refill(job: Job, plan: Plan, first, collider):
     with passes the robot runs (:mod:`ndi_studio.refine.refill`), then the fit once more
     in run order to confirm them. Returns (plan, the fit's report: every stretch cut,
     the area the confirming fit still cuts in ``removed``, the refill's figures)."""
-    from ..postproc.reachability import reachability
     from ..postproc.robot_fit import fit_plan, runnable, shaper
     from ..refine.refill import refill_plan
-    from ..scan.topology import mesh_arrays
+    from .export import measure_reachability
 
     t = time.perf_counter()
-    if job.reachability is None:
-        job.reachability = reachability(*mesh_arrays(job.part.mesh), job.cell, robot=job.verifier.robot)
-    reach = job.reachability
+    reach = measure_reachability(job).reachability
     stretches = [(sid, first.trimmed[k], st) for sid, k, st in first.removed]
     meshes = {int(s.id): s.mesh for s in job.segments}
     probe_r = max((s.radius for s in collider.model.shapes if s.name == "probe"), default=0.0) if collider else 0.0

@@ -215,6 +215,8 @@ class CollisionModel:
         self.shapes = list(shapes)
         self.obstacles = list(obstacles)
         self.frames = JointFrames(robot)
+        self._last = max((s.parent_joint for s in self.shapes), default=0)   # the joint the tool is on
+        self._tcp_in_last = self._tcp_in_joint(self._last)
         self.geom_model = gm = geometry_model(robot, self.shapes)
         self._mesh_ids: dict[int, int] = {}
         self._trees: dict[int, cKDTree] = {}
@@ -256,6 +258,22 @@ class CollisionModel:
         cos = np.where(length > 1e-12, (u @ n) / np.maximum(length, 1e-12), 1.0)
         sin = np.sqrt(np.clip(1.0 - cos ** 2, 0.0, 1.0))
         return np.minimum(ha, hb) - shape.radius * sin
+
+    def _box_bounds(self, a: np.ndarray, b: np.ndarray):
+        """The mesh pairs, per pair a lower bound (S,) of the shape's distance to the
+        obstacle's box (mm) at the samples (shape ends a, b (S, K, 3)), and the samples
+        near some obstacle's box (bound ≤ 0): where coal's test is needed."""
+        mesh_pairs = [(si, oi) for si, oi in self.pairs if self.obstacles[oi].kind == "mesh"]
+        near = np.zeros(len(a), dtype=bool)
+        lower = {}
+        for si, oi in mesh_pairs:
+            lo, hi = self._bounds[oi]
+            centre = 0.5 * (a[:, si] + b[:, si])
+            half = 0.5 * np.linalg.norm(b[:, si] - a[:, si], axis=1)
+            gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo - centre, centre - hi)), axis=1)
+            lower[(si, oi)] = gap - half - self.shapes[si].radius
+            near |= lower[(si, oi)] <= 0.0
+        return mesh_pairs, lower, near
 
     def _collisions(self, qs: np.ndarray, near: np.ndarray) -> np.ndarray:
         """(S, P_mesh) bool: which mesh pairs collide at the samples flagged ``near``
@@ -316,16 +334,7 @@ class CollisionModel:
         qs = np.asarray(qs, dtype=float).reshape(-1, self.robot.nq)
         frames = self.frames(qs)
         a, b = _segment_points(frames, self.shapes)
-        mesh_pairs = [(si, oi) for si, oi in self.pairs if self.obstacles[oi].kind == "mesh"]
-        near = np.zeros(len(qs), dtype=bool)
-        lower = {}
-        for si, oi in mesh_pairs:
-            lo, hi = self._bounds[oi]
-            centre = 0.5 * (a[:, si] + b[:, si])
-            half = 0.5 * np.linalg.norm(b[:, si] - a[:, si], axis=1)
-            gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo - centre, centre - hi)), axis=1)
-            lower[(si, oi)] = gap - half - self.shapes[si].radius
-            near |= lower[(si, oi)] <= 0.0
+        mesh_pairs, lower, near = self._box_bounds(a, b)
         hits = self._collisions(qs, near) if mesh_pairs else np.zeros((len(qs), 0), dtype=bool)
         out: list[PairClearance] = []
         for si, oi in self.pairs:
@@ -368,14 +377,7 @@ class CollisionModel:
         qs = np.asarray(qs, dtype=float).reshape(-1, self.robot.nq)
         frames = self.frames(qs)
         a, b = _segment_points(frames, self.shapes)
-        near = np.zeros(len(qs), dtype=bool)
-        mesh_pairs = [(si, oi) for si, oi in self.pairs if self.obstacles[oi].kind == "mesh"]
-        for si, oi in mesh_pairs:
-            lo, hi = self._bounds[oi]
-            centre = 0.5 * (a[:, si] + b[:, si])
-            half = 0.5 * np.linalg.norm(b[:, si] - a[:, si], axis=1)
-            gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo - centre, centre - hi)), axis=1)
-            near |= gap - half - self.shapes[si].radius <= 0.0
+        mesh_pairs, _, near = self._box_bounds(a, b)
         hits = self._collisions(qs, near) if mesh_pairs else np.zeros((len(qs), 0), dtype=bool)
         out = []
         for si, oi in self.pairs:
@@ -400,13 +402,7 @@ class CollisionModel:
         rot = np.asarray(tcp_rot, dtype=float).reshape(-1, 3, 3)
         pos = np.asarray(tcp_pos, dtype=float).reshape(-1, 3)
         out: list[tuple[str, str, float] | None] = [None] * len(pos)
-        last = max(s.parent_joint for s in self.shapes)
-        if not hasattr(self, "_tcp_in_last"):
-            q0 = np.zeros(self.robot.nq)
-            rs, ps = self.frames(q0[None])
-            r6, p6 = rs[0, last], ps[0, last]
-            rt, pt = self.robot.fk(q0)
-            self._tcp_in_last = (r6.T @ rt, r6.T @ (pt - p6))
+        last = self._last
         rx, px = self._tcp_in_last
         r6 = rot @ rx.T                                   # the last joint's frame at each pose
         p6 = pos - np.einsum("nij,j->ni", r6, px)
@@ -430,6 +426,13 @@ class CollisionModel:
                 if out[i] is None or d[i] < out[i][2]:
                     out[i] = (shape.name, ob.name, float(d[i]))
         return out
+
+    def _tcp_in_joint(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """The TCP's pose in joint ``j``'s frame (rotation, mm): constant, read at q = 0."""
+        q0 = np.zeros(self.robot.nq)
+        rs, ps = self.frames(q0[None])
+        rt, pt = self.robot.fk(q0)
+        return rs[0, j].T @ rt, rs[0, j].T @ (pt - ps[0, j])
 
     @staticmethod
     def _inside_depth(a: np.ndarray, b: np.ndarray, shape: Capsule, tree: cKDTree) -> np.ndarray:

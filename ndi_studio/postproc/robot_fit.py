@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..geometry import matrix_to_quat
+from ..geometry import matrix_to_quat, true_runs
 from ..types import Pass, Plan, SegmentPlan
 from .post import Verifier
 
@@ -88,6 +88,8 @@ class FitReport:
     removed: list[tuple[int, int, Pass]] = field(default_factory=list)
     #: the coverage fill run again over what the cut stretches lost (refine.refill), if it was
     refill: dict[str, Any] | None = None
+    #: whether the export has put the stretches' areas into ``uncovered`` (once per fit)
+    areas_done: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         d = {"changed_passes": self.changes, "unsafe_passes": self.unsafe_passes,
@@ -152,6 +154,8 @@ class _Check:
     q_end: np.ndarray | None
     offences: list
     hits: dict[int, tuple[str, str, float]] = field(default_factory=dict)
+    #: the last posture solved, also when the pass is unsafe (None when not solved there)
+    q_last: np.ndarray | None = None
 
 
 def _blocked_reason(obstacle: str) -> str:
@@ -174,7 +178,7 @@ class _Fitter:
                 return self._collided(p, hits)
         sp, off, _ = self.verifier.check_pass(sid, 0, p, q_ref)
         if off:
-            return _Check(None, list(off))
+            return _Check(None, list(off), q_last=sp.q[-1] if np.isfinite(sp.q[-1]).all() else None)
         hits = self.collider.hits(sp) if self.collider is not None else {}
         if not hits:
             return _Check(sp.q[-1], [])
@@ -278,17 +282,7 @@ class _Fitter:
         good[list(bad)] = False
         inspects = v.scan[:-1] & v.scan[1:]
         # runs of good points; too short a run, or one without an inspecting move, goes too
-        runs, i = [], 0
-        while i < n:
-            if not good[i]:
-                i += 1
-                continue
-            j = i
-            while j + 1 < n and good[j + 1]:
-                j += 1
-            if j - i + 1 >= k and inspects[i:j].any():
-                runs.append((i, j))
-            i = j + 1
+        runs = [(a, b - 1) for a, b in true_runs(good, k) if inspects[a:b - 1].any()]
         keep = np.zeros(n, dtype=bool)
         for a, b in runs:
             keep[a:b + 1] = True
@@ -323,14 +317,8 @@ class _Fitter:
             nearest = idx[np.abs(np.arange(n)[:, None] - idx[None, :]).argmin(axis=1)]
         else:
             nearest = np.zeros(n, dtype=int)
-        i = 0
-        while i < n:
-            if keep[i]:
-                i += 1
-                continue
-            j = i
-            while j + 1 < n and not keep[j + 1]:
-                j += 1
+        for i, j1 in true_runs(~keep):
+            j = j1 - 1
             causes = [bad[int(m)] for m in sorted(set(nearest[i:j + 1].tolist())) if int(m) in bad] or \
                 [("unreachable where the part lies", None, None, set())]
             reason = causes[0][0]
@@ -345,7 +333,6 @@ class _Fitter:
                 entry["obstacle"] = obstacles[0]
                 entry["clearance_mm"] = round(min(depths), 2) if depths else None
             lost.append((entry, piece))
-            i = j + 1
 
 
 def runnable(verifier: Verifier, params: RobotFitParams = RobotFitParams(), collider=None):
@@ -458,6 +445,8 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
                     whole.append(p)
                     report.unsafe_passes.append({"segment": int(seg.id), "pass": pi, "offences": len(c.offences),
                                                  "problems": problems})
+                    if c.q_last is not None:
+                        q_ref = c.q_last
             if supplementary:
                 n_sup_out += len(passes) - n_before
         diag = dict(seg.diagnostics)

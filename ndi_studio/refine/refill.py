@@ -38,12 +38,12 @@ MAX_ATTEMPTS = 40
 @dataclass
 class RefillReport:
     """What the refill did: red area before and after (mm², on the segments' union
-    surface), passes added per segment, the uncovered entries it listed."""
+    surface) and the passes added per segment (what stays red is in each segment's
+    ``uncovered``)."""
 
     lost_mm2: float = 0.0
     left_mm2: float = 0.0
     added: dict[int, int] = field(default_factory=dict)
-    uncovered: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {"lost_mm2": round(self.lost_mm2, 1), "recovered_mm2": round(self.lost_mm2 - self.left_mm2, 1),
@@ -196,7 +196,6 @@ def refill_plan(plan: Plan, segment_meshes, probe: ProbeSpec, stretches: Sequenc
             entries.append(u)
         if entries:
             diag["uncovered"] = list(diag.get("uncovered", [])) + entries
-            rep.uncovered += [dict(u, segment=int(seg.id)) for u in entries]
         out.append(SegmentPlan(seg.id, list(seg.passes) + added, diag))
     rep.left_mm2 = float(model.areas[lost & ~inspected].sum())
     return Plan(plan.probe, out, dict(plan.extras)), rep
