@@ -78,6 +78,7 @@ def run_case(family: str, draw: int, tmp: str) -> dict:
     truth = SurfaceModel.from_mesh(part.mesh)
     plan = read_plan(out / "plan.json")
     fig = judge(truth, plan, default_cell().speeds).to_dict()
+    row["bound"] = fixture_bound(truth, params.fixtures, default_cell())
     row.update(reach=(rep.get("reachability") or {}).get("share"), coverage=fig["coverage"], edge=fig["edge_coverage"],
                rapid=bool(rep.get("rapid")))
     post = json.loads((out / "post_report.json").read_text()) if (out / "post_report.json").exists() else {}
@@ -110,21 +111,46 @@ def run_case(family: str, draw: int, tmp: str) -> dict:
     return row
 
 
+def fixture_bound(truth: SurfaceModel, fixtures, cell) -> float | None:
+    """The most any program of the cell's tool can cover beside the fixture boxes: the
+    share of the true surface farther, in plan view, than the probe body's radius plus
+    the collision margin less half the scan width from every box (a vertical probe body
+    passing a box at its margin, the footprint's long side towards it). None: no
+    fixtures."""
+    from ndi_studio.postproc.link_shapes import DEFAULT_TOOL_RADIUS_MM
+
+    if not fixtures:
+        return None
+    reach = DEFAULT_TOOL_RADIUS_MM + cell.collision.margin - 0.5 * cell.probe.scan_width
+    c = truth.centroids[:, :2]
+    blocked = np.zeros(len(c), dtype=bool)
+    for x0, y0, _, x1, y1, _ in fixtures:
+        dx = np.maximum(np.maximum(x0 - c[:, 0], c[:, 0] - x1), 0.0)
+        dy = np.maximum(np.maximum(y0 - c[:, 1], c[:, 1] - y1), 0.0)
+        blocked |= np.hypot(dx, dy) < reach
+    return float(truth.areas[~blocked].sum() / truth.areas.sum())
+
+
 def _pct(v):
     return "–" if v is None else f"{100 * v:.1f} %"
 
 
 def report(rows: list[dict]) -> str:
+    from ndi_studio.postproc.link_shapes import DEFAULT_TOOL_RADIUS_MM
+
     lines = ["## Parts the cell shapes the plan for (`bench/bench_cell_parts.py`)\n",
              "The whole `ndi-studio plan` job (default cell, the scan's table and fixtures as obstacles) on generated "
              "families of the held-out cases of issue 28, judged on the true surfaces. *reach*: `report.json: "
              "reachability`. *RAPID in place*: a program for the part where it lies (it leaves out only what the "
              "robot cannot inspect safely there: *given up*, with its reasons, is in `uncovered`). *for the rest*: "
              "the suggested move or setups for the whole part; *setups together*: their coverage on the true "
-             "surface.\n",
-             "| family | draw | part | exit | reach | RAPID in place | coverage / edge of the program | given up | "
+             "surface. *bound*: the most any program of this tool can cover beside the fixtures (true surface farther in "
+             "plan view than the probe body's radius + the collision margin − w/2 from every fixture box: "
+             f"{DEFAULT_TOOL_RADIUS_MM:.0f} + {default_cell().collision.margin:.0f} − "
+             f"{0.5 * default_cell().probe.scan_width:.0f} mm).\n",
+             "| family | draw | part | exit | reach | RAPID in place | coverage / edge of the program | bound | given up | "
              "collision check | for the rest | setups together | s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         given = "; ".join(f"{a:.0f} mm² {k}" for k, a in sorted(r.get("given_up", {}).items())) or "–"
         rest = r.get("placement") or (f"{r['setups']} setups" if r.get("setups") else "–")
@@ -132,7 +158,7 @@ def report(rows: list[dict]) -> str:
         lines.append(
             f"| {r['family']} | {r['draw']} | {r['part']} | {r['exit']} | {_pct(r.get('reach'))} | "
             f"{'yes' if r.get('rapid') else 'no' + (': ' + r['error'] if r.get('error') else '')} | "
-            f"{_pct(r.get('coverage'))} / {_pct(r.get('edge'))} | {given} | {r.get('collision', '–')} | {rest} | "
+            f"{_pct(r.get('coverage'))} / {_pct(r.get('edge'))} | {_pct(r.get('bound'))} | {given} | {r.get('collision', '–')} | {rest} | "
             f"{'–' if not su else _pct(su[0]) + ' / ' + _pct(su[1])} | {r['total_s']:.0f} |")
     n = len(rows)
     in_place = sum(1 for r in rows if r.get("rapid"))
@@ -142,7 +168,15 @@ def report(rows: list[dict]) -> str:
               f"100 %: {sum(1 for r in full if r.get('rapid'))}",
               f"- every written program collision-checked and clear: "
               f"{sum(1 for r in rows if r.get('collision') == 'clear')} of {in_place}",
-              f"- exit 0: {sum(1 for r in rows if r.get('exit') == 0)} of {n}", ""]
+              f"- exit 0: {sum(1 for r in rows if r.get('exit') == 0)} of {n}"]
+    bounded = [r for r in rows if r.get("bound") is not None and r.get("coverage") is not None]
+    if bounded:
+        lines.append("- beside fixtures, coverage below the bound by: " + ", ".join(
+            f"{r['family']} {r['draw']} {100 * (r['bound'] - r['coverage']):.1f} points" for r in bounded)
+            + " (the bound assumes a probe passing every box at exactly the margin, footprint long side on; "
+              "the planner's loops keep 1 mm more, and the scanned fixture stands up to a scan spacing proud of "
+              "the true one)")
+    lines.append("")
     return "\n".join(lines)
 
 

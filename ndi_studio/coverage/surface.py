@@ -111,13 +111,21 @@ class SurfaceModel:
                                       o3d.utility.Vector3iVector(self.triangles.astype(np.int32)))
         return m
 
-    def boundary_distance_within(self, radius: float) -> np.ndarray:
+    def boundary_distance_within(self, radius: float, which: np.ndarray | None = None) -> np.ndarray:
         """(T,) exact 3-D distance from each centroid to the nearest boundary edge,
         for centroids closer than ``radius``; ``inf`` for the others (and if the mesh
         has no boundary). Point-to-segment distance, not to vertices or midpoints.
+
+        ``which`` (bool mask or indices): measure only those triangles (the others stay
+        ``inf``), for a few triangles with a large radius.
         """
         T = self.n_triangles
         dist = np.full(T, np.inf)
+        if which is None:
+            cand = np.arange(T)
+        else:
+            w = np.asarray(which)
+            cand = np.flatnonzero(w) if w.dtype == bool else np.unique(w.astype(np.int64))
         seg = self.boundary_segments
         if len(seg) == 0 or radius <= 0:
             return dist
@@ -140,7 +148,8 @@ class SurfaceModel:
         # only the centroids with m ≤ radius + hmax are candidates, each checked against
         # the few pieces within m + hmax (a thin band of pairs, not a ball per piece)
         mids = cKDTree(mid)
-        m, _ = mids.query(self.centroids, k=1, distance_upper_bound=radius + hmax, workers=-1)
+        m = np.full(T, np.inf)
+        m[cand], _ = mids.query(self.centroids[cand], k=1, distance_upper_bound=radius + hmax, workers=-1)
         near = np.flatnonzero(np.isfinite(m))
         if len(near) == 0:
             return dist

@@ -135,11 +135,14 @@ def given_up_areas(job: Job) -> Job:
     sm = surface(job)
     taken = job.coverage.tri_inspected.copy()
     segs = {int(s.id): s for s in job.plan.segments}
-    edge = sm.boundary_distance_within(10.0 * job.plan.probe.scan_width)
+    lost_of = []
     for sid, k, piece in fr.removed:
-        e = fr.trimmed[k]
         lost = pass_inspected(sm, piece, job.plan.probe) & ~taken
         taken |= lost
+        lost_of.append(lost)
+    edge = sm.boundary_distance_within(10.0 * job.plan.probe.scan_width, which=taken & ~job.coverage.tri_inspected)
+    for (sid, k, piece), lost in zip(fr.removed, lost_of):
+        e = fr.trimmed[k]
         area = float(sm.areas[lost].sum())
         e["area_mm2"] = round(area, 1)
         seg = segs.get(sid)

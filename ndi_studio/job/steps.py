@@ -433,7 +433,8 @@ def _refill(job: Job, plan: Plan, first, collider):
                                reachable=None if reach is None else reach.triangle_ok,
                                obstacles={o.name: o.vertices for o in collider.model.obstacles
                                           if o.kind == "mesh" and o.name != "part"} if collider else None,
-                               clearance_mm=probe_r + 2.0, shape=shaper(job.verifier, collider=collider))
+                               clearance_mm=probe_r + 1.0, shape=shaper(job.verifier, collider=collider),
+                               end_clearance_mm=probe_r + collider.end_clearance + 1.0 if collider else None)
     final, second = fit_plan(refilled, job.verifier, collider=collider)
     n = len(first.trimmed)
     first.changes += second.changes

@@ -106,7 +106,9 @@ def columns(points: np.ndarray, cell_mm: float, floor_z: np.ndarray | float | No
     """Square columns under the points of a piece seen from above: one per occupied
     ``cell_mm`` × ``cell_mm`` cell of the plan view, from ``floor_z`` (a number, or a
     function of (x, y) given as a callable; None: the lowest point of the piece) up to
-    the cell's highest point + ``pad_mm``. Returns (vertices (8C, 3), triangles (12C, 3))."""
+    the cell's highest point + ``pad_mm``. A column spans the cell's points ± ``pad_mm``
+    in x and y, within the cell (a wall through a cell is not grown to the cell's far
+    side). Returns (vertices (8C, 3), triangles (12C, 3))."""
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(p) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
@@ -116,8 +118,12 @@ def columns(points: np.ndarray, cell_mm: float, floor_z: np.ndarray | float | No
     top = np.full(len(cells), -np.inf)
     np.maximum.at(top, inv, p[:, 2])
     top = top + pad_mm
-    lo_xy = cells * cell_mm
-    hi_xy = lo_xy + cell_mm
+    lo_xy = np.full((len(cells), 2), np.inf)
+    hi_xy = np.full((len(cells), 2), -np.inf)
+    np.minimum.at(lo_xy, inv, p[:, :2])
+    np.maximum.at(hi_xy, inv, p[:, :2])
+    lo_xy = np.maximum(lo_xy - pad_mm, cells * cell_mm)
+    hi_xy = np.minimum(hi_xy + pad_mm, (cells + 1) * cell_mm)
     if floor_z is None:
         bottom = np.full(len(cells), p[:, 2].min())
     elif callable(floor_z):

@@ -60,11 +60,17 @@ def stopped_by(e: dict[str, Any]) -> str:
             + (", ".join(e.get("problems") or []) or "robot checks") + ")")
 
 
-def clearance_loops(vertices: np.ndarray, axes, clearance_mm: float, step_mm: float) -> list[np.ndarray]:
+def clearance_loops(vertices: np.ndarray, axes, clearance_mm: float, step_mm: float,
+                    end_mm: float | None = None) -> list[np.ndarray]:
     """Loops around an obstacle (vertices (V, 3) mm) in the segment's scan plane
     (``axes``: origin, v1, v2, v3): the outline of its convex hull seen along v3,
     offset by ``clearance_mm`` and by that plus 8 mm, each resampled every
-    ``step_mm`` ((K, 2) in v1/v2 coordinates, mm)."""
+    ``step_mm`` ((K, 2) in v1/v2 coordinates, mm).
+
+    ``end_mm``: the offset the pass's two ends keep (its approach and retract sit above
+    them, and keep more from a fixture than the scan does); a loop closer than that
+    leaves and comes back on a spiral arc from that offset, both ends at one point
+    outside, so the ring between them is scanned at its own offset all round."""
     from scipy.spatial import ConvexHull, QhullError
 
     xy = (np.asarray(vertices, dtype=float) - axes.origin) @ np.column_stack([axes.v1, axes.v2])
@@ -77,7 +83,14 @@ def clearance_loops(vertices: np.ndarray, axes, clearance_mm: float, step_mm: fl
     support = hull[np.argmax(n @ hull.T, axis=1)]
     loops = []
     for c in (clearance_mm, clearance_mm + 8.0):
-        ring = support + c * n
+        off = np.full(len(theta), c)
+        if end_mm is not None and end_mm > c:
+            # spiral arcs of ~4× the rise at each end: the offset climbs to end_mm there
+            mean_r = float(np.mean(np.linalg.norm(support - support.mean(axis=0), axis=1))) + c
+            arc = np.clip(4.0 * (end_mm - c) / max(mean_r, 1e-6), 0.2, 1.2)
+            u = np.minimum(theta, 2.0 * np.pi - theta) / arc
+            off = c + (end_mm - c) * np.clip(1.0 - u, 0.0, 1.0)
+        ring = support + off[:, None] * n
         closed = np.vstack([ring, ring[:1]])
         seg = np.linalg.norm(np.diff(closed, axis=0), axis=1)
         s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -122,8 +135,8 @@ def _around_passes(run, g, sid: int, loops: list[np.ndarray], lost: np.ndarray, 
 def refill_plan(plan: Plan, segment_meshes, probe: ProbeSpec, stretches: Sequence[tuple[int, dict, Pass]],
                 runnable: Callable[[int, Pass], Pass | None], fill_params: FillParams | None = None,
                 unmeasured: np.ndarray | None = None, reachable=None, obstacles: dict | None = None,
-                clearance_mm: float = 0.0, shape: Callable[[int, Pass], list[Pass]] | None = None
-                ) -> tuple[Plan, RefillReport]:
+                clearance_mm: float = 0.0, shape: Callable[[int, Pass], list[Pass]] | None = None,
+                end_clearance_mm: float | None = None) -> tuple[Plan, RefillReport]:
     """Fill, with passes the robot runs, the area the cut ``stretches`` (segment id,
     report entry, the stretch as a pass) leave red; list what stays red with their
     reasons. ``reachable``: None or a function (vertices, triangles) → (T,) bool of the
@@ -133,7 +146,8 @@ def refill_plan(plan: Plan, segment_meshes, probe: ProbeSpec, stretches: Sequenc
     cut for, passes that keep ``clearance_mm`` (the probe body's radius with its
     margin, plus a little) from its outline are tried first, cut by ``shape`` (segment
     id, pass) → the pieces the robot runs, then the fill with the same loops among its
-    candidates. Returns the plan (each segment's new passes after its own) and the
+    candidates; ``end_clearance_mm``: the offset from the outline the loops' ends keep
+    (:func:`clearance_loops`). Returns the plan (each segment's new passes after its own) and the
     report."""
     rep = RefillReport()
     if not stretches or not plan.passes():
@@ -164,7 +178,7 @@ def refill_plan(plan: Plan, segment_meshes, probe: ProbeSpec, stretches: Sequenc
             names = sorted({e.get("obstacle") for sid, e, _ in stretches if sid == int(seg.id)} - {None})
             d = min(float(fp.spacing_mm or probe.breadth), probe.breadth)
             loops = [loop for name in names if obstacles and name in obstacles
-                     for loop in clearance_loops(obstacles[name], g.axes, clearance_mm, d)]
+                     for loop in clearance_loops(obstacles[name], g.axes, clearance_mm, d, end_clearance_mm)]
             if loops and shape is not None:
                 added = _around_passes(run, g, int(seg.id), loops, lost, inspected, shape, 10.0 * fp.min_gain_mm2)
             around = [(g.axes.origin, g.axes.v1, g.axes.v2, g.axes.v3, loop) for loop in loops]

@@ -156,3 +156,16 @@ def test_environment_round_trip_and_scan_pieces(tmp_path):
     (tmp_path / "environment.json").write_text("{}")
     with pytest.raises(NdiError):
         read_environment(tmp_path / "environment.json")
+
+
+def test_a_scanned_wall_is_not_grown_to_the_far_side_of_its_cells():
+    # a 20 mm square post whose sides do not fall on the 4 mm grid: each column spans its
+    # points ± the pad, within its cell, so the obstacle is the post plus the pad
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(330.3, 350.3, 4000), rng.uniform(-33.7, -13.7, 4000),
+                           rng.uniform(30.0, 130.0, 4000)])
+    v, _ = columns(pts, 4.0, 20.0, pad_mm=1.0)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    assert np.allclose(lo[:2], pts.min(axis=0)[:2] - 1.0, atol=1e-9)
+    assert np.allclose(hi[:2], pts.max(axis=0)[:2] + 1.0, atol=1e-9)
+    assert lo[2] == 20.0 and abs(hi[2] - (pts[:, 2].max() + 1.0)) < 1e-9
