@@ -65,6 +65,18 @@ def _unscanned(part, sim, spacing: float) -> float:
     return float(area[d > max(2.0, 3.0 * spacing)].sum() / area.sum())
 
 
+def _scanned_truth(truth: SurfaceModel, cov, sim, spacing: float, w: float) -> dict:
+    """Coverage and edge coverage on the *scanned truth*: the true surface within
+    max(2 mm, 3 scan spacings) of a scan point of the part (what a plan made from the
+    scan can know is there)."""
+    d, _ = cKDTree(sim.points[sim.labels == LABEL_PART]).query(truth.centroids, workers=-1)
+    seen = d <= max(2.0, 3.0 * spacing)
+    a, got = truth.areas, cov.tri_inspected
+    band = truth.edge_band(0.5 * w) & seen
+    return {"coverage_seen": float(a[got & seen].sum() / max(a[seen].sum(), 1e-12)),
+            "edge_seen": float(a[got & band].sum() / a[band].sum()) if band.any() else None}
+
+
 def _job(scan: Path, out: Path) -> tuple[dict, str | None]:
     """(report.json, error text or None)."""
     try:
@@ -106,7 +118,18 @@ def run_seed(seed: int | str, tmp: str) -> dict:
         row.update(error=(err or "no plan").splitlines()[0][:120])
         return row
     plan = read_plan(out / "plan.json")
-    fig = judge(SurfaceModel.from_mesh(part.mesh), plan, default_cell().speeds).to_dict()
+    truth = SurfaceModel.from_mesh(part.mesh)
+    cov = judge(truth, plan, default_cell().speeds)
+    fig = cov.to_dict()
+    row.update(_scanned_truth(truth, cov, sim, scan_params.spacing, plan.probe.scan_width))
+    fm = rep.get("figures_on_scanned_mesh") or {}
+    row["edge_gap"] = (fm["edge_coverage"] - fig["edge_coverage"]
+                       if fm.get("edge_coverage") is not None and fig["edge_coverage"] is not None else None)
+    pat = rep.get("pattern") or {}
+    bound = pat.get("redundant_bound")
+    row.update(crossings=pat.get("crossings"), bound=bound,
+               excess=None if bound is None else fig["redundant"] - bound,
+               transit_over_scan=fig["transit_length_mm"] / fig["scan_length_mm"] if fig["scan_length_mm"] else None)
     sec = rep.get("seconds", {})
     row.update(segments=len(plan.segments), passes=sum(len(g.passes) for g in plan.segments),
                coverage=fig["coverage"], edge=fig["edge_coverage"], redundant=fig["redundant"],
@@ -152,6 +175,10 @@ def run_seed(seed: int | str, tmp: str) -> dict:
     return row
 
 
+def _p(v, unit=" %"):
+    return "–" if v is None else f"{100 * v:.2f}{unit}"
+
+
 def _pct(v, q):
     return float(np.percentile(np.asarray(v, float), q)) if len(v) else float("nan")
 
@@ -174,17 +201,28 @@ def report(rows: list[dict], title: str = "Generated corpus") -> str:
              "where the part lies: what the robot cannot inspect safely there (out of reach, or blocked by a fixture, "
              "the table or the part) is left out and listed, so a part lying partly out of reach scores low here and "
              "the *RAPID* column says what a move or setups would add.\n",
+             "*on scanned truth*: coverage / edge on the true surface within max(2 mm, 3 spacings) of a scan point. "
+             "*bound*: the redundancy the part's shape forces (`report.json: pattern.redundant_bound`: per segment, "
+             "each slice across its scan direction needs ⌈W/w⌉ passes, overlapping by ⌈W/w⌉·w − W); *excess*: "
+             "redundant − bound. *crossings*: inspecting moves crossing inside a segment, in its scan plane. "
+             "*transit/scan*: transit length over scan length (the coverage model's, on the true surface). "
+             "*mesh − truth*: edge coverage on the scanned mesh (report.json) less that on the true surface.\n",
              "| seed | outline | holes | surface | table | points | unscanned | segments | passes | coverage | edge | "
-             "redundant | efficiency | s | gaps | fits | reach | RAPID |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "on scanned truth | redundant | bound | excess | efficiency | crossings | transit/scan | mesh − truth | s | "
+             "gaps | fits | reach | RAPID |",
+             "|" + "---|" * 24]
     for r in rows:
         head = (f"| {r['seed']} | {r['outline']} | {r['holes']} | {r['surface']} | {'yes' if r['table'] else 'no'} | "
                 f"{r['points']:,} | {100 * r['unscanned']:.2f} % |")
         if "error" in r:
-            lines.append(head + " | | | | | | | | | | | error: " + r["error"] + " |")
+            lines.append(head + " |" * 16 + " error: " + r["error"] + " |")
             continue
         lines.append(head + f" {r['segments']} | {r['passes']} | {100 * r['coverage']:.2f} % | "
-                     f"{100 * r['edge']:.2f} % | {100 * r['redundant']:.2f} % | {r['efficiency']:.3f} | "
+                     f"{100 * r['edge']:.2f} % | {_p(r.get('coverage_seen'))} / {_p(r.get('edge_seen'))} | "
+                     f"{100 * r['redundant']:.2f} % | {_p(r.get('bound'))} | {_p(r.get('excess'), ' pts')} | "
+                     f"{r['efficiency']:.3f} | {'–' if r.get('crossings') is None else r['crossings']} | "
+                     f"{'–' if r.get('transit_over_scan') is None else format(r['transit_over_scan'], '.2f')} | "
+                     f"{_p(r.get('edge_gap'), ' pts')} | "
                      f"{r['seconds']:.1f} | {r['filled_gaps']} | {r['fits']} | "
                      f"{'–' if r.get('reach') is None else format(100 * r['reach'], '.1f') + ' %'} | {r['rapid']} |")
     lines += ["", "| figure | min | 10th percentile | median |", "|---|---|---|---|"]
@@ -220,6 +258,34 @@ def report(rows: list[dict], title: str = "Generated corpus") -> str:
               f"- median redundant {100 * med['redundant']:.2f} % (target ≤ 20 %); median efficiency "
               f"{med['efficiency']:.3f} (target ≥ 0.85); median scan → refined plan {med['seconds']:.1f} s "
               "(target < 20 s)", ""]
+    groups = [("all parts", ok)]
+    if title.startswith("Generated") and len(ok) > 1:
+        groups += [("seeds 0–39", [r for r in ok if r["seed"] < 40]), ("seeds 40–79", [r for r in ok if r["seed"] >= 40])]
+    groups = [(g, rs) for g, rs in groups if rs]
+    groups += [(g + ", reachability 100 %", [r for r in rs if r.get("reach") == 1.0]) for g, rs in list(groups)]
+    lines += ["Plan quality (issue 29's targets, as measured):", "",
+              "| parts | n | cov ≥ 99 & edge ≥ 98 (≥ 90 %) | ≥ 97 / 95 on scanned truth (all) | median excess "
+              "(≤ 10 pts) | worst excess (≤ 25) | median efficiency (≥ 0.88) | 10th pct efficiency (≥ 0.80) | "
+              "median crossings (0) | median transit/scan (≤ 0.5) | edge mesh − truth within ±0.5 pts (all) | "
+              "median s (< 20) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for g, rs in groups:
+        if not rs:
+            continue
+        n_ = len(rs)
+        good_ = sum(1 for r in rs if r["coverage"] >= 0.99 and r["edge"] >= 0.98)
+        seen_ = sum(1 for r in rs if (r.get("coverage_seen") or 0) >= 0.97 and (r.get("edge_seen") or 1.0) >= 0.95)
+        ex = [r["excess"] for r in rs if r.get("excess") is not None]
+        cr = [r["crossings"] for r in rs if r.get("crossings") is not None]
+        ts = [r["transit_over_scan"] for r in rs if r.get("transit_over_scan") is not None]
+        ef = [r["efficiency"] for r in rs]
+        gap = [r["edge_gap"] for r in rs if r.get("edge_gap") is not None]
+        lines.append(f"| {g} | {n_} | {good_} ({100 * good_ / n_:.0f} %) | {seen_} of {n_} | "
+                     f"{100 * _pct(ex, 50):.1f} pts | {100 * max(ex, default=float('nan')):.1f} pts | "
+                     f"{_pct(ef, 50):.3f} | {_pct(ef, 10):.3f} | {_pct(cr, 50):.0f} | {_pct(ts, 50):.2f} | "
+                     f"{sum(1 for x in gap if abs(x) <= 0.005)} of {len(gap)} (worst {100 * max(gap, key=abs, default=0):+.2f}) | "
+                     f"{_pct([r['seconds'] for r in rs], 50):.1f} |")
+    lines.append("")
     return "\n".join(lines) + "\n"
 
 

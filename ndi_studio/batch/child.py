@@ -33,14 +33,26 @@ def die_with_parent(parent: int) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
-def _orphaned(parent: int, wait_s: float = 2.0) -> bool:
-    """Whether the parent is gone (the kernel's death signal comes while the parent
-    exits, before this process is handed to another parent: wait a moment for that)."""
+def _exiting(pid: int) -> bool:
+    """Whether process ``pid`` is gone or on its way out: its main thread has exited
+    (a zombie, ``Z`` or ``X`` in /proc) while the others still are."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True
+    return stat[stat.rfind(")") + 2:][:1] in ("Z", "X")
+
+
+def _orphaned(parent: int, wait_s: float = 5.0) -> bool:
+    """Whether the parent is gone. The kernel's death signal comes when the parent
+    *thread* exits: the process may still be exiting, its other threads holding it, so
+    this process is handed to another parent a moment later; wait for that, or see the
+    parent's main thread gone."""
     import time
 
     t0 = time.monotonic()
     while time.monotonic() - t0 < wait_s:
-        if os.getppid() != parent:
+        if os.getppid() != parent or _exiting(parent):
             return True
         time.sleep(0.05)
     return False
@@ -60,12 +72,12 @@ def main(argv: list[str]) -> int:
         die_with_parent(parent)
         task = pickle.loads(Path(argv[0]).read_bytes())
         row = run_part(task)
+        write_text(argv[1], json.dumps(row, default=str) + "\n")
     except Interrupted:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)     # stopping already
         if parent and _orphaned(parent):      # the batch died: nobody else removes its folder
             shutil.rmtree(Path(argv[0]).parent, ignore_errors=True)
         return 143
-    write_text(argv[1], json.dumps(row, default=str) + "\n")
     return 0
 
 

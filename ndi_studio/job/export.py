@@ -387,6 +387,21 @@ def _relative(files: dict, base: Path) -> dict:
     return {k: rel(v) for k, v in files.items()}
 
 
+def pattern_of(job: Job) -> dict[str, Any] | None:
+    """``report.json: pattern`` (:mod:`ndi_studio.coverage.pattern`): crossings of
+    inspecting moves per segment, the redundancy the part's shape forces and the excess
+    over it, scan length over its bound per segment, transit over scan length."""
+    from ..coverage.pattern import pattern_figures
+    from ..scan.topology import mesh_arrays
+
+    if job.plan is None or job.part is None:
+        return None
+    meshes = {int(s.id): mesh_arrays(s.mesh) for s in job.segments if s.mesh is not None}
+    f = job.figures or {}
+    return pattern_figures(job.plan, meshes).to_dict(f.get("redundant"), f.get("transit_length_mm"),
+                                                     f.get("scan_length_mm"))
+
+
 def write_report(job: Job) -> None:
     """``report.json`` (schema ``ndi-studio/plan-report@1``; README: the keys)."""
     out = job.out_dir
@@ -407,6 +422,7 @@ def write_report(job: Job) -> None:
         "pipeline": {k: v for k, v in res.to_dict().items() if k not in ("segments",)},
         "refinement": job.refine_report,
         "uncovered": [u for s in job.plan.segments for u in s.diagnostics.get("uncovered", [])],
+        "pattern": pattern_of(job),
         "rapid": None if not files.get("rapid") else {"modules": files["rapid"],
                                                       "trajectory": files.get("trajectory")},
         "post_error": job.post_error,

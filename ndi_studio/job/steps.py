@@ -367,9 +367,27 @@ def refine(job: Job) -> Job:
         job.seconds["refine_s"] = time.perf_counter() - t
         job.seconds.update({f"refine_{k}_s": v for k, v in report.seconds.items()})
         job.refine_report = report.to_dict()
-        job.plan = with_fallback(refined, job.fallback)
+        job.plan = _routed(job, with_fallback(refined, job.fallback))
     job.fit_report, job.fit, job.collider = None, None, None
     return job
+
+
+def _routed(job: Job, plan: Plan) -> Plan:
+    """The plan in the run order with the shortest transits (:mod:`ndi_studio.refine.
+    route`); the transit before and after in ``refine_report.route`` (mm)."""
+    from ..edgefit.ordering import transit_length
+    from ..refine.route import route_plan
+
+    t = time.perf_counter()
+    routed = route_plan(plan)
+    before, after = transit_length(plan.passes()), transit_length(routed.passes())
+    if job.refine_report is not None:
+        r = dict(job.refine_report.get("route") or {})
+        r.setdefault("transit_before_mm", round(before, 3))
+        r["transit_after_mm"] = round(after, 3)
+        job.refine_report = dict(job.refine_report, route=r)
+    job.seconds["route_s"] = job.seconds.get("route_s", 0.0) + time.perf_counter() - t
+    return routed
 
 
 def fit(job: Job) -> Job:
@@ -435,7 +453,7 @@ def _refill(job: Job, plan: Plan, first, collider):
                                           if o.kind == "mesh" and o.name != "part"} if collider else None,
                                clearance_mm=probe_r + 1.0, shape=shaper(job.verifier, collider=collider),
                                end_clearance_mm=probe_r + collider.end_clearance + 1.0 if collider else None)
-    final, second = fit_plan(refilled, job.verifier, collider=collider)
+    final, second = fit_plan(_routed(job, refilled), job.verifier, collider=collider)
     n = len(first.trimmed)
     first.changes += second.changes
     first.trimmed += [dict(e, after_refill=True) for e in second.trimmed]
