@@ -19,8 +19,9 @@ $(STAMP): setup.cfg pyproject.toml scripts/setup-system.sh
 demo: setup
 	bash scripts/demo.sh $(OUT)
 
+# two workers, each test file on one of them (its module fixtures built once)
 test: setup
-	$(BIN)/python -m pytest -q tests
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile tests
 
 bench: setup
 	$(BIN)/python bench/run_all.py

@@ -3,7 +3,9 @@
 Schema ``ndi-studio/plan@1``: top-level ``schema``, ``units`` ("mm"), ``frame``
 ("robot_base"), ``probe`` {scan_width, breadth, standoff}, ``segments`` [{id, passes:
 [{points, quats, scan}]}]. Extra keys are preserved: top-level ones in
-``Plan.extras``, per-segment ones in ``SegmentPlan.diagnostics``.
+``Plan.extras``, per-segment ones in ``SegmentPlan.diagnostics``. Each pass also
+carries ``kind`` (``"planned"`` or ``"supplementary"``: :attr:`~ndi_studio.types.
+Pass.kind`; read as ``"planned"`` where a file has none).
 
 Output is deterministic: keys in a fixed order, coordinates rounded to 1e-6 mm and
 quaternion components to 1e-9, so the same plan gives byte-identical files.
@@ -20,7 +22,7 @@ import numpy as np
 
 from .atomic import write_text
 from .errors import NdiError
-from .types import Pass, Plan, ProbeSpec, SegmentPlan
+from .types import PASS_KINDS, Pass, Plan, ProbeSpec, SegmentPlan
 
 SCHEMA = "ndi-studio/plan@1"
 _CORE_TOP = ("schema", "units", "frame", "probe", "segments")
@@ -75,6 +77,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
                     "points": np.round(p.points, 6).tolist(),
                     "quats": np.round(q, 9).tolist(),
                     "scan": [bool(v) for v in p.scan],
+                    "kind": p.kind,
                 }
             )
         for k, v in seg.diagnostics.items():
@@ -186,7 +189,10 @@ def plan_from_dict(doc: Any) -> Plan:
                 n = np.linalg.norm(qs, axis=1, keepdims=True)
                 near = np.abs(n - 1.0) <= QUAT_READ_TOL       # rounded to the printed digits: the rotation it names
             qs = np.where(near, _unit(np.where(near, qs, 1.0)), qs)
-            passes.append(Pass(pts, qs, np.array(p["scan"], dtype=bool)))
+            kind = p.get("kind", "planned")
+            if kind not in PASS_KINDS:
+                raise _err(where, f"kind must be one of {', '.join(PASS_KINDS)} (got {kind!r})")
+            passes.append(Pass(pts, qs, np.array(p["scan"], dtype=bool), kind))
         diag = {k: v for k, v in s.items() if k not in ("id", "passes")}
         out.append(SegmentPlan(int(sid), passes, diag))
     extras = {k: v for k, v in doc.items() if k not in _CORE_TOP}

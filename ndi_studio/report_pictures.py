@@ -6,8 +6,8 @@ a child process, matplotlib's projection where it is unavailable), from the same
 as the scan map, so the three pictures line up. ``segments.png``: each segment's
 triangles in its colour (:data:`.palette.SEGMENT_COLORS`; a segment that failed the
 preconditions grey), labelled with its id at its centre. ``passes.png``: the part
-grey, each pass a line from light to dark in run order, numbered at its start, transits
-dashed grey. Units mm, robot base frame.
+grey, each pass a line from light to dark in run order (planned passes blue,
+supplementary ones orange), numbered at its start, transits dashed grey. Units mm, robot base frame.
 """
 
 from __future__ import annotations
@@ -26,6 +26,8 @@ from .types import Plan
 
 #: pass lines run from this colour (first pass) to the next (last), RGB 0–1
 FIRST_PASS, LAST_PASS = np.array([0.55, 0.78, 1.0]), np.array([0.0, 0.12, 0.45])
+#: supplementary passes (:attr:`~ndi_studio.types.Pass.kind`) run from this to the next
+FIRST_FILL, LAST_FILL = np.array([1.0, 0.78, 0.4]), np.array([0.72, 0.28, 0.0])
 
 
 def segment_picture(meshes: Sequence, ids: Sequence[int], ok: Sequence[bool], plan: Plan, surface,
@@ -80,7 +82,9 @@ def given_up_picture(surface, kind: np.ndarray, plan: Plan, path: str | os.PathL
 
 def pass_order_picture(plan: Plan, surface, path: str | os.PathLike, *, width_px: int = 1280,
                        title: str = "") -> Picture:
-    """The plan's passes in run order over ``surface`` (grey); written to ``path``."""
+    """The plan's passes in run order over ``surface`` (grey), numbered, planned
+    passes in blues and supplementary ones in oranges (light first, dark last), the
+    transits between them; written to ``path``."""
     view = choose_view(surface, plan)
     px_w, px_h = _size(view, width_px)
     lift = 0.004 * max(view.half_w, view.half_h)
@@ -94,7 +98,8 @@ def pass_order_picture(plan: Plan, surface, path: str | os.PathLike, *, width_px
             cols.append(np.asarray(TRANSIT_LINE)[None])
         if len(p) > 1:
             segs.append(np.stack([pts[:-1], pts[1:]], axis=1))
-            cols.append(np.repeat(((1 - f) * FIRST_PASS + f * LAST_PASS)[None], len(p) - 1, axis=0))
+            lo, hi = (FIRST_FILL, LAST_FILL) if p.kind == "supplementary" else (FIRST_PASS, LAST_PASS)
+            cols.append(np.repeat(((1 - f) * lo + f * hi)[None], len(p) - 1, axis=0))
         labels.append((pts[0], str(k + 1)))
         prev = pts[-1]
     S = np.concatenate(segs) if segs else np.zeros((0, 2, 3))
@@ -104,6 +109,8 @@ def pass_order_picture(plan: Plan, surface, path: str | os.PathLike, *, width_px
     scene = Scene(sm_v, sm_t, colors, S, C, np.zeros((0, 3)), view, px_w, px_h)
     legend = [(tuple(FIRST_PASS), "first pass"), (tuple(LAST_PASS), "last pass"),
               (tuple(TRANSIT_LINE), "transit between passes")]
+    if any(p.kind == "supplementary" for p in passes):
+        legend[2:2] = [(tuple(FIRST_FILL), "first supplementary pass"), (tuple(LAST_FILL), "last supplementary pass")]
     return Picture(scene, lambda image: _compose(path, scene, image, labels, legend, title, numbered=True))
 
 

@@ -55,17 +55,25 @@ class ProbeSpec:
         return d
 
 
+#: what made a pass (:attr:`Pass.kind`; plan.json's per-pass ``kind``)
+PASS_KINDS = ("planned", "supplementary")
+
+
 @dataclass
 class Pass:
     """One pass: N on-surface poses in travel order.
 
     points: (N, 3) float, mm, base frame. quats: (N, 4) float, unit, w first.
     scan: (N,) bool; a move inspects only if both its end points have scan True.
+    kind: what made it — ``"planned"`` (the planner's passes and edge passes) or
+    ``"supplementary"`` (a fill pass for an area the plan left uncovered, or a loop
+    around an obstacle); every pass derived from it (cut, reversed, tilted) keeps it.
     """
 
     points: np.ndarray
     quats: np.ndarray
     scan: np.ndarray
+    kind: str = "planned"
 
     def __post_init__(self) -> None:
         self.points = np.asarray(self.points, dtype=float).reshape(-1, 3)
@@ -80,7 +88,11 @@ class Pass:
         return len(self.points)
 
     def copy(self) -> "Pass":
-        return Pass(self.points.copy(), self.quats.copy(), self.scan.copy())
+        return Pass(self.points.copy(), self.quats.copy(), self.scan.copy(), self.kind)
+
+    def like(self, points, quats, scan) -> "Pass":
+        """A pass derived from this one (same kind)."""
+        return Pass(points, quats, scan, self.kind)
 
     def rotations(self) -> np.ndarray:
         """(N, 3, 3) rotation matrices whose columns are the pose's x, y, z axes."""

@@ -21,7 +21,8 @@ def _plan() -> Plan:
     q = np.tile([1.0, 0, 0, 0], (11, 1))
     scan = np.ones(11, bool)
     scan[5] = False
-    seg = SegmentPlan(0, [Pass(pts, q, scan), Pass(pts[::-1] + [0, 30, 0], q, np.ones(11, bool))], {"n_passes": 2})
+    seg = SegmentPlan(0, [Pass(pts, q, scan), Pass(pts[::-1] + [0, 30, 0], q, np.ones(11, bool), "supplementary")],
+                      {"n_passes": 2})
     return Plan(ProbeSpec(), [seg], {"metrics": {"coverage": 0.5}})
 
 
@@ -38,6 +39,10 @@ def test_plan_roundtrip_is_exact_and_deterministic(tmp_path):
     assert back.segments[0].passes[0].scan[5] == False  # noqa: E712
     assert back.extras["metrics"]["coverage"] == 0.5
     assert back.segments[0].diagnostics["n_passes"] == 2
+    assert [p["kind"] for p in doc["segments"][0]["passes"]] == ["planned", "supplementary"]
+    assert [p.kind for p in back.passes()] == ["planned", "supplementary"]
+    del doc["segments"][0]["passes"][1]["kind"]            # a file from before the key: planned
+    assert plan_from_dict(doc).passes()[1].kind == "planned"
 
 
 def test_plan_written_read_and_written_again_is_byte_identical(tmp_path):
@@ -62,6 +67,7 @@ def test_plan_written_read_and_written_again_is_byte_identical(tmp_path):
         (lambda d: d["segments"][0]["passes"][0]["points"].__setitem__(2, [float("nan"), 0, 0]), "point 2"),
         (lambda d: d.__setitem__("schema", "other@9"), "schema"),
         (lambda d: d["probe"].pop("breadth"), "probe"),
+        (lambda d: d["segments"][0]["passes"][1].__setitem__("kind", "extra"), "segment 0 pass 1: kind"),
     ],
 )
 def test_plan_validation_names_the_spot(mutate, words):

@@ -30,7 +30,7 @@ def reverse_pass(p: Pass) -> Pass:
     r = quat_to_matrix(p.quats[::-1])
     r[:, :, 0] *= -1.0
     r[:, :, 1] *= -1.0
-    return Pass(p.points[::-1].copy(), matrix_to_quat(r), p.scan[::-1].copy())
+    return p.like(p.points[::-1].copy(), matrix_to_quat(r), p.scan[::-1].copy())
 
 
 def boustrophedon(passes: list[list[Pass]], from_e2: bool = False, first_reversed: bool = False) -> list[Pass]:

@@ -93,6 +93,24 @@ def slice_widths(vertices: np.ndarray, triangles: np.ndarray, origin: np.ndarray
     return WidthProfile(stations, width, projected)
 
 
+#: a segment whose widest station needs n passes but is at most this many w wider than
+#: n − 1 passes cover is also planned with n − 1 (the fill closes the slivers where it
+#: is wider); the refinement keeps the faster at equal coverage (:mod:`~ndi_studio.
+#: refine.pass_choice`)
+FEWER_SLACK = 0.5
+
+
+def fewer_pass_count(width_mm: float, scan_width: float, slack: float = FEWER_SLACK) -> int | None:
+    """The pass count one below :func:`pass_count` worth trying — when the widest
+    station exceeds (n − 1)·w by at most ``slack``·w — else None. A part a hair wider
+    than a whole number of w needs the extra pass only over its widest stretch; the
+    rest of its length then pays for overlap the shape does not force."""
+    n = pass_count(width_mm, scan_width)
+    if n < 2 or width_mm / scan_width - (n - 1) > slack:
+        return None
+    return n - 1
+
+
 def pass_count(width_mm: float, scan_width: float) -> int:
     """N_pass = ceil(width / w), at least 1 (a width within 1e-9 of a multiple of w
     does not round up)."""

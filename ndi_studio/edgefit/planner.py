@@ -326,12 +326,13 @@ def plan_segment(mesh, probe: ProbeSpec | None = None, params: EdgeFitParams | N
 
 def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, segment_id: int,
                   timings: dict[str, float] | None, seams: np.ndarray | None = None,
-                  column: ColumnTest | None = None) -> tuple[SegmentPlan, list, list]:
+                  column: ColumnTest | None = None, n_passes: int | None = None) -> tuple[SegmentPlan, list, list]:
     """:func:`plan_segment`, also returning the per-pass pieces (all along +v1) and
     the headlands. ``seams``: boundary points of the neighbouring segments (mm); an
     end edge along them is a seam, not the part's edge, and gets no headland.
     ``column``: the water-column test (default: on this segment's mesh; :func:`plan_segments`
-    gives one on all segments together, as the column holds across a seam)."""
+    gives one on all segments together, as the column holds across a seam).
+    ``n_passes``: the pass count to use instead of ceil(widest station / w)."""
     probe = probe or ProbeSpec()
     params = params or EdgeFitParams()
     params.check(probe)
@@ -367,7 +368,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     fits = [_fit_edge(p, params, axes.v1) for p in (e1_pts, e2_pts)]
     lap("bezier")
     prof = slice_widths(V, T, axes.origin, axes.v1, axes.v2, params.width_station_mm)
-    n_pass = pass_count(prof.max_width, probe.scan_width)
+    n_pass = pass_count(prof.max_width, probe.scan_width) if n_passes is None else max(1, int(n_passes))
     lap("pass_count")
     surface = SurfaceQuery(V, T, axes.v3, params.normal_radius_mm)
     column = column if column is not None else ColumnTest(V, T, probe)
@@ -480,13 +481,17 @@ def _diagnostics(axes, direction, loop, corners, clean, fits, edges, e1_pts, e2_
 def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None,
                   corner_overrides: Mapping[int, Sequence[Override]] | None = None,
                   timings: dict[str, float] | None = None,
-                  directions: Mapping[int, str] | None = None) -> Plan:
+                  directions: Mapping[int, str] | None = None,
+                  pass_counts: Mapping[int, int] | None = None, only: Sequence[int] | None = None) -> Plan:
     """Plan every segment (ids are their positions in ``meshes``) and order them to
     shorten the transit. Corner overrides: per segment id in ``corner_overrides``; or
     base-frame points in ``params.corner_overrides``, each given to the segment whose
     boundary is nearest (vertex-id overrides there need a single segment).
     ``directions``: per segment id a scan-direction mode (``params.direction``'s
-    values; "v1" / "v2": the operator's primary edges) in place of ``params.direction``."""
+    values; "v1" / "v2": the operator's primary edges) in place of ``params.direction``.
+    ``pass_counts``: per segment id the pass count to use (else ceil(widest / w));
+    ``only``: plan just these segment ids (their seams and water column still see
+    every segment)."""
     probe = probe or ProbeSpec()
     params = params or EdgeFitParams()
     if not len(meshes):
@@ -518,11 +523,13 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
     # the water-column test runs on all segments together: it holds across a seam
     column = ColumnTest(*union_arrays(meshes)[:2], probe) if len(meshes) > 1 else None
     for i, m in enumerate(meshes):
+        if only is not None and i not in only:
+            continue
         pi = EdgeFitParams(**{**asdict(params), "corner_overrides": tuple(per_seg.get(i, ())),
                               "direction": (directions or {}).get(i, params.direction)})
         others = [r for k, r in enumerate(rims) if k != i]
         seams = np.concatenate(others) if others else None
-        seg, pc, hd = _plan_segment(m, probe, pi, i, timings, seams, column)
+        seg, pc, hd = _plan_segment(m, probe, pi, i, timings, seams, column, (pass_counts or {}).get(i))
         segs.append(seg)
         pieces.append(pc)
         heads.append(hd)

@@ -248,7 +248,8 @@ class Session(JobState, PanelText):
             self.selected_segment = None
             self._bump("segment", "corners")
         if k <= STEPS.index("plan"):
-            job.planned = job.fallback = None
+            job.planned = job.fallback = job.planned_fewer = None
+            job.fewer_widest = {}
         if k <= STEPS.index("refine"):
             self._bump("plan")
             job.plan, job.refine_report, job.fit_report, job.verifier = self.planned_plan, None, None, None

@@ -524,6 +524,7 @@ def _restore_plans(session: Session, folder: Path, doc: dict[str, Any], refined:
     main = [s for s in planned.segments if int(s.id) not in fb_ids]
     fb = [s for s in planned.segments if int(s.id) in fb_ids]
     job.planned = Plan(planned.probe, main, planned.extras) if main else None
+    job.planned_fewer, job.fewer_widest = None, {}       # a saved plan: its pass counts stand
     job.fallback = Plan(planned.probe, fb, {} if main else planned.extras) if fb else None
     job.plan = session.planned_plan
     job.refine_report = job.fit_report = job.verifier = job.fit = job.collider = None

@@ -90,7 +90,7 @@ def _pieces(plan, todo: dict) -> tuple:
                 e = min(c + PIECE_POINTS, b)
                 lst = by_seg.setdefault(key[0], [])
                 origin[(key[0], len(lst))] = (key, c)
-                lst.append(Pass(p.points[c:e], p.quats[c:e], p.scan[c:e]))
+                lst.append(p.like(p.points[c:e], p.quats[c:e], p.scan[c:e]))
     return Plan(plan.probe, [SegmentPlan(sid, ps, {}) for sid, ps in by_seg.items()], {}), origin
 
 
@@ -126,7 +126,7 @@ def _write_setups(job: Job, out: Path, obstacles, plan, setups, left, why: str, 
         for key, rem in todo.items():
             for a, b in true_runs(rem, 2):
                 p = whole[key]
-                piece = Pass(p.points[a:b], p.quats[a:b], p.scan[a:b])
+                piece = p.like(p.points[a:b], p.quats[a:b], p.scan[a:b])
                 pieces.append((key, transform_plan(Plan(plan.probe, [SegmentPlan(key[0], [piece])]), st.T)
                                .segments[0].passes[0]))
         if pieces:

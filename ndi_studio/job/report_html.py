@@ -180,7 +180,8 @@ def write_report_html(job: Job, out: str | Path) -> Path:
         _picture(out, "segments.png", "segments", "<p>Each segment in its colour, labelled with its id; grey: a "
                  "segment that fails the planner's preconditions (planned by the raster baseline).</p>"),
         _picture(out, "passes.png", "passes in run order", "<p>The passes from light (first) to dark (last), "
-                 "numbered at their starts in the order the robot runs them; grey: transits.</p>"),
+                 "numbered at their starts in the order the robot runs them: the plan's passes in blue, supplementary "
+                 "passes (made for an area the plan left uncovered) in orange; grey: transits.</p>"),
         "<h2>Coverage (judged on the measured scan)</h2>", _figures(f), pic,
         *(["<h2>Coverage on the true surface</h2>",
            f"<p>Judged on {_e(Path(str(job.options.truth)).name)} (sha256 {_e(_digest(Path(str(job.options.truth))))})"

@@ -55,6 +55,11 @@ class Job:
     segments: list[Segment] = field(default_factory=list)
     segment_report: SegmentReport | None = None
     planned: Plan | None = None
+    #: the planned plan with the segments whose widest station is a little wider than a
+    #: whole number of passes planned with one pass fewer (the refinement keeps the faster
+    #: at equal coverage: refine.pass_choice), and each such segment's own count
+    planned_fewer: Plan | None = None
+    fewer_widest: dict[int, int] = field(default_factory=dict)
     fallback: Plan | None = None
     plan: Plan | None = None
     refine_report: dict[str, Any] | None = None
@@ -299,8 +304,10 @@ def plan(job: Job, segment_id: int | None = None,
         else:
             segs.append(new.segments[0])
         job.planned = Plan(probe, segs, dict(job.planned.extras) if job.planned is not None else {})
+        job.planned_fewer, job.fewer_widest = None, {}      # the segment as re-planned: no second count
     else:
         job.planned = _plan_segments(job, ok, corners, directions) if ok else None
+        job.planned_fewer, job.fewer_widest = _fewer_passes(job, ok, corners, directions)
         job.fallback = None
         if fb:
             job.fallback = plan_with(FALLBACK_PLANNER, [s.mesh for s in fb], probe, o.spacing)
@@ -334,6 +341,42 @@ def _plan_segments(job: Job, todo: list[Segment], corners, directions=None) -> P
     return _renumber(plan_with(o.method, [s.mesh for s in todo], job.probe, o.spacing, **extra), todo)
 
 
+def _fewer_passes(job: Job, todo: list[Segment], corners, directions) -> tuple[Plan | None, dict[int, int]]:
+    """The plan with one pass fewer on each edge-fit segment whose widest station is a
+    little wider than a whole number of passes (:func:`~ndi_studio.edgefit.pass_count.
+    fewer_pass_count`), the other segments as planned; and those segments' own counts.
+    (None, {}) when no segment qualifies or the method is not edge-fit."""
+    from ..edgefit.pass_count import fewer_pass_count
+    from ..edgefit.planner import EdgeFitParams, plan_segments
+
+    o = job.options
+    if job.planned is None or o.method != "edgefit" or not (o.refine and o.fill):
+        return None, {}
+    w = job.probe.scan_width
+    pos = {int(s.id): k for k, s in enumerate(todo)}
+    counts, widest = {}, {}
+    for seg in job.planned.segments:
+        d = seg.diagnostics
+        if d.get("method") != "edgefit" or int(seg.id) not in pos:
+            continue
+        n = int(d.get("n_passes", 0))
+        m = fewer_pass_count(float(d.get("curvilinear_width_mm", 0.0)), w)
+        if m is not None and m == n - 1:
+            counts[pos[int(seg.id)]] = m
+            widest[int(seg.id)] = n
+    if not counts:
+        return None, {}
+    picked = {k: corners[s.id] for k, s in enumerate(todo) if corners and corners.get(s.id)}
+    chosen = {k: directions[s.id] for k, s in enumerate(todo) if directions and directions.get(s.id)}
+    extra: dict[str, Any] = {} if o.headlands else {"headlands": False}
+    alt = _renumber(plan_segments([s.mesh for s in todo], job.probe, EdgeFitParams(spacing=o.spacing, **extra),
+                                  corner_overrides=picked, directions=chosen, pass_counts=counts,
+                                  only=sorted(counts)), todo)
+    by_id = {int(s.id): s for s in alt.segments}
+    segs = [by_id.get(int(s.id), s) for s in job.planned.segments]
+    return Plan(job.planned.probe, segs, dict(job.planned.extras)), widest
+
+
 def _renumber(p: Plan, todo: list[Segment]) -> Plan:
     for seg in p.segments:  # planner ids are list positions -> the segment file ids
         seg.id = int(todo[seg.id].id)
@@ -364,12 +407,39 @@ def refine(job: Job) -> Job:
         unmeasured = job.part.mesh_report.repair.unmeasured_centroids if job.part is not None else None
         params = RefineParams(refine=o.refine, redundancy=o.redundancy, fill=o.fill)
         refined, report = refine_plan(job.planned, meshes, job.probe, params, unmeasured)
-        job.seconds["refine_s"] = time.perf_counter() - t
         job.seconds.update({f"refine_{k}_s": v for k, v in report.seconds.items()})
+        choices = []
+        if job.planned_fewer is not None:
+            refined, report, choices = _choose_pass_counts(job, refined, report, meshes, params, unmeasured)
+        job.seconds["refine_s"] = time.perf_counter() - t
         job.refine_report = report.to_dict()
+        if choices:
+            job.refine_report["pass_counts"] = [c.to_dict() for c in choices]
         job.plan = _routed(job, with_fallback(refined, job.fallback))
     job.fit_report, job.fit, job.collider = None, None, None
     return job
+
+
+def _choose_pass_counts(job: Job, refined: Plan, report, meshes, params, unmeasured):
+    """Per segment the faster of its two pass counts at equal coverage (:mod:`ndi_studio.
+    refine.pass_choice`); the choice also in each such segment's ``pass_count_choice``."""
+    from ..refine.chain import _mesh_for, _union_surface, refine_plan
+    from ..refine.pass_choice import choose_pass_counts
+
+    t = time.perf_counter()
+    ids = [int(s.id) for s in refined.segments]
+    model, owner = _union_surface([_mesh_for(meshes, i) for i in ids], unmeasured)
+    own = {i: owner == k for k, i in enumerate(ids)}
+    kept, kept_report, choices = choose_pass_counts(
+        job.planned, refined, job.planned_fewer,
+        lambda p: refine_plan(p, meshes, job.probe, params, unmeasured), model, own, job.cell.speeds,
+        job.fewer_widest)
+    by_id = {c.segment: c.to_dict() for c in choices}
+    for seg in kept.segments:
+        if int(seg.id) in by_id:
+            seg.diagnostics = dict(seg.diagnostics, pass_count_choice=by_id[int(seg.id)])
+    job.seconds["pass_count_choice_s"] = time.perf_counter() - t
+    return kept, kept_report if kept_report is not None else report, choices
 
 
 def _routed(job: Job, plan: Plan) -> Plan:

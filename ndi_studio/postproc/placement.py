@@ -135,7 +135,7 @@ def transform_plan(plan: Plan, T: np.ndarray, keep: set[tuple[int, int]] | None 
         for pi, p in enumerate(seg.passes):
             if keep is not None and (seg.id, pi) not in keep:
                 continue
-            passes.append(Pass(p.points @ r.T + t, matrix_to_quat(r[None] @ p.rotations()), p.scan.copy()))
+            passes.append(p.like(p.points @ r.T + t, matrix_to_quat(r[None] @ p.rotations()), p.scan.copy()))
         if passes:
             segments.append(SegmentPlan(seg.id, passes, dict(seg.diagnostics)))
     return Plan(plan.probe, segments, dict(plan.extras))

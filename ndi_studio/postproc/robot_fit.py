@@ -109,13 +109,13 @@ def _axis_rotation(axis: int, angle_rad: float) -> np.ndarray:
 
 def with_rotations(p: Pass, r: np.ndarray) -> Pass:
     """The pass with new pose rotations (N, 3, 3), points and scan flags kept."""
-    return Pass(p.points.copy(), matrix_to_quat(r), p.scan.copy())
+    return p.like(p.points.copy(), matrix_to_quat(r), p.scan.copy())
 
 
 def reversed_pass(p: Pass) -> Pass:
     """The same strip run the other way: points reversed, x and y turned 180° about z."""
     r = p.rotations()[::-1] @ _axis_rotation(2, math.pi)
-    return Pass(p.points[::-1].copy(), matrix_to_quat(r), p.scan[::-1].copy())
+    return p.like(p.points[::-1].copy(), matrix_to_quat(r), p.scan[::-1].copy())
 
 
 def tilted_pass(p: Pass, axis: int, angle_deg: float) -> Pass:
@@ -137,7 +137,7 @@ def _variants(p: Pass, params: RobotFitParams):
 
 def _piece(p: Pass, a: int, b: int) -> Pass:
     """Points a..b (inclusive) of a pass."""
-    return Pass(p.points[a:b + 1].copy(), p.quats[a:b + 1].copy(), p.scan[a:b + 1].copy())
+    return p.like(p.points[a:b + 1].copy(), p.quats[a:b + 1].copy(), p.scan[a:b + 1].copy())
 
 
 def _split(p: Pass, m: int) -> tuple[Pass, Pass]:

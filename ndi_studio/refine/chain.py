@@ -404,7 +404,7 @@ def _redundancy_step(run: _Run, figs: dict[str, Any]) -> None:
     for i, g in enumerate(segs):
         scans = [drop_isolated(s) for s in restored[offs[i]:offs[i + 1]]]
         n_marked = int(sum(int((b & ~m).sum()) for b, m in zip(before[i], marked[i])))
-        g.passes = [Pass(p.points, p.quats, s) for p, s in zip(g.passes, scans)]
+        g.passes = [p.like(p.points, p.quats, s) for p, s in zip(g.passes, scans)]
         g.report.redundancy = RedundancyReport(g.order, n_marked, int(sum(int((~s).sum()) for s in scans)))
         if g.smap is not None:
             g.report.scan_map_final = g.smap.summary()
@@ -423,7 +423,7 @@ def _fill_step(run: _Run) -> np.ndarray:
         for a, p in zip(g.atlases, g.passes):
             inspected[a.inspected_ids(p.scan)] = True
     for g in run.segs:
-        ctx = FillContext(model, g.query, probe, run.constants)
+        ctx = FillContext(model, g.query, probe, run.constants, pattern=g.passes)
         g.report.coverage_before_fill = _own_coverage(model, inspected, g.own)
         if prm.fill:
             added, masks, inspected, frep = fill_segment(ctx, inspected, prm.fill_params, region=g.own)
@@ -491,9 +491,9 @@ def _prune_step(run: _Run) -> None:
     for i, g in enumerate(segs):
         b, n, m = where[i], len(g.passes), len(g.passes) + len(g.added)
         skipped = sum(int(x.sum()) for x in flat_scan[b:b + m]) - sum(int(x.sum()) for x in pruned[b:b + m])
-        g.passes = [Pass(p.points, p.quats, s) for p, s in zip(g.passes, pruned[b:b + n])]
+        g.passes = [p.like(p.points, p.quats, s) for p, s in zip(g.passes, pruned[b:b + n])]
         # a supplementary pass left with nothing to scan is not run at all
-        kept = [(Pass(p.points, p.quats, s), a, ins) for p, s, a, ins
+        kept = [(p.like(p.points, p.quats, s), a, ins) for p, s, a, ins
                 in zip(g.added, pruned[b + n:b + m], added_atl[i], g.added_inserted) if s.any()]
         g.added = [p for p, _, _ in kept]
         g.added_masks = [a.inspected(p.scan) for p, a, _ in kept]

@@ -62,7 +62,7 @@ from ..edgefit.poses import SurfaceQuery, travel_directions
 from ..errors import NdiError
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix
 from ..types import Pass
-from .fill_candidates import candidates, screen_candidates
+from .fill_candidates import ALONG_PATTERN, OFF_PATTERN_SCORE, candidates, screen_candidates
 from .pass_atlas import PassAtlas
 from .patches import FillContext, Patch, make_patch, red_patches
 
@@ -242,7 +242,7 @@ def _skip_covered(p: Pass, atlas, inspected: np.ndarray) -> tuple[Pass, np.ndarr
     scan[both] = False
     full = np.zeros(len(p), dtype=bool)
     full[j0:j1 + 2] = scan
-    return Pass(p.points[j0:j1 + 2], p.quats[j0:j1 + 2], scan), atlas.inspected(full), atlas.scan_length(full)
+    return p.like(p.points[j0:j1 + 2], p.quats[j0:j1 + 2], scan), atlas.inspected(full), atlas.scan_length(full)
 
 
 def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | None = None,
@@ -266,7 +266,8 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
     budget_hit = False
     low_yield = np.zeros(m.n_triangles, dtype=bool)   # red where a pass gained, but too little per mm
     for rnd in range(prm.rounds):
-        red = ~insp & (m.areas > 0) & own
+        # a gap the scan never measured is not chased: it may be a hole (listed below)
+        red = ~insp & (m.areas > 0) & own & m.support
         if rnd == 0:
             rep.patches_before = len(red_patches(ctx, red, prm.link_mm))
         red_ids = np.flatnonzero(red)
@@ -359,7 +360,7 @@ def _best_candidate(ctx: FillContext, sub: Patch, red_now: np.ndarray, red_ids: 
         a, z = screens[i].run
         cd = cands[i]
         keep = _thin(cd.points[a:z + 1], d)
-        p = Pass(cd.points[a:z + 1][keep], cd.quats[a:z + 1][keep], np.ones(int(keep.sum()), dtype=bool))
+        p = Pass(cd.points[a:z + 1][keep], cd.quats[a:z + 1][keep], np.ones(int(keep.sum()), dtype=bool), "supplementary")
         if ctx.runnable is not None:          # only passes the robot runs safely
             p = ctx.runnable(p)
             if p is None:
@@ -368,6 +369,8 @@ def _best_candidate(ctx: FillContext, sub: Patch, red_now: np.ndarray, red_ids: 
         got = atlas.inspected(p.scan)
         g = float(sub_area[got & ~insp_sub].sum())
         score = g / (atlas.scan_length(p.scan) + prm.pass_cost_mm)
+        if not cd.family.startswith(ALONG_PATTERN):
+            score *= OFF_PATTERN_SCORE
         if g >= prm.min_gain_mm2 and (best is None or score > best[0] + 1e-12):
             best = (score, p, atlas, cd.family)
     if best is not None:
@@ -409,7 +412,13 @@ def _report_left(ctx: FillContext, insp: np.ndarray, own: np.ndarray, prm: FillP
         if patch.area >= prm.min_patch_mm2:
             cands = candidates(ctx, patch, d, prm.offsets)
             _, info = screen_candidates(ctx, cands, cKDTree(m.centroids[patch.tris]), patch.tris)
-        code, why = _reason(ctx, patch, info, prm, budget_hit, bool(low_yield[patch.tris].any()))
+        unmeasured = float(m.areas[patch.tris][~m.support[patch.tris]].sum())
+        if unmeasured >= 0.5 * patch.area:
+            code, why = "not_measured", ("the scan has no points here (a data gap the mesh filled, or a hole in the "
+                                         "part): no pass is planned to stand on it; re-scan it from another side, or "
+                                         "confirm that it is a hole")
+        else:
+            code, why = _reason(ctx, patch, info, prm, budget_hit, bool(low_yield[patch.tris].any()))
         lo = m.vertices[m.triangles[patch.tris]].reshape(-1, 3).min(axis=0)
         hi = m.vertices[m.triangles[patch.tris]].reshape(-1, 3).max(axis=0)
         rep.uncovered.append({
@@ -490,7 +499,7 @@ def join_passes(passes: list[Pass], query: SurfaceQuery, spacing: float, join_ma
         pts = np.concatenate([a.points[-1:], hp, p.points[:1]])
         x = travel_directions(pts)[1:-1]
         q = matrix_to_quat(frames_from_x_z(x, nrm))
-        joined = Pass(np.concatenate([a.points, hp, p.points]), np.concatenate([a.quats, q, p.quats]),
+        joined = a.like(np.concatenate([a.points, hp, p.points]), np.concatenate([a.quats, q, p.quats]),
                       np.concatenate([a.scan, np.zeros(len(hp), dtype=bool), p.scan]))
         if heading_span_deg(joined, query.v3) > max_turn_deg:
             out.append(p.copy())

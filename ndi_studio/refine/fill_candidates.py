@@ -1,6 +1,8 @@
-"""Candidate supplementary passes for an uncovered patch (beyond the paper): straight
-strokes along the patch's long axis at several lateral offsets and along-positions,
-each screened on the surface for the water column and for the red area it would cover.
+"""Candidate supplementary passes for an uncovered patch (beyond the paper): strokes
+along the nearest pass and along the nearest edge (the patch's own axes where the
+segment has neither) at several lateral offsets and along-positions — straight, or
+following the patch's spine in the direction nearest its length — each screened on the
+surface for the water column and for the red area it would cover.
 Units mm, robot base frame."""
 
 from __future__ import annotations
@@ -18,6 +20,15 @@ from .patches import FillContext, Patch
 from .scan_map import footprint_members, half_lengths
 
 
+#: a patch axis within this of a pass or edge direction is taken as that direction, degrees
+ALIGNED_DEG = 20.0
+#: the score of a candidate across the pattern (along a patch axis, not a pass or an
+#: edge) is multiplied by this: it is taken only where it covers clearly more per mm
+OFF_PATTERN_SCORE = 0.75
+#: candidate families that run along the pattern
+ALONG_PATTERN = ("pass", "edge", "around")
+
+
 @dataclass
 class _Candidate:
     points: np.ndarray
@@ -32,7 +43,12 @@ def candidates(ctx: FillContext, patch: Patch, spacing: float, offsets: int) -> 
     w, b = ctx.probe.scan_width, ctx.probe.breadth
     cen = m.centroids[patch.tris]
     lines: list[tuple[str, np.ndarray]] = []
-    for fam, u in (("long", patch.e1), ("short", patch.e2)):
+    dirs = ctx.directions(patch.centroid, patch.normal)
+    for fam, u in (("long", patch.e1), ("short", patch.e2)):   # the patch's own axes, off the pattern
+        if all(abs(float(u @ v)) < math.cos(math.radians(ALIGNED_DEG)) for _, v in dirs):
+            dirs.append((fam, u))
+    along = max(range(len(dirs)), key=lambda i: abs(float(dirs[i][1] @ patch.e1)))   # nearest the patch's length
+    for i, (fam, u) in enumerate(dirs):
         v = normalize(np.cross(patch.normal, u))
         su = (cen - patch.centroid) @ u
         sv = (cen - patch.centroid) @ v
@@ -40,7 +56,7 @@ def candidates(ctx: FillContext, patch: Patch, spacing: float, offsets: int) -> 
         s = along_positions(lo_u, hi_u, b, spacing)
         ns = len(s)
         spines = [("straight", np.zeros(ns))]
-        if fam == "long" and hi_u - lo_u > 2.0 * b:
+        if i == along and hi_u - lo_u > 2.0 * b:
             # the patch's spine: area-weighted mean of sv per station, smoothed
             area = m.areas[patch.tris]
             edges = np.linspace(lo_u, hi_u, max(3, int(math.ceil((hi_u - lo_u) / spacing)) + 1))

@@ -5,6 +5,7 @@ frame."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,7 +14,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..coverage import ModelConstants, SurfaceModel, point_segment_distance
-from ..edgefit.poses import SurfaceQuery
+from ..edgefit.poses import SurfaceQuery, travel_directions
 from ..geometry import normalize, unique_rows
 from ..types import ProbeSpec
 
@@ -40,10 +41,12 @@ class FillContext:
     considers must be one the robot runs (reach, limits, wrist, collisions). around:
     closed loops around obstacles the probe must keep clear of, as (origin, e1, e2, e3,
     (K, 2) loop in the e1/e2 plane, mm): the fill also tries passes along them (see
-    :func:`~.fill_candidates.candidates`)."""
+    :func:`~.fill_candidates.candidates`). pattern: the segment's passes as they stand;
+    a supplementary pass then runs along the nearest pass or the nearest edge
+    (:meth:`directions`), never across the pattern at an angle."""
 
     def __init__(self, model: SurfaceModel, query: SurfaceQuery, probe: ProbeSpec,
-                 constants: ModelConstants | None = None, runnable=None, around=()):
+                 constants: ModelConstants | None = None, runnable=None, around=(), pattern=()):
         self.model = model
         self.query = query
         self.probe = probe
@@ -56,6 +59,45 @@ class FillContext:
         seg = model.boundary_segments
         self._seg = seg
         self._seg_tree = cKDTree(seg.mean(axis=1)) if len(seg) else None
+        pts, dirs = [], []
+        for p in pattern:
+            if len(p) >= 2:
+                pts.append(np.asarray(p.points, dtype=float))
+                dirs.append(travel_directions(np.asarray(p.points, dtype=float)))
+        self._pat = (np.concatenate(pts), np.concatenate(dirs)) if pts else None
+        self._pat_tree = cKDTree(self._pat[0]) if pts else None
+
+    def directions(self, centroid: np.ndarray, normal: np.ndarray) -> list[tuple[str, np.ndarray]]:
+        """The directions a supplementary pass for a patch at ``centroid`` may run in,
+        in its tangent plane (normal ``normal``): along the nearest pass point's travel
+        ("pass") and along the nearest boundary edge ("edge", when it differs from the
+        first by over 10°). Empty without passes or boundary: the patch's own axes."""
+        out: list[tuple[str, np.ndarray]] = []
+
+        def tangent(u):
+            u = np.asarray(u, dtype=float) - (np.asarray(u, dtype=float) @ normal) * normal
+            nu = float(np.linalg.norm(u))
+            if nu < 1e-9:
+                return None
+            u = u / nu
+            big = int(np.argmax(np.abs(u)))
+            return -u if u[big] < 0 else u      # deterministic sign
+
+        if self._pat_tree is not None:
+            u = tangent(self._pat[1][int(self._pat_tree.query(centroid)[1])])
+            if u is not None:
+                out.append(("pass", u))
+        if self._seg_tree is not None:
+            k = int(min(8, len(self._seg)))
+            _, idx = self._seg_tree.query(centroid, k=k)
+            idx = np.atleast_1d(idx)
+            a, b = self._seg[idx, 0], self._seg[idx, 1]
+            d = point_segment_distance(np.repeat(centroid[None], len(idx), axis=0), a, b)
+            j = int(idx[int(np.argmin(d))])
+            u = tangent(self._seg[j, 1] - self._seg[j, 0])
+            if u is not None and all(abs(float(u @ v)) < math.cos(math.radians(10.0)) for _, v in out):
+                out.append(("edge", u))
+        return out
 
     def edge_distance(self, points: np.ndarray) -> np.ndarray:
         """(P,) 3-D distance to the nearest boundary edge (inf without a boundary)."""

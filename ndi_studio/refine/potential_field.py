@@ -130,7 +130,7 @@ def repose(p: Pass, new_points: np.ndarray, new_z: np.ndarray, moved: np.ndarray
     if touched.any():
         x = travel_directions(pts)
         quats[touched] = matrix_to_quat(frames_from_x_z(x[touched], z[touched]))
-    return Pass(pts, quats, p.scan.copy())
+    return p.like(pts, quats, p.scan.copy())
 
 
 def _can_reach(p: Pass, tree: cKDTree, red_pts: np.ndarray, scan_map: ScanMap, grow: np.ndarray) -> np.ndarray:

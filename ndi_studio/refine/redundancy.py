@@ -308,7 +308,7 @@ def densify_ends(p: Pass, reach_mm: float, parts: int) -> tuple[Pass, np.ndarray
     quats = np.concatenate([p.quats, qs])[order]
     scan = np.concatenate([p.scan, np.ones(len(jj), dtype=bool)])[order]
     inserted = np.concatenate([np.zeros(n, dtype=bool), np.ones(len(jj), dtype=bool)])[order]
-    return Pass(points, quats, scan), inserted
+    return p.like(points, quats, scan), inserted
 
 
 def drop_inserted_skips(p: Pass, inserted: np.ndarray) -> Pass:
@@ -324,4 +324,4 @@ def drop_inserted_skips(p: Pass, inserted: np.ndarray) -> Pass:
             keep[i] = False
             continue
         prev = i
-    return Pass(p.points[keep], p.quats[keep], p.scan[keep])
+    return p.like(p.points[keep], p.quats[keep], p.scan[keep])

@@ -124,7 +124,7 @@ def _around_passes(run, g, sid: int, loops: list[np.ndarray], lost: np.ndarray, 
         for a, b in true_runs(hit, 3):
             pts, nn = hp[a:b], nrm[a:b]
             rot = frames_from_x_z(travel_directions(pts), nn)
-            for piece in shape(sid, Pass(pts, matrix_to_quat(rot), np.ones(len(pts), dtype=bool))):
+            for piece in shape(sid, Pass(pts, matrix_to_quat(rot), np.ones(len(pts), dtype=bool), "supplementary")):
                 m = pass_inspected(model, piece, probe, run.constants)
                 if float(model.areas[m & lost & ~inspected].sum()) >= min_gain_mm2:
                     out.append(piece)
@@ -183,7 +183,8 @@ def refill_plan(plan: Plan, segment_meshes, probe: ProbeSpec, stretches: Sequenc
                 added = _around_passes(run, g, int(seg.id), loops, lost, inspected, shape, 10.0 * fp.min_gain_mm2)
             around = [(g.axes.origin, g.axes.v1, g.axes.v2, g.axes.v3, loop) for loop in loops]
             ctx = FillContext(model, g.query, probe, run.constants,
-                              runnable=lambda p, sid=int(seg.id): runnable(sid, p), around=around)
+                              runnable=lambda p, sid=int(seg.id): runnable(sid, p), around=around,
+                              pattern=seg.passes)
             more, _, inspected, _ = fill_segment(ctx, inspected, fp, region=region)
             last = seg.passes[-1].points[-1] if seg.passes else None
             added = order_supplementary(last, added + more)

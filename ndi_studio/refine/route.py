@@ -114,7 +114,7 @@ def trim_idle_ends(p: Pass) -> Pass | None:
     a, b = int(ins[0]), int(ins[-1]) + 2
     if a == 0 and b == len(p):
         return p
-    return Pass(p.points[a:b].copy(), p.quats[a:b].copy(), p.scan[a:b].copy())
+    return p.like(p.points[a:b].copy(), p.quats[a:b].copy(), p.scan[a:b].copy())
 
 
 def route_passes(passes: list[Pass]) -> list[Pass]:

@@ -287,7 +287,7 @@ class ScanMap:
     def set_scan(self, k: int, scan: np.ndarray) -> None:
         """Change the scan flags of pass ``k`` (no footprint is recomputed)."""
         p = self.passes[k]
-        self.passes[k] = Pass(p.points, p.quats, np.asarray(scan, dtype=bool).copy())
+        self.passes[k] = p.like(p.points, p.quats, np.asarray(scan, dtype=bool).copy())
         self._refresh_union(k)
 
     # ------------------------------------------------------------------ reading

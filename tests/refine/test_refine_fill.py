@@ -42,12 +42,35 @@ def test_a_hand_made_gap_gets_a_pass_that_closes_it(gap):
     assert len(seg.passes) > len(plan.segments[0].passes)            # supplementary passes follow
     assert [len(p) for p in seg.passes[:3]] == [len(p) for p in plan.passes()]
     assert rep.segments[0]["fill"]["supplementary_passes"] == len(seg.passes) - 3
+    assert [p.kind for p in seg.passes] == ["planned"] * 3 + ["supplementary"] * (len(seg.passes) - 3)
+    # the strip lies along the passes: what inspects it runs along them (x), not across
+    moves = [(p.points[i], p.points[i + 1]) for p in seg.passes[3:] for i in range(len(p) - 1)
+             if p.scan[i] and p.scan[i + 1]]
+    inside = [(a, b) for a, b in moves if 20 < 0.5 * (a[0] + b[0]) < 140 and -28 < 0.5 * (a[1] + b[1]) < -4]
+    assert inside and all(abs(b[0] - a[0]) > 5.0 * abs(b[1] - a[1]) for a, b in inside)
     assert rep.segments[0]["coverage"] >= 0.99
     # plan.json contract: unit quaternions, the uncovered list under the segment
     doc = plan_to_dict(full)
     back = plan_from_dict(doc)
     assert "uncovered" in doc["segments"][0] and "refinement" in doc
     assert all(np.allclose(np.linalg.norm(p.quats, axis=1), 1.0) for p in back.passes())
+
+
+def test_a_fill_pass_runs_along_the_nearest_pass_or_the_nearest_edge():
+    """FillContext.directions: by a pass, its travel; by an edge across the passes,
+    that edge as well; never a third direction."""
+    from ndi_studio.refine.patches import FillContext
+
+    mesh = grid_mesh(0.0, 160.0, -60.0, 60.0, h=2.0)
+    model = SurfaceModel.from_mesh(mesh)
+    q = SurfaceQuery(np.asarray(mesh.vertices), np.asarray(mesh.triangles), [0.0, 0.0, 1.0])
+    ctx = FillContext(model, q, PROBE, pattern=[line_pass(6.0, 154.0, y) for y in (-44.0, 12.0, 44.0)])
+    up = np.array([0.0, 0.0, 1.0])
+    mid = ctx.directions(np.array([80.0, -20.0, 0.0]), up)       # nearest edge along x, as the passes
+    assert [f for f, _ in mid] == ["pass"] and abs(mid[0][1][0]) > 0.999
+    end = ctx.directions(np.array([3.0, -20.0, 0.0]), up)        # nearest edge the short side x = 0
+    assert [f for f, _ in end] == ["pass", "edge"] and abs(end[1][1][1]) > 0.999
+    assert FillContext(model, q, PROBE).directions(np.array([80.0, -20.0, 0.0]), up)[0][0] == "edge"
 
 
 def test_switching_the_fill_off_leaves_the_gap_listed(gap):
@@ -205,3 +228,7 @@ def test_an_unmeasured_gap_is_not_stood_on():
     assert rep.segments[0]["fill"]["supplementary_passes"] >= 1
     # and the refinement's own figure (the gap is area to inspect, not ground) agrees
     assert rep.figures["final"]["coverage"] >= 0.99
+    # what of the gap stays red is listed as not measured, not chased
+    left = [u for u in aware.segments[0].diagnostics.get("uncovered", []) if np.hypot(u["centroid"][0] - 80.0,
+                                                                                      u["centroid"][1]) < 6.0]
+    assert left and all(u["reason"] == "not_measured" for u in left)
