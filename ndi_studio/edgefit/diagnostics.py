@@ -67,6 +67,8 @@ class EdgeFitDiagnostics:
     fallback: bool
     warnings: list[str]
     mesh: dict[str, int]
+    #: pass pieces ended where they met a neighbouring pass (:mod:`.meetings`)
+    met_pieces: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         out = {f.name: getattr(self, f.name) for f in fields(self)}

@@ -46,6 +46,7 @@ from .diagnostics import CornerDiagnostics, EdgeFitDiagnostics
 from .directions import ScanAxes, scan_axes
 from .headlands import HeadlandParams, StripCover, boundary_points, end_edges, headland_pass, off_seams, trim_to_cover
 from .ordering import boustrophedon, ordered_plan, with_headlands
+from .meetings import split_where_they_meet
 from .pass_count import pass_count, slice_widths
 from .pass_sampling import ColumnTest, sample_passes
 from .passes import PassParams, edge_range, pass_curves
@@ -385,6 +386,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
                          np.stack([axes.v1, axes.v2]), (ranges[0], ranges[1]))
     lap("passes_interpolate")
     pieces, stats = sample_passes(curves.ctrl, surface, column, probe, pp, np.stack([axes.v1, axes.v2, axes.v3]))
+    pieces, met = split_where_they_meet(pieces, axes.origin, axes.v1, axes.v2)
     lap("passes_sample_trim")
     pieces, heads = _headlands(params.headland_params(), loop, edges, seams, pieces, surface, column, probe, d)
     lap("headlands")
@@ -399,6 +401,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
         log.warning("segment %d: %s", segment_id, w_)
     diag = _diagnostics(axes, direction, loop, corners, clean, fits, edges, e1_pts, e2_pts, n_pass, prof, d, curves,
                         stats, heads, fallback, warnings, V, T)
+    diag.met_pieces = int(met)
     return SegmentPlan(int(segment_id), passes, diag.to_dict()), pieces, heads
 
 def _fit_edge(points: np.ndarray, params: EdgeFitParams, forward: np.ndarray):

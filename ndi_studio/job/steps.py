@@ -482,7 +482,7 @@ def fit(job: Job) -> Job:
         job.obstacles = cell_obstacles(job) if job.part is not None else None
         collider = job.collider = PassCollider(job.cell, job.verifier.robot, job.obstacles) \
             if job.obstacles is not None else None
-        plan, result = fit_plan(job.plan, job.verifier, collider=collider)
+        plan, result = fit_plan(job.plan, job.verifier, collider=collider, inspects=_inspects(job))
         if result.removed and job.options.fill and job.segments:
             plan, result = _refill(job, plan, result, collider)
         if result.whole is not None and not plan.passes():
@@ -502,6 +502,17 @@ def fit(job: Job) -> Job:
     return job
 
 
+def _inspects(job: Job):
+    """pass → the area (mm²) it inspects on the measured surface (the robot fit's test
+    of a tilted variant); None before the mesh."""
+    from ..coverage.judge import pass_inspected
+
+    if job.part is None:
+        return None
+    model, probe = surface(job), job.probe
+    return lambda p: float(model.areas[pass_inspected(model, p, probe)].sum())
+
+
 def _refill(job: Job, plan: Plan, first, collider):
     """After the robot fit cut stretches: the coverage fill again over what they lost,
     with passes the robot runs (:mod:`ndi_studio.refine.refill`), then the fit once more
@@ -516,14 +527,17 @@ def _refill(job: Job, plan: Plan, first, collider):
     stretches = [(sid, first.trimmed[k], st) for sid, k, st in first.removed]
     meshes = {int(s.id): s.mesh for s in job.segments}
     probe_r = max((s.radius for s in collider.model.shapes if s.name == "probe"), default=0.0) if collider else 0.0
-    refilled, rr = refill_plan(plan, meshes, job.probe, stretches, runnable(job.verifier, collider=collider),
+    inspects = _inspects(job)
+    refilled, rr = refill_plan(plan, meshes, job.probe, stretches,
+                               runnable(job.verifier, collider=collider, inspects=inspects),
                                unmeasured=job.part.mesh_report.repair.unmeasured_centroids,
                                reachable=None if reach is None else reach.triangle_ok,
                                obstacles={o.name: o.vertices for o in collider.model.obstacles
                                           if o.kind == "mesh" and o.name != "part"} if collider else None,
-                               clearance_mm=probe_r + 1.0, shape=shaper(job.verifier, collider=collider),
+                               clearance_mm=probe_r + 1.0,
+                               shape=shaper(job.verifier, collider=collider, inspects=inspects),
                                end_clearance_mm=probe_r + collider.end_clearance + 1.0 if collider else None)
-    final, second = fit_plan(_routed(job, refilled), job.verifier, collider=collider)
+    final, second = fit_plan(_routed(job, refilled), job.verifier, collider=collider, inspects=inspects)
     n = len(first.trimmed)
     first.changes += second.changes
     first.trimmed += [dict(e, after_refill=True) for e in second.trimmed]

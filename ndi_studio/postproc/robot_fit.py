@@ -162,11 +162,32 @@ def _blocked_reason(obstacle: str) -> str:
     return f"blocked by {obstacle}" if obstacle.startswith("fixture") else f"blocked by the {obstacle}"
 
 
+#: a tilted variant must inspect at least this share of what the pass as planned does
+#: (on the measured surface): a pose already near the water column's angle limit loses
+#: its column when leant further
+TILT_KEEPS = 0.99
+
+
 class _Fitter:
-    def __init__(self, verifier: Verifier, params: RobotFitParams, collider=None):
+    def __init__(self, verifier: Verifier, params: RobotFitParams, collider=None, inspects=None):
         self.verifier = verifier
         self.params = params
         self.collider = collider
+        self.inspects = inspects
+        self._planned: dict[int, tuple[Pass, float]] = {}
+
+    def keeps(self, planned: Pass, variant: Pass, label: str) -> bool:
+        """Whether ``variant`` (labelled ``label``) inspects what ``planned`` does: a
+        reversed pass always (the same footprints); a tilted one when it inspects at
+        least :data:`TILT_KEEPS` of the planned area on the measured surface (``inspects``:
+        pass → mm²; without it, always)."""
+        if self.inspects is None or "tilted" not in label:
+            return True
+        got = self._planned.get(id(planned))
+        if got is None or got[0] is not planned:
+            got = (planned, float(self.inspects(planned)))
+            self._planned[id(planned)] = got
+        return float(self.inspects(variant)) >= TILT_KEEPS * got[1] - 1e-9
 
     def check(self, sid: int, p: Pass, q_ref: np.ndarray) -> _Check:
         """The robot checks of the post-processor and, when they pass and the cell's
@@ -212,7 +233,7 @@ class _Fitter:
             c = self.check(sid, v, q_ref)
             if tries is not None:
                 tries.append((label, v, c))
-            if c.q_end is not None:
+            if c.q_end is not None and self.keeps(p, v, label):
                 return [v], label, c.q_end
         if depth >= self.params.max_split_depth or len(p) < 2 * self.params.min_piece_points:
             return None
@@ -264,7 +285,7 @@ class _Fitter:
         plain = [k for k, (lb, _, _) in enumerate(tries) if "tilted" not in lb]
         best = min(plain, key=lambda k: bad[k]) if plain else 0
         tilted = [k for k in range(len(tries)) if k not in plain and
-                  bad[k] <= bad[best] - max(2, 0.25 * bad[best])]
+                  bad[k] <= bad[best] - max(2, 0.25 * bad[best]) and self.keeps(tries[0][1], tries[k][1], tries[k][0])]
         if tilted:
             best = min(tilted, key=lambda k: bad[k])
         label, v, c = tries[best]
@@ -335,13 +356,13 @@ class _Fitter:
             lost.append((entry, piece))
 
 
-def runnable(verifier: Verifier, params: RobotFitParams = RobotFitParams(), collider=None):
+def runnable(verifier: Verifier, params: RobotFitParams = RobotFitParams(), collider=None, inspects=None):
     """A function (segment id, pass) → the pass as the robot runs it safely from home —
     as given, or the first variant that is (reversed, tilted) — or None: what the
     coverage fill asks of every supplementary pass it considers, so the fill proposes
     only passes the robot and the cell allow (the robot fit confirms them in run
-    order)."""
-    fitter = _Fitter(verifier, params, collider)
+    order). ``inspects``: as for :func:`fit_plan`."""
+    fitter = _Fitter(verifier, params, collider, inspects)
 
     def run(sid: int, p: Pass) -> Pass | None:
         if len(p) < 2:
@@ -354,18 +375,19 @@ def runnable(verifier: Verifier, params: RobotFitParams = RobotFitParams(), coll
             # hit, only a tilt changes what they occupy
             if c.hits and ("tilted" not in label or label.startswith("reversed")):
                 continue
-            if fitter.check(sid, v, verifier.q_home).q_end is not None:
+            if fitter.check(sid, v, verifier.q_home).q_end is not None and fitter.keeps(p, v, label):
                 return v
         return None
 
     return run
 
 
-def shaper(verifier: Verifier, params: RobotFitParams = RobotFitParams(), collider=None):
+def shaper(verifier: Verifier, params: RobotFitParams = RobotFitParams(), collider=None, inspects=None):
     """A function (segment id, pass) → the pieces of the pass the robot runs safely from
     home (the pass itself, a variant, or what trimming keeps; [] when nothing): for a
-    pass made to go around an obstacle, which may leave the part or meet another."""
-    fitter = _Fitter(verifier, params, collider)
+    pass made to go around an obstacle, which may leave the part or meet another.
+    ``inspects``: as for :func:`fit_plan`."""
+    fitter = _Fitter(verifier, params, collider, inspects)
 
     def run(sid: int, p: Pass) -> list[Pass]:
         if len(p) < 2:
@@ -383,7 +405,7 @@ def shaper(verifier: Verifier, params: RobotFitParams = RobotFitParams(), collid
 
 
 def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitParams(),
-             collider=None) -> tuple[Plan, FitReport]:
+             collider=None, inspects=None) -> tuple[Plan, FitReport]:
     """A plan whose failing passes are run another way where that makes them safe, and
     (``params.trim_unsafe``) cut where nothing does.
 
@@ -391,9 +413,11 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
     the robot checks alone); with it a pass whose probe, water column or arm would
     meet the part, the table or a fixture is run another way or cut like an
     unreachable one. Passes that are safe as planned are kept unchanged (so a safe
-    plan comes back identical). Returns (new plan, report); the plan's extras are kept.
+    plan comes back identical). inspects: pass → the area it inspects on the measured
+    surface (mm²; None: not checked): a tilted variant must keep it (:data:`TILT_KEEPS`).
+    Returns (new plan, report); the plan's extras are kept.
     """
-    fitter = _Fitter(verifier, params, collider)
+    fitter = _Fitter(verifier, params, collider, inspects)
     report = FitReport()
     segments, whole_segments = [], []
     q_ref = verifier.q_home
@@ -406,7 +430,7 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
         n_sup = int(fill.get("supplementary_passes", 0) or 0)
         n_sup_out = 0
         for pi, p in enumerate(seg.passes):
-            supplementary = pi >= len(seg.passes) - n_sup
+            supplementary = p.kind == "supplementary"
             n_before = len(passes)
             c = fitter.check(seg.id, p, q_ref)
             if c.q_end is not None:

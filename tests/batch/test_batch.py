@@ -131,10 +131,14 @@ def _children_of_batch(pid: int) -> list[int]:
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc (Linux)")
 def test_a_batch_killed_outright_takes_its_part_with_it(inbox, tmp_path):
     """kill -9 of the batch alone (not its group): the part process stops, removes its
-    staging and temporary folders, and an immediate re-run plans the part."""
+    staging and temporary folders, and an immediate re-run plans the part. (The part is
+    scanned finer than the module's, so the kill lands while it runs; should it still
+    finish first, its batch's temporary folder is the next batch's to sweep.)"""
     import tempfile
 
-    one = _inbox_of(inbox, tmp_path, "plate")
+    one = tmp_path / "one"
+    one.mkdir()
+    assert main(["sample", "plate", "--out", str(one / "plate.ply"), "--spacing", "1.0"]) == 0
     out = tmp_path / "out"
     p = _cli("batch", one, "--out", out, "--jobs", "1")
     t0 = time.monotonic()
@@ -149,9 +153,12 @@ def test_a_batch_killed_outright_takes_its_part_with_it(inbox, tmp_path):
     while left() and time.monotonic() - t0 < 60:     # the part process stops and cleans up by itself
         time.sleep(0.2)
     assert not _children_of_batch(p.pid), "the part process outlived its batch"
-    assert not list(Path(tempfile.gettempdir()).glob(f"ndi-part-{p.pid}-*"))
+    left = list(Path(tempfile.gettempdir()).glob(f"ndi-part-{p.pid}-*"))
+    # only a part that finished before the kill (its row written) leaves its folder
+    assert all((d / "row.json").is_file() for d in left), [sorted(x.name for x in d.iterdir()) for d in left]
     assert not list(out.glob(".plate.staging.*"))
     assert main(["batch", str(one), "--out", str(out), "--jobs", "1"]) == 0
+    assert not list(Path(tempfile.gettempdir()).glob(f"ndi-part-{p.pid}-*"))      # swept by the re-run
 
 
 def test_every_inbox_entry_is_accounted_for(inbox, tmp_path, capsys):

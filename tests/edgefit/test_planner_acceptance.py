@@ -21,7 +21,7 @@ def test_coverage_on_the_truth_meshes_before_refinement(name):
     assert res.coverage >= 0.97, (name, res.coverage)
     assert res.edge_coverage >= 0.95, (name, res.edge_coverage)
     d = seg.diagnostics
-    assert d["n_passes"] + len(d["headlands"]) == len(seg.passes) or d["split_passes"]
+    assert d["n_passes"] + len(d["headlands"]) == len(seg.passes) or d["split_passes"] or d["met_pieces"]
     assert d["edges"]["E1"]["max_mm"] < 1.0 and d["edges"]["E2"]["max_mm"] < 1.0
 
 

@@ -58,6 +58,37 @@ def test_a_safe_plan_comes_back_unchanged(verifier):
         assert np.array_equal(a.points, b.points) and np.array_equal(a.quats, b.quats)
 
 
+def test_a_tilt_that_loses_the_water_column_is_not_taken(verifier):
+    """The same pass over the wrist singularity, on a surface whose poses already lean
+    4.5° from its normal: the tilt that makes the pass reachable leans further and loses
+    the column (5°). Without the surface the fit takes it (the pass then inspects
+    nothing); with it the fit refuses it and cuts the pass instead, the rest listed."""
+    from ndi_studio.coverage import SurfaceModel
+    from ndi_studio.coverage.judge import pass_inspected
+    from tests.helpers.refine_kit import grid_mesh
+
+    lean = math.radians(8.0)
+    normal = np.array([-math.sin(lean), 0.0, math.cos(lean)])
+    p = line_pass((260.0, 50.0, 32.0), (260.0, -50.0, 32.0), 11, normal)
+    off = math.radians(4.5)           # the surface's own normal: 4.5° from the poses' z, about their x
+    plate = grid_mesh(-60.0, 60.0, -70.0, 70.0, h=2.0)
+    v = np.asarray(plate.vertices)
+    x_ax = p.rotations()[0][:, 0]
+    z_true = math.cos(off) * normal + math.sin(off) * np.cross(x_ax, normal)
+    y_ax = np.cross(z_true, x_ax)
+    pts = np.array([260.0, 0.0, 32.0]) + v[:, :1] * np.cross(y_ax, z_true) + v[:, 1:2] * y_ax
+    plate.vertices = __import__("open3d").utility.Vector3dVector(pts)
+    model = SurfaceModel.from_mesh(plate)
+    area = lambda q: float(model.areas[pass_inspected(model, q, ProbeSpec())].sum())      # noqa: E731
+    assert area(p) > 1000.0
+    plan = Plan(ProbeSpec(), [SegmentPlan(0, [p])])
+    blind, rb = fit_plan(plan, verifier)
+    aware, ra = fit_plan(plan, verifier, inspects=area)
+    assert rb.changes and sum(area(q) for q in blind.passes()) < 0.1 * area(p)
+    assert not ra.changes and ra.trimmed                       # no tilt taken; the unreachable stretch cut
+    assert sum(area(q) for q in aware.passes()) > 0.25 * area(p)
+
+
 def test_a_pass_over_the_wrist_singularity_is_tilted_within_the_water_column(verifier, tmp_path):
     # the near pass of a low part close to the robot, its surface leaning 8° towards the
     # robot (the taper sample's): |axis 5| under the 5° margin
@@ -219,7 +250,9 @@ def test_a_part_scanned_far_out_of_reach_is_brought_into_it(verifier):
 
 def test_an_unsafe_supplementary_pass_is_left_out_a_planned_one_is_not(verifier):
     safe = _rows(330, 400, -60, 60, 40.0, 5)                   # 5 × 120 mm of scan
-    short = _rows(600, 640, -5, 5, 30.0, 1)[0]                 # 10 mm, out of reach: no variant saves it
+    planned_short = _rows(600, 640, -5, 5, 30.0, 1)[0]         # 10 mm, out of reach: no variant saves it
+    short = planned_short.copy()
+    short.kind = "supplementary"
     diag = {"refinement": {"fill": {"supplementary_passes": 1}}}
     plan = Plan(ProbeSpec(), [SegmentPlan(0, safe + [short], diag)])
     new, rep = fit_plan(plan, verifier, RobotFitParams(trim_unsafe=False))
@@ -228,11 +261,12 @@ def test_an_unsafe_supplementary_pass_is_left_out_a_planned_one_is_not(verifier)
     assert d["pass"] == 5 and 5 < d["scan_mm"] < 15 and not rep.unsafe_passes
     assert new.segments[0].diagnostics["refinement"]["fill"] == {"supplementary_passes": 0, "dropped_by_robot_fit": 1}
     # the same pass as a planned one is kept and reported unsafe (the program is refused)
-    planned, rep2 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [short])]), verifier,
+    planned, rep2 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [planned_short])]), verifier,
                              RobotFitParams(trim_unsafe=False))
     assert len(planned.segments[0].passes) == 6 and rep2.unsafe_passes and not rep2.dropped_supplementary
     # too much fill to leave out (40 of 640 mm, over 3 %): kept, the program refused (a placement then)
     long = _rows(600, 640, -20, 20, 30.0, 1)[0]
+    long.kind = "supplementary"
     kept, rep3 = fit_plan(Plan(ProbeSpec(), [SegmentPlan(0, safe + [long], diag)]), verifier,
                           RobotFitParams(trim_unsafe=False))
     assert len(kept.segments[0].passes) == 6 and rep3.unsafe_passes and not rep3.dropped_supplementary
