@@ -9,7 +9,7 @@ normal: ``diagnostics.axes`` of the plan, else the PCA frame of the segment's me
 - **Crossings** (:func:`crossings`): pairs of inspecting moves (both ends ``scan``)
   of a segment that cross in its scan plane (v1, v2), moves of different passes or
   non-adjacent moves of one pass; touching ends do not count.
-- **Redundancy bound** (:func:`redundancy_bound`): the redundant share a plan with the
+- **Redundancy bound** (:func:`redundancy_bound_share`): the redundant share a plan with the
   fewest passes whose footprints stay on the part must have. The segment is sliced
   across its scan direction (planes normal to v1, every ``station_mm``); each
   stretch of a slice the part spans without a gap, of width W over the surface, needs
@@ -30,6 +30,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..scan.topology import triangle_areas
 from ..types import Plan, SegmentPlan
 
 
@@ -224,8 +225,7 @@ def pattern_figures(plan: Plan, meshes: Mapping[int, tuple[np.ndarray, np.ndarra
         if v is None or len(t) == 0:
             continue
         share = redundancy_bound_share(v, t, ax, w, station_mm)
-        tri = np.asarray(v, dtype=float)[np.asarray(t, dtype=np.int64)]
-        area = 0.5 * float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
+        area = float(triangle_areas(np.asarray(v, dtype=float), np.asarray(t, dtype=np.int64)).sum())
         if share is not None:
             out.bound_per_segment[key] = share
             bound_area += share * area

@@ -95,8 +95,8 @@ def _sweep(Y: np.ndarray, start: int, stop: int, step: int, meet_gap: float) -> 
 def split_where_they_meet(pieces: list[list[Pass]], origin, v1, v2,
                           meet_gap_mm: float = MEET_GAP_MM) -> tuple[list[list[Pass]], int]:
     """The passes' pieces (per pass, pass 1 next to E1, all along +v1) with each pass
-    ended where it meets its neighbour (module docstring); and how many passes were
-    shortened. ``origin``, ``v1``, ``v2``: the segment's scan frame (mm, unit)."""
+    ended where it meets its neighbour (module docstring); and how many pieces were
+    shortened or dropped. ``origin``, ``v1``, ``v2``: the segment's scan frame (mm, unit)."""
     origin, v1, v2 = (np.asarray(a, dtype=float) for a in (origin, v1, v2))
     n = len(pieces)
     if n < 2:
@@ -111,10 +111,14 @@ def split_where_they_meet(pieces: list[list[Pass]], origin, v1, v2,
     present = np.isfinite(Y)
     # the start: most passes present, and none of them met there
     count = present.sum(axis=0)
-    order_ok = np.ones(len(grid), dtype=bool)
-    for g in range(len(grid)):
-        y = Y[present[:, g], g]
-        order_ok[g] = len(y) < 2 or bool(np.all(np.diff(y) > meet_gap_mm))
+    # at each station, the gap of every present pass to the nearest present one before it
+    rows = np.where(present, np.arange(n)[:, None], -1)
+    before = np.maximum.accumulate(rows, axis=0)[:-1]            # (N − 1, G): last present row ≤ i − 1
+    cols = np.broadcast_to(np.arange(len(grid)), before.shape)
+    prev_y = np.where(before >= 0, Y[np.maximum(before, 0), cols], np.nan)
+    with np.errstate(invalid="ignore"):
+        met = present[1:] & (before >= 0) & ~(Y[1:] - prev_y > meet_gap_mm)
+    order_ok = ~met.any(axis=0)
     score = count * 2 + order_ok
     best = np.flatnonzero(score == score.max())
     start = int(best[len(best) // 2])

@@ -322,21 +322,24 @@ def plan(job: Job, segment_id: int | None = None,
     return job
 
 
-def _plan_segments(job: Job, todo: list[Segment], corners, directions=None) -> Plan:
-    """Plan ``todo`` with the job's method; with picked corners or chosen primary edges
-    by the edge-fit planner with those decisions."""
+def _plan_segments(job: Job, todo: list[Segment], corners, directions=None,
+                   pass_counts: dict[int, int] | None = None) -> Plan:
+    """Plan ``todo`` with the job's method; with picked corners, chosen primary edges or
+    ``pass_counts`` (position in ``todo`` → count; only those segments are planned) by
+    the edge-fit planner with those decisions."""
     o = job.options
     picked = {k: corners[s.id] for k, s in enumerate(todo) if corners and corners.get(s.id)}
     chosen = {k: directions[s.id] for k, s in enumerate(todo) if directions and directions.get(s.id)}
     extra: dict[str, Any] = {} if o.headlands else {"headlands": False}
-    if picked or chosen:
+    if picked or chosen or pass_counts:
         if o.method != "edgefit":
             log.warning("picked corners and primary edges are used by edgefit only, not %s", o.method)
         else:
             from ..edgefit.planner import EdgeFitParams, plan_segments
 
             new = plan_segments([s.mesh for s in todo], job.probe, EdgeFitParams(spacing=o.spacing, **extra),
-                                corner_overrides=picked, directions=chosen)
+                                corner_overrides=picked, directions=chosen, pass_counts=pass_counts,
+                                only=sorted(pass_counts) if pass_counts else None)
             return _renumber(new, todo)
     return _renumber(plan_with(o.method, [s.mesh for s in todo], job.probe, o.spacing, **extra), todo)
 
@@ -347,7 +350,6 @@ def _fewer_passes(job: Job, todo: list[Segment], corners, directions) -> tuple[P
     fewer_pass_count`), the other segments as planned; and those segments' own counts.
     (None, {}) when no segment qualifies or the method is not edge-fit."""
     from ..edgefit.pass_count import fewer_pass_count
-    from ..edgefit.planner import EdgeFitParams, plan_segments
 
     o = job.options
     if job.planned is None or o.method != "edgefit" or not (o.refine and o.fill):
@@ -366,12 +368,7 @@ def _fewer_passes(job: Job, todo: list[Segment], corners, directions) -> tuple[P
             widest[int(seg.id)] = n
     if not counts:
         return None, {}
-    picked = {k: corners[s.id] for k, s in enumerate(todo) if corners and corners.get(s.id)}
-    chosen = {k: directions[s.id] for k, s in enumerate(todo) if directions and directions.get(s.id)}
-    extra: dict[str, Any] = {} if o.headlands else {"headlands": False}
-    alt = _renumber(plan_segments([s.mesh for s in todo], job.probe, EdgeFitParams(spacing=o.spacing, **extra),
-                                  corner_overrides=picked, directions=chosen, pass_counts=counts,
-                                  only=sorted(counts)), todo)
+    alt = _plan_segments(job, todo, corners, directions, pass_counts=counts)
     by_id = {int(s.id): s for s in alt.segments}
     segs = [by_id.get(int(s.id), s) for s in job.planned.segments]
     return Plan(job.planned.probe, segs, dict(job.planned.extras)), widest
@@ -423,12 +420,12 @@ def refine(job: Job) -> Job:
 def _choose_pass_counts(job: Job, refined: Plan, report, meshes, params, unmeasured):
     """Per segment the faster of its two pass counts at equal coverage (:mod:`ndi_studio.
     refine.pass_choice`); the choice also in each such segment's ``pass_count_choice``."""
-    from ..refine.chain import _mesh_for, _union_surface, refine_plan
+    from ..refine.chain import refine_plan, union_surface
     from ..refine.pass_choice import choose_pass_counts
 
     t = time.perf_counter()
     ids = [int(s.id) for s in refined.segments]
-    model, owner = _union_surface([_mesh_for(meshes, i) for i in ids], unmeasured)
+    model, owner = union_surface([meshes[i] for i in ids], unmeasured)
     own = {i: owner == k for k, i in enumerate(ids)}
     kept, kept_report, choices = choose_pass_counts(
         job.planned, refined, job.planned_fewer,

@@ -180,12 +180,12 @@ class _Seg:
 
 def measured_surface(mesh, unmeasured: np.ndarray | None = None) -> SurfaceModel:
     """The judge's surface of one mesh whose ``unmeasured`` triangles (centroids (K, 3)
-    mm, see :func:`_union_surface`) do not support the water column."""
-    model, _ = _union_surface([mesh], unmeasured)
+    mm, see :func:`union_surface`) do not support the water column."""
+    model, _ = union_surface([mesh], unmeasured)
     return model
 
 
-def _union_surface(meshes: list, unmeasured: np.ndarray | None = None) -> tuple[SurfaceModel, np.ndarray]:
+def union_surface(meshes: list, unmeasured: np.ndarray | None = None) -> tuple[SurfaceModel, np.ndarray]:
     """The judge's surface of all segments together (so that a footprint over a seam
     finds the neighbouring segment) and the segment index of every triangle.
 
@@ -263,7 +263,7 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
     ``segment_meshes``: the meshes the plan was made on — a sequence indexed by segment
     id (as :func:`~.edgefit.plan_segments` numbers them) or a mapping id → mesh.
     ``probe``: must be the plan's (None: the plan's). ``unmeasured``: centroids (K, 3) of
-    the triangles no scan point measured (see :func:`_union_surface`), which the judge
+    the triangles no scan point measured (see :func:`union_surface`), which the judge
     does not stand on. Returns the new plan and the report.
 
     The coverage judge runs on all segment meshes together (a footprint over a seam
@@ -327,7 +327,7 @@ def _setup(plan: Plan, segment_meshes, probe: ProbeSpec, prm: RefineParams, unme
     clock = _Clock(rep.seconds)
     steps = prm.steps()
     meshes = [_mesh_for(segment_meshes, int(seg.id)) for seg in plan.segments]
-    model, tri_seg = _union_surface(meshes, unmeasured)
+    model, tri_seg = union_surface(meshes, unmeasured)
     segs: list[_Seg] = []
     for k, (seg, mesh) in enumerate(zip(plan.segments, meshes)):
         v, t = mesh_arrays(mesh)

@@ -6,14 +6,17 @@ Units and frames: mm, mm², robot base frame; poses as in ``shared/coverage-mode
 Whether a triangle is covered is decided by the coverage judge itself, on the mesh
 the planner sees (:class:`~ndi_studio.coverage.SurfaceModel`). Then:
 
-1. **Red patches** — the triangles no pass inspects, grouped into patches (centroids
+1. **Red patches** — the measured triangles no pass inspects (a filled data gap is not
+   chased), grouped into patches (centroids
    within ``link_mm``), and patches within ``group_mm`` into groups, so that one
    supplementary pass may take several (each pass start costs time).
 2. **Candidates** — for the largest piece of a group: its area-weighted centroid,
-   normal and principal directions in its tangent plane; short passes along its long
-   and its short axis, straight or following its spine (the mean of the piece across
-   its long axis, station by station — a pass that follows a rounded end or a curved
-   edge), at lateral positions from "the footprint's side on the piece's far side"
+   normal and principal directions in its tangent plane; short passes along the
+   nearest pass's travel and along the nearest boundary edge (the pattern), and along
+   its own long and short axis only where those are over 20° off the pattern (then
+   scored × ``OFF_PATTERN_SCORE``); straight, or in the direction nearest its length
+   following its spine (the mean of the piece across that direction, station by
+   station — a pass that follows a rounded end or a curved edge), at lateral positions from "the footprint's side on the piece's far side"
    stepped in by up to 4 mm (so that near an edge the footprint stays on the part)
    to the same on the near side; along the axis, from where the footprint's back
    reaches the piece to where its front does, 4 mm further each way, with extra
@@ -41,7 +44,9 @@ the planner sees (:class:`~ndi_studio.coverage.SurfaceModel`). Then:
    from every holding probe axis), ``small`` (below the fill threshold), ``no_gain``
    (the holding footprints reach only its margin), ``low_yield`` (a pass would
    inspect it but re-scan far more than it adds, below ``min_yield``) or ``budget``
-   (the pass limit was reached). Smaller specks are summed.
+   (the pass limit was reached); ``not_measured`` for a patch mostly on a data gap the
+   scan never measured (it may be a hole: the fill does not chase it). Smaller specks
+   are summed.
 
 Supplementary passes are ordinary passes; :func:`order_supplementary` runs them after
 the segment's passes, nearest end first, and :func:`join_passes` links consecutive
@@ -183,7 +188,8 @@ def _reason(ctx: FillContext, patch: Patch, info: dict | None, params: FillParam
                              "area per mm of scan (edge-band area weighted "
                              f"{1 + params.edge_weight:g}×): it would re-scan far more than it adds")
     return "no_gain", (f"no supplementary pass inspects {params.min_gain_mm2:g} mm² of it: the footprints that hold "
-                       "their water column there reach only its margin (tried short passes along both of its axes)")
+                       "their water column there reach only its margin (tried short passes along the nearest pass, "
+                       "the nearest edge and its own axes)")
 
 
 def _key(p: Patch) -> tuple[int, int]:

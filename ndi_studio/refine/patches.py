@@ -88,29 +88,31 @@ class FillContext:
             if u is not None:
                 out.append(("pass", u))
         if self._seg_tree is not None:
-            k = int(min(8, len(self._seg)))
-            _, idx = self._seg_tree.query(centroid, k=k)
-            idx = np.atleast_1d(idx)
-            a, b = self._seg[idx, 0], self._seg[idx, 1]
-            d = point_segment_distance(np.repeat(centroid[None], len(idx), axis=0), a, b)
-            j = int(idx[int(np.argmin(d))])
+            j = int(self.nearest_edge(centroid)[1][0])
             u = tangent(self._seg[j, 1] - self._seg[j, 0])
             if u is not None and all(abs(float(u @ v)) < math.cos(math.radians(10.0)) for _, v in out):
                 out.append(("edge", u))
         return out
 
-    def edge_distance(self, points: np.ndarray) -> np.ndarray:
-        """(P,) 3-D distance to the nearest boundary edge (inf without a boundary)."""
+    def nearest_edge(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """((P,) 3-D distance to the nearest boundary edge, (P,) its index in the
+        boundary segments); inf and −1 without a boundary."""
         points = np.asarray(points, dtype=float).reshape(-1, 3)
         if self._seg_tree is None or len(points) == 0:
-            return np.full(len(points), np.inf)
+            return np.full(len(points), np.inf), np.full(len(points), -1, dtype=np.int64)
         k = int(min(8, len(self._seg)))
         _, idx = self._seg_tree.query(points, k=k, workers=-1)
         idx = np.asarray(idx).reshape(len(points), k)
         a = self._seg[idx.ravel(), 0]
         b = self._seg[idx.ravel(), 1]
         d = point_segment_distance(np.repeat(points, k, axis=0), a, b).reshape(len(points), k)
-        return d.min(axis=1)
+        j = np.argmin(d, axis=1)
+        rows = np.arange(len(points))
+        return d[rows, j], idx[rows, j]
+
+    def edge_distance(self, points: np.ndarray) -> np.ndarray:
+        """(P,) 3-D distance to the nearest boundary edge (inf without a boundary)."""
+        return self.nearest_edge(points)[0]
 
 
 def red_patches(ctx: FillContext, red: np.ndarray, link_mm: float) -> list[Patch]:

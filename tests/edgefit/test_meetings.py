@@ -49,9 +49,9 @@ def test_two_converging_passes_end_where_they_meet():
     m = out[1][0]
     gap = np.interp(m.points[-1, 0], top.points[:, 0], top.points[:, 1]) - m.points[-1, 1]
     assert m.points[-1, 0] < 120.0 and gap > -1.0        # ended where they met, not beyond
-    same, _ = split_where_they_meet([[lo], [line_pass(0.0, 200.0, 0.0)], [line_pass(0.0, 200.0, 30.0)]],
-                                    np.zeros(3), [1.0, 0, 0], [0, 1.0, 0])
-    assert _ == 0                                          # parallel passes: nothing changes
+    same, n_same = split_where_they_meet([[lo], [line_pass(0.0, 200.0, 0.0)], [line_pass(0.0, 200.0, 30.0)]],
+                                         np.zeros(3), [1.0, 0, 0], [0, 1.0, 0])
+    assert n_same == 0 and [len(pcs[0]) for pcs in same] == [len(lo)] * 3     # parallel passes: nothing changes
 
 
 @pytest.mark.parametrize("name", ["kite", "taper"])

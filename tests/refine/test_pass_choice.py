@@ -9,7 +9,7 @@ import pytest
 
 from ndi_studio.edgefit.pass_count import fewer_pass_count, pass_count
 from ndi_studio.edgefit.planner import plan_segments
-from ndi_studio.refine.chain import RefineParams, _union_surface, refine_plan
+from ndi_studio.refine.chain import RefineParams, union_surface, refine_plan
 from ndi_studio.refine.pass_choice import SegmentFigures, better, choose_pass_counts, segment_figures
 from ndi_studio.config import default_cell
 from ndi_studio.types import ProbeSpec
@@ -54,7 +54,7 @@ def test_a_plate_wider_than_two_passes_over_a_short_stretch_gets_two(bulged_plat
     prm = RefineParams()
     refine = lambda p: refine_plan(p, [mesh], PROBE, prm)          # noqa: E731
     full, _ = refine(full_raw)
-    model, owner = _union_surface([mesh])
+    model, owner = union_surface([mesh])
     speeds = default_cell().speeds
     kept, _, choices = choose_pass_counts(full_raw, full, fewer_raw, refine, model, {0: owner == 0}, speeds, {0: 3})
     c = choices[0]
