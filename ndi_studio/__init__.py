@@ -1,5 +1,6 @@
 """NDI Studio: from a 3-D scan of a composite part to a verified ABB RAPID program
-for ultrasonic inspection (edge-fit coverage planning, coverage judge, IRB-120 post).
+for ultrasonic inspection (edge-fit coverage planning, coverage judge, ABB
+post-processor for the registry's robots: the IRB-120, the IRB 1200).
 """
 
 __version__ = "0.1.0"

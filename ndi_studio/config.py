@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, get_type_hints
 
 from .errors import NdiError, quoted
+from .robots import robot_spec
 from .types import DEFAULT_BREADTH, DEFAULT_SCAN_WIDTH, DEFAULT_STANDOFF, ProbeSpec
 
 
@@ -109,7 +110,7 @@ _RANGE: dict[tuple[str, str], tuple[float, float, bool]] = {
     ("probe", "scan_width"): (0.0, 500.0, False), ("probe", "breadth"): (0.0, 200.0, False),
     ("probe", "standoff"): (0.0, 200.0, False),
     ("tool", "tcp_xyz"): (-1000.0, 1000.0, True), ("tool", "tcp_quat"): (-1.0, 1.0, True),
-    ("tool", "mass_kg"): (0.0, 3.0, True), ("tool", "cog_xyz"): (-1000.0, 1000.0, True),
+    ("tool", "mass_kg"): (0.0, 50.0, True), ("tool", "cog_xyz"): (-1000.0, 1000.0, True),
     ("speeds", "scan"): (0.0, 1000.0, False), ("speeds", "transit"): (0.0, 2000.0, False),
     ("speeds", "pass_start_s"): (0.0, 600.0, True),
     ("motion", "settle_s"): (0.0, 600.0, True), ("motion", "clearance"): (0.0, 500.0, True),
@@ -184,7 +185,15 @@ def merge_cell(base: CellConfig, doc: dict[str, Any], source: str) -> CellConfig
     q = cfg.tool.tcp_quat
     if sum(v * v for v in q) < 1e-12:
         raise NdiError(f"{source}: [tool] tcp_quat must not be zero")
-    return cfg
+    try:
+        spec = robot_spec(cfg.robot.model)
+    except NdiError as e:
+        raise NdiError(f"{source}: {e.message}", e.hint) from None
+    if cfg.tool.mass_kg > spec.payload_kg:
+        raise NdiError(f"{source}: [tool] mass_kg = {cfg.tool.mass_kg:g} is more than the {spec.title}'s "
+                       f"payload of {spec.payload_kg:g} kg",
+                       "check the probe's mass, or choose a robot that carries it in [robot] model")
+    return dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, model=spec.model))
 
 
 def _read_toml(text: str, source: str) -> dict[str, Any]:

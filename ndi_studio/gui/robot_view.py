@@ -1,5 +1,5 @@
 """The robot in the window's 3-D view: the program's targets as the post-processor
-checks them, the IRB-120 drawn at a target's joint values, and the targets that fail.
+checks them, the robot drawn at a target's joint values, and the targets that fail.
 
 :func:`preview_program` runs the post-processor's own check
 (:class:`~ndi_studio.postproc.post.Verifier`, no RAPID written) and lays the robot

@@ -1,6 +1,6 @@
 """Post-processor: plan.json → verified ABB RAPID modules and trajectory.csv.
 
-Steps (one module each): ``robot_model`` (IRB-120 URDF + probe tool in Pinocchio),
+Steps (one module each): ``robot_model`` (the registry robot's URDF, :mod:`ndi_studio.robots`, + probe tool in Pinocchio),
 ``targets`` (robot targets and the samples between them), ``analytic`` (closed-form
 IK of the spherical wrist), ``ik`` (damped least squares and whole passes in one
 configuration), ``checks`` (limits, singularities, reach, axis speed, FK),

@@ -1,7 +1,9 @@
-"""Closed-form inverse kinematics of an ABB-style arm with a spherical wrist (IRB-120).
+"""Closed-form inverse kinematics of an ABB-style arm with a spherical wrist (the
+IRB-120, the IRB 1200 and their kind).
 
 Geometry (read from the Pinocchio model, not hard-coded): axis 1 vertical (z), axes 2
-and 3 horizontal (y), joint 2 ``d1`` above the base, joint 3 ``a2`` above joint 2, the
+and 3 horizontal (y), joint 2 ``d1`` above the base (joint 1's frame may sit anywhere
+on axis 1 between them), joint 3 ``a2`` above joint 2, the
 forearm reaching the wrist centre at (``a4`` forward, ``c4`` up) from joint 3, wrist
 axes x, y, x, flange ``d6`` beyond the wrist centre. The forearm is treated as one link
 of length L3 = hypot(a4, c4) at the fixed angle β = atan2(c4, a4).
@@ -70,8 +72,9 @@ class Branches:
 
 
 def geometry_of(robot: RobotModel) -> ArmGeometry | None:
-    """The arm geometry if ``robot`` has the IRB-120 structure (z y y x y x, tool0 =
-    link 6 turned 90° about y), else None (use the numerical solver)."""
+    """The arm geometry if ``robot`` has the ABB six-axis structure (z y y x y x, joint
+    1 and 2 on axis 1, tool0 = link 6 turned 90° about y), else None (use the
+    numerical solver)."""
     m = robot.model
     if m.njoints != 7 or tuple(m.joints[j].shortname() for j in range(1, 7)) != _SHORT:
         return None
@@ -79,7 +82,7 @@ def geometry_of(robot: RobotModel) -> ArmGeometry | None:
     rots = [np.array(m.jointPlacements[j].rotation) for j in range(1, 7)]
     if any(not np.allclose(r, np.eye(3), atol=1e-12) for r in rots):
         return None
-    pattern_ok = (np.allclose(t[0], 0) and np.allclose(t[1][:2], 0) and np.allclose(t[2][:2], 0)
+    pattern_ok = (np.allclose(t[0][:2], 0) and np.allclose(t[1][:2], 0) and np.allclose(t[2][:2], 0)
                   and np.allclose(t[3][:2], 0) and np.allclose(t[4][1:], 0) and np.allclose(t[5][1:], 0))
     if not pattern_ok:
         return None
@@ -88,7 +91,7 @@ def geometry_of(robot: RobotModel) -> ArmGeometry | None:
     if tip.parentJoint != 6 or not np.allclose(tip.placement.rotation, ry90, atol=1e-9) \
             or not np.allclose(tip.placement.translation, 0, atol=1e-12):
         return None
-    return ArmGeometry(d1=float(t[1][2]), a2=float(t[2][2]), c4=float(t[3][2]), a4=float(t[4][0]), d6=float(t[5][0]))
+    return ArmGeometry(d1=float(t[0][2] + t[1][2]), a2=float(t[2][2]), c4=float(t[3][2]), a4=float(t[4][0]), d6=float(t[5][0]))
 
 
 class SphericalWristIK:

@@ -1,7 +1,7 @@
 """The collision check of a verified program in the cell: the model from the cell file
 and the obstacles, the check with its avoidance, and what ``post_report.json`` says.
 
-The robot's shapes are :func:`~ndi_studio.postproc.link_shapes.irb120_shapes` with the
+The robot's shapes are :func:`~ndi_studio.postproc.link_shapes.robot_shapes` with the
 probe body of ``[tool] body_radius``. The links and the probe body are grown by
 ``[collision] margin`` (mm; their sizes are estimates), the water column by
 ``water_margin`` (its box is the configured footprint); capsules grow in every
@@ -20,7 +20,7 @@ import numpy as np
 
 from ..config import CellConfig
 from .collision import COARSE_MM, CollisionModel, densify_map
-from .link_shapes import irb120_shapes
+from .link_shapes import robot_shapes
 from .obstacles import Obstacle
 from .robot_model import RobotModel
 from .transits import ProgramCheck, ProgramChecker
@@ -35,7 +35,7 @@ def growth(cell: CellConfig, shape_name: str) -> float:
 
 def collision_model(cell: CellConfig, robot: RobotModel, obstacles: list[Obstacle]) -> CollisionModel:
     """Robot shapes of the cell (grown, :func:`growth`) and the obstacles in one model."""
-    shapes = irb120_shapes(robot, cell.tool.body_radius, 0.0, probe=cell.probe)
+    shapes = robot_shapes(robot, cell.tool.body_radius, 0.0, probe=cell.probe)
     shapes = [s.inflated(growth(cell, s.name)) if growth(cell, s.name) > 0 else s for s in shapes]
     return CollisionModel(robot, shapes, obstacles)
 

@@ -1,7 +1,7 @@
 """Collision and clearance of the robot's shapes against the cell's obstacles, over
 sampled motions.
 
-The model is Pinocchio's geometry model with coal: the IRB-120's links and the probe
+The model is Pinocchio's geometry model with coal: the robot's links and the probe
 tool (:mod:`~ndi_studio.postproc.link_shapes`, every shape but the water column grown
 by the cell's ``[collision] margin``) on their joints, the obstacles
 (:mod:`~ndi_studio.postproc.obstacles`) on the universe joint, one collision pair per
@@ -48,7 +48,7 @@ def _axis_rotations(axis: int, q: np.ndarray) -> np.ndarray:
 
 class JointFrames:
     """Vectorised forward kinematics of a serial chain of revolute x/y/z joints (the
-    IRB-120's): world rotations and origins of every joint for N joint vectors at once
+    ABB arms'): world rotations and origins of every joint for N joint vectors at once
     (the same numbers as Pinocchio's ``data.oMi``, mm)."""
 
     def __init__(self, robot: RobotModel):

@@ -1,4 +1,5 @@
-"""ABB confdata [cf1, cf4, cf6, cfx] from joint solutions of the IRB-120.
+"""ABB confdata [cf1, cf4, cf6, cfx] from joint solutions of a six-axis ABB arm (the
+registry's confdata rule ``abb_serial_6``: the IRB-120, the IRB 1200).
 
 cf1, cf4, cf6 = floor(angle / 90°) of axes 1, 4 and 6 (quadrant 0 is 0..90°, -1 is
 -90..0°). cfx follows ABB's table for serial arms:

@@ -4,8 +4,8 @@ passes solved in one configuration.
 :func:`dls` is the numerical solver (any serial arm Pinocchio loads). A pass is solved
 by :class:`PassSolver`:
 
-* robots with the IRB-120 structure (see ``analytic.py``) get all eight
-  configurations of every sample in closed form; each configuration (and each turn of
+* robots with the ABB six-axis structure (the IRB-120, the IRB 1200; see
+  ``analytic.py``) get all eight configurations of every sample in closed form; each configuration (and each turn of
   axis 6) is a candidate, made continuous along the pass;
 * other robots: the first sample is solved by DLS from several seeds, and each
   distinct solution is carried along the pass, every sample seeded from the previous
@@ -130,9 +130,9 @@ class PassSolution:
     """Joint values for every sample of a pass.
 
     q: (N, nq) rad (NaN where unsolved); checks: per-sample problem flags;
-    branch: ABB cfx of the configuration chosen (IRB-120 structure) or the index of the
+    branch: ABB cfx of the configuration chosen (ABB six-axis structure) or the index of the
     candidate (other robots); reach, radial: wrist-centre distances from joint 2 and
-    from axis 1 (mm, IRB-120 structure only); fk_pos_mm, fk_rot_deg: FK errors of the
+    from axis 1 (mm, ABB six-axis structure only); fk_pos_mm, fk_rot_deg: FK errors of the
     verified samples (NaN elsewhere).
     """
 

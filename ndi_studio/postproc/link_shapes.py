@@ -1,5 +1,5 @@
-"""The IRB-120's links and the probe tool as simple convex shapes: capsules for the
-arm, flat-ended cylinders for the probe body and its water column.
+"""The robot's links and the probe tool as simple convex shapes: capsules for the
+arm, flat-ended cylinders for the base, the probe body and its water column.
 
 They serve the window's drawing of the robot (:mod:`ndi_studio.gui.robot_view`) and a
 collision check (Pinocchio + coal, :func:`geometry_model`). Every shape is a segment
@@ -8,38 +8,26 @@ with, so its pose at joint values ``q`` comes from Pinocchio's ``data.oMi``.
 
 Units and frames: millimetres and radians at this module's surface (Pinocchio works in
 metres; the conversion is done here). ``parent_joint`` is a Pinocchio joint index:
-0 is the universe (the robot base frame, fixed), 1..6 are axes 1..6 of the IRB-120.
+0 is the universe (the robot base frame, fixed), 1..6 are axes 1..6 of the arm.
 World positions are in the robot base frame (wobj0), mm.
 
-Sizes of the IRB-120 (IRB 120-3/0.58, lengths from ABB's product specification):
-
-=============  =====================================  ===========  ================
-shape          segment (published kinematic length)   radius, mm   moves with
-=============  =====================================  ===========  ================
-``base``       base frame → axis 2: 290 mm up         90           fixed (joint 0)
-``upper_arm``  axis 2 → axis 3: 270 mm                60           axis 2
-``elbow``      axis 3 → forearm axis: 70 mm offset    50           axis 3
-``forearm``    → wrist centre (axis 5): 302 mm        50           axis 4
-``wrist``      axis 5 → flange: 72 mm                 40           axis 5
-=============  =====================================  ===========  ================
-
-The lengths are the specification's (they are also ``data/irb120.urdf``'s, which is
-checked: :func:`irb120_shapes` refuses a model whose joint offsets differ). The base's
-radius is half its 180 × 180 mm footprint; the other radii are estimates of the
-castings' half-widths (upper arm roughly 120 mm across, forearm 100 mm, wrist 80 mm),
-rounded up so the shapes enclose the arm rather than touch it — they are not published
-figures: measure the robot before relying on a few millimetres of clearance. The base
-is a flat-ended cylinder (it stands on the floor, z = 0); the moving links are
-capsules, each ending at the next joint's origin.
+The arm's shapes come from the robot's registry entry
+(:attr:`~ndi_studio.robots.spec.RobotSpec.links`; for the IRB-120 base 90, upper arm
+60, elbow 50, forearm 50, wrist 40 mm radius): the base a flat-ended cylinder from the
+floor (z = 0) up to axis 2, each moving link a capsule from its joint's origin to the
+next joint's origin. The entry's joint offsets are checked against the model's
+(:func:`arm_shapes` refuses a URDF that differs), so the shapes fit the arm they move
+with. The radii are estimates rounded up so the shapes enclose the castings — not
+published figures: measure the robot before relying on a few millimetres of clearance.
 
 The tool (see :class:`~ndi_studio.postproc.robot_model.ToolFrame`): the TCP is the
 on-surface point, ``[tool] tcp_xyz`` in tool0 (default cell: 160 mm out of the
 flange), and it includes the water column of ``[probe] standoff`` (default 10 mm). So
 the probe face is ``standoff`` back from the TCP along the tool's z: the probe body is
-a cylinder from the flange centre to the probe face, of radius
-:data:`DEFAULT_TOOL_RADIUS_MM` (the cell file has no field for it), and the water
-column a cylinder from the probe face to the TCP enclosing the probe's footprint
-(``scan_width`` × ``breadth``, default 32 × 10 mm: radius 16.8 mm).
+a cylinder from the flange centre to the probe face, of radius ``[tool] body_radius``
+(:data:`DEFAULT_TOOL_RADIUS_MM` when not given), and the water column a cylinder from
+the probe face to the TCP enclosing the probe's footprint (``scan_width`` ×
+``breadth``, default 32 × 10 mm: radius 16.8 mm).
 """
 
 from __future__ import annotations
@@ -56,15 +44,6 @@ from .robot_model import RobotModel
 #: Radius of the probe body of the default cell (the linear phased-array probe in its
 #: holder, Ø 44 mm), mm. The cell file has no key for it: pass another to the functions.
 DEFAULT_TOOL_RADIUS_MM = 22.0
-
-#: The IRB-120's published lengths: joint offsets of axes 2..6 from the previous joint, mm,
-#: in that joint's frame at the calibration position (z up, x forward).
-IRB120_OFFSETS_MM = ((0.0, 0.0, 290.0), (0.0, 0.0, 270.0), (0.0, 0.0, 70.0), (302.0, 0.0, 0.0), (72.0, 0.0, 0.0))
-
-#: (name, Pinocchio joint, radius mm, part) of the arm's shapes; each runs from its
-#: joint's origin to the next joint's origin (the base: from the floor to axis 2).
-IRB120_LINKS = (("base", 0, 90.0, "base"), ("upper_arm", 2, 60.0, "arm"), ("elbow", 3, 50.0, "arm"),
-                ("forearm", 4, 50.0, "arm"), ("wrist", 5, 40.0, "wrist"))
 
 PARTS = ("base", "arm", "wrist", "tool", "water")
 
@@ -161,30 +140,38 @@ def _joint_offsets_mm(robot: RobotModel) -> np.ndarray:
                      for j in range(1, robot.model.njoints)])
 
 
-def _check_irb120(robot: RobotModel) -> np.ndarray:
-    """The model's joint offsets of axes 2..6 (mm), after checking they are the IRB-120's
-    and that every joint frame is parallel to its parent's (ValueError otherwise)."""
+def _checked_offsets(robot: RobotModel) -> np.ndarray:
+    """The model's joint offsets of axes 1..6 (mm, each in its parent joint's frame),
+    after checking they are its registry entry's and that every joint frame is parallel
+    to its parent's (ValueError otherwise)."""
+    spec = robot.spec
+    if spec is None:
+        raise ValueError(f"robot {robot.name} has no registry entry: its link shapes are unknown")
     model = robot.model
     if model.njoints != 7 or robot.nq != 6:
-        raise ValueError(f"robot {robot.name} has {robot.nq} axes: the link shapes are the IRB-120's (6 axes)")
+        raise ValueError(f"robot {robot.name} has {robot.nq} axes: the link shapes are for 6 axes")
     offsets = _joint_offsets_mm(robot)
     rotations = [np.array(model.jointPlacements[j].rotation) for j in range(1, model.njoints)]
-    if (np.abs(offsets[0]).max() > 1e-6 or np.abs(offsets[1:] - np.array(IRB120_OFFSETS_MM)).max() > 1.0
+    if (np.abs(offsets - np.array(spec.joint_offsets_mm)).max() > 1.0
             or any(np.abs(r - np.eye(3)).max() > 1e-9 for r in rotations)):
-        raise ValueError(f"robot {robot.name} is not the IRB-120 of data/irb120.urdf "
+        raise ValueError(f"robot {robot.name} is not the {spec.title} of data/{spec.urdf} "
                          f"(joint offsets {np.round(offsets, 1).tolist()} mm)")
-    return offsets[1:]
+    return offsets
 
 
 def arm_shapes(robot: RobotModel) -> list[Capsule]:
-    """The arm's shapes (:data:`IRB120_LINKS`), each from its joint's origin to the next
-    joint's origin in its joint's local frame, mm (the base from the floor to axis 2)."""
-    offsets = _check_irb120(robot)
+    """The arm's shapes (its registry entry's ``links``), each from its joint's origin
+    to the next joint's origin in its joint's local frame, mm (the base from the floor
+    up to axis 2, which lies on axis 1: joints 1 and 2 have no sideways offset)."""
+    offsets = _checked_offsets(robot)
+    if np.abs(offsets[:2, :2]).max() > 1e-6:
+        raise ValueError(f"robot {robot.name}: axis 2 is not on axis 1, the base shape does not fit")
     shapes: list[Capsule] = []
-    for (name, joint, radius, part), b in zip(IRB120_LINKS, offsets):
-        cls = Cylinder if joint == 0 else Capsule
-        # joint 0 (the base frame) and joint 1 share their origin: axis 2 is offsets[0] above both
-        shapes.append(cls(name, joint, np.zeros(3), b, radius, part))
+    for link in robot.spec.links:
+        if link.joint == 0:
+            shapes.append(Cylinder(link.name, 0, np.zeros(3), offsets[0] + offsets[1], link.radius_mm, link.part))
+        else:
+            shapes.append(Capsule(link.name, link.joint, np.zeros(3), offsets[link.joint], link.radius_mm, link.part))
     return shapes
 
 
@@ -219,9 +206,9 @@ def tool_shapes(robot: RobotModel, probe: Any = None,
             Cylinder("water", j, face, tcp_pos, water_radius, "water")]
 
 
-def irb120_shapes(robot: RobotModel, tool_radius_mm: float = DEFAULT_TOOL_RADIUS_MM, margin_mm: float = 0.0,
-                  probe: Any = None) -> list[Capsule]:
-    """The IRB-120 (:func:`arm_shapes`) and its probe tool (:func:`tool_shapes`) in
+def robot_shapes(robot: RobotModel, tool_radius_mm: float = DEFAULT_TOOL_RADIUS_MM, margin_mm: float = 0.0,
+                 probe: Any = None) -> list[Capsule]:
+    """The arm (:func:`arm_shapes`) and its probe tool (:func:`tool_shapes`) in
     chain order base → upper arm → elbow → forearm → wrist → probe → water, every radius
     grown by ``margin_mm`` (mm, ≥ 0; for a clearance check). Segment end points are in
     each shape's joint frame, mm; consecutive shapes meet at the joint origins, the
@@ -234,13 +221,13 @@ def irb120_shapes(robot: RobotModel, tool_radius_mm: float = DEFAULT_TOOL_RADIUS
 
 def shapes_for_cell(cell, robot: RobotModel | None = None, tool_radius_mm: float = DEFAULT_TOOL_RADIUS_MM,
                     margin_mm: float = 0.0) -> list[Capsule]:
-    """:func:`irb120_shapes` for a :class:`~ndi_studio.config.CellConfig`: its robot (or
+    """:func:`robot_shapes` for a :class:`~ndi_studio.config.CellConfig`: its robot (or
     ``robot``) and its ``[probe]``."""
     if robot is None:
         from .post import robot_for_cell
 
         robot = robot_for_cell(cell)
-    return irb120_shapes(robot, tool_radius_mm, margin_mm, probe=cell.probe)
+    return robot_shapes(robot, tool_radius_mm, margin_mm, probe=cell.probe)
 
 
 def joint_placements(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -49,7 +49,8 @@ class PlacementParams:
     """Search grid and extra margins (see the module docstring). mm, degrees.
 
     max_shift_mm / shift_step_mm: shifts tried around where the part is (also any
-    shift that brings its centre within ``reach_disc_mm`` of axis 1); max_turn_deg /
+    shift that brings its centre within ``reach_disc_mm`` of axis 1; None: the robot's
+    published reach plus :data:`REACH_DISC_EXTRA_MM`, 620 mm for the IRB-120); max_turn_deg /
     turn_step_deg: turns about the vertical; mm_per_deg: what a degree of turn costs
     against a millimetre of shift; wrist_extra_deg / reach_extra_mm / joint_extra_deg:
     margins beyond the cell's for the suggested place; max_full_checks /
@@ -64,7 +65,7 @@ class PlacementParams:
     wrist_extra_deg: float = 2.0
     reach_extra_mm: float = 10.0
     joint_extra_deg: float = 2.0
-    reach_disc_mm: float = 620.0
+    reach_disc_mm: float | None = None
     max_full_checks: int = 60
     max_joint_screens: int = 4000
     coarse_factor: int = 3
@@ -145,6 +146,19 @@ def _centre(plan: Plan) -> tuple[float, float]:
     pts = np.vstack([p.points for p in plan.passes()])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     return float(round(0.5 * (lo[0] + hi[0]), 3)), float(round(0.5 * (lo[1] + hi[1]), 3))
+
+
+#: how far beyond the arm's reach (axis 2 → wrist centre) a part's centre may be moved to
+REACH_DISC_EXTRA_MM = 40.0
+
+
+def _for_robot(params: PlacementParams, verifier: Verifier) -> PlacementParams:
+    """``params`` with ``reach_disc_mm`` resolved for the verifier's robot."""
+    if params.reach_disc_mm is not None:
+        return params
+    spec = verifier.robot.spec
+    reach = spec.reach_mm if spec is not None else verifier.solver.geometry.reach_max
+    return dataclasses.replace(params, reach_disc_mm=float(reach) + REACH_DISC_EXTRA_MM)
 
 
 def _candidates(params: PlacementParams, centre: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
@@ -298,6 +312,7 @@ def search_placement(plan: Plan, verifier: Verifier, params: PlacementParams = P
     the moves smaller than that one."""
     if verifier.solver.geometry is None or verifier.solver.analytic is None:
         return None
+    params = _for_robot(params, verifier)
     centre = _centre(plan)
     screen = _Screen(plan, verifier, params.reach_extra_mm)
     strict = _strict(verifier, params)
@@ -319,6 +334,7 @@ def plan_setups(plan: Plan, verifier: Verifier, params: PlacementParams = Placem
     length); returns (setups, passes no placement on the grid makes safe)."""
     if verifier.solver.geometry is None or verifier.solver.analytic is None:
         return [], [(int(s.id), pi) for s in plan.segments for pi in range(len(s.passes))]
+    params = _for_robot(params, verifier)
     centre = _centre(plan)
     k = params.coarse_factor  # the coarse grid: every candidate is screened here
     cand = _candidates(dataclasses.replace(params, shift_step_mm=k * params.shift_step_mm,

@@ -35,6 +35,7 @@ from ..types import Plan
 from . import rapid
 from .cell_check import check_program, collision_report
 from .checks import FLAG_NAMES, SPEED, CheckLimits, describe
+from ..robots import robot_spec
 from .confdata import confdata
 from .ik import PassSolver
 from .obstacles import ENV_FILE, read_environment
@@ -127,13 +128,18 @@ class _SolvedPass:
 
 
 def robot_for_cell(cell: CellConfig) -> RobotModel:
-    """The robot of ``[robot] model`` with the cell's probe tool."""
-    if cell.robot.model.lower() != "irb120":
-        raise NdiError(f"[robot] model = {cell.robot.model!r} is not supported", "use model = \"irb120\"")
+    """The robot of ``[robot] model`` (its registry entry, :mod:`ndi_studio.robots`)
+    with the cell's probe tool; NdiError for an unknown model or a tool mass the robot
+    may not carry."""
+    spec = robot_spec(cell.robot.model)
     if cell.tool.mass_kg <= 0:
         raise NdiError(f"[tool] mass_kg = {cell.tool.mass_kg} must be positive for an ABB tooldata",
                        "give the probe's mass in kg")
-    return RobotModel.irb120(ToolFrame.from_config(cell.tool))
+    if cell.tool.mass_kg > spec.payload_kg:
+        raise NdiError(f"[tool] mass_kg = {cell.tool.mass_kg:g} is more than the {spec.title}'s "
+                       f"payload of {spec.payload_kg:g} kg",
+                       "check the probe's mass, or choose a robot that carries it in [robot] model")
+    return RobotModel.from_spec(spec, ToolFrame.from_config(cell.tool))
 
 
 def program_name(name: str) -> str:
@@ -252,7 +258,7 @@ class Verifier:
         self.q_home = np.radians(np.asarray(cell.motion.home_deg, dtype=float))
         if not robot.within_limits(self.q_home):
             raise NdiError(f"[motion] home_deg = {list(cell.motion.home_deg)} is outside the joint limits",
-                           "give a home position inside the IRB-120's axis ranges")
+                           f"give a home position inside the {robot.spec.title}'s axis ranges")
         self.limits = limits if limits is not None else CheckLimits(
             wrist_margin_deg=cell.robot.wrist_singularity_deg, reach_margin_mm=cell.robot.reach_margin,
             max_step_deg=options.max_step_deg, speed_factor=options.speed_factor,
@@ -523,6 +529,7 @@ def _context(cell: CellConfig, options: PostOptions, names, motion, module_name:
         "home": rapid.fmt_vec(cell.motion.home_deg, 3),
         "header": {"title": rapid.ascii_text(f"NDI Studio inspection program {module_name}"),
                    "source": rapid.ascii_text(source or "(in memory)"),
+                   "robot": rapid.ascii_text(robot_spec(cell.robot.model).title),
                    "n_passes": n_passes, "n_targets": n_targets},
     }
     return context

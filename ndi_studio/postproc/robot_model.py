@@ -1,8 +1,8 @@
 """Robot model for post-processing: a Pinocchio arm with the probe tool frame.
 
-The IRB-120 comes from ``ndi_studio/data/irb120.urdf`` (ABB calibration position at
-zero angles, ABB axis signs, frame ``tool0`` = ABB's tool0 with z out of the flange).
-The probe tool of the cell file is added on top of ``tool0``: a frame ``tcp`` at the
+The arm comes from its registry entry (:mod:`ndi_studio.robots`): a URDF in
+``ndi_studio/data`` (ABB calibration position at zero angles, ABB axis signs, frame
+``tool0`` = ABB's tool0 with z out of the flange). The probe tool of the cell file is added on top of ``tool0``: a frame ``tcp`` at the
 TCP offset and orientation (``[tool] tcp_xyz``, ``tcp_quat``), and the tool's mass at
 its centre of gravity appended to the last link. The TCP is the on-surface point
 (probe face plus water-column standoff).
@@ -28,6 +28,7 @@ import pinocchio as pin
 from ..config import ToolConfig
 from ..errors import NdiError
 from ..geometry import quat_to_matrix
+from ..robots import RobotSpec, robot_spec
 
 # 180° about x: (x, y, z) -> (x, -y, -z)
 _FLIP_X = np.diag([1.0, -1.0, -1.0])
@@ -86,13 +87,15 @@ class RobotModel:
     """A serial arm loaded with Pinocchio plus a TCP frame.
 
     ``tip_frame`` is the frame the tool is mounted on (ABB: ``tool0``). Joint values
-    are radians in the model's own sign and zero convention (for the IRB-120 ABB's).
-    One instance owns its Pinocchio data: use one instance per thread.
+    are radians in the model's own sign and zero convention (for ABB's robots ABB's).
+    ``spec``: the registry entry the model was built from (None for a bare URDF: no
+    link shapes then). One instance owns its Pinocchio data: use one instance per thread.
     """
 
     def __init__(self, model: pin.Model, tip_frame: str, tool: ToolFrame | None = None,
-                 name: str = "robot", wrist_joint: int = 4):
+                 name: str = "robot", wrist_joint: int = 4, spec: RobotSpec | None = None):
         self.name = name
+        self.spec = spec
         self.model = model
         if not model.existFrame(tip_frame):
             raise NdiError(f"robot model {name} has no frame {tip_frame!r}")
@@ -130,11 +133,21 @@ class RobotModel:
         return cls(model, tip_frame, tool, name or path.stem, wrist_joint)
 
     @classmethod
-    def irb120(cls, tool: ToolFrame | ToolConfig | None = None) -> "RobotModel":
-        """The ABB IRB-120 of ``data/irb120.urdf`` with the given probe tool."""
+    def from_spec(cls, spec: RobotSpec | str, tool: ToolFrame | ToolConfig | None = None) -> "RobotModel":
+        """The robot of a registry entry (or its ``[robot] model`` key) with the given
+        probe tool."""
+        if isinstance(spec, str):
+            spec = robot_spec(spec)
         if isinstance(tool, ToolConfig):
             tool = ToolFrame.from_config(tool)
-        return cls.from_urdf(data_path("irb120.urdf"), "tool0", tool, "irb120", wrist_joint=4)
+        robot = cls.from_urdf(data_path(spec.urdf), spec.tip_frame, tool, spec.model, wrist_joint=spec.wrist_joint)
+        robot.spec = spec
+        return robot
+
+    @classmethod
+    def irb120(cls, tool: ToolFrame | ToolConfig | None = None) -> "RobotModel":
+        """The ABB IRB-120 (registry entry ``irb120``) with the given probe tool."""
+        return cls.from_spec("irb120", tool)
 
     # ----------------------------------------------------------------- kinematics
     def fk(self, q: np.ndarray, frame: int | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,7 @@ import pytest
 
 from ndi_studio.config import load_cell
 from ndi_studio.postproc.link_shapes import (DEFAULT_TOOL_RADIUS_MM, Capsule, Cylinder, geometry_model,
-                                             irb120_shapes, shapes_for_cell, world_capsules)
+                                             robot_shapes, shapes_for_cell, world_capsules)
 from ndi_studio.postproc.post import robot_for_cell
 
 CHAIN = ["base", "upper_arm", "elbow", "forearm", "wrist", "probe", "water"]
@@ -95,7 +95,7 @@ def test_moving_an_axis_moves_what_it_carries(cell, robot, shapes):
 
 def test_margin_grows_the_radii_only(cell, robot, shapes):
     q = np.radians(cell.motion.home_deg)
-    grown = irb120_shapes(robot, margin_mm=7.5, probe=cell.probe)
+    grown = robot_shapes(robot, margin_mm=7.5, probe=cell.probe)
     n0, A0, B0, R0 = world_capsules(robot, shapes, q)
     n1, A1, B1, R1 = world_capsules(robot, grown, q)
     assert n0 == n1
@@ -103,10 +103,10 @@ def test_margin_grows_the_radii_only(cell, robot, shapes):
     np.testing.assert_array_equal(A0, A1)
     np.testing.assert_array_equal(B0, B1)
     assert [type(s) for s in grown] == [type(s) for s in shapes]
-    thin = irb120_shapes(robot, tool_radius_mm=15.0, probe=cell.probe)
+    thin = robot_shapes(robot, tool_radius_mm=15.0, probe=cell.probe)
     assert next(s for s in thin if s.name == "probe").radius == 15.0
     with pytest.raises(ValueError, match="margin"):
-        irb120_shapes(robot, margin_mm=-1.0)
+        robot_shapes(robot, margin_mm=-1.0)
 
 
 def test_bad_shapes_and_tools_are_refused(robot):
@@ -117,7 +117,7 @@ def test_bad_shapes_and_tools_are_refused(robot):
     c = Capsule("x", 1, (0, 0, 0), (3, 4, 0), 2.0)
     assert c.length == 5.0 and not c.a.flags.writeable
     with pytest.raises(ValueError, match="standoff"):
-        irb120_shapes(robot, probe=SimpleNamespace(standoff=170.0, scan_width=32.0, breadth=10.0))
+        robot_shapes(robot, probe=SimpleNamespace(standoff=170.0, scan_width=32.0, breadth=10.0))
 
 
 def test_the_collision_model_matches_the_capsules(cell, robot, shapes):
