@@ -42,7 +42,8 @@ from ndi_studio.atomic import write_text  # noqa: E402
 from ndi_studio.config import default_cell  # noqa: E402
 from ndi_studio.coverage import SurfaceModel  # noqa: E402
 from ndi_studio.job.options import PlanOptions  # noqa: E402
-from ndi_studio.job.steps import Job, judge, load, mesh, new_job, plan, refine, segment  # noqa: E402
+from ndi_studio.job.pipeline import Pipeline  # noqa: E402
+from ndi_studio.job.steps import Job, new_job  # noqa: E402
 from ndi_studio.samples.parts import PART_NAMES, make_part  # noqa: E402
 from ndi_studio.samples.scanner import ScanParams, simulate_scan  # noqa: E402
 from ndi_studio.scan.importer import scan_from_arrays  # noqa: E402
@@ -87,10 +88,10 @@ def run_part(name: str, probe: ProbeSpec, table: bool, speeds, pictures: dict) -
     cell = dataclasses.replace(default_cell(), speeds=speeds)
     cell = dataclasses.replace(cell, probe=dataclasses.replace(cell.probe, scan_width=probe.scan_width,
                                                                breadth=probe.breadth))
-    job = new_job(name, cell, PlanOptions(picture=False, rapid=False))
-    load(job, scan=scan_from_arrays(sim.points, source=name))
-    mesh(job)
-    segment(job)
+    options = PlanOptions(picture=False, rapid=False)
+    job = new_job(name, cell, options)
+    pipeline = Pipeline.for_options(options)
+    pipeline.run(job, stop="segment", kwargs={"load": {"scan": scan_from_arrays(sim.points, source=name)}})
     t_seg = time.perf_counter() - t
     ok = [s for s in job.segments if s.ok]
     out = {"part": name, "scan_points": len(sim.points), "segments": len(job.segments), "segments_ok": len(ok),
@@ -98,7 +99,7 @@ def run_part(name: str, probe: ProbeSpec, table: bool, speeds, pictures: dict) -
     planned: dict[str, Job] = {}
     for method in ("edgefit", "raster", "propagate"):
         j = _fork(job, method=method)
-        plan(j)
+        pipeline.run_stage(j, "plan")
         planned[method] = j
     for label, method, steps in VARIANTS:
         base = planned[method]
@@ -108,11 +109,11 @@ def run_part(name: str, probe: ProbeSpec, table: bool, speeds, pictures: dict) -
         supp = 0
         j = _fork(base, **(steps or {}))
         if steps is not None:
-            refine(j)
+            pipeline.run_stage(j, "refine")
             t_ref = j.seconds["refine_s"]
             unc = j.refine_report["totals"]["uncovered_area_mm2"]
             supp = j.refine_report["totals"]["supplementary_passes"]
-        judge(j, model=truth)
+        pipeline.run_stage(j, "judge", model=truth)
         r = j.coverage
         d = r.to_dict()
         row = dict(label=label, method=method, plan_s=t_plan, refine_s=t_ref, uncovered_seg_mm2=unc,
@@ -133,8 +134,8 @@ def speed_case(n_points: int = 5000) -> dict:
 
     from ndi_studio.baselines.raster import RasterParams, plan_raster
     from ndi_studio.coverage import SurfaceModel as SM
-    from ndi_studio.edgefit.directions import scan_axes
-    from ndi_studio.edgefit.poses import SurfaceQuery
+    from ndi_studio.surface.directions import scan_axes
+    from ndi_studio.surface.poses import SurfaceQuery
     from ndi_studio.refine.chain import RefineParams, edge_passes, refine_plan
     from ndi_studio.refine.potential_field import FieldParams, apply_potential_field
     from ndi_studio.refine.redundancy import decomposition_order, mark_redundant

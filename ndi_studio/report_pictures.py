@@ -21,7 +21,7 @@ from .atomic import atomic_path
 from .errors import NdiError
 from .palette import FAILED_COLOR, GREEN, MESH_COLOR, RED, SEGMENT_COLORS, TRANSIT_LINE
 from .scanmap_render import Picture, Scene, View, choose_view, draw_surface
-from .scan.topology import union_arrays
+from .surface.topology import union_arrays
 from .types import Plan
 
 #: pass lines run from this colour (first pass) to the next (last), RGB 0–1

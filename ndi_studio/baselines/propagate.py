@@ -30,15 +30,15 @@ from typing import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..edgefit.boundary import clean_topology, outer_loop
-from ..edgefit.directions import scan_axes
-from ..edgefit.ordering import boustrophedon, plan_each
+from ..surface.boundary import clean_topology, outer_loop
+from ..surface.directions import scan_axes
+from ..surface.ordering import boustrophedon, plan_each
 from ..edgefit.passes import shift_over_surface
 from ..edgefit.planner import EdgeFitParams, find_corners
-from ..edgefit.poses import SurfaceQuery, travel_directions
+from ..surface.poses import SurfaceQuery, travel_directions
 from ..errors import NdiError
 from ..geometry import normalize, resample
-from ..scan.topology import mesh_arrays
+from ..surface.topology import mesh_arrays
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from .raster import pieces_from_samples
 

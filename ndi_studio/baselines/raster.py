@@ -24,13 +24,13 @@ from typing import Sequence
 
 import numpy as np
 
-from ..edgefit.boundary import clean_topology
-from ..edgefit.directions import scan_axes
-from ..edgefit.ordering import boustrophedon, plan_each
+from ..surface.boundary import clean_topology
+from ..surface.directions import scan_axes
+from ..surface.ordering import boustrophedon, plan_each
 from ..edgefit.pass_count import pass_count
-from ..edgefit.poses import SurfaceQuery, pose_frames
+from ..surface.poses import SurfaceQuery, pose_frames
 from ..geometry import matrix_to_quat, true_runs
-from ..scan.topology import mesh_arrays
+from ..surface.topology import mesh_arrays
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 
 

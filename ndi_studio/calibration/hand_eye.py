@@ -222,18 +222,6 @@ def load_captures(folder: str | Path) -> tuple[dict, Camera, BoardSpec]:
     return doc, cam, spec
 
 
-def calibrate_folder(folder: str | Path, params: HandEyeParams | None = None):
-    """Calibrate from a capture folder: :func:`.calibrate.calibrate` (closed forms,
-    refinement, per-view checks, verdict) with this module's parameters (the mode and
-    the corner count; every solver starts the refinement)."""
-    from .calibrate import CalibrationParams, calibrate
-
-    if params is None:
-        return calibrate(folder)
-    return calibrate(folder, CalibrationParams(mode=params.mode, min_corners=params.min_corners,
-                                               max_reprojection_px=params.max_reprojection_px))
-
-
 def synthesize_captures(folder: str | Path, T_base_camera: np.ndarray, T_flange_board: np.ndarray,
                         flange_poses: list[np.ndarray], camera: Camera, image_size: tuple[int, int],
                         spec: BoardSpec = BoardSpec(), noise_px: float = 0.0, seed: int = 0,

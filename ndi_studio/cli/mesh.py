@@ -25,7 +25,8 @@ from ..atomic import write_text
 from ..config import load_cell
 from ..job.chain import MESH_SPACING
 from ..job.options import PlanOptions
-from ..job.steps import load, mesh, new_job
+from ..job.pipeline import Pipeline
+from ..job.steps import new_job
 from ..meshio import write_triangle_mesh
 from ..scan.clean import parse_roi
 from .numbers import number
@@ -65,8 +66,9 @@ def run(args) -> int:
     options = PlanOptions(units=args.units, hand_eye=args.hand_eye, roi=parse_roi(args.roi),
                           mesh_spacing=parse_mesh_spacing(args.mesh_spacing))
     job = new_job(args.scan, cell, options)
-    load(job)
-    mesh(job, remove_table=not args.no_table, max_slope_deg=None if args.max_slope >= 90 else args.max_slope)
+    slope = None if args.max_slope >= 90 else args.max_slope
+    Pipeline.for_options(options).run(job, stop="mesh", kwargs={
+        "mesh": {"remove_table": not args.no_table, "max_slope_deg": slope}})
     res = job.part
     write_triangle_mesh(res.mesh, args.out)
     out = sys.stdout

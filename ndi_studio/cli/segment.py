@@ -25,7 +25,8 @@ import numpy as np
 from ..config import load_cell
 from ..errors import NdiError
 from ..job.options import PlanOptions
-from ..job.steps import load, new_job, segment, take_mesh
+from ..job.pipeline import Pipeline
+from ..job.steps import new_job
 from ..scan.importer import MESH_EXTENSIONS
 from ..segment.files import write_segments
 from ..transaction import output_folder
@@ -56,12 +57,14 @@ def run(args) -> int:
         raise NdiError(f"{path}: {path.suffix!r} is not a mesh format", f"give a mesh ({', '.join(MESH_EXTENSIONS)}); "
                        "mesh a scan first with `ndi-studio mesh`")
     cell = load_cell(args.cell)
-    job = new_job(path, cell, PlanOptions(units=args.units, hand_eye=np.eye(4), notch_cuts=not args.no_notch_cuts))
-    load(job)
+    options = PlanOptions(units=args.units, hand_eye=np.eye(4), notch_cuts=not args.no_notch_cuts)
+    job = new_job(path, cell, options)
+    pipeline = Pipeline.for_options(options, mesh_given=True)
+    pipeline.run(job, stop="load")
     for note in job.scan.notes:
         (log.warning if job.scan.units_read == "m" else log.info)("%s: %s", path, note)
-    take_mesh(job)
-    segment(job, args.min_cell_area, args.step)
+    pipeline.run(job, "mesh", "segment", kwargs={"segment": {"min_cell_area": args.min_cell_area,
+                                                             "station_step": args.step}})
     segments = job.segments
     out = Path(args.out)
     with output_folder(out, "segment") as stage:

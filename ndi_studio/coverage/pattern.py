@@ -30,7 +30,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..scan.topology import triangle_areas
+from ..surface.topology import triangle_areas
 from ..types import Plan, SegmentPlan
 
 
@@ -63,7 +63,7 @@ class PatternFigures:
 def segment_frame(seg: SegmentPlan, vertices: np.ndarray | None, triangles: np.ndarray | None):
     """The segment's scan frame: its plan's ``diagnostics.axes``, else the PCA frame of
     its mesh (None without either)."""
-    from ..edgefit.directions import ScanAxes, scan_axes
+    from ..surface.directions import ScanAxes, scan_axes
 
     ax = ScanAxes.from_dict(seg.diagnostics.get("axes") or {})
     if ax is None and vertices is not None and len(vertices) >= 3:

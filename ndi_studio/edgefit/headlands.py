@@ -45,7 +45,7 @@ from ..types import Pass, ProbeSpec
 from . import bezier as bz
 from .pass_sampling import ColumnTest
 from .passes import shift_over_surface
-from .poses import SurfaceQuery, pose_frames
+from ..surface.poses import SurfaceQuery, pose_frames
 
 
 @dataclass(frozen=True)

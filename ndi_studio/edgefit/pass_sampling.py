@@ -15,7 +15,7 @@ from ..edgefit import bezier as bz
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, true_runs
 from ..types import Pass, ProbeSpec
 from .passes import PassParams
-from .poses import SurfaceQuery, pose_frames
+from ..surface.poses import SurfaceQuery, pose_frames
 
 
 class PassCurve:

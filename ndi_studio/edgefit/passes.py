@@ -62,7 +62,7 @@ import numpy as np
 from ..geometry import normalize
 from ..types import ProbeSpec
 from . import bezier as bz
-from .poses import SurfaceQuery
+from ..surface.poses import SurfaceQuery
 
 
 @dataclass(frozen=True)

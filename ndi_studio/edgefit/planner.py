@@ -37,20 +37,20 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import NdiError
-from ..scan.topology import mesh_arrays, union_arrays
+from ..surface.topology import mesh_arrays, union_arrays
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from . import bezier as bz
-from .boundary import BoundaryLoop, clean_topology, outer_loop
+from ..surface.boundary import BoundaryLoop, clean_topology, outer_loop
 from .corners import Corners, corners_from_overrides, detect_corners, extreme_split, loop_arclength, turning_angles
 from .diagnostics import CornerDiagnostics, EdgeFitDiagnostics
-from .directions import ScanAxes, scan_axes
+from ..surface.directions import ScanAxes, scan_axes
 from .headlands import HeadlandParams, StripCover, boundary_points, end_edges, headland_pass, off_seams, trim_to_cover
-from .ordering import boustrophedon, ordered_plan, with_headlands
+from ..surface.ordering import boustrophedon, ordered_plan, with_headlands
 from .meetings import split_where_they_meet
 from .pass_count import pass_count, slice_widths
 from .pass_sampling import ColumnTest, sample_passes
 from .passes import PassParams, edge_range, pass_curves
-from .poses import SurfaceQuery
+from ..surface.poses import SurfaceQuery
 from .primary_edges import PrimaryEdges, loop_edges, primary_edges
 from .scan_direction import MODES as SCAN_DIRECTION_MODES, choose_direction
 

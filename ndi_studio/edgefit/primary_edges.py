@@ -157,8 +157,8 @@ def choice_from_picked_edges(vertices: np.ndarray, triangles: np.ndarray, picks,
     Raises :class:`~ndi_studio.errors.NdiError` with what to pick instead.
     """
     from ..errors import NdiError
-    from .boundary import clean_topology, outer_loop
-    from .directions import scan_axes
+    from ..surface.boundary import clean_topology, outer_loop
+    from ..surface.directions import scan_axes
 
     picks = np.asarray(picks, dtype=float).reshape(-1, 3)
     if len(picks) != 2 or not np.all(np.isfinite(picks)):

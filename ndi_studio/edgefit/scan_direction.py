@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .directions import ScanAxes, turned
+from ..surface.directions import ScanAxes, turned
 from .pass_count import pass_count, slice_widths
 
 MODES = ("pca", "fewest_passes", "v1", "v2")

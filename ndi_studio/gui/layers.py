@@ -104,7 +104,7 @@ def session_layers(s: Any, selected: int | None = None) -> list[Layer]:
     """The view's layers for session ``s`` (:class:`~ndi_studio.gui.session.Session`);
     ``selected``: a segment id whose outline is drawn highlighted."""
     out: list[Layer] = []
-    if s.scan is not None and s.pipeline is None:
+    if s.scan is not None and s.part is None:
         if s.scan.is_mesh:
             out.append(Layer("scan", painted(s.scan.to_mesh(), SCAN_COLOR), "mesh", "scan", key=s.key("scan")))
         else:
@@ -112,8 +112,8 @@ def session_layers(s: Any, selected: int | None = None) -> list[Layer]:
             pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(s.scan.points[::step]))
             pc.paint_uniform_color(SCAN_COLOR)
             out.append(Layer("scan", pc, "points", "scan", 2.0, s.key("scan")))
-    if s.pipeline is not None and not s.segments:
-        out.append(Layer("mesh", painted(s.pipeline.mesh, MESH_COLOR, SCENE_TRIANGLES), "mesh", "mesh",
+    if s.part is not None and not s.segments:
+        out.append(Layer("mesh", painted(s.part.mesh, MESH_COLOR, SCENE_TRIANGLES), "mesh", "mesh",
                          key=s.key("mesh")))
     if s.segments:
         out.append(Layer("segments", merged_segments(s.segments), "mesh", "segments", key=s.key("segment")))
@@ -121,8 +121,8 @@ def session_layers(s: Any, selected: int | None = None) -> list[Layer]:
         if chosen:
             out.append(Layer("selected_segment", outline(chosen[0].mesh), "lines", "selection", 4.0,
                              f"{s.key('segment')}:{int(selected)}"))
-    if s.coverage is not None and s.pipeline is not None:
-        for name, m in scanmap_meshes(s.pipeline.mesh, s.coverage.tri_pass_count):
+    if s.coverage is not None and s.part is not None:
+        for name, m in scanmap_meshes(s.part.mesh, s.coverage.tri_pass_count):
             out.append(Layer(f"scanmap_{name}", m, "mesh", "scanmap", key=s.key("plan")))
     if s.plan is not None:
         scan, transit, points, skips = pass_geometry(s.plan, lift=0.6)

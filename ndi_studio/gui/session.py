@@ -3,7 +3,7 @@
 A :class:`Session` holds what the technician has done so far — calibration, scan,
 part mesh, segments, plan (as planned and as refined), the coverage judge's result
 and the export — and runs each step by calling the same pipeline functions the CLI
-calls (``ndi-studio calibrate`` / ``plan``): :func:`~ndi_studio.calibration.hand_eye.calibrate_folder`,
+calls (``ndi-studio calibrate`` / ``plan``): :func:`~ndi_studio.calibration.calibrate.calibrate`,
 :func:`~ndi_studio.scan.importer.load_scan`,
 :func:`~ndi_studio.segment.decomposition.scan_to_mesh` and
 :func:`~ndi_studio.segment.decomposition.decompose`,
@@ -43,7 +43,7 @@ import numpy as np
 from ..config import CellConfig, load_cell
 from ..errors import NdiError
 from ..job import steps
-from ..job.export import export
+from ..job.pipeline import Pipeline
 from ..job.options import PlanOptions, effective_cell
 from ..job.planners import METHODS
 from ..job.steps import Job
@@ -114,6 +114,12 @@ class Session(JobState, PanelText):
         self._options = value
         if getattr(self, "job", None) is not None:
             self.job.options = value
+
+    @property
+    def pipeline(self) -> Pipeline:
+        """The job's stages for the current options (the same pipeline ``ndi-studio
+        plan`` builds)."""
+        return Pipeline.for_options(self.options)
 
     # ------------------------------------------------------------------ settings
     @property
@@ -236,26 +242,25 @@ class Session(JobState, PanelText):
         self.log.append(LogEntry(level, step, text))
 
     def _drop_from(self, step: str) -> None:
-        """Forget the results of ``step`` and every later step."""
+        """Forget the results of ``step`` and every later step: the job's through the
+        pipeline (:meth:`~ndi_studio.job.pipeline.Pipeline.clear_after`, the one
+        invalidation), the window's own (picked corners, the robot check, the view)
+        here."""
         k, job = STEPS.index(step), self.job
         self.view_version += 1
+        if k <= STEPS.index("refine"):
+            stage = step if step in ("mesh", "segment", "plan", "refine") else "mesh"
+            self.pipeline.clear_after(job, stage, inclusive=True)
         if k <= STEPS.index("mesh"):
-            job.part, job.model = None, None
             self._bump("mesh")
         if k <= STEPS.index("segment"):
-            job.segments, job.segment_report, self._raycaster = [], None, None
+            self._raycaster = None
             self.decisions.forget()
             self.selected_segment = None
             self._bump("segment", "corners")
-        if k <= STEPS.index("plan"):
-            job.planned = job.fallback = job.planned_fewer = None
-            job.fewer_widest = {}
         if k <= STEPS.index("refine"):
             self._bump("plan")
-            job.plan, job.refine_report, job.fit_report, job.verifier = self.planned_plan, None, None, None
-            job.fit = job.collider = None
             self.refined, self.preview = False, None
-            job.coverage = job.figures = None
             if job.plan is not None:
                 self._judge()
         self.export_files, self.post_error = {}, None
@@ -329,7 +334,7 @@ class Session(JobState, PanelText):
         if p is None:
             raise NdiError("no scan file given", "choose a scan (PLY, PCD, XYZ, PTS cloud or PLY, STL, OBJ mesh)")
         job = steps.new_job(p, self.base_cell, self.options)
-        steps.load(job)
+        self.pipeline.run_stage(job, "load")
         self.job, self.scan_path = job, p
         for n in job.notes:
             self.note("scan", "info", n)
@@ -351,7 +356,7 @@ class Session(JobState, PanelText):
                 raise NdiError("load a scan first (Scan step)")
             self._step_scan()
         self._drop_from("segment")
-        steps.mesh(self.job)
+        self.pipeline.run_stage(self.job, "mesh")
         self._bump("mesh")
         m = self.job.part.mesh
         text = f"{len(m.vertices)} vertices, {len(m.triangles)} triangles, {m.get_surface_area():.0f} mm²"
@@ -362,10 +367,10 @@ class Session(JobState, PanelText):
     def _step_segment(self, min_cell_area: float | None = None) -> str:
         """Morse-style decomposition of the part mesh (:func:`ndi_studio.job.steps.segment`);
         failed segments keep their reason."""
-        if self.pipeline is None:
+        if self.part is None:
             raise NdiError("mesh the scan first (Mesh step)")
         self._drop_from("plan")
-        steps.segment(self.job, min_cell_area)
+        self.pipeline.run_stage(self.job, "segment", min_cell_area=min_cell_area)
         self._bump("segment")
         segs = self.segments
         ok = sum(s.ok for s in segs)
@@ -383,7 +388,8 @@ class Session(JobState, PanelText):
             raise NdiError("no segment passes the planner's preconditions", "see the segment list for the reasons")
         if self.corners and self.options.method != "edgefit":
             self.note("plan", "warning", f"picked corners are used by edgefit only, not {self.options.method}")
-        steps.plan(self.job, segment_id, self.corners, self.decisions.directions)
+        self.pipeline.run_stage(self.job, "plan", segment_id=segment_id, corners=self.corners,
+                                directions=self.decisions.directions)
         self._drop_from("refine")
         p = self.plan
         n = sum(len(s.passes) for s in p.segments)
@@ -399,8 +405,8 @@ class Session(JobState, PanelText):
         o = self.options
         if not (o.refine or o.redundancy or o.fill):
             raise NdiError("all three refinement switches are off", "switch on refine, redundancy or fill")
-        self.job.plan, self.preview = self.planned_plan, None
-        steps.refine(self.job)
+        self.preview = None
+        self.pipeline.run_stage(self.job, "refine")
         self.export_files, self.post_error = {}, None
         self.refined = True
         self._bump("plan")
@@ -442,7 +448,7 @@ class Session(JobState, PanelText):
     def _load_robot_model(self) -> None:
         """The cell's robot and its drawn shapes (loaded once per cell)."""
         from ..postproc.link_shapes import shapes_for_cell
-        from ..postproc.post import robot_for_cell
+        from ..postproc.robot_model import robot_for_cell
 
         if self.robot_model is None or self.robot_model[2] is not self.cell:
             robot = robot_for_cell(self.cell)
@@ -483,15 +489,15 @@ class Session(JobState, PanelText):
         job = self.job
         if name:
             job.options = dataclasses.replace(self.options, name=name)
-        job.files, job.post_error, job.placement, job.setups, job.out_dir = {}, None, None, [], None
+        job.files, job.out_dir = {}, None        # a new folder: the export writes everything again
         extra = {"corner_overrides": {str(k): [list(p) for p in v] for k, v in sorted(self.corners.items()) if v}}
         self.export_files, self.post_error = {}, None
         stage = None
         self.control.set_cancellable(False)
         try:
             with output_folder(out, "gui export") as stage:
-                export(job, stage, rapid=rapid, picture=picture,
-                       extra_provenance=extra if extra["corner_overrides"] else None)
+                self.pipeline.run_stage(job, "export", out_dir=stage, rapid=rapid, picture=picture,
+                                        extra_provenance=extra if extra["corner_overrides"] else None)
         except NdiError as e:
             if job.post_error is None or stage is None:
                 raise
@@ -521,7 +527,7 @@ class Session(JobState, PanelText):
         return steps.surface(self.job)
 
     def _judge(self) -> None:
-        steps.judge(self.job)
+        self.pipeline.run_stage(self.job, "judge")
 
 
     # ------------------------------------------------------------------ operator decisions
@@ -555,7 +561,7 @@ class Session(JobState, PanelText):
         """The geometry that reads two picked outline points of a segment as its
         primary edges (:func:`ndi_studio.edgefit.primary_edges.choice_from_picked_edges`)."""
         from ..edgefit.primary_edges import choice_from_picked_edges
-        from ..scan.topology import mesh_arrays
+        from ..surface.topology import mesh_arrays
 
         seg = next(s for s in self.segments if int(s.id) == segment_id)
 
@@ -592,8 +598,8 @@ class Session(JobState, PanelText):
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(min, max) of what is shown, mm; None when nothing is loaded."""
-        if self.pipeline is not None:
-            v = np.asarray(self.pipeline.mesh.vertices)
+        if self.part is not None:
+            v = np.asarray(self.part.mesh.vertices)
         elif self.scan is not None:
             v = self.scan.points
         else:

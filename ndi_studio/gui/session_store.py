@@ -177,7 +177,7 @@ def _session_doc(session: Session, inputs: _Inputs) -> dict[str, Any]:
     scan = _scan_doc(session, inputs)
     cell = _cell_doc(session, inputs)
     options = _options_doc(session.options, inputs)
-    done = {"scan": session.scan is not None, "mesh": session.pipeline is not None,
+    done = {"scan": session.scan is not None, "mesh": session.part is not None,
             "segment": bool(session.segments), "plan": session.planned_plan is not None,
             "refine": bool(session.refined and session.plan is not None),
             "robot": session.preview is not None and session.plan is not None}

@@ -18,7 +18,7 @@ class JobState:
         return self.job.scan
 
     @property
-    def pipeline(self):
+    def part(self):
         """The part mesh and its reports (:class:`~ndi_studio.job.chain.PipelineResult`) or None."""
         return self.job.part
 

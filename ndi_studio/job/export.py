@@ -28,7 +28,7 @@ from ..planio import write_plan
 from ..postproc.obstacles import ENV_FILE, write_environment
 from ..segment.files import write_segments
 from .report_html import write_report_html
-from .steps import Job, cell_obstacles, fit, judge, program_name, surface
+from .steps import Job, cell_obstacles, given_up_entries, measure_reachability, program_name, surface
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +68,8 @@ def provenance(job: Job, extra: dict[str, Any] | None = None) -> dict[str, Any]:
 def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: bool | None = None,
            extra_provenance: dict[str, Any] | None = None) -> Job:
     """Write the plan, its picture, the verified RAPID program and the report into
-    ``out`` (after :func:`write_part`). Raises NdiError after writing plan.json and
+    ``out`` (after :func:`write_part`), for a judged plan (the pipeline's export stage,
+    :mod:`.pipeline`, fits and judges one that was not). Raises NdiError after writing plan.json and
     report.json when no RAPID can be written (a remnant, unsafe targets): the report
     then holds the suggested placement or setups."""
     if job.plan is None:
@@ -79,11 +80,8 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
     o = job.options
     rapid = o.rapid if rapid is None else bool(rapid)
     picture = o.picture if picture is None else bool(picture)
-    if rapid and job.fit_report is None and job.verifier is None:
-        fit(job)
-        job.figures = None
     if job.figures is None:
-        judge(job)
+        raise NdiError("judge the plan first (the pipeline's judge stage)")
     given_up_areas(job)
     plan = job.plan
     plan.extras["metrics"] = {"judged_on": "scanned mesh", **job.figures}
@@ -183,27 +181,6 @@ def given_up_areas(job: Job) -> Job:
     return job
 
 
-def measure_reachability(job: Job) -> Job:
-    """``job.reachability``: the share of the part's area the cell's robot can inspect
-    where the part lies (:mod:`ndi_studio.postproc.reachability`)."""
-    from ..postproc.reachability import reachability
-    from ..scan.topology import mesh_arrays
-
-    t = time.perf_counter()
-    of = job.reachability_of
-    if job.reachability is not None and of is not None and of[0] is job.part.mesh and of[1] is job.cell:
-        return job                                                         # measured for this mesh and cell
-    robot = job.verifier.robot if job.verifier is not None else None      # the model is loaded once
-    r = job.reachability = reachability(*mesh_arrays(job.part.mesh), job.cell, robot=robot)
-    job.reachability_of = (job.part.mesh, job.cell)
-    if r is not None and r.share < 1.0:
-        why = ", ".join(f"{n} × {k}" for k, n in sorted(r.reasons.items(), key=lambda kv: -kv[1]))
-        job.note(f"reachability {100 * r.share:.1f} %: {r.unreachable_mm2:.0f} mm² of the part has no inspection "
-                 f"pose the robot reaches where the part lies ({why})")
-    job.seconds["reachability_s"] = time.perf_counter() - t
-    return job
-
-
 def judge_truth(job: Job) -> Job:
     """Judge the plan on the true surface ``options.truth`` as well (the figures the
     scanned mesh can only estimate: its edges lie a fraction of a point spacing inside)."""
@@ -260,13 +237,6 @@ def draw_pictures(job: Job, out: Path) -> None:
 #: the share of the part's area out of reach in place from which the job proposes a move (or
 #: setups) for the rest: below it, the program and its list of what it leaves out are the answer
 MOVE_FOR_SHARE = 0.005
-
-
-def given_up_entries(job: Job) -> list[dict[str, Any]]:
-    """The ``uncovered`` entries the robot or the cell account for (``blocked by …``,
-    ``unreachable where the part lies``)."""
-    return [u for s in job.plan.segments for u in s.diagnostics.get("uncovered", [])
-            if u["reason"].startswith(("blocked by", "unreachable"))]
 
 
 def given_up_kind(job: Job, sm) -> np.ndarray | None:
@@ -392,7 +362,7 @@ def pattern_of(job: Job) -> dict[str, Any] | None:
     inspecting moves per segment, the redundancy the part's shape forces and the excess
     over it, scan length over its bound per segment, transit over scan length."""
     from ..coverage.pattern import pattern_figures
-    from ..scan.topology import mesh_arrays
+    from ..surface.topology import mesh_arrays
 
     if job.plan is None or job.part is None:
         return None

@@ -9,6 +9,7 @@ apply to all of them.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
 
@@ -24,19 +25,29 @@ def plan_edgefit(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeF
     return plan_segments(meshes, probe, params)
 
 
+@dataclass(frozen=True)
+class Planner:
+    """One planning method: its ``name`` (``--method``), ``plan(meshes, probe=None,
+    params=None) -> Plan`` and its parameter dataclass ``params`` (with a ``spacing``
+    field, mm). Adding a planner is adding one entry to :data:`PLANNERS`."""
+
+    name: str
+    plan: Callable[..., Plan]
+    params: type
+
+
+#: the registry: every method ``ndi-studio plan --method`` accepts
+PLANNERS: tuple[Planner, ...] = (
+    Planner("edgefit", plan_edgefit, EdgeFitParams),
+    Planner("raster", plan_raster, RasterParams),
+    Planner("propagate", plan_propagate, PropagateParams),
+)
+
 #: method name → planner(meshes, probe=None, params=None) -> Plan
-METHODS: Mapping[str, Callable[..., Plan]] = MappingProxyType({
-    "edgefit": plan_edgefit,
-    "raster": plan_raster,
-    "propagate": plan_propagate,
-})
+METHODS: Mapping[str, Callable[..., Plan]] = MappingProxyType({p.name: p.plan for p in PLANNERS})
 
 #: method name → its parameter dataclass (each has a ``spacing`` field, mm)
-PARAMS: Mapping[str, type] = MappingProxyType({
-    "edgefit": EdgeFitParams,
-    "raster": RasterParams,
-    "propagate": PropagateParams,
-})
+PARAMS: Mapping[str, type] = MappingProxyType({p.name: p.params for p in PLANNERS})
 
 
 def plan_with(method: str, meshes: Sequence, probe: ProbeSpec | None = None, spacing: float | None = None,

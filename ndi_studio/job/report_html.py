@@ -135,7 +135,7 @@ def _given_up(out: Path, job: Job) -> str:
     """What the program leaves out because a fixture, the table or the part is in the
     way, or the robot cannot reach it where the part lies: each area with its reason,
     the obstacle and the signed distance that stopped it, and the picture."""
-    from .export import given_up_entries
+    from .steps import given_up_entries
 
     entries = given_up_entries(job)
     if not entries:

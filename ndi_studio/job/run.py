@@ -1,11 +1,7 @@
-"""``ndi-studio plan`` as one composition of the job's steps: scan in, verified plan
-(and RAPID) out.
-
-In noether's shape: mesh modifiers (``load``, ``mesh``, ``segment``), a planner
-(``plan``: edgefit, the paper's method, or a baseline), tool-path modifiers
-(``refine``: potential field, redundancy, fill; ``fit``: the robot-aware one), the
-judge (``judge``) and the post-processor (``export``). See :mod:`.steps` and
-:mod:`.export`; outputs in README "File formats". Units mm, base frame. The same
+"""``ndi-studio plan``: the job's pipeline (:class:`~.pipeline.Pipeline`, built from
+the options) run from the scan to the verified plan (and RAPID), what was found
+written as soon as the part is segmented. See :mod:`.pipeline` for the stages and
+:mod:`.export` for what is written; outputs in README "File formats". Units mm, base frame. The same
 input and configuration give byte-identical plan.json and RAPID.
 """
 
@@ -18,24 +14,18 @@ from pathlib import Path
 from ..atomic import write_text
 from ..config import CellConfig
 from ..errors import NdiError
-from .export import export, write_part
+from .export import write_part
 from .options import PlanOptions
-from .steps import Job, fit, judge, load, mesh, new_job, part_folder, plan, program_name, refine, segment
+from .pipeline import Pipeline
+from .steps import Job, new_job, part_folder, program_name
 
 
 def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: PlanOptions = PlanOptions()) -> Job:
-    """One part of the scan through every step into ``out_dir``."""
+    """One part of the scan through every stage into ``out_dir``; what was found is
+    written once the part is segmented, so it is kept even when nothing can be planned."""
     job = new_job(source, cell, options)
-    load(job)
-    mesh(job)
-    segment(job)
-    write_part(job, out_dir)      # what was found is kept even when nothing can be planned
-    plan(job)
-    refine(job)
-    if options.rapid:
-        fit(job)
-    judge(job)
-    return export(job, out_dir)
+    return Pipeline.for_options(options).run(job, kwargs={"export": {"out_dir": out_dir}},
+                                             after={"segment": lambda j: write_part(j, out_dir)})
 
 
 def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,

@@ -1,12 +1,13 @@
 """The one job: its typed state (:class:`Job`) and one function per step.
 
 ``load`` → ``mesh`` → ``segment`` → ``plan`` → ``refine`` (→ ``fit``) → ``judge`` →
-``export``. ``ndi-studio plan`` (:func:`.run.run_plan`), the standalone ``mesh`` and
-``segment`` commands, the window's session and the benchmarks all call these; the
-window adds only viewing and deciding (picked corners, one segment re-planned).
-Each step reads what the earlier ones left in the job and writes its own fields;
-``notes`` collect what the user must read, in the order the steps ran. Units mm,
-robot base frame.
+``export``, composed once as the stages of :class:`~.pipeline.Pipeline`, which
+``ndi-studio plan`` (:func:`.run.run_plan`), the standalone ``mesh`` and ``segment``
+commands, the window's session and the benchmarks run; the window adds only viewing
+and deciding (picked corners, one segment re-planned). Each step reads what the
+earlier ones left in the job and writes its own fields; the pipeline says which, and
+clears a later step's fields when an earlier one runs again. ``notes`` collect what
+the user must read, in the order the steps ran. Units mm, robot base frame.
 """
 
 from __future__ import annotations
@@ -62,6 +63,8 @@ class Job:
     fewer_widest: dict[int, int] = field(default_factory=dict)
     fallback: Plan | None = None
     plan: Plan | None = None
+    #: the plan after the tool-path modifiers (refine), before the robot fit
+    refined: Plan | None = None
     refine_report: dict[str, Any] | None = None
     fit_report: dict[str, Any] | None = None
     #: the robot fit's own report (postproc.robot_fit.FitReport: the stretches it cut, the whole plan)
@@ -89,7 +92,7 @@ class Job:
     #: points of the passes offered to every setup that none took
     setup_plans: list[Any] = field(default_factory=list)
     setups_left_points: int = 0
-    setups_union: dict[str, Any] | None = None   # the setups' figures together (export.setups_union)
+    setups_union: dict[str, Any] | None = None   # the setups' figures together (report.json: setups_union)
     post: Any = None
     segment_params: Any = None
     #: the coverage model's surface of the measured part (built once per mesh)
@@ -179,8 +182,6 @@ def load(job: Job, scan: Scan | None = None) -> Job:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     job.seconds["import_s"] = time.perf_counter() - t
     job.notes.extend(job.scan.notes)
-    job.part, job.model, job.segments, job.segment_report = None, None, [], None
-    job.planned = job.fallback = job.plan = None
     return job
 
 
@@ -209,9 +210,6 @@ def mesh(job: Job, *, remove_table: bool = True, max_slope_deg: float | None = 8
                  "scan it on its own, or pass --keep-all to plan every piece")
     for r in job.part.clean.remnant_reasons:  # loud: the kept part may not be the part
         job.note(f"REMNANT: {r}", loud=True)
-    job.model = None
-    job.segments, job.segment_report = [], None
-    job.planned = job.fallback = job.plan = None
     return job
 
 
@@ -268,7 +266,6 @@ def segment(job: Job, min_cell_area: float | None = None, station_step: float | 
                  + " (each in report.json: dropped_segments)")
     if job.part.mesh_report.filled_gaps:
         job.note(gaps_line(job.part.mesh_report.filled_gaps) + ": the surface there was not measured")
-    job.planned = job.fallback = job.plan = None
     return job
 
 
@@ -317,7 +314,6 @@ def plan(job: Job, segment_id: int | None = None,
                 job.note(f"segment {s.id} ({s.area:.0f} mm²) fails the preconditions ({s.fallback['reason']}): "
                          f"planned by the {FALLBACK_PLANNER} baseline, not refined")
     job.seconds["plan_s"] = time.perf_counter() - t
-    job.refine_report, job.fit_report, job.fit, job.collider = None, None, None, None
     job.plan = with_fallback(job.planned, job.fallback)
     return job
 
@@ -412,8 +408,7 @@ def refine(job: Job) -> Job:
         job.refine_report = report.to_dict()
         if choices:
             job.refine_report["pass_counts"] = [c.to_dict() for c in choices]
-        job.plan = _routed(job, with_fallback(refined, job.fallback))
-    job.fit_report, job.fit, job.collider = None, None, None
+        job.plan = job.refined = _routed(job, with_fallback(refined, job.fallback))
     return job
 
 
@@ -442,7 +437,7 @@ def _choose_pass_counts(job: Job, refined: Plan, report, meshes, params, unmeasu
 def _routed(job: Job, plan: Plan) -> Plan:
     """The plan in the run order with the shortest transits (:mod:`ndi_studio.refine.
     route`); the transit before and after in ``refine_report.route`` (mm)."""
-    from ..edgefit.ordering import transit_length
+    from ..surface.ordering import transit_length
     from ..refine.route import route_plan
 
     t = time.perf_counter()
@@ -474,7 +469,6 @@ def fit(job: Job) -> Job:
         job.verifier = Verifier(job.cell)
     except NdiError:  # a cell the post-processor refuses: the export says why
         job.verifier = None
-    job.fit = None
     if job.verifier is not None:
         job.obstacles = cell_obstacles(job) if job.part is not None else None
         collider = job.collider = PassCollider(job.cell, job.verifier.robot, job.obstacles) \
@@ -517,7 +511,6 @@ def _refill(job: Job, plan: Plan, first, collider):
     the area the confirming fit still cuts in ``removed``, the refill's figures)."""
     from ..postproc.robot_fit import fit_plan, runnable, shaper
     from ..refine.refill import refill_plan
-    from .export import measure_reachability
 
     t = time.perf_counter()
     reach = measure_reachability(job).reachability
@@ -578,3 +571,31 @@ def judge(job: Job, model=None) -> Job:
     job.figures = job.coverage.to_dict()
     job.seconds["judge_s"] = time.perf_counter() - t
     return job
+
+
+def measure_reachability(job: Job) -> Job:
+    """``job.reachability``: the share of the part's area the cell's robot can inspect
+    where the part lies (:mod:`ndi_studio.postproc.reachability`)."""
+    from ..postproc.reachability import reachability
+    from ..surface.topology import mesh_arrays
+
+    t = time.perf_counter()
+    of = job.reachability_of
+    if job.reachability is not None and of is not None and of[0] is job.part.mesh and of[1] is job.cell:
+        return job                                                         # measured for this mesh and cell
+    robot = job.verifier.robot if job.verifier is not None else None      # the model is loaded once
+    r = job.reachability = reachability(*mesh_arrays(job.part.mesh), job.cell, robot=robot)
+    job.reachability_of = (job.part.mesh, job.cell)
+    if r is not None and r.share < 1.0:
+        why = ", ".join(f"{n} × {k}" for k, n in sorted(r.reasons.items(), key=lambda kv: -kv[1]))
+        job.note(f"reachability {100 * r.share:.1f} %: {r.unreachable_mm2:.0f} mm² of the part has no inspection "
+                 f"pose the robot reaches where the part lies ({why})")
+    job.seconds["reachability_s"] = time.perf_counter() - t
+    return job
+
+
+def given_up_entries(job: Job) -> list[dict[str, Any]]:
+    """The ``uncovered`` entries the robot or the cell account for (``blocked by …``,
+    ``unreachable where the part lies``)."""
+    return [u for s in job.plan.segments for u in s.diagnostics.get("uncovered", [])
+            if u["reason"].startswith(("blocked by", "unreachable"))]

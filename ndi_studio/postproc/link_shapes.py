@@ -39,7 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import ProbeConfig
-from .robot_model import RobotModel
+from .robot_model import RobotModel, robot_for_cell
 
 #: Radius of the probe body of the default cell (the linear phased-array probe in its
 #: holder, Ø 44 mm), mm. The cell file has no key for it: pass another to the functions.
@@ -224,8 +224,6 @@ def shapes_for_cell(cell, robot: RobotModel | None = None, tool_radius_mm: float
     """:func:`robot_shapes` for a :class:`~ndi_studio.config.CellConfig`: its robot (or
     ``robot``) and its ``[probe]``."""
     if robot is None:
-        from .post import robot_for_cell
-
         robot = robot_for_cell(cell)
     return robot_shapes(robot, tool_radius_mm, margin_mm, probe=cell.probe)
 

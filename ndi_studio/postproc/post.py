@@ -39,7 +39,7 @@ from ..robots import robot_spec
 from .confdata import confdata
 from .ik import PassSolver
 from .obstacles import ENV_FILE, read_environment
-from .robot_model import RobotModel, ToolFrame
+from .robot_model import RobotModel, ToolFrame, robot_for_cell
 from .targets import KIND_NAMES, PassTargets, pass_samples, pass_targets, round_quat
 from .trajectory import HEADER, format_rows, write_trajectory
 
@@ -125,21 +125,6 @@ class _SolvedPass:
     max_speed_ratio: float
     q_path: np.ndarray     # (S, 6) rad at every sample of the pass's linear moves
     sample_target: np.ndarray | None = None   # (S,) the target row each sample's move ends at
-
-
-def robot_for_cell(cell: CellConfig) -> RobotModel:
-    """The robot of ``[robot] model`` (its registry entry, :mod:`ndi_studio.robots`)
-    with the cell's probe tool; NdiError for an unknown model or a tool mass the robot
-    may not carry."""
-    spec = robot_spec(cell.robot.model)
-    if cell.tool.mass_kg <= 0:
-        raise NdiError(f"[tool] mass_kg = {cell.tool.mass_kg} must be positive for an ABB tooldata",
-                       "give the probe's mass in kg")
-    if cell.tool.mass_kg > spec.payload_kg:
-        raise NdiError(f"[tool] mass_kg = {cell.tool.mass_kg:g} is more than the {spec.title}'s "
-                       f"payload of {spec.payload_kg:g} kg",
-                       "check the probe's mass, or choose a robot that carries it in [robot] model")
-    return RobotModel.from_spec(spec, ToolFrame.from_config(cell.tool))
 
 
 def program_name(name: str) -> str:

@@ -28,7 +28,7 @@ import numpy as np
 from ..config import CellConfig
 from .analytic import SphericalWristIK, geometry_of
 from .checks import FLAG_NAMES, CheckLimits, check_samples
-from .robot_model import plan_to_tool_rotation
+from .robot_model import plan_to_tool_rotation, robot_for_cell
 
 
 @dataclass
@@ -109,7 +109,6 @@ def reachability(vertices: np.ndarray, triangles: np.ndarray, cell: CellConfig, 
     """The reachability of the surface ``vertices`` (V, 3) mm / ``triangles`` (T, 3)
     (normals towards the probe, as the meshed part's are) for the cell's robot (module
     docstring); None for a robot without a closed-form IK (not measured)."""
-    from .post import robot_for_cell
     from .robot_fit import RobotFitParams
 
     tilts_deg = RobotFitParams().tilts_deg if tilts_deg is None else tuple(tilts_deg)

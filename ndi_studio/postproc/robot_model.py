@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..config import ToolConfig
+from ..config import CellConfig, ToolConfig
 from ..errors import NdiError
 from ..geometry import quat_to_matrix
 from ..robots import RobotSpec, robot_spec
@@ -193,3 +193,18 @@ class RobotModel:
             k = np.where(k_lo <= k_hi, np.clip(k0, k_lo, k_hi), 0.0)
             q[..., j] = v + k * two_pi
         return q
+
+
+def robot_for_cell(cell: CellConfig) -> RobotModel:
+    """The robot of ``[robot] model`` (its registry entry, :mod:`ndi_studio.robots`)
+    with the cell's probe tool; NdiError for an unknown model or a tool mass the robot
+    may not carry."""
+    spec = robot_spec(cell.robot.model)
+    if cell.tool.mass_kg <= 0:
+        raise NdiError(f"[tool] mass_kg = {cell.tool.mass_kg} must be positive for an ABB tooldata",
+                       "give the probe's mass in kg")
+    if cell.tool.mass_kg > spec.payload_kg:
+        raise NdiError(f"[tool] mass_kg = {cell.tool.mass_kg:g} is more than the {spec.title}'s "
+                       f"payload of {spec.payload_kg:g} kg",
+                       "check the probe's mass, or choose a robot that carries it in [robot] model")
+    return RobotModel.from_spec(spec, ToolFrame.from_config(cell.tool))

@@ -48,10 +48,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..coverage import ModelConstants, SurfaceModel
-from ..edgefit.directions import ScanAxes, scan_axes
-from ..edgefit.poses import SurfaceQuery
+from ..surface.directions import ScanAxes, scan_axes
+from ..surface.poses import SurfaceQuery
 from ..errors import NdiError
-from ..scan.topology import mesh_arrays, union_arrays
+from ..surface.topology import mesh_arrays, union_arrays
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from .fill import FillParams, fill_segment, join_passes, order_supplementary
 from .pass_atlas import PassAtlas, figures

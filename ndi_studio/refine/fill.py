@@ -62,8 +62,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..coverage import SurfaceModel
-from ..edgefit.ordering import reverse_pass
-from ..edgefit.poses import SurfaceQuery, travel_directions
+from ..surface.ordering import reverse_pass
+from ..surface.poses import SurfaceQuery, travel_directions
 from ..errors import NdiError
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix
 from ..types import Pass

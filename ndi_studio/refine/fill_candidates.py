@@ -14,7 +14,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..coverage import ModelConstants, column_holds
-from ..edgefit.poses import travel_directions
+from ..surface.poses import travel_directions
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, true_runs
 from .patches import FillContext, Patch
 from .scan_map import footprint_members, half_lengths

@@ -14,7 +14,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..coverage import ModelConstants, SurfaceModel, point_segment_distance
-from ..edgefit.poses import SurfaceQuery, travel_directions
+from ..surface.poses import SurfaceQuery, travel_directions
 from ..geometry import normalize, unique_rows
 from ..types import ProbeSpec
 

@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..edgefit.poses import SurfaceQuery, travel_directions
+from ..surface.poses import SurfaceQuery, travel_directions
 from ..errors import NdiError
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, quat_to_matrix
 from ..types import Pass

@@ -106,7 +106,7 @@ def _around_passes(run, g, sid: int, loops: list[np.ndarray], lost: np.ndarray, 
     surface, so a loop may cross into a neighbouring segment), each cut to what the
     robot runs (``shape``) and kept when it inspects at least ``min_gain_mm2`` of the
     lost area not yet inspected (``inspected`` is updated)."""
-    from ..edgefit.poses import SurfaceQuery, travel_directions
+    from ..surface.poses import SurfaceQuery, travel_directions
     from ..geometry import frames_from_x_z, matrix_to_quat, true_runs
 
     model, probe = run.model, run.probe

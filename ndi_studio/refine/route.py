@@ -4,7 +4,7 @@ transits (a tool-path modifier after refinement and the fill).
 Units and frames: mm, robot base frame. The transit from one pass to the next is the
 straight line from its last point to the next one's first, as the coverage model
 measures it (shared/coverage-model.md: ``transit_length_mm``). A pass may be run
-backwards (:func:`~ndi_studio.edgefit.ordering.reverse_pass`: points reversed, poses
+backwards (:func:`~ndi_studio.surface.ordering.reverse_pass`: points reversed, poses
 turned 180° about z, so x stays the direction of travel); its inspected area is the
 same. The robot fit that follows checks every pass as the route runs it and turns
 back any it cannot run this way.
@@ -18,7 +18,7 @@ Within a segment the passes are ordered as an open path: nearest next end from e
 start (from the planned first pass only beyond ``MAX_STARTS`` passes, to bound the time), then improved
 by reversing stretches of the order (2-opt, each reversed pass run the other way)
 while that shortens the path. The segments are then ordered, each run forwards or
-backwards, by :func:`~ndi_studio.edgefit.ordering.order_segments`. A route that is not
+backwards, by :func:`~ndi_studio.surface.ordering.order_segments`. A route that is not
 shorter than the plan's own order by more than ``MIN_GAIN_MM`` keeps the plan's order,
 so a plan that is already good is left as it is. Ties go to the lowest indices: the
 result is deterministic.
@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..edgefit.ordering import order_segments, reverse_pass, transit_length
+from ..surface.ordering import order_segments, reverse_pass, transit_length
 from ..types import Pass, Plan, SegmentPlan
 
 #: beyond this many passes in a segment the greedy path starts from the first pass only

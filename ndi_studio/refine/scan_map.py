@@ -33,7 +33,7 @@ from scipy.spatial import cKDTree
 
 from ..coverage import ModelConstants, SurfaceModel, column_holds
 from ..coverage.surface import flatten_rows
-from ..edgefit.poses import SurfaceQuery
+from ..surface.poses import SurfaceQuery
 from ..types import Pass, ProbeSpec
 
 RED, GREEN, BLUE = (0.86, 0.13, 0.13), (0.16, 0.66, 0.27), (0.16, 0.38, 0.86)

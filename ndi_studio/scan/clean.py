@@ -81,7 +81,7 @@ from .clusters import bounds_of, cluster_points, record_planes, record_removed, 
 from .importer import MIN_POINTS, Scan
 from .meshing import local_planes, measure_spacing, planes_from_neighbors
 from .table import find_table, plane_cuts_part
-from .topology import Topology, compact, triangle_areas
+from ..surface.topology import Topology, compact, triangle_areas
 
 log = logging.getLogger(__name__)
 

@@ -44,7 +44,7 @@ from scipy.spatial import cKDTree
 from ..errors import NdiError
 from .mesh_params import UP, MeshParams
 from .repair import RepairStats, repair_mesh
-from .topology import Topology, triangle_areas
+from ..surface.topology import Topology, triangle_areas
 
 log = logging.getLogger(__name__)
 

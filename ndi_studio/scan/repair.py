@@ -15,7 +15,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from ..errors import NdiError
 from .mesh_params import UP, MeshParams
-from .topology import Topology, compact, loop_length, relabel_by_first, triangle_areas
+from ..surface.topology import Topology, compact, loop_length, relabel_by_first, triangle_areas
 
 
 @dataclass

@@ -68,7 +68,7 @@ from ..errors import NdiError
 from ..geometry import jsonable, pca_axes
 from ..scan.mesh_params import MeshParams
 from ..scan.repair import repair_mesh
-from ..scan.topology import Topology, compact, triangle_areas
+from ..surface.topology import Topology, compact, triangle_areas
 from ..types import DEFAULT_BREADTH, DEFAULT_SCAN_WIDTH
 from .cells import Cells, merge_small, reeb_merge
 from .notch_cuts import NotchParams, notch_cuts, piece_frame

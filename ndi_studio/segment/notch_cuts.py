@@ -35,9 +35,9 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..edgefit.boundary import chain_loops, signed_area
+from ..surface.boundary import chain_loops, signed_area
 from ..geometry import boundary_edges, pca_axes
-from ..scan.topology import Topology, compact, triangle_areas
+from ..surface.topology import Topology, compact, triangle_areas
 from ..types import DEFAULT_SCAN_WIDTH
 from .preconditions import check_segment
 from .sweep import split_along

@@ -12,7 +12,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..geometry import pca_axes
-from ..scan.topology import Topology
+from ..surface.topology import Topology
 
 
 def _segments_cross(a0, a1, b0, b1) -> np.ndarray:

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..scan.topology import Topology
+from ..surface.topology import Topology
 
 
 def cut_counts(v, tri, topo: Topology, h, stations, min_len):

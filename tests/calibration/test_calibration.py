@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from ndi_studio.calibration.charuco import BoardSpec, detect, homography_error, read_image
-from ndi_studio.calibration.hand_eye import Camera, HandEyeParams, calibrate_folder, solve_hand_eye, synthesize_captures
+from ndi_studio.calibration.calibrate import calibrate
+from ndi_studio.calibration.hand_eye import Camera, HandEyeParams, solve_hand_eye, synthesize_captures
 from ndi_studio.errors import NdiError
 from ndi_studio.scan.handeye_frame import read_hand_eye
 from tests.helpers import SHARED
@@ -45,7 +46,7 @@ def test_hand_eye_recovers_known_cell_from_rendered_images(tmp_path):
     T_bc, T_fb, poses = charuco_cell()
     cam = Camera(1400, 1400, 640, 480)
     synthesize_captures(tmp_path, T_bc, T_fb, poses, cam, (1280, 960), noise_px=1.0)
-    res = calibrate_folder(tmp_path)
+    res = calibrate(tmp_path)
     assert res.views_used == len(poses)
     assert np.abs(res.transform[:3, 3] - T_bc[:3, 3]).max() < 1.5
     assert _angle_deg(res.transform[:3, :3], T_bc[:3, :3]) < 0.15

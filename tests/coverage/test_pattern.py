@@ -3,7 +3,7 @@
 import numpy as np
 
 from ndi_studio.coverage.pattern import count_crossings, pattern_figures, redundancy_bound_share
-from ndi_studio.edgefit.directions import ScanAxes
+from ndi_studio.surface.directions import ScanAxes
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
 
 AX = ScanAxes(np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0]), np.ones(3))

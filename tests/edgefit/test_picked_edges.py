@@ -13,7 +13,7 @@ from ndi_studio.edgefit.bezier import evaluate
 from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment
 from ndi_studio.edgefit.primary_edges import choice_from_picked_edges
 from ndi_studio.errors import NdiError
-from ndi_studio.scan.topology import mesh_arrays
+from ndi_studio.surface.topology import mesh_arrays
 from ndi_studio.types import ProbeSpec
 from tests.helpers.planner_meshes import panel, rounded_rectangle
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ndi_studio.edgefit.directions import scan_axes, turned
+from ndi_studio.surface.directions import scan_axes, turned
 from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment
 from ndi_studio.edgefit.scan_direction import choose_direction
 from ndi_studio.errors import NdiError

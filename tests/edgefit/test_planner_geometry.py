@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from ndi_studio.edgefit.boundary import boundary_edges, chain_loops, clean_topology, outer_loop, signed_area
+from ndi_studio.surface.boundary import boundary_edges, chain_loops, clean_topology, outer_loop, signed_area
 from ndi_studio.edgefit.corners import corners_from_overrides, detect_corners, extreme_split, turning_angles
-from ndi_studio.edgefit.directions import scan_axes
+from ndi_studio.surface.directions import scan_axes
 from ndi_studio.edgefit.pass_count import pass_count, slice_widths
 from ndi_studio.edgefit.primary_edges import primary_edges
 from ndi_studio.errors import NdiError

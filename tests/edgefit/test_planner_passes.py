@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from ndi_studio.coverage import SurfaceModel, column_holds
-from ndi_studio.edgefit.ordering import boustrophedon, order_segments, reverse_pass
+from ndi_studio.surface.ordering import boustrophedon, order_segments, reverse_pass
 from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment, plan_segments
-from ndi_studio.edgefit.poses import SurfaceQuery, pose_frames, travel_directions
+from ndi_studio.surface.poses import SurfaceQuery, pose_frames, travel_directions
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import quat_to_matrix
 from ndi_studio.planio import dumps_plan

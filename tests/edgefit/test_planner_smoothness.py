@@ -20,11 +20,11 @@ import pytest
 
 from ndi_studio.coverage import judge
 from ndi_studio.edgefit import bezier as bz
-from ndi_studio.edgefit.ordering import boustrophedon
+from ndi_studio.surface.ordering import boustrophedon
 from ndi_studio.edgefit.pass_sampling import PassCurve, _surface_samples
 from ndi_studio.edgefit.passes import PassParams, turn_rates
 from ndi_studio.edgefit.planner import EdgeFitParams, plan_segment
-from ndi_studio.edgefit.poses import SurfaceQuery
+from ndi_studio.surface.poses import SurfaceQuery
 from ndi_studio.geometry import quat_to_matrix
 from ndi_studio.samples.parts import PART_NAMES
 from ndi_studio.types import Pass, Plan, ProbeSpec

@@ -133,14 +133,14 @@ def test_session_bad_input_is_surfaced_and_session_recovers(plate, tmp_path):
     with pytest.raises(NdiError, match="positive"):
         s.set_options(scan_width=-1.0)
     assert s.probe == ProbeSpec(32.0, 10.0, 10.0)   # a refused change leaves the options alone
-    assert s.scan is None and s.pipeline is None
+    assert s.scan is None and s.part is None
     assert sum(e.level == "error" for e in s.log) == 7
     # still usable: a good scan then a bad ROI, then the good ROI
     assert s.run("scan", path=plate, hand_eye=np.eye(4)).ok
     r = s.run("mesh", roi="1,2,3")
     assert not r.ok and "six" in r.error
-    assert s.pipeline is None
-    assert s.run("mesh", roi="200,-100,0,500,100,100").ok and len(s.pipeline.mesh.triangles) > 1000
+    assert s.part is None
+    assert s.run("mesh", roi="200,-100,0,500,100,100").ok and len(s.part.mesh.triangles) > 1000
     assert s.run("segment").ok and s.segments
 
 

@@ -215,7 +215,7 @@ def test_hand_eye_and_cell_files_are_copied(plate, tmp_path):
     assert back.base_cell == s.base_cell and back.base_cell.speeds.scan == 40.0
     assert back.cell_path == folder / "inputs" / "cell.toml" and back.out_dir == tmp_path / "out2"
     assert back.scan.frame_source == str(folder / "inputs" / "hand_eye.json") == back.options.hand_eye
-    assert back.pipeline is None and back.plan is None
+    assert back.part is None and back.plan is None
     assert np.array_equal(back.scan.points, s.scan.points)
     again, first = _files(save_session(back, tmp_path / "again")), _files(folder)
     a, b = json.loads(again.pop(SESSION_FILE)), json.loads(first.pop(SESSION_FILE))

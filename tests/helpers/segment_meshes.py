@@ -6,7 +6,7 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial import Delaunay
 
-from ndi_studio.scan.topology import triangle_areas
+from ndi_studio.surface.topology import triangle_areas
 
 
 def keep_grid_mesh(keep, nx=101, ny=61, h=1.0, z=None):

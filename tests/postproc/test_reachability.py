@@ -12,7 +12,7 @@ from ndi_studio.cli import main
 from ndi_studio.config import load_cell
 from ndi_studio.postproc.post import Verifier
 from ndi_studio.postproc.reachability import reachability
-from ndi_studio.scan.topology import mesh_arrays
+from ndi_studio.surface.topology import mesh_arrays
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
 from tests.helpers.planner_meshes import panel, rectangle
 

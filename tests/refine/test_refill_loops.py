@@ -3,7 +3,7 @@
 import numpy as np
 
 from ndi_studio.refine.refill import clearance_loops
-from ndi_studio.edgefit.directions import ScanAxes
+from ndi_studio.surface.directions import ScanAxes
 
 
 def _axes():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ndi_studio.coverage import SurfaceModel, judge
-from ndi_studio.edgefit.poses import SurfaceQuery
+from ndi_studio.surface.poses import SurfaceQuery
 from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.refine.potential_field import FieldParams, apply_potential_field, correction_vectors
 from ndi_studio.refine.scan_map import ScanMap

@@ -9,7 +9,7 @@ import pytest
 
 from ndi_studio.baselines.raster import plan_raster
 from ndi_studio.coverage import SurfaceModel, judge
-from ndi_studio.edgefit.poses import SurfaceQuery
+from ndi_studio.surface.poses import SurfaceQuery
 from ndi_studio.planio import dumps_plan, plan_from_dict, plan_to_dict
 from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.refine.fill import join_passes

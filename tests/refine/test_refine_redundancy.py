@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ndi_studio.coverage import SurfaceModel, judge
-from ndi_studio.edgefit.poses import SurfaceQuery
+from ndi_studio.surface.poses import SurfaceQuery
 from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.refine.pass_atlas import PassAtlas
 from ndi_studio.refine.redundancy import binary_order, decomposition_order, drop_isolated, mark_redundant, restore_lost

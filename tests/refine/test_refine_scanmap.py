@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ndi_studio.coverage import SurfaceModel, judge_pass
-from ndi_studio.edgefit.poses import SurfaceQuery
+from ndi_studio.surface.poses import SurfaceQuery
 from ndi_studio.refine.pass_atlas import PassAtlas, pass_counts
 from ndi_studio.refine.scan_map import BLUE, GREEN, RED, ScanMap
 from ndi_studio.types import Pass, ProbeSpec

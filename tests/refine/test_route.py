@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ndi_studio.edgefit.ordering import transit_length
+from ndi_studio.surface.ordering import transit_length
 from ndi_studio.refine.route import route_passes, route_plan
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
 

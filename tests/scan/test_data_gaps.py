@@ -164,7 +164,7 @@ def test_a_sliver_is_merged_into_the_neighbour_with_the_longest_seam():
     x, y = c[:, 0] - 300.0, c[:, 1] + 20.0
     # 40 x 60 | a 60 x 3 sliver (180 mm²) along the top of a 60 x 57 piece: seams 3 and 60 mm
     parts = [t[x < 40], t[(x >= 40) & (y >= 57)], t[(x >= 40) & (y < 57)]]
-    from ndi_studio.scan.topology import compact
+    from ndi_studio.surface.topology import compact
 
     segs = [_segment_from(*compact(v, p), 0, 0, params) for p in parts]
     rep = SegmentReport()

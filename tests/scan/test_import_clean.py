@@ -20,7 +20,7 @@ from ndi_studio.scan.clean_params import CleanParams
 from ndi_studio.scan.handeye_frame import SCHEMA, hand_eye_to_dict, read_hand_eye
 from ndi_studio.scan.importer import MIN_POINTS, CalibrationWarning, load_scan, scan_from_arrays
 from ndi_studio.scan.table import find_table, ransac_plane
-from ndi_studio.scan.topology import triangle_normals
+from ndi_studio.surface.topology import triangle_normals
 
 I4 = np.eye(4)
 

@@ -16,7 +16,7 @@ from ndi_studio.scan.importer import load_scan, scan_from_arrays
 from ndi_studio.scan.mesh_params import MeshParams
 from ndi_studio.scan.meshing import measure_spacing, mesh_points, mesh_quality
 from ndi_studio.scan.repair import orient_up, repair_mesh
-from ndi_studio.scan.topology import Topology, triangle_areas
+from ndi_studio.surface.topology import Topology, triangle_areas
 
 
 def _true_distances(part, mesh, n=100_000, seed=0):

@@ -1,0 +1,47 @@
+"""The house's import rules, read from the source (imports inside functions count)."""
+
+from __future__ import annotations
+
+import collections
+
+from .imports import cycles, graph
+
+
+def _folder(module: str) -> str:
+    parts = module.split(".")
+    return ".".join(parts[:2]) if len(parts) > 2 else module
+
+
+def test_no_import_cycle_between_modules():
+    assert cycles(graph()) == []
+
+
+def test_no_import_cycle_between_folders():
+    folders: dict[str, set[str]] = collections.defaultdict(set)
+    for a, targets in graph().items():
+        for b in targets:
+            if _folder(a) != _folder(b):
+                folders[_folder(a)].add(_folder(b))
+    assert cycles(folders) == []
+
+
+def test_the_shared_surface_package_depends_on_no_step():
+    steps = ("scan", "segment", "edgefit", "baselines", "refine", "coverage", "postproc", "job", "gui", "batch", "cli")
+    for a, targets in graph().items():
+        if a.startswith("ndi_studio.surface"):
+            bad = [b for b in targets if b.split(".")[1] in steps]
+            assert not bad, f"{a} imports the steps {bad}"
+
+
+def test_cycle_finder_finds_a_cycle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_every_module_imports():
+    import importlib
+
+    from .imports import modules
+
+    for name in modules():
+        if not name.endswith("__main__"):
+            importlib.import_module(name)
