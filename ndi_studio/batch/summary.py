@@ -4,13 +4,13 @@ inspection time, whether the targets are met, warnings, suggested placement, lin
 
 from __future__ import annotations
 
-import html
 import json
 from pathlib import Path
 from typing import Any
 
 from .. import __version__
 from ..atomic import write_text
+from ..htmlpage import render
 
 SCHEMA = "ndi-studio/batch-summary@1"
 #: the coverage targets a part is held to (shared/coverage-model.md)
@@ -53,29 +53,26 @@ def _pct(v) -> str:
     return "" if v is None else f"{100 * v:.2f} %"
 
 
+#: summary.html's style sheet
+STYLE = ("body{font-family:sans-serif}table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 6px}"
+         "tr.bad{background:#fde2e2}tr.ok{background:#e7f6e7}")
+
+
 def _html(doc: dict[str, Any]) -> str:
-    e = html.escape
+    """summary.html from ``templates/html/summary.html.j2`` (autoescape)."""
     head = ("part", "status", "reason", "coverage", "edge", "redundant", "time", "targets", "warnings", "placement",
             "report")
-    body = []
+    rows = []
     for r in doc["parts"]:
-        cls = {"ok": "ok", "skipped": "ok", "failed": "bad"}[r["status"]]
-        cells = [e(r["name"]), e(r["status"]), e(r["reason"] or ""), _pct(r["coverage"]), _pct(r["edge_coverage"]),
+        cells = [r["name"], r["status"], r["reason"] or "", _pct(r["coverage"]), _pct(r["edge_coverage"]),
                  _pct(r["redundant"]), "" if r["inspection_time_s"] is None else f"{r['inspection_time_s']:.0f} s",
                  {True: "met", False: "missed", None: ""}[r["targets_met"]], str(r["warnings"]),
-                 e(r["suggested_placement"] or ""),
-                 f'<a href="{e(r["report"], quote=True)}">{e(r["report"])}</a>']
-        body.append(f'<tr class="{cls}">' + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
-    return ("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>NDI Studio batch</title><style>"
-            "body{font-family:sans-serif}table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 6px}"
-            "tr.bad{background:#fde2e2}tr.ok{background:#e7f6e7}</style></head><body>\n"
-            f"<h1>NDI Studio batch</h1><p>{e(doc['tool'])}: {doc['ok']} planned, {doc['skipped']} unchanged, "
-            f"{doc['failed']} failed, {doc['seconds']:.0f} s</p>\n<table><tr>"
-            + "".join(f"<th>{h}</th>" for h in head) + "</tr>\n" + "\n".join(body) + "\n</table>\n"
-            + ("<h2>Inbox entries that are no part</h2><ul>" + "".join(
-                f"<li>{e(i['entry'])}: {e(i['reason'])}</li>" for i in doc.get("ignored", [])) + "</ul>\n"
-               if doc.get("ignored") else "")
-            + "</body></html>\n")
+                 r["suggested_placement"] or ""]
+        rows.append({"cls": {"ok": "ok", "skipped": "ok", "failed": "bad"}[r["status"]], "cells": cells,
+                     "report": r["report"]})
+    return render("summary.html.j2", style=STYLE, tool=doc["tool"], ok=doc["ok"], skipped=doc["skipped"],
+                  failed=doc["failed"], seconds=f"{doc['seconds']:.0f}", head=head, rows=rows,
+                  ignored=doc.get("ignored") or [])
 
 
 def print_table(doc: dict[str, Any]) -> None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -243,11 +244,12 @@ def layout(module_name: str, passes: list[tuple[str, list[str], list[Target], li
 
 
 def template_dir() -> Path:
-    """``templates/rapid`` at the repository root."""
-    d = Path(__file__).resolve().parents[2] / "templates" / "rapid"
+    """The RAPID templates: ``templates/rapid`` of the installed package (package data;
+    the repository's top-level ``templates/`` is a link to it)."""
+    d = Path(str(resources.files("ndi_studio").joinpath("templates", "rapid")))
     if not all((d / f).is_file() for f in ("module.mod.j2", "steps.j2")):
         raise NdiError(f"RAPID templates not found in {d}",
-                       "run from a checkout of NDI Studio that has templates/rapid/")
+                       "reinstall NDI Studio: its package data (templates/rapid/*.j2) is missing")
     return d
 
 
