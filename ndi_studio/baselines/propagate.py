@@ -205,5 +205,5 @@ def plan_propagate_segment(mesh, probe: ProbeSpec, params: PropagateParams, segm
 def plan_propagate(meshes: Sequence, probe: ProbeSpec | None = None, params: PropagateParams | None = None,
                    timings: dict[str, float] | None = None) -> Plan:
     """Plan every segment (ids = positions in ``meshes``) with the propagation baseline
-    and order them to shorten the transit (as :func:`~.edgefit.plan_segments`)."""
+    and order them to shorten the transit (as :func:`~ndi_studio.edgefit.planner.plan_segments`)."""
     return plan_each(meshes, plan_propagate_segment, probe or ProbeSpec(), params or PropagateParams(), "propagate", timings)

@@ -138,5 +138,5 @@ def plan_raster_segment(mesh, probe: ProbeSpec, params: RasterParams, segment_id
 def plan_raster(meshes: Sequence, probe: ProbeSpec | None = None, params: RasterParams | None = None,
                 timings: dict[str, float] | None = None) -> Plan:
     """Plan every segment (ids = positions in ``meshes``) with the raster baseline and
-    order them to shorten the transit (as :func:`~.edgefit.plan_segments`)."""
+    order them to shorten the transit (as :func:`~ndi_studio.edgefit.planner.plan_segments`)."""
     return plan_each(meshes, plan_raster_segment, probe or ProbeSpec(), params or RasterParams(), "raster", timings)

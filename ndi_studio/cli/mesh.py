@@ -7,7 +7,7 @@ there is none), cleans it (ROI, outliers, table plane, steep veils, fixture and 
 clusters), thins a denser cloud to ``--mesh-spacing`` (0.5 mm), meshes a point cloud by
 ball pivoting (a mesh input is repaired instead), fills the data gaps under w/2 across
 (listed as ``filled_gaps``) and writes MESH atomically: the same chain, with the same
-parameters (:func:`~ndi_studio.segment.decomposition.chain_params`), as ``ndi-studio
+parameters (:func:`~ndi_studio.job.chain.chain_params`), as ``ndi-studio
 plan``, so ``ndi-studio segment`` on MESH gives the plan's segments. It prints what was assumed, removed and kept; ``--report``
 writes the same as JSON.
 

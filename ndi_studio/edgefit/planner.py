@@ -95,7 +95,7 @@ class EdgeFitParams:
       edges, whose rounded ends may run across v1 (a fallback split).
     min_turn_radius_mm: the tightest turn a pass may make — edge stations whose
       shifted edge turns faster do not guide a pass, and the edge passes' ends bend
-      in at most this tightly (:func:`.passes._extended`); None: the scan width w.
+      in at most this tightly (:func:`.pass_sampling._extended`); None: the scan width w.
     bend_ends: let the edge passes' ends bend in at rounded corners (else straight).
     spacing_mode: "auto" (default: "edges" where the edge passes converge by more than
       w, else "middle"), "middle" (passes keep the widest station's spacing, symmetric

@@ -5,9 +5,9 @@ part mesh, segments, plan (as planned and as refined), the coverage judge's resu
 and the export — and runs each step by calling the same pipeline functions the CLI
 calls (``ndi-studio calibrate`` / ``plan``): :func:`~ndi_studio.calibration.calibrate.calibrate`,
 :func:`~ndi_studio.scan.importer.load_scan`,
-:func:`~ndi_studio.segment.decomposition.scan_to_mesh` and
+:func:`~ndi_studio.job.chain.mesh_scan` and
 :func:`~ndi_studio.segment.decomposition.decompose`,
-:func:`~ndi_studio.job.plan_job.planners` (or
+:mod:`~ndi_studio.job.planners` (or
 :func:`~ndi_studio.edgefit.planner.plan_segments` when the operator picked corners),
 :func:`~ndi_studio.refine.chain.refine_plan`, :func:`~ndi_studio.coverage.judge`,
 :func:`~ndi_studio.planio.write_plan` and :func:`~ndi_studio.postproc.post.post_process`.

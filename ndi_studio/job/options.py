@@ -29,7 +29,7 @@ class PlanOptions:
     up to 2 % of edge coverage on the samples) and keeps the job under 20 s;
     headlands: passes along the end edges (edge-fit only, :mod:`.headlands`);
     notch_cuts: split the part at the reflex corners of its outline before the
-    Morse sweep (:mod:`.reflex_cuts`); accept_remnant: write RAPID even when cleaning
+    Morse sweep (:mod:`~ndi_studio.segment.notch_cuts`); accept_remnant: write RAPID even when cleaning
     flags the kept part as a remnant or finds a second part of comparable size
     (:attr:`~.clean.CleanReport.remnant`; without it the plan is written but no RAPID);
     keep_all: every separate piece of the scan larger than a footprint is planned as a

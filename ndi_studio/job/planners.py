@@ -3,7 +3,7 @@
 Every entry takes ``(meshes, probe=None, params=None)`` — segment meshes in mm in the
 robot base frame, a :class:`~ndi_studio.types.ProbeSpec`, the method's parameter
 dataclass — and returns a :class:`~ndi_studio.types.Plan` (segment ids = positions in
-``meshes``), so the same judge and the same refinement (:func:`.refine.refine_plan`)
+``meshes``), so the same judge and the same refinement (:func:`~ndi_studio.refine.chain.refine_plan`)
 apply to all of them.
 """
 
@@ -21,7 +21,7 @@ from ..types import Plan, ProbeSpec
 
 
 def plan_edgefit(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None) -> Plan:
-    """The paper's method (:func:`.edgefit.plan_segments`)."""
+    """The paper's method (:func:`~ndi_studio.edgefit.planner.plan_segments`)."""
     return plan_segments(meshes, probe, params)
 
 

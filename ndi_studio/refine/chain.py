@@ -15,7 +15,7 @@ switched off (``RefineParams.refine / redundancy / fill``, the CLI's ``--no-refi
    binary-decomposition pass order (:mod:`.redundancy`), then the coverage judge
    (exact, per move: :mod:`.pass_atlas`) restores any move whose loss would cost
    coverage, so coverage and edge coverage never drop.
-3. **fill** — the guarantee beyond the paper (:mod:`.coverage_fill`): the judge finds
+3. **fill** — the guarantee beyond the paper (:mod:`.fill`): the judge finds
    what is still red; supplementary passes are added where a footprint can hold its
    water column over it, and whatever remains is listed with its area, location and
    reason.
@@ -190,7 +190,7 @@ def union_surface(meshes: list, unmeasured: np.ndarray | None = None) -> tuple[S
     finds the neighbouring segment) and the segment index of every triangle.
 
     ``unmeasured`` (K, 3) mm: centroids of the triangles that fill data gaps
-    (:attr:`~.meshing.RepairStats.unmeasured_centroids`). The triangles whose centroid
+    (:attr:`~ndi_studio.scan.repair.RepairStats.unmeasured_centroids`). The triangles whose centroid
     is one of them stay area to inspect, but the water column is not counted on them
     (``SurfaceModel.support``): the gap may be a hole in the part, and then a
     footprint over it loses its water. Where the gap was only a dropout in the scan,
@@ -261,7 +261,7 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
     """Refine every segment of ``plan`` (module docstring).
 
     ``segment_meshes``: the meshes the plan was made on — a sequence indexed by segment
-    id (as :func:`~.edgefit.plan_segments` numbers them) or a mapping id → mesh.
+    id (as :func:`~ndi_studio.edgefit.planner.plan_segments` numbers them) or a mapping id → mesh.
     ``probe``: must be the plan's (None: the plan's). ``unmeasured``: centroids (K, 3) of
     the triangles no scan point measured (see :func:`union_surface`), which the judge
     does not stand on. Returns the new plan and the report.

@@ -8,7 +8,7 @@ critical points, new segments are formed."
 
 Units mm, robot base frame. Per connected component of the mesh:
 
-0. **Notch cuts** (beyond the paper, :mod:`.reflex_cuts`) — the sweep never splits
+0. **Notch cuts** (beyond the paper, :mod:`.notch_cuts`) — the sweep never splits
    an L-, T- or U-shaped outline (the sweep line's piece count does not change), so
    the component is first cut at the reflex corners of its outline, along the
    continuation of one of the corner's edges; each piece is swept on its own.
@@ -105,7 +105,7 @@ class SegmentParams:
         return float(self.min_cell_area_factor * self.probe_width ** 2)
 
     def notch_params(self) -> NotchParams:
-        """The notch cuts' parameters (:mod:`.reflex_cuts`): pieces at least as large as a cell."""
+        """The notch cuts' parameters (:mod:`.notch_cuts`): pieces at least as large as a cell."""
         return NotchParams(enabled=self.notch_cuts, min_turn_deg=self.notch_min_turn_deg,
                            min_piece_area=self.cell_area_threshold(), probe_width=self.probe_width,
                            max_flip_fraction=self.max_flip_fraction)

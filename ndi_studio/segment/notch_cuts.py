@@ -3,7 +3,7 @@
 Units and frames: mm, robot base frame; outlines are measured on the piece's own PCA
 (v1, v2) plane.
 
-The Morse sweep of :mod:`.segmentation` splits a part only where the sweep line's
+The Morse sweep of :mod:`.decomposition` splits a part only where the sweep line's
 pieces branch or join. An L-shaped or notched plate never does that — it is monotone
 along both its axes — so it would reach the planner as one cell whose "primary
 edges" are staircases, and passes interpolated between a straight edge and a

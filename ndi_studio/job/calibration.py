@@ -1,0 +1,36 @@
+"""Hand-eye calibration as ``ndi-studio calibrate`` and the window's Calibrate step run
+it: the captures read, the closed forms and the refinement on every corner
+(:func:`ndi_studio.calibration.calibrate.calibrate`), the verdict, and the file
+written only when it is no worse than the one it replaces
+(:func:`ndi_studio.calibration.hand_eye_file.write_calibration`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..calibration.calibrate import Calibration, CalibrationParams, calibrate
+from ..calibration.hand_eye import METHODS, load_captures
+from ..calibration.hand_eye_file import write_calibration
+from ..scan.handeye_frame import DEFAULT_PATH
+
+#: where a cell's working folder keeps its hand-eye file
+DEFAULT_CALIBRATION = DEFAULT_PATH
+#: the closed-form AX = XB solvers the refinement may start from
+SOLVERS = tuple(METHODS)
+
+
+def calibrate_captures(captures: str | Path, out: str | Path | None = None, *, mode: str | None = None,
+                       method: str | None = None, min_corners: int = 8, accept_poor: bool = False,
+                       force: bool = False) -> tuple[Calibration, Path, Path | None]:
+    """Calibrate from a capture folder and write the hand-eye file ``out`` (default
+    :data:`DEFAULT_CALIBRATION`). ``mode``: "eye_to_hand" | "eye_in_hand" | None (as
+    captures.json says); ``method``: start the refinement from this solver only (None:
+    all). Returns (the calibration, the file written, the better previous file kept
+    instead or None). NdiError on bad captures or a refused write."""
+    doc, _, _ = load_captures(captures)
+    params = CalibrationParams(mode=mode or doc.get("mode", "eye_to_hand"), min_corners=int(min_corners),
+                               methods=(method,) if method else SOLVERS)
+    cal = calibrate(captures, params)
+    path, kept = write_calibration(cal, captures, Path(out) if out else DEFAULT_CALIBRATION,
+                                   accept_poor=accept_poor, force=force)
+    return cal, path, kept
