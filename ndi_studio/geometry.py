@@ -242,3 +242,15 @@ def plane_frame(n: np.ndarray) -> np.ndarray:
     e1 = np.cross(n, a)
     e1 /= np.linalg.norm(e1)
     return np.column_stack([e1, np.cross(n, e1)])
+
+
+def z_axis_rotation(d: np.ndarray) -> np.ndarray:
+    """A rotation (3×3) whose z column is the direction of ``d`` (identity for d = 0)."""
+    n = float(np.linalg.norm(d))
+    if n < 1e-12:
+        return np.eye(3)
+    z = np.asarray(d, dtype=float) / n
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])

@@ -6,10 +6,9 @@ from __future__ import annotations
 import json
 import sys
 
-from ..calibration.calibrate import CalibrationParams, calibrate
-from ..calibration.hand_eye import METHODS, load_captures
-from ..calibration.hand_eye_file import write_calibration
-from ..scan.handeye_frame import DEFAULT_PATH
+from ..job.calibration import DEFAULT_CALIBRATION as DEFAULT_PATH
+from ..job.calibration import SOLVERS as METHODS
+from ..job.calibration import calibrate_captures
 
 NAME = "calibrate"
 HELP = "hand-eye calibration from a folder of ChArUco captures: closed forms, refinement, per-view checks, verdict"
@@ -29,12 +28,10 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    doc, _, _ = load_captures(args.captures)
-    params = CalibrationParams(mode=args.mode or doc.get("mode", "eye_to_hand"), min_corners=args.min_corners,
-                               methods=(args.method,) if args.method else tuple(METHODS))
-    cal = calibrate(args.captures, params)
-    print(cal.summary(), file=sys.stderr)
-    path, kept = write_calibration(cal, args.captures, args.out, accept_poor=args.accept_poor, force=args.force)
+    cal, path, kept = calibrate_captures(args.captures, args.out, mode=args.mode, method=args.method,
+                                         min_corners=args.min_corners, accept_poor=args.accept_poor,
+                                         force=args.force,
+                                         before_write=lambda c: print(c.summary(), file=sys.stderr))
     out = {"out": str(path), **cal.to_dict()}
     if kept is not None:
         out["previous_kept"] = str(kept)

@@ -24,11 +24,10 @@ import sys
 from ..atomic import write_text
 from ..config import load_cell
 from ..job.chain import MESH_SPACING
-from ..job.options import PlanOptions
+from ..job.options import PlanOptions, parse_roi
 from ..job.pipeline import Pipeline
 from ..job.steps import new_job
 from ..meshio import write_triangle_mesh
-from ..scan.clean import parse_roi
 from .numbers import number
 from .plan import parse_mesh_spacing
 

@@ -7,9 +7,8 @@ from pathlib import Path
 
 from ..config import load_cell
 from ..errors import NdiError
-from ..job.options import PlanOptions
+from ..job.options import PlanOptions, parse_roi
 from ..job.run import run_plan
-from ..scan.clean import parse_roi
 from ..transaction import final_path, output_folder
 from .numbers import number
 

@@ -44,10 +44,9 @@ from ..config import CellConfig, load_cell
 from ..errors import NdiError
 from ..job import steps
 from ..job.pipeline import Pipeline
-from ..job.options import PlanOptions, effective_cell
+from ..job.options import PlanOptions, effective_cell, parse_roi
 from ..job.planners import METHODS
 from ..job.steps import Job
-from ..scan.clean import parse_roi
 from ..types import ProbeSpec
 from .steplog import LogEntry, StepCapture, StepResult
 from .state import JobState
@@ -296,17 +295,10 @@ class Session(JobState, PanelText):
                         method: str | None = None, min_corners: int = 8) -> str:
         """Hand-eye calibration from a ChArUco capture folder, written like
         ``ndi-studio calibrate`` does; an eye-to-hand result is used for the next scans."""
-        from ..calibration.calibrate import CalibrationParams, calibrate
-        from ..calibration.hand_eye import METHODS, load_captures
-        from ..calibration.hand_eye_file import write_calibration
-        from ..scan.handeye_frame import DEFAULT_PATH
+        from ..job.calibration import calibrate_captures
 
-        doc, _, _ = load_captures(captures)
-        params = CalibrationParams(mode=mode or doc.get("mode", "eye_to_hand"), min_corners=int(min_corners),
-                                   methods=(method,) if method else tuple(METHODS))
-        res = calibrate(captures, params)
-        self.control.set_cancellable(False)     # writing: a cancel now would leave half a file
-        path, _ = write_calibration(res, captures, Path(out) if out else DEFAULT_PATH)
+        res, path, _ = calibrate_captures(captures, out, mode=mode, method=method, min_corners=int(min_corners),
+                                          before_write=lambda _: self.control.set_cancellable(False))
         self.calibration, self.calibration_path = res, path
         if res.mode == "eye_to_hand":
             self.options = dataclasses.replace(self.options, hand_eye=str(path))
@@ -447,12 +439,10 @@ class Session(JobState, PanelText):
 
     def _load_robot_model(self) -> None:
         """The cell's robot and its drawn shapes (loaded once per cell)."""
-        from ..postproc.link_shapes import shapes_for_cell
-        from ..postproc.robot_model import robot_for_cell
+        from ..job.robot_check import robot_for_view
 
         if self.robot_model is None or self.robot_model[2] is not self.cell:
-            robot = robot_for_cell(self.cell)
-            self.robot_model = (robot, shapes_for_cell(self.cell, robot), self.cell)
+            self.robot_model = (*robot_for_view(self.cell), self.cell)
 
     def restore_preview(self, preview, index: int = 0) -> None:
         """Put back a saved robot check of the current plan (a restored session) and
@@ -560,16 +550,10 @@ class Session(JobState, PanelText):
     def _edge_resolver(self, segment_id: int):
         """The geometry that reads two picked outline points of a segment as its
         primary edges (:func:`ndi_studio.edgefit.primary_edges.choice_from_picked_edges`)."""
-        from ..edgefit.primary_edges import choice_from_picked_edges
-        from ..surface.topology import mesh_arrays
+        from ..job.planners import edges_from_picks
 
         seg = next(s for s in self.segments if int(s.id) == segment_id)
-
-        def resolve(points):
-            V, T = mesh_arrays(seg.mesh)
-            return choice_from_picked_edges(V, T, points)
-
-        return resolve
+        return lambda points: edges_from_picks(seg.mesh, points)
 
     def add_corner(self, segment_id: int, point) -> None:
         """Add an operator corner (base-frame point near the segment's outline) for the
@@ -621,13 +605,14 @@ def _refine_api() -> tuple[Callable, type]:
     """(refine_plan, RefineParams) of ndi_studio.refine.chain, or NdiError saying
     refinement is not available (module not there yet)."""
     try:
-        from ..refine.chain import RefineParams, refine_plan
+        from ..job.steps import refine_api
+
+        return refine_api()
     except ModuleNotFoundError as e:
         raise NdiError(f"{REFINE_UNAVAILABLE}: this build has no {e.name} module",
                        "export the plan as planned, or update NDI Studio") from None
     except ImportError as e:
         raise NdiError(f"{REFINE_UNAVAILABLE}: {e}", "export the plan as planned") from None
-    return refine_plan, RefineParams
 
 
 def refine_available() -> bool:

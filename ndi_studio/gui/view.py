@@ -119,20 +119,15 @@ def decision_geometry(plan: Plan, lift: float = 1.0, samples: int = 120):
     control points PointCloud): what the edge-fit planner decided for each segment, from
     its diagnostics (:class:`~ndi_studio.edgefit.diagnostics.EdgeFitDiagnostics`), lifted
     ``lift`` mm along +z; segments planned otherwise add nothing."""
-    from ..edgefit.bezier import evaluate
-    from ..edgefit.diagnostics import EdgeFitDiagnostics
+    from ..job.planners import edge_fit_decisions
 
     up = np.array([0.0, 0.0, lift])
     corners, curves, polys, ctrls = [], [], [], []
-    for seg in plan.segments:
-        d = EdgeFitDiagnostics.from_dict(seg.diagnostics)
-        if d is None:
-            continue
-        corners.append(d.corners.array + up)
-        for ctrl in d.bezier_control_points().values():
-            curves.append(evaluate(ctrl, np.linspace(0.0, 1.0, samples)) + up)
-            polys.append(ctrl + up)
-            ctrls.append(ctrl + up)
+    for seg_corners, seg_curves, seg_ctrls in edge_fit_decisions(plan, samples):
+        corners.append(seg_corners + up)
+        curves.extend(c + up for c in seg_curves)
+        polys.extend(c + up for c in seg_ctrls)
+        ctrls.extend(c + up for c in seg_ctrls)
 
     def polylines(chains, color):
         pts = np.concatenate(chains) if chains else np.zeros((0, 3))

@@ -7,6 +7,7 @@ written only when it is no worse than the one it replaces
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 from ..calibration.calibrate import Calibration, CalibrationParams, calibrate
 from ..calibration.hand_eye import METHODS, load_captures
@@ -21,16 +22,21 @@ SOLVERS = tuple(METHODS)
 
 def calibrate_captures(captures: str | Path, out: str | Path | None = None, *, mode: str | None = None,
                        method: str | None = None, min_corners: int = 8, accept_poor: bool = False,
-                       force: bool = False) -> tuple[Calibration, Path, Path | None]:
+                       force: bool = False, before_write: Callable[[Calibration], None] | None = None
+                       ) -> tuple[Calibration, Path, Path | None]:
     """Calibrate from a capture folder and write the hand-eye file ``out`` (default
     :data:`DEFAULT_CALIBRATION`). ``mode``: "eye_to_hand" | "eye_in_hand" | None (as
     captures.json says); ``method``: start the refinement from this solver only (None:
-    all). Returns (the calibration, the file written, the better previous file kept
+    all); ``before_write``: called with the calibration once it is computed, before the
+    file is written (the command prints its summary; the window stops accepting a
+    cancel there). Returns (the calibration, the file written, the better previous file kept
     instead or None). NdiError on bad captures or a refused write."""
     doc, _, _ = load_captures(captures)
     params = CalibrationParams(mode=mode or doc.get("mode", "eye_to_hand"), min_corners=int(min_corners),
                                methods=(method,) if method else SOLVERS)
     cal = calibrate(captures, params)
+    if before_write is not None:
+        before_write(cal)
     path, kept = write_calibration(cal, captures, Path(out) if out else DEFAULT_CALIBRATION,
                                    accept_poor=accept_poor, force=force)
     return cal, path, kept

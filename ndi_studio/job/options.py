@@ -12,6 +12,7 @@ from typing import Any
 
 from ..config import CellConfig
 from ..errors import NdiError
+from ..scan.clean import parse_roi  # noqa: F401 (the --roi / [roi] parser, for the CLI and the window)
 from .chain import MESH_SPACING
 
 

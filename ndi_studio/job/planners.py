@@ -61,3 +61,33 @@ def plan_with(method: str, meshes: Sequence, probe: ProbeSpec | None = None, spa
     except TypeError as e:
         raise NdiError(f"bad parameter for method {method!r}: {e}", "see the method's parameter dataclass") from None
     return METHODS[method](meshes, probe, prm)
+
+
+def edges_from_picks(mesh, points):
+    """The primary-edge choice two operator picks on a segment's outline make (mm, base
+    frame): :func:`~ndi_studio.edgefit.primary_edges.choice_from_picked_edges` on the
+    segment mesh (edge-fit only)."""
+    from ..edgefit.primary_edges import choice_from_picked_edges
+    from ..surface.topology import mesh_arrays
+
+    V, T = mesh_arrays(mesh)
+    return choice_from_picked_edges(V, T, points)
+
+
+def edge_fit_decisions(plan: Plan, samples: int = 120) -> list[tuple]:
+    """What the edge-fit planner decided for each segment it planned, from the plan's
+    diagnostics: (corners (K, 3), the Bézier edges sampled at ``samples`` points each,
+    their control points), mm, base frame; segments planned otherwise are left out."""
+    import numpy as np
+
+    from ..edgefit.bezier import evaluate
+    from ..edgefit.diagnostics import EdgeFitDiagnostics
+
+    out = []
+    for seg in plan.segments:
+        d = EdgeFitDiagnostics.from_dict(seg.diagnostics)
+        if d is None:
+            continue
+        ctrls = list(d.bezier_control_points().values())
+        out.append((d.corners.array, [evaluate(c, np.linspace(0.0, 1.0, samples)) for c in ctrls], ctrls))
+    return out

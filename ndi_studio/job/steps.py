@@ -385,6 +385,13 @@ def with_fallback(planned: Plan | None, fallback: Plan | None) -> Plan | None:
 
 
 # ------------------------------------------------------------------------------ refine
+def refine_api():
+    """(refine_plan, RefineParams) of the refinement (ImportError when a build lacks it)."""
+    from ..refine.chain import RefineParams, refine_plan
+
+    return refine_plan, RefineParams
+
+
 def refine(job: Job) -> Job:
     """The tool-path modifiers on the well-posed segments' plan — potential field,
     redundancy elimination, coverage fill, each switched by the options — the

@@ -39,6 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import ProbeConfig
+from ..geometry import z_axis_rotation
 from .robot_model import RobotModel, robot_for_cell
 
 #: Radius of the probe body of the default cell (the linear phased-array probe in its
@@ -120,18 +121,6 @@ class Cylinder(Capsule):
     radius encloses it."""
 
     flat_ends = True
-
-
-def z_axis_rotation(d: np.ndarray) -> np.ndarray:
-    """A rotation (3×3) whose z column is the direction of ``d`` (identity for d = 0)."""
-    n = float(np.linalg.norm(d))
-    if n < 1e-12:
-        return np.eye(3)
-    z = np.asarray(d, dtype=float) / n
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
 
 
 def _joint_offsets_mm(robot: RobotModel) -> np.ndarray:

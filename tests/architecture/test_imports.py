@@ -45,3 +45,12 @@ def test_every_module_imports():
     for name in modules():
         if not name.endswith("__main__"):
             importlib.import_module(name)
+
+
+def test_the_window_talks_only_to_the_pipeline_and_its_own_modules():
+    steps = ("scan", "segment", "edgefit", "baselines", "refine", "coverage", "postproc", "calibration", "surface",
+             "robots", "samples", "batch", "cli")
+    for a, targets in graph().items():
+        if a.startswith("ndi_studio.gui"):
+            bad = sorted(b for b in targets if len(b.split(".")) > 1 and b.split(".")[1] in steps)
+            assert not bad, f"{a} reaches past the pipeline into {bad}"
