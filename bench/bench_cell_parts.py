@@ -117,7 +117,7 @@ def fixture_bound(truth: SurfaceModel, fixtures, cell) -> float | None:
     the collision margin less half the scan width from every box (a vertical probe body
     passing a box at its margin, the footprint's long side towards it). None: no
     fixtures."""
-    from ndi_studio.postproc.link_shapes import DEFAULT_TOOL_RADIUS_MM
+    from ndi_studio.robots.link_shapes import DEFAULT_TOOL_RADIUS_MM
 
     if not fixtures:
         return None
@@ -136,7 +136,7 @@ def _pct(v):
 
 
 def report(rows: list[dict]) -> str:
-    from ndi_studio.postproc.link_shapes import DEFAULT_TOOL_RADIUS_MM
+    from ndi_studio.robots.link_shapes import DEFAULT_TOOL_RADIUS_MM
 
     lines = ["## Parts the cell shapes the plan for (`bench/bench_cell_parts.py`)\n",
              "The whole `ndi-studio plan` job (default cell, the scan's table and fixtures as obstacles) on generated "

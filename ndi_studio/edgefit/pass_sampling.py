@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..coverage import ModelConstants, SurfaceModel, column_holds
-from ..edgefit import bezier as bz
+from . import bezier as bz
 from ..geometry import frames_from_x_z, matrix_to_quat, normalize, true_runs
 from ..types import Pass, ProbeSpec
 from .passes import PassParams

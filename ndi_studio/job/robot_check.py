@@ -16,9 +16,9 @@ import numpy as np
 
 from ..config import CellConfig
 from ..postproc.cell_check import check_program
-from ..postproc.link_shapes import Capsule, shapes_for_cell, world_capsules
+from ..robots.link_shapes import Capsule, shapes_for_cell, world_capsules
 from ..postproc.post import Offence, Verifier, check_inputs
-from ..postproc.robot_model import RobotModel, robot_for_cell
+from ..robots.robot_model import RobotModel, robot_for_cell
 from ..postproc.targets import APPROACH, RETRACT
 from ..types import Plan
 

@@ -1,7 +1,7 @@
 """The collision check of a verified program in the cell: the model from the cell file
 and the obstacles, the check with its avoidance, and what ``post_report.json`` says.
 
-The robot's shapes are :func:`~ndi_studio.postproc.link_shapes.robot_shapes` with the
+The robot's shapes are :func:`~ndi_studio.robots.link_shapes.robot_shapes` with the
 probe body of ``[tool] body_radius``. The links and the probe body are grown by
 ``[collision] margin`` (mm; their sizes are estimates), the water column by
 ``water_margin`` (its box is the configured footprint); capsules grow in every
@@ -20,9 +20,9 @@ import numpy as np
 
 from ..config import CellConfig
 from .collision import COARSE_MM, CollisionModel, densify_map
-from .link_shapes import robot_shapes
+from ..robots.link_shapes import robot_shapes
 from .obstacles import Obstacle
-from .robot_model import RobotModel
+from ..robots.robot_model import RobotModel
 from .transits import ProgramCheck, ProgramChecker
 
 
@@ -84,7 +84,7 @@ class PassCollider:
         probe body or water column certainly meets an obstacle (no inverse kinematics:
         :meth:`~ndi_studio.postproc.collision.CollisionModel.tool_hits`); point i is
         row i + 1."""
-        from .robot_model import plan_to_tool_rotation
+        from ..robots.robot_model import plan_to_tool_rotation
 
         hits = self.model.tool_hits(plan_to_tool_rotation(p.rotations()), p.points)
         return {i + 1: h for i, h in enumerate(hits) if h is not None}

@@ -2,7 +2,7 @@
 sampled motions.
 
 The model is Pinocchio's geometry model with coal: the robot's links and the probe
-tool (:mod:`~ndi_studio.postproc.link_shapes`, every shape but the water column grown
+tool (:mod:`~ndi_studio.robots.link_shapes`, every shape but the water column grown
 by the cell's ``[collision] margin``) on their joints, the obstacles
 (:mod:`~ndi_studio.postproc.obstacles`) on the universe joint, one collision pair per
 moving shape and obstacle except the exempt ones (the water column with the part). The
@@ -28,9 +28,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial import cKDTree
 
-from .link_shapes import Capsule, geometry_model
+from ..robots.link_shapes import Capsule, geometry_model
 from .obstacles import Obstacle
-from .robot_model import RobotModel
+from ..robots.robot_model import RobotModel
 
 _AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
 

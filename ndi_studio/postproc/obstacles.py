@@ -8,7 +8,7 @@ frame (wobj0), mm.
 * ``halfspace``: everything on or below a plane ``n·x + offset <= 0`` (the table; n is
   the plane's upward unit normal, so points above the table have ``n·x + offset > 0``).
 
-``exempt`` names the robot shapes (see :mod:`~ndi_studio.postproc.link_shapes`) that
+``exempt`` names the robot shapes (see :mod:`~ndi_studio.robots.link_shapes`) that
 may touch the obstacle: the water column with the part, nothing else.
 
 A removed piece is seen from above only, so it is taken as solid from its scanned top

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..types import Pass, Plan, SegmentPlan
-from .checks import CheckLimits
+from ..robots.checks import CheckLimits
 from .post import Verifier
 from .targets import pass_targets
 

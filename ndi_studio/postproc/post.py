@@ -34,12 +34,12 @@ from ..planio import validate_plan
 from ..types import Plan
 from . import rapid
 from .cell_check import check_program, collision_report
-from .checks import FLAG_NAMES, SPEED, CheckLimits, describe
+from ..robots.checks import FLAG_NAMES, SPEED, CheckLimits, describe
 from ..robots import robot_spec
-from .confdata import confdata
-from .ik import PassSolver
+from ..robots.confdata import confdata
+from ..robots.ik import PassSolver
 from .obstacles import ENV_FILE, read_environment
-from .robot_model import RobotModel, ToolFrame, robot_for_cell
+from ..robots.robot_model import RobotModel, ToolFrame, robot_for_cell
 from .targets import KIND_NAMES, PassTargets, pass_samples, pass_targets, round_quat
 from .trajectory import HEADER, format_rows, write_trajectory
 

@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 from ..config import CellConfig
-from .analytic import SphericalWristIK, geometry_of
-from .checks import FLAG_NAMES, CheckLimits, check_samples
-from .robot_model import plan_to_tool_rotation, robot_for_cell
+from ..robots.analytic import SphericalWristIK, geometry_of
+from ..robots.checks import FLAG_NAMES, CheckLimits, check_samples
+from ..robots.robot_model import plan_to_tool_rotation, robot_for_cell
 
 
 @dataclass

@@ -17,7 +17,7 @@ order, what keeps the pass's coverage:
    inspected move is lost).
 
 Every arm configuration is already tried for each pass by the solver itself
-(:class:`~ndi_studio.postproc.ik.PassSolver`). A pass that none of this makes safe
+(:class:`~ndi_studio.robots.ik.PassSolver`). A pass that none of this makes safe
 is left as it was; the placement search (:mod:`.placement`) handles those.
 
 Units mm and degrees; poses in the robot base frame. A pose's x axis is the direction

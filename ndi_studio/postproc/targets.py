@@ -23,7 +23,7 @@ import numpy as np
 
 from ..geometry import matrix_to_quat, quat_to_matrix
 from ..types import Pass
-from .robot_model import plan_to_tool_rotation
+from ..robots.robot_model import plan_to_tool_rotation
 
 APPROACH, POINT, RETRACT = 0, 1, 2
 KIND_NAMES = {APPROACH: "approach", POINT: "point", RETRACT: "retract"}

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from .collision import CollisionModel, PairClearance, densify
-from .confdata import confdata
+from ..robots.confdata import confdata
 from .targets import round_mm, round_quat
 from ..geometry import matrix_to_quat, quat_to_matrix
 

@@ -2,7 +2,7 @@
 
 Units: millimetres, kilograms, degrees in text. Frames: each link shape is fixed in the
 local frame of the Pinocchio joint it moves with (0 = the robot base frame, 1..6 = axes
-1..6), as in :mod:`ndi_studio.postproc.link_shapes`.
+1..6), as in :mod:`ndi_studio.robots.link_shapes`.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 #: confdata rules the post-processor implements: ABB's [cf1, cf4, cf6, cfx] for a
-#: six-axis serial arm with a spherical wrist (:mod:`ndi_studio.postproc.confdata`)
+#: six-axis serial arm with a spherical wrist (:mod:`ndi_studio.robots.confdata`)
 CONFDATA_RULES = ("abb_serial_6",)
 
 

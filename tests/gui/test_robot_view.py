@@ -12,7 +12,7 @@ from ndi_studio.config import load_cell
 from ndi_studio.errors import NdiError
 from ndi_studio.gui.robot_view import (FAILED_TARGET_COLOR, failed_targets_cloud, preview_program, robot_layers,
                                        robot_mesh, robot_text)
-from ndi_studio.postproc.link_shapes import shapes_for_cell
+from ndi_studio.robots.link_shapes import shapes_for_cell
 from ndi_studio.postproc.post import Verifier
 from ndi_studio.postproc.sample_plans import flat_plate_plan
 from ndi_studio.types import Plan, ProbeSpec

@@ -11,11 +11,11 @@ import pytest
 from ndi_studio.config import load_cell
 from ndi_studio.errors import NdiError
 from ndi_studio.postproc.collision import JointFrames, densify
-from ndi_studio.postproc.link_shapes import joint_placements
+from ndi_studio.robots.link_shapes import joint_placements
 from ndi_studio.postproc.obstacles import (Obstacle, columns, part_obstacle, read_environment, scan_obstacles,
                                            table_obstacle, write_environment)
 from ndi_studio.postproc.post import post_process
-from ndi_studio.postproc.robot_model import robot_for_cell
+from ndi_studio.robots.robot_model import robot_for_cell
 from ndi_studio.postproc.sample_plans import line_pass
 from ndi_studio.postproc.trajectory import read_trajectory
 from ndi_studio.types import Plan, ProbeSpec, SegmentPlan

@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 
 from ndi_studio.config import load_cell
-from ndi_studio.postproc.link_shapes import (DEFAULT_TOOL_RADIUS_MM, Capsule, Cylinder, geometry_model,
+from ndi_studio.robots.link_shapes import (DEFAULT_TOOL_RADIUS_MM, Capsule, Cylinder, geometry_model,
                                              robot_shapes, shapes_for_cell, world_capsules)
-from ndi_studio.postproc.robot_model import robot_for_cell
+from ndi_studio.robots.robot_model import robot_for_cell
 
 CHAIN = ["base", "upper_arm", "elbow", "forearm", "wrist", "probe", "water"]
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ndi_studio.postproc.analytic import SphericalWristIK, geometry_of
-from ndi_studio.postproc.confdata import confdata, quadrant
-from ndi_studio.postproc.robot_model import RobotModel, ToolFrame
+from ndi_studio.robots.analytic import SphericalWristIK, geometry_of
+from ndi_studio.robots.confdata import confdata, quadrant
+from ndi_studio.robots.robot_model import RobotModel, ToolFrame
 
 
 @pytest.fixture(scope="module")

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from ndi_studio.config import load_cell
-from ndi_studio.postproc.analytic import SphericalWristIK, geometry_of
-from ndi_studio.postproc.checks import JUMP, SPEED, WRIST, CheckLimits
-from ndi_studio.postproc.ik import PassSolver, dls, pose_errors, solve_ik
-from ndi_studio.postproc.robot_model import RobotModel, example_robot_urdf, plan_to_tool_rotation
+from ndi_studio.robots.analytic import SphericalWristIK, geometry_of
+from ndi_studio.robots.checks import JUMP, SPEED, WRIST, CheckLimits
+from ndi_studio.robots.ik import PassSolver, dls, pose_errors, solve_ik
+from ndi_studio.robots.robot_model import RobotModel, example_robot_urdf, plan_to_tool_rotation
 from ndi_studio.postproc.sample_plans import line_pass
 
 TOL_MM, TOL_DEG = 0.01, 0.01
@@ -92,7 +92,7 @@ def test_pass_one_configuration_both_paths(irb, ur5):
         assert np.nanmax(sol.fk_pos_mm) < TOL_MM and np.nanmax(sol.fk_rot_deg) < TOL_DEG
         assert np.degrees(np.abs(np.diff(sol.q, axis=0))).max() < 5.0  # continuous, no flips
     # IRB-120: the branch is ABB's cfx and stays the same along the pass
-    from ndi_studio.postproc.confdata import confdata
+    from ndi_studio.robots.confdata import confdata
     sol = PassSolver(irb).solve(r, p, dt=dt)
     cfx = confdata(sol.q, geometry_of(irb))[:, 3]
     assert (cfx == sol.branch).all()

@@ -14,9 +14,9 @@ from ndi_studio.config import load_cell
 from ndi_studio.errors import NdiError
 from ndi_studio.geometry import quat_to_matrix
 from ndi_studio.postproc import rapid
-from ndi_studio.postproc.ik import rotation_angle
+from ndi_studio.robots.ik import rotation_angle
 from ndi_studio.postproc.post import post_process
-from ndi_studio.postproc.robot_model import robot_for_cell
+from ndi_studio.robots.robot_model import robot_for_cell
 from ndi_studio.postproc.sample_plans import flat_plate_plan, tilted_plate_plan
 from ndi_studio.postproc.trajectory import read_trajectory
 

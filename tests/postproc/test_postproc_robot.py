@@ -7,7 +7,7 @@ import pytest
 
 from ndi_studio.config import load_cell
 from ndi_studio.errors import NdiError
-from ndi_studio.postproc.robot_model import RobotModel, ToolFrame, example_robot_urdf, plan_to_tool_rotation
+from ndi_studio.robots.robot_model import RobotModel, ToolFrame, example_robot_urdf, plan_to_tool_rotation
 
 
 @pytest.fixture(scope="module")

@@ -17,12 +17,12 @@ import pytest
 from ndi_studio.config import default_cell, merge_cell
 from ndi_studio.errors import NdiError
 from ndi_studio.gui.robot_view import preview_program, robot_mesh
-from ndi_studio.postproc.analytic import SphericalWristIK, geometry_of
+from ndi_studio.robots.analytic import SphericalWristIK, geometry_of
 from ndi_studio.postproc.collision import JointFrames
-from ndi_studio.postproc.confdata import confdata
-from ndi_studio.postproc.link_shapes import shapes_for_cell, world_capsules
+from ndi_studio.robots.confdata import confdata
+from ndi_studio.robots.link_shapes import shapes_for_cell, world_capsules
 from ndi_studio.postproc.post import Verifier
-from ndi_studio.postproc.robot_model import RobotModel, ToolFrame, data_path, robot_for_cell
+from ndi_studio.robots.robot_model import RobotModel, ToolFrame, data_path, robot_for_cell
 from ndi_studio.postproc.sample_plans import flat_plate_plan
 from ndi_studio.robots import model_names, robot_spec
 

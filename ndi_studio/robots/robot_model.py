@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..config import CellConfig, ToolConfig
 from ..errors import NdiError
 from ..geometry import quat_to_matrix
-from ..robots import RobotSpec, robot_spec
+from .registry import robot_spec
+from .spec import RobotSpec
 
 # 180° about x: (x, y, z) -> (x, -y, -z)
 _FLIP_X = np.diag([1.0, -1.0, -1.0])
@@ -53,7 +53,9 @@ class ToolFrame:
     cog_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @classmethod
-    def from_config(cls, tool: ToolConfig) -> "ToolFrame":
+    def from_config(cls, tool) -> "ToolFrame":
+        """From a cell's ``[tool]`` (:class:`~ndi_studio.config.ToolConfig`: ``tcp_xyz``,
+        ``tcp_quat``, ``mass_kg``, ``cog_xyz``)."""
         q = np.asarray(tool.tcp_quat, dtype=float)
         q = q / np.linalg.norm(q)
         return cls(tuple(float(v) for v in tool.tcp_xyz), tuple(float(v) for v in q),
@@ -133,19 +135,19 @@ class RobotModel:
         return cls(model, tip_frame, tool, name or path.stem, wrist_joint)
 
     @classmethod
-    def from_spec(cls, spec: RobotSpec | str, tool: ToolFrame | ToolConfig | None = None) -> "RobotModel":
+    def from_spec(cls, spec: RobotSpec | str, tool=None) -> "RobotModel":
         """The robot of a registry entry (or its ``[robot] model`` key) with the given
         probe tool."""
         if isinstance(spec, str):
             spec = robot_spec(spec)
-        if isinstance(tool, ToolConfig):
+        if tool is not None and not isinstance(tool, ToolFrame):      # a cell's [tool]
             tool = ToolFrame.from_config(tool)
         robot = cls.from_urdf(data_path(spec.urdf), spec.tip_frame, tool, spec.model, wrist_joint=spec.wrist_joint)
         robot.spec = spec
         return robot
 
     @classmethod
-    def irb120(cls, tool: ToolFrame | ToolConfig | None = None) -> "RobotModel":
+    def irb120(cls, tool=None) -> "RobotModel":
         """The ABB IRB-120 (registry entry ``irb120``) with the given probe tool."""
         return cls.from_spec("irb120", tool)
 
@@ -195,10 +197,10 @@ class RobotModel:
         return q
 
 
-def robot_for_cell(cell: CellConfig) -> RobotModel:
-    """The robot of ``[robot] model`` (its registry entry, :mod:`ndi_studio.robots`)
-    with the cell's probe tool; NdiError for an unknown model or a tool mass the robot
-    may not carry."""
+def robot_for_cell(cell) -> RobotModel:
+    """The robot of a cell's ``[robot] model`` (its registry entry) with the cell's
+    probe tool (``cell``: a :class:`~ndi_studio.config.CellConfig`); NdiError for an
+    unknown model or a tool mass the robot may not carry."""
     spec = robot_spec(cell.robot.model)
     if cell.tool.mass_kg <= 0:
         raise NdiError(f"[tool] mass_kg = {cell.tool.mass_kg} must be positive for an ABB tooldata",

@@ -20,7 +20,7 @@ next joint's origin. The entry's joint offsets are checked against the model's
 with. The radii are estimates rounded up so the shapes enclose the castings — not
 published figures: measure the robot before relying on a few millimetres of clearance.
 
-The tool (see :class:`~ndi_studio.postproc.robot_model.ToolFrame`): the TCP is the
+The tool (see :class:`~ndi_studio.robots.robot_model.ToolFrame`): the TCP is the
 on-surface point, ``[tool] tcp_xyz`` in tool0 (default cell: 160 mm out of the
 flange), and it includes the water column of ``[probe] standoff`` (default 10 mm). So
 the probe face is ``standoff`` back from the TCP along the tool's z: the probe body is
@@ -38,8 +38,8 @@ from typing import Any, Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..config import ProbeConfig
 from ..geometry import z_axis_rotation
+from ..types import ProbeSpec
 from .robot_model import RobotModel, robot_for_cell
 
 #: Radius of the probe body of the default cell (the linear phased-array probe in its
@@ -175,7 +175,7 @@ def tool_shapes(robot: RobotModel, probe: Any = None,
     ``standoff`` back from the TCP along the TCP's z (into the part). ValueError when
     the standoff is not shorter than the flange → TCP distance.
     """
-    probe = ProbeConfig() if probe is None else probe
+    probe = ProbeSpec() if probe is None else probe
     model = robot.model
     tip = model.frames[model.getFrameId(robot.tip_frame)]
     tcp = model.frames[robot.tcp_frame]
