@@ -1,6 +1,6 @@
 """``ndi-studio gui``: the technician's desktop window (Open3D gui).
 
-Opens the window of :mod:`ndi_studio.gui.app` on SCAN (optional) with the cell of
+Opens the window of :mod:`ndi_studio.gui.window.app` on SCAN (optional) with the cell of
 ``--cell``. ``--script mesh,segment,plan,refine,export`` runs those steps as if their
 buttons were pressed (``scan`` is run first when SCAN is given; ``calibrate`` needs
 ``--captures``); ``--screenshot PNG`` then captures the window and quits — the headless
@@ -62,8 +62,8 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def run(args) -> int:
-    from ..gui.actions import parse_script
-    from ..gui.app import run_window
+    from ..gui.window.actions import parse_script
+    from ..gui.window.app import run_window
     from ..gui.session import STEPS, Session
     from ..job.options import PlanOptions
 

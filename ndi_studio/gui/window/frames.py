@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import open3d.visualization.gui as gui
 
-from ..atomic import write_text
+from ...atomic import write_text
 from .screen import grab_window, write_png
 
 log = logging.getLogger(__name__)

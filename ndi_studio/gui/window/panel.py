@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 import open3d.visualization.gui as gui
 
-from ..job.planners import METHODS
-from ..palette import BLUE, FAILED_COLOR, GREEN, ORANGE, RED, SEGMENT_COLORS
-from .session import REFINE_UNAVAILABLE, refine_available
+from ...job.planners import METHODS
+from ...palette import BLUE, FAILED_COLOR, GREEN, ORANGE, RED, SEGMENT_COLORS
+from ..session import REFINE_UNAVAILABLE, refine_available
 
 VIEW_GROUPS = (("scan", "scan / mesh"), ("segments", "segments"), ("scanmap", "scan map"), ("passes", "passes"),
                ("decisions", "corners + Bézier edges"), ("robot", "robot"))
@@ -23,7 +23,7 @@ EDGE_ITEMS = (("planner's choice", None), ("along PCA v1", "v1"), ("along PCA v2
 
 
 class PanelSections:
-    """The side panel's sections (a mixin of :class:`~ndi_studio.gui.app.StudioWindow`)."""
+    """The side panel's sections (a mixin of :class:`~ndi_studio.gui.window.app.StudioWindow`)."""
 
     def _build_panel(self, captures: str | None, calibration_out: str | None) -> None:
         """One collapsible section per step, then the view switches."""

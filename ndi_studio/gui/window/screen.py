@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic import atomic_path
-from ..errors import NdiError
+from ...atomic import atomic_path
+from ...errors import NdiError
 
 
 class _XImage(ctypes.Structure):

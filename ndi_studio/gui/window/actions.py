@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import open3d.visualization.gui as gui
 
-from ..errors import NdiError
+from ...errors import NdiError
 from .panel import EDGE_ITEMS
-from .texts import shown
-from .view import view_ray
+from ..texts import shown
+from ..view import view_ray
 
 #: a Ctrl + click this close (mm) to a picked corner selects it for moving
 CORNER_GRAB_MM = 8.0
@@ -136,7 +136,7 @@ class OperatorActions:
         self._redraw_view()
 
     def _show_robot_text(self) -> None:
-        from .robot_view import robot_text
+        from ..robot_view import robot_text
 
         pv = self.session.preview
         if pv is None or not len(pv):
@@ -160,7 +160,7 @@ class OperatorActions:
         self._refresh_text()
 
     def _do_save(self) -> None:
-        from .session_store import save_session
+        from ..session_store import save_session
 
         folder = self.store_dir.text_value.strip()
         try:

@@ -35,15 +35,15 @@ import open3d as o3d
 import open3d.visualization.gui as gui
 import open3d.visualization.rendering as rendering
 
-from ..errors import NdiError
+from ...errors import NdiError
 from .actions import ACTIONS, OperatorActions
 from .frames import STATUS_RGB, FramePump
 from .panel import PanelSections
 from .screen import has_display
-from .session import REFINE_UNAVAILABLE, STEPS, Session
-from .steplog import StepResult
-from .texts import short_message, shown
-from .view import bounds_moved
+from ..session import REFINE_UNAVAILABLE, STEPS, Session
+from ..steplog import StepResult
+from ..texts import short_message, shown
+from ..view import bounds_moved
 from .widgets import PanelWidgets
 
 log = logging.getLogger(__name__)
@@ -244,7 +244,7 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
             session = self.session
             try:
                 if step == "open":
-                    from .session_store import open_session
+                    from ..session_store import open_session
                     session = open_session(kwargs["folder"], out_dir=self.session.out_dir)
                     res = StepResult("open", True, f"session {kwargs['folder']} opened")
                 else:
