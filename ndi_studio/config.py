@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, get_type_hints
 
 from .errors import NdiError, quoted
+from .geometry import quat_to_matrix
 from .robots import robot_spec
 from .types import DEFAULT_BREADTH, DEFAULT_SCAN_WIDTH, DEFAULT_STANDOFF, ProbeSpec
 
@@ -30,7 +31,14 @@ class ProbeConfig:
 
 @dataclass(frozen=True)
 class ToolConfig:
+    """The probe tool in the flange frame (tool0), mm. ``face_xyz``: the probe face's
+    centre; ``tcp_xyz``: the TCP, the on-surface point one water column (``[probe]
+    standoff``) beyond the face along the tool's z — derived from the face and the
+    standoff unless a cell file gives it (then the face is derived from it, and a file
+    giving both must agree: :func:`merge_cell`)."""
+
     name: str = "tPaProbe"
+    face_xyz: tuple[float, ...] = (0.0, 0.0, 150.0)
     tcp_xyz: tuple[float, ...] = (0.0, 0.0, 160.0)
     tcp_quat: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0)
     mass_kg: float = 0.8
@@ -100,6 +108,7 @@ class CellConfig:
 # fixed lengths of vector keys
 _VECTOR_LEN = {
     ("tool", "tcp_xyz"): 3,
+    ("tool", "face_xyz"): 3,
     ("tool", "tcp_quat"): 4,
     ("tool", "cog_xyz"): 3,
     ("motion", "home_deg"): 6,
@@ -109,7 +118,7 @@ _VECTOR_LEN = {
 _RANGE: dict[tuple[str, str], tuple[float, float, bool]] = {
     ("probe", "scan_width"): (0.0, 500.0, False), ("probe", "breadth"): (0.0, 200.0, False),
     ("probe", "standoff"): (0.0, 200.0, False),
-    ("tool", "tcp_xyz"): (-1000.0, 1000.0, True), ("tool", "tcp_quat"): (-1.0, 1.0, True),
+    ("tool", "tcp_xyz"): (-1000.0, 1000.0, True), ("tool", "face_xyz"): (-1000.0, 1000.0, True), ("tool", "tcp_quat"): (-1.0, 1.0, True),
     ("tool", "mass_kg"): (0.0, 50.0, True), ("tool", "cog_xyz"): (-1000.0, 1000.0, True),
     ("speeds", "scan"): (0.0, 1000.0, False), ("speeds", "transit"): (0.0, 2000.0, False),
     ("speeds", "pass_start_s"): (0.0, 600.0, True),
@@ -185,6 +194,7 @@ def merge_cell(base: CellConfig, doc: dict[str, Any], source: str) -> CellConfig
     q = cfg.tool.tcp_quat
     if sum(v * v for v in q) < 1e-12:
         raise NdiError(f"{source}: [tool] tcp_quat must not be zero")
+    cfg = _tool_from_face(cfg, doc.get("tool") or {}, source)
     try:
         spec = robot_spec(cfg.robot.model)
     except NdiError as e:
@@ -194,6 +204,37 @@ def merge_cell(base: CellConfig, doc: dict[str, Any], source: str) -> CellConfig
                        f"payload of {spec.payload_kg:g} kg",
                        "check the probe's mass, or choose a robot that carries it in [robot] model")
     return dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, model=spec.model))
+
+
+#: how far a cell file's TCP may lie from its probe face plus the standoff, mm
+TCP_TOLERANCE_MM = 0.01
+
+
+def _tool_from_face(cfg: CellConfig, tool_doc: dict[str, Any], source: str) -> CellConfig:
+    """The standoff stated once: the TCP is the probe face plus ``[probe] standoff``
+    along the tool's z. A file that gives ``tcp_xyz`` alone keeps it (the face follows);
+    one that gives both must agree within :data:`TCP_TOLERANCE_MM`; otherwise the TCP is
+    derived from the face."""
+    tool, standoff = cfg.tool, cfg.probe.standoff
+    z = quat_to_matrix(_unit(tool.tcp_quat))[:, 2]
+    face, tcp = tool.face_xyz, tool.tcp_xyz
+    from_face = tuple(round(f + standoff * float(c), 9) for f, c in zip(face, z))
+    if "tcp_xyz" in tool_doc and "face_xyz" in tool_doc:
+        off = math.dist(tcp, from_face)
+        if off > TCP_TOLERANCE_MM:
+            raise NdiError(f"{source}: [tool] tcp_xyz {list(tcp)} is {off:.3f} mm from the probe face {list(face)} plus "
+                           f"the {standoff:g} mm standoff along the tool's z ({list(from_face)})",
+                           "give the probe face (face_xyz) and the standoff, and leave tcp_xyz out: it is derived")
+        return cfg
+    if "tcp_xyz" in tool_doc:
+        face = tuple(round(t - standoff * float(c), 9) for t, c in zip(tcp, z))
+        return dataclasses.replace(cfg, tool=dataclasses.replace(tool, face_xyz=face))
+    return dataclasses.replace(cfg, tool=dataclasses.replace(tool, tcp_xyz=from_face))
+
+
+def _unit(q: tuple[float, ...]) -> tuple[float, ...]:
+    n = math.sqrt(sum(v * v for v in q))
+    return tuple(v / n for v in q)
 
 
 def _read_toml(text: str, source: str) -> dict[str, Any]:

@@ -97,6 +97,28 @@ def test_cell_override_only_named_keys(tmp_path):
     assert cell.speeds == base.speeds
 
 
+def test_the_standoff_is_stated_once(tmp_path):
+    """The TCP is the probe face plus the standoff along the tool's z: a new standoff
+    moves the TCP, a TCP given alone moves the face, and both given must agree."""
+    base = default_cell()
+    assert base.tool.face_xyz == (0.0, 0.0, 150.0) and base.tool.tcp_xyz == (0.0, 0.0, 160.0)
+    f = tmp_path / "cell.toml"
+    f.write_text("[probe]\nstandoff = 14\n")
+    cell = load_cell(f)
+    assert cell.tool.tcp_xyz == (0.0, 0.0, 164.0) and cell.tool.face_xyz == base.tool.face_xyz
+    f.write_text("[tool]\ntcp_xyz = [0, 0, 175]\n")
+    cell = load_cell(f)
+    assert cell.tool.tcp_xyz == (0.0, 0.0, 175.0) and cell.tool.face_xyz == (0.0, 0.0, 165.0)
+    half = float(np.sqrt(0.5))
+    f.write_text(f"[tool]\nface_xyz = [10, 0, 100]\ntcp_quat = [{half}, 0, {half}, 0]\n")   # z turned to +x
+    cell = load_cell(f)
+    np.testing.assert_allclose(cell.tool.tcp_xyz, (20.0, 0.0, 100.0), atol=1e-9)
+    f.write_text("[tool]\nface_xyz = [0, 0, 150]\ntcp_xyz = [0, 0, 170]\n")
+    with pytest.raises(NdiError) as e:
+        load_cell(f)
+    assert "[tool] tcp_xyz" in str(e.value) and "standoff" in str(e.value) and "face_xyz" in str(e.value)
+
+
 @pytest.mark.parametrize(
     "text, words",
     [

@@ -60,20 +60,20 @@ class PipelineResult:
 MESH_SPACING = 0.5
 
 
-def chain_params(probe_width: float = DEFAULT_SCAN_WIDTH, probe_breadth: float = DEFAULT_BREADTH, *,
+def chain_params(scan_width: float = DEFAULT_SCAN_WIDTH, breadth: float = DEFAULT_BREADTH, *,
                  mesh_spacing: float | None = MESH_SPACING, notch_cuts: bool = True, station_step: float = 1.0, min_cell_area: float | None = None,
                  remove_table: bool = True, max_slope_deg: float | None = 80.0):
     """(CleanParams, MeshParams, SegmentParams) of the scan -> mesh -> segments chain.
 
     The one composition ``ndi-studio plan``, ``mesh`` and ``segment`` all use, so the
     standalone commands give the segments the plan job gets: the scan thinned to
-    ``mesh_spacing`` (None keeps every point), data gaps under ``probe_width / 2``
+    ``mesh_spacing`` (None keeps every point), data gaps under ``scan_width / 2``
     filled, cells and slivers sized from the probe's width and breadth (mm).
     """
     clean = CleanParams(target_spacing=mesh_spacing, remove_table=remove_table, max_slope_deg=max_slope_deg,
-                        report_cluster_mm2=float(probe_width) * float(probe_breadth))
-    mesh = MeshParams(probe_width=float(probe_width))
-    seg = SegmentParams(station_step=station_step, probe_width=float(probe_width), probe_breadth=float(probe_breadth),
+                        report_cluster_mm2=float(scan_width) * float(breadth))
+    mesh = MeshParams(scan_width=float(scan_width))
+    seg = SegmentParams(station_step=station_step, scan_width=float(scan_width), breadth=float(breadth),
                         min_cell_area=min_cell_area, notch_cuts=notch_cuts)
     return clean, mesh, seg
 

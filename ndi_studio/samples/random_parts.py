@@ -258,10 +258,10 @@ def _draw_scan(rng: np.random.Generator, seed: int, part: SamplePart, max_slope:
     return params, spec
 
 
-def random_part(seed: int, probe_width: float = PROBE_WIDTH) -> RandomSample:
+def random_part(seed: int, scan_width: float = PROBE_WIDTH) -> RandomSample:
     """Draw part number ``seed`` (a non-negative integer) and its scan settings; deterministic.
 
-    ``probe_width``: the probe's scan width w (mm) that outline features are sized by.
+    ``scan_width``: the probe's scan width w (mm) that outline features are sized by.
     Returns a :class:`RandomSample`; raises NdiError for a bad seed.
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -271,7 +271,7 @@ def random_part(seed: int, probe_width: float = PROBE_WIDTH) -> RandomSample:
     for attempt in range(MAX_ATTEMPTS):
         rng = np.random.default_rng(seed if attempt == 0 else [seed, attempt])
         try:
-            sample = _attempt(seed, attempt, rng, probe_width)
+            sample = _attempt(seed, attempt, rng, scan_width)
         except Reject as e:
             rejected.append(f"attempt {attempt}: {e}")
             continue

@@ -21,9 +21,9 @@ class MeshParams:
     the noise roughness inflates the area by ~2 (noise/spacing)^2). up: the side the
     normals face.
     min_component_fraction: drop mesh components below this fraction of the largest.
-    probe_width: the probe's scan width w (mm; take it from the cell). gap_fraction: a
+    scan_width: the probe's scan width w (mm; take it from the cell). gap_fraction: a
     boundary loop inside the part (not a component's outer loop) less than
-    ``gap_fraction x probe_width`` across (its largest extent; w/2 = 16 mm by default)
+    ``gap_fraction x scan_width`` across (its largest extent; w/2 = 16 mm by default)
     is a data gap, not a hole: it is filled (:func:`fill_loop`) and reported; a larger
     one is a real hole and is kept (the decomposition splits around it). fill_gaps:
     False keeps every loop (segmentation's own repair of a given mesh).
@@ -43,7 +43,7 @@ class MeshParams:
     denoise: bool = True
     up: tuple[float, float, float] = UP
     min_component_fraction: float = 0.01
-    probe_width: float = DEFAULT_SCAN_WIDTH
+    scan_width: float = DEFAULT_SCAN_WIDTH
     gap_fraction: float = 0.5
     fill_gaps: bool = True
     bridge_factor: float = 2.5
@@ -51,5 +51,5 @@ class MeshParams:
     gap_area_factor: float = 100.0
 
     def max_gap_diameter(self) -> float:
-        """Interior loops narrower than this (mm) are filled: ``gap_fraction x probe_width``."""
-        return float(self.gap_fraction * self.probe_width) if self.fill_gaps else 0.0
+        """Interior loops narrower than this (mm) are filled: ``gap_fraction x scan_width``."""
+        return float(self.gap_fraction * self.scan_width) if self.fill_gaps else 0.0

@@ -17,7 +17,7 @@ ball-pivoting method [12]". Units mm, robot base frame (the import step's output
    ``min_component_fraction`` of the largest, orient every component consistently
    with its normals up, fill the data gaps: a boundary loop inside the part (not a
    component's longest loop, its outline) less than ``w / 2`` across (w the probe's
-   scan width, ``MeshParams.probe_width``) is triangulated following the fitted
+   scan width, ``MeshParams.scan_width``) is triangulated following the fitted
    local surface (:func:`fill_loop`); a larger loop is a real hole and is kept. The
    filled regions and those ball pivoting bridged with long triangles, when inside
    the part, are listed as ``filled_gaps`` (centre, area, diameter) in the report:

@@ -28,7 +28,7 @@ Units mm, robot base frame. Per connected component of the mesh:
    side is a cell whose only neighbour back is it (the sweep line's piece just
    continues) is merged with it: splits happen only where pieces branch or join.
 4. **Small cells** — a cell of area below ``min_cell_area`` (default
-   ``min_cell_area_factor x probe_width²``, 2 x 32² = 2048 mm²: a cell that cannot take
+   ``min_cell_area_factor x scan_width²``, 2 x 32² = 2048 mm²: a cell that cannot take
    two passes of the probe is not worth planning alone) is merged into the neighbour
    with which it shares the longest border, provided the union is still a disc and
    still projects one-to-one; 3 is then repeated.
@@ -43,7 +43,7 @@ Units mm, robot base frame. Per connected component of the mesh:
    with ``ok = False``, the reason and, unless it is closed, ``fallback`` (the plan job
    plans it with the raster baseline). ``split`` says why a segment was re-split.
 7. **No sliver alone** (:func:`_absorb_slivers`) — a segment under one probe
-   footprint (``probe_width x probe_breadth``, 320 mm²) is merged into the neighbour
+   footprint (``scan_width x breadth``, 320 mm²) is merged into the neighbour
    sharing the longest seam (if the union still passes, or the neighbour failed
    already), else dropped and listed in ``SegmentReport.dropped``.
 
@@ -86,8 +86,8 @@ class SegmentParams:
     max_stations: int = 4000
     min_piece_length: float = 2.0
     min_feature: float = 3.0
-    probe_width: float = DEFAULT_SCAN_WIDTH
-    probe_breadth: float = DEFAULT_BREADTH
+    scan_width: float = DEFAULT_SCAN_WIDTH
+    breadth: float = DEFAULT_BREADTH
     min_cell_area_factor: float = 2.0
     min_cell_area: float | None = None
     max_flip_fraction: float = 1e-3
@@ -97,17 +97,17 @@ class SegmentParams:
 
     def footprint_area(self) -> float:
         """One probe footprint, w x b (mm²): no segment smaller is emitted on its own."""
-        return float(self.probe_width * self.probe_breadth)
+        return float(self.scan_width * self.breadth)
 
     def cell_area_threshold(self) -> float:
         if self.min_cell_area is not None:
             return float(self.min_cell_area)
-        return float(self.min_cell_area_factor * self.probe_width ** 2)
+        return float(self.min_cell_area_factor * self.scan_width ** 2)
 
     def notch_params(self) -> NotchParams:
         """The notch cuts' parameters (:mod:`.notch_cuts`): pieces at least as large as a cell."""
         return NotchParams(enabled=self.notch_cuts, min_turn_deg=self.notch_min_turn_deg,
-                           min_piece_area=self.cell_area_threshold(), probe_width=self.probe_width,
+                           min_piece_area=self.cell_area_threshold(), scan_width=self.scan_width,
                            max_flip_fraction=self.max_flip_fraction)
 
 
@@ -523,7 +523,7 @@ def _absorb_slivers(made: list[Segment], comp: int, params: SegmentParams, rep: 
                 target, note["seam_mm"] = j, round(float(seam[j]), 3)
                 break
         if target is None:
-            note["reason"] = (f"sliver under one probe footprint ({params.probe_width:g} x {params.probe_breadth:g} = "
+            note["reason"] = (f"sliver under one probe footprint ({params.scan_width:g} x {params.breadth:g} = "
                               f"{min_area:g} mm²) with no neighbour it can join: dropped")
             rep.dropped.append(note)
             log.warning("segment of %.0f mm² at %s dropped: %s", sl.area, note["centroid"], note["reason"])

@@ -33,7 +33,7 @@ def segments_document(segments, report, source: str, params: SegmentParams) -> d
         "units": "mm",
         "frame": "robot_base",
         "source": source,
-        "probe_width_mm": float(params.probe_width),
+        "probe_width_mm": float(params.scan_width),
         "min_cell_area_mm2": float(params.cell_area_threshold()),
         "segments": [dict(file=f"segment_{s.id:02d}.ply", **s.to_dict()) for s in segments],
         "report": rep,

@@ -52,7 +52,7 @@ class NotchParams:
     half-window for measuring it (None: w/2); min_piece_area: both sides of a cut at
     least this large, mm² (None: 2 w²); max_cuts per component; max_tries: candidate
     cuts tried per piece, shortest first (each costs a split of the mesh, so a ragged
-    outline with many corners stays cheap); probe_width w, mm;
+    outline with many corners stays cheap); scan_width w, mm;
     max_flip_fraction: a cut is made only if neither side's projection on its own PCA
     plane folds over by more than this (the planner's precondition)."""
 
@@ -63,14 +63,14 @@ class NotchParams:
     min_piece_area: float | None = None
     max_cuts: int = 16
     max_tries: int = 8
-    probe_width: float = DEFAULT_SCAN_WIDTH
+    scan_width: float = DEFAULT_SCAN_WIDTH
     max_flip_fraction: float = 1e-3
 
     def chord(self) -> float:
-        return float(self.chord_mm) if self.chord_mm is not None else 0.5 * self.probe_width
+        return float(self.chord_mm) if self.chord_mm is not None else 0.5 * self.scan_width
 
     def piece_area(self) -> float:
-        return float(self.min_piece_area) if self.min_piece_area is not None else 2.0 * self.probe_width ** 2
+        return float(self.min_piece_area) if self.min_piece_area is not None else 2.0 * self.scan_width ** 2
 
 
 @dataclass

@@ -54,3 +54,11 @@ def test_the_window_talks_only_to_the_pipeline_and_its_own_modules():
         if a.startswith("ndi_studio.gui"):
             bad = sorted(b for b in targets if len(b.split(".")) > 1 and b.split(".")[1] in steps)
             assert not bad, f"{a} reaches past the pipeline into {bad}"
+
+
+def test_no_folder_is_crowded():
+    from .imports import PACKAGE
+
+    for d in [PACKAGE, *sorted(p for p in PACKAGE.rglob("*") if p.is_dir() and (p / "__init__.py").is_file())]:
+        n = len([p for p in d.glob("*.py") if p.name != "__init__.py"])
+        assert n <= 14 or d == PACKAGE, f"{d.relative_to(PACKAGE.parent)} holds {n} modules: split it by meaning"

@@ -77,12 +77,12 @@ def test_the_gap_rule_comes_from_the_probe_width():
     c = v[t].mean(axis=1)
     holed = o3d.geometry.TriangleMesh(m.vertices, o3d.utility.Vector3iVector(t[np.hypot(*(c[:, :2] - [350, 0]).T) > 6]))
     # a 12 mm hole: a gap for the 32 mm probe (w/2 = 16), a hole for a 20 mm one (w/2 = 10)
-    fixed, st = repair_mesh(holed, MeshParams(probe_width=32.0), spacing=1.0)
+    fixed, st = repair_mesh(holed, MeshParams(scan_width=32.0), spacing=1.0)
     assert st.holes_filled == 1 and mesh_quality(fixed).boundary_loops == 1 and st.max_gap_diameter == 16.0
     assert len(st.filled_gaps) == 1 and np.allclose(st.filled_gaps[0]["centre"], [350, 0, 40], atol=0.5)
     assert st.filled_gaps[0]["area"] == pytest.approx(math.pi * 36, rel=0.15)
     assert np.ptp(np.asarray(fixed.vertices)[:, 2]) < 1e-9  # on the plate
-    fixed2, st2 = repair_mesh(holed, MeshParams(probe_width=20.0), spacing=1.0)
+    fixed2, st2 = repair_mesh(holed, MeshParams(scan_width=20.0), spacing=1.0)
     assert st2.holes_filled == 0 and mesh_quality(fixed2).boundary_loops == 2 and st2.filled_gaps == []
     a = repair_mesh(holed, MeshParams(), spacing=1.0)[0]
     b = repair_mesh(holed, MeshParams(), spacing=1.0)[0]

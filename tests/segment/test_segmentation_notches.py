@@ -108,7 +108,7 @@ def scanned_l():
     part = P.build_part("lshape", "L plate", [loop], surf, 220 * 80 + 110 * 100)
     sim = simulate_scan(part, ScanParams(spacing=1.0))
     return part, scan_to_segments(scan_from_arrays(sim.points, source="lshape"),
-                                  segment=SegmentParams(probe_width=32.0))
+                                  segment=SegmentParams(scan_width=32.0))
 
 
 def test_scanned_l_plate_gives_two_rectangles_with_straight_passes(scanned_l):
