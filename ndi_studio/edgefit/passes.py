@@ -101,7 +101,7 @@ class PassParams:
     pass_overlap_mm: with "middle"/"offset", the passes are w − this apart where the
     widest station allows it (else evenly split); None: always evenly split."""
 
-    spacing_mm: float
+    spacing_mm: float | None = None   # set by the planner from its spacing d (EdgeFitParams.pass_params)
     shift_step_mm: float = 0.5
     stations: int | None = None
     cross_step_mm: float = 0.5

@@ -31,7 +31,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -60,119 +60,100 @@ Override = int | tuple[float, float, float]
 
 
 @dataclass(frozen=True)
+class BezierFitParams:
+    """The Bézier fits of the primary edges (:mod:`.bezier`), mm.
+
+    orders: orders tried for each edge; the lowest whose RMS residual is within
+      ``rel_tol`` of the best (or below ``rms_target_mm``) is kept.
+    tolerance_mm / max_order: an edge whose best fit of ``orders`` leaves a residual
+      over the tolerance (a wavy or S-shaped edge with several inflections) is fitted
+      with higher orders, up to ``max_order``, until it is within it (or the fit stops
+      improving); ``within_tolerance`` in the diagnostics.
+    sample_mm: spacing of the edge points used in the fit (the paper's t_j).
+    min_forward: the fits run forward along +v1, advancing at least this fraction of
+      their mean rate (0: an edge's rounded ends may run across v1, a fallback split).
+    """
+
+    orders: tuple[int, ...] = (3, 4, 5, 6, 7)
+    sample_mm: float = 1.0
+    rms_target_mm: float = 0.05
+    rel_tol: float = 0.05
+    tolerance_mm: float = 1.0
+    max_order: int = 16
+    min_forward: float = 0.0
+
+
+@dataclass(frozen=True)
+class CornerParams:
+    """Corners and primary edges on the boundary (:mod:`.corners`, :mod:`.primary_edges`),
+    mm and degrees.
+
+    window_mm: arc length on each side of a boundary vertex over which its turning angle
+      is measured; min_turn_deg: turn that makes a corner.
+    overrides: operator corners — vertex ids of the input mesh, or base-frame points
+      (x, y, z) snapped to the boundary within ``snap_mm``.
+    trim_mm: the stretch of E1/E2 this close to a corner (where a rounded corner turns
+      the edge) is not used to place the shifted edge passes; they continue smoothly
+      there and are trimmed by the footprint test.
+    edge_max_angle_deg: an edge "runs along v1" if its chord is within this of ±v1 (also
+      the pass step's ``max_angle_deg``).
+    """
+
+    window_mm: float = 10.0
+    min_turn_deg: float = 30.0
+    overrides: tuple[Override, ...] = ()
+    snap_mm: float = 10.0
+    trim_mm: float = 5.0
+    edge_max_angle_deg: float = 45.0
+
+
+def _default_passes() -> PassParams:
+    # the planner's pass layout: neighbouring passes 1 mm into each other's footprint
+    return PassParams(pass_overlap_mm=1.0)
+
+
+@dataclass(frozen=True)
 class EdgeFitParams:
-    """Parameters of the edge-fit planner (lengths mm, angles degrees).
+    """Parameters of the edge-fit planner, one group per step (lengths mm, angles
+    degrees).
 
     spacing: d, arc length between pass points; None → the probe breadth (d ≤ b).
-    bezier_orders: orders tried for each edge; the lowest whose RMS residual is within
-      ``fit_rel_tol`` of the best (or below ``fit_rms_target_mm``) is kept.
-    edge_tolerance_mm / max_bezier_order: an edge whose best fit of ``bezier_orders``
-      leaves a residual over the tolerance (a wavy or S-shaped edge with several
-      inflections) is fitted with higher orders, up to ``max_bezier_order``, until it is
-      within it (or the fit stops improving); ``within_tolerance`` in the diagnostics.
-    fit_sample_mm: spacing of the edge points used in the fit (the paper's t_j).
-    corner_window_mm: arc length on each side of a boundary vertex over which its
-      turning angle is measured; corner_min_turn_deg: turn that makes a corner.
-    corner_overrides: operator corners — vertex ids of the input mesh, or base-frame
-      points (x, y, z) snapped to the boundary within ``corner_snap_mm``.
-    corner_trim_mm: the stretch of E1/E2 this close to a corner (where a rounded
-      corner turns the edge) is not used to place the shifted edge passes; they
-      continue smoothly there and are trimmed by the footprint test.
-    edge_max_angle_deg: an edge "runs along v1" if its chord is within this of ±v1.
+    fit: the Bézier edge fits (:class:`BezierFitParams`); corners: corners and primary
+      edges (:class:`CornerParams`); passes: the passes between the edges and their
+      sampling (:class:`~.passes.PassParams`; its ``spacing_mm`` and ``max_angle_deg``
+      are set from ``spacing`` and ``corners.edge_max_angle_deg``: :meth:`pass_params`);
+      headlands: a pass along each end edge (:class:`~.headlands.HeadlandParams`).
     width_station_mm: spacing of the slicing planes for the curvilinear width.
-    shift_step_mm, cross_step_mm: steps of the surface walks (edge shift, spacing).
-    surface_spacing: space passes evenly over the surface (False: plain λ steps).
-    extend_mm: how far a pass may run past its curve ends before trimming (None:
-      max(b, w/2)); end_margin_mm: trimmed ends sit this far inside the last valid
-      footprint; min_pass_mm: shorter pieces of passes are dropped.
     normal_radius_mm: the pose z is the area-weighted normal of the triangles within
       this radius of the on-surface point (0: the hit triangle's 1-ring only).
     up: the side the probe comes from (segments face up), base frame.
     isotropy_tol: (λ1 − λ2)/λ1 below which v1 is set along base +x.
-    edge_min_forward, pass_min_forward: the edge fits and the pass curves are
-      constrained to run forward along +v1 (never back over themselves), advancing at
-      least this fraction of their mean rate along v1 (:mod:`.bezier`); 0 for the
-      edges, whose rounded ends may run across v1 (a fallback split).
-    min_turn_radius_mm: the tightest turn a pass may make — edge stations whose
-      shifted edge turns faster do not guide a pass, and the edge passes' ends bend
-      in at most this tightly (:func:`.pass_sampling._extended`); None: the scan width w.
-    bend_ends: let the edge passes' ends bend in at rounded corners (else straight).
-    spacing_mode: "auto" (default: "edges" where the edge passes converge by more than
-      w, else "middle"), "middle" (passes keep the widest station's spacing, symmetric
-      about the middle curve, and run out over the edge passes where the part narrows),
-      "offset" (the same, parallel to the first edge pass), "edges" (each half parallel
-      to its own edge pass) or "fraction" (the paper's
-      λ steps at every station); see :class:`.passes.PassParams`.
-    pass_overlap_mm: with "middle"/"offset"/"edges", neighbouring passes overlap by this much
-      (mm) where the widest station leaves room — their spacing is w − overlap, not
-      the widest station split evenly, so the part's slack goes to the outer passes
-      (which run over the edge passes there) rather than into a strip of double
-      coverage between every pair; None: split evenly (the spacing of issue 4).
-    edge_overhang_mm: the edge passes sit w/2 − this inside E1, E2, so their footprint's
-      side reaches past the scanned edge (which lies a fraction of a point spacing
-      inside the true one) — ≤ 1 mm keeps that side's column of the 33 × 11 footprint
-      grid the only one off the part (95 % rule). Default 0: 0.5 mm lifted the
-      airfoil's edge coverage (98.16 → 98.40 %) but where a part is a hair wider than
-      a whole number of w it opens a gap only an extra pass fills (stiffener: 8 → 49 %
-      redundant), so it is left to the user.
     direction: "fewest_passes" (default: scan along PCA v2 instead of v1 where that
       needs a quarter fewer passes or more, :mod:`.scan_direction`), "pca" or "v1"
       (the paper: v1) or "v2" (always along v2: the operator chose the other pair of
       primary edges).
-    headlands: plan a pass along each end edge (the outline between E1 and E2 at
-      either end) and shorten the passes that run into it (:mod:`.headlands`);
-      headland_overhang_mm: its footprint's side reaches this far past the scanned
-      edge; headland_overlap_mm: passes overlap its footprint by this much.
+
+    ``to_dict`` writes the flat keys plan.json has always held (``bezier_orders``,
+    ``corner_window_mm``, ``pass_overlap_mm``, ``headland_overhang_mm``, …).
     """
 
     spacing: float | None = None
-    bezier_orders: tuple[int, ...] = (3, 4, 5, 6, 7)
-    fit_sample_mm: float = 1.0
-    fit_rms_target_mm: float = 0.05
-    fit_rel_tol: float = 0.05
-    edge_tolerance_mm: float = 1.0
-    max_bezier_order: int = 16
-    corner_window_mm: float = 10.0
-    corner_min_turn_deg: float = 30.0
-    corner_overrides: tuple[Override, ...] = ()
-    corner_snap_mm: float = 10.0
-    corner_trim_mm: float = 5.0
-    edge_max_angle_deg: float = 45.0
+    fit: BezierFitParams = field(default_factory=BezierFitParams)
+    corners: CornerParams = field(default_factory=CornerParams)
+    passes: PassParams = field(default_factory=_default_passes)
+    headlands: HeadlandParams = field(default_factory=HeadlandParams)
     width_station_mm: float = 2.0
-    shift_step_mm: float = 0.5
-    cross_step_mm: float = 0.5
-    surface_spacing: bool = True
-    extend_mm: float | None = None
-    end_margin_mm: float = 0.2
-    min_pass_mm: float = 1.0
     normal_radius_mm: float = 2.5
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
     isotropy_tol: float = 0.05
-    edge_min_forward: float = 0.0
-    pass_min_forward: float = 0.05
-    min_turn_radius_mm: float | None = None
-    bend_ends: bool = True
-    spacing_mode: str = "auto"
-    pass_overlap_mm: float | None = 1.0
-    edge_overhang_mm: float = 0.0
-    headlands: bool = True
-    headland_overhang_mm: float = 0.5
-    headland_overlap_mm: float = 1.0
     direction: str = "fewest_passes"
 
     def pass_params(self, d: float) -> PassParams:
         """The pass step's parameters (:mod:`.passes`) for the arc-length spacing ``d``, mm."""
-        return PassParams(spacing_mm=d, shift_step_mm=self.shift_step_mm, cross_step_mm=self.cross_step_mm,
-                          surface_spacing=self.surface_spacing, extend_mm=self.extend_mm,
-                          end_margin_mm=self.end_margin_mm, min_pass_mm=self.min_pass_mm,
-                          max_angle_deg=self.edge_max_angle_deg, min_forward=self.pass_min_forward,
-                          min_turn_radius_mm=self.min_turn_radius_mm, bend_ends=self.bend_ends,
-                          spacing_mode=self.spacing_mode, pass_overlap_mm=self.pass_overlap_mm,
-                          edge_overhang_mm=self.edge_overhang_mm)
+        return replace(self.passes, spacing_mm=d, max_angle_deg=self.corners.edge_max_angle_deg)
 
     def headland_params(self) -> HeadlandParams:
-        return HeadlandParams(enabled=self.headlands, overhang_mm=self.headland_overhang_mm,
-                              overlap_mm=self.headland_overlap_mm)
+        return self.headlands
 
     def spacing_for(self, probe: ProbeSpec) -> float:
         """The arc-length step d for this probe, checked against d ≤ b."""
@@ -184,58 +165,118 @@ class EdgeFitParams:
             raise NdiError(f"the probe needs a positive scan width and breadth, got w = {probe.scan_width}, "
                            f"b = {probe.breadth}", "fix [probe] in the cell file or --scan-width/--breadth")
         self.spacing_for(probe)
-        if not self.bezier_orders or min(self.bezier_orders) < 2:
-            raise NdiError(f"Bézier orders must be integers ≥ 2, got {self.bezier_orders}", "use e.g. (3, 4, 5, 6, 7)")
-        for name in ("corner_window_mm", "width_station_mm", "shift_step_mm", "cross_step_mm", "fit_sample_mm"):
-            v = getattr(self, name)
+        fit, cor, pas = self.fit, self.corners, self.passes
+        if not fit.orders or min(fit.orders) < 2:
+            raise NdiError(f"Bézier orders must be integers ≥ 2, got {fit.orders}", "use e.g. (3, 4, 5, 6, 7)")
+        for name, v in (("corners.window_mm", cor.window_mm), ("width_station_mm", self.width_station_mm),
+                        ("passes.shift_step_mm", pas.shift_step_mm), ("passes.cross_step_mm", pas.cross_step_mm),
+                        ("fit.sample_mm", fit.sample_mm)):
             if not (v > 0 and math.isfinite(v)):
                 raise NdiError(f"planner parameter {name} must be positive, got {v}", "use the default")
-        if not (isinstance(self.max_bezier_order, int) and self.max_bezier_order >= max(self.bezier_orders)):
-            raise NdiError(f"max_bezier_order must be an integer ≥ the largest of bezier_orders, got "
-                           f"{self.max_bezier_order}", "use the default (16)")
-        for name in ("corner_trim_mm", "end_margin_mm", "min_pass_mm", "fit_rms_target_mm", "fit_rel_tol",
-                     "normal_radius_mm", "edge_tolerance_mm"):
-            v = getattr(self, name)
+        if not (isinstance(fit.max_order, int) and fit.max_order >= max(fit.orders)):
+            raise NdiError(f"fit.max_order must be an integer ≥ the largest of fit.orders, got "
+                           f"{fit.max_order}", "use the default (16)")
+        for name, v in (("corners.trim_mm", cor.trim_mm), ("passes.end_margin_mm", pas.end_margin_mm),
+                        ("passes.min_pass_mm", pas.min_pass_mm), ("fit.rms_target_mm", fit.rms_target_mm),
+                        ("fit.rel_tol", fit.rel_tol), ("normal_radius_mm", self.normal_radius_mm),
+                        ("fit.tolerance_mm", fit.tolerance_mm)):
             if not (v >= 0 and math.isfinite(v)):
                 raise NdiError(f"planner parameter {name} must be zero or positive, got {v}", "use the default")
-        for name in ("edge_min_forward", "pass_min_forward"):
-            v = getattr(self, name)
+        for name, v in (("fit.min_forward", fit.min_forward), ("passes.min_forward", pas.min_forward)):
             if not (0 <= v < 1):
                 raise NdiError(f"planner parameter {name} must be in [0, 1), got {v}", "use the default")
-        r = self.min_turn_radius_mm
+        r = pas.min_turn_radius_mm
         if r is not None and not (r > 0 and math.isfinite(r)):
-            raise NdiError(f"min_turn_radius_mm must be a positive length, got {r}",
+            raise NdiError(f"passes.min_turn_radius_mm must be a positive length, got {r}",
                            "use the default (None: the scan width)")
-        if self.extend_mm is not None and not (self.extend_mm >= 0 and math.isfinite(self.extend_mm)):
-            raise NdiError(f"planner parameter extend_mm must be zero or positive, got {self.extend_mm}",
+        if pas.extend_mm is not None and not (pas.extend_mm >= 0 and math.isfinite(pas.extend_mm)):
+            raise NdiError(f"planner parameter passes.extend_mm must be zero or positive, got {pas.extend_mm}",
                            "use the default (None)")
-        self.headland_params().check(probe)
+        self.headlands.check(probe)
         w = probe.scan_width        # the limits are fractions of the probe's width
-        if not (0 <= self.edge_overhang_mm < 0.05 * w and math.isfinite(self.edge_overhang_mm)):
-            raise NdiError(f"planner parameter edge_overhang_mm must be in [0, 0.05 w) = [0, {0.05 * w:g}) mm, "
-                           f"got {self.edge_overhang_mm}",
+        if not (0 <= pas.edge_overhang_mm < 0.05 * w and math.isfinite(pas.edge_overhang_mm)):
+            raise NdiError(f"planner parameter passes.edge_overhang_mm must be in [0, 0.05 w) = [0, {0.05 * w:g}) mm, "
+                           f"got {pas.edge_overhang_mm}",
                            "use 0-1 mm: more than 5 % of the footprint off the part loses the column")
-        v = self.pass_overlap_mm
+        v = pas.pass_overlap_mm
         if v is not None and not (0 <= v < 0.5 * w and math.isfinite(v)):
-            raise NdiError(f"planner parameter pass_overlap_mm must be in [0, w/2) = [0, {0.5 * w:g}) mm, got {v}",
-                           "use the default (1 mm) or None for evenly split spacing")
-        if self.spacing_mode not in ("auto", "offset", "middle", "edges", "fraction"):
-            raise NdiError(f"spacing_mode must be 'auto', 'offset', 'middle', 'edges' or 'fraction', got {self.spacing_mode!r}",
-                           "use 'auto' (the default), 'middle', 'offset', 'edges' or 'fraction'")
+            raise NdiError(f"planner parameter passes.pass_overlap_mm must be in [0, w/2) = [0, {0.5 * w:g}) mm, "
+                           f"got {v}", "use the default (1 mm) or None for evenly split spacing")
+        if pas.spacing_mode not in ("auto", "offset", "middle", "edges", "fraction"):
+            raise NdiError(f"spacing_mode must be 'auto', 'offset', 'middle', 'edges' or 'fraction', got "
+                           f"{pas.spacing_mode!r}", "use 'auto' (the default), 'middle', 'offset', 'edges' or 'fraction'")
         if self.direction not in SCAN_DIRECTION_MODES:
             raise NdiError(f"direction must be one of {', '.join(SCAN_DIRECTION_MODES)}, got {self.direction!r}",
                            "use 'fewest_passes' (the default) or 'pca' (the paper's v1)")
-        if not 0 < self.corner_min_turn_deg < 180:
-            raise NdiError(f"corner_min_turn_deg must be between 0 and 180, got {self.corner_min_turn_deg}",
+        if not 0 < cor.min_turn_deg < 180:
+            raise NdiError(f"corners.min_turn_deg must be between 0 and 180, got {cor.min_turn_deg}",
                            "use e.g. 30")
 
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["bezier_orders"] = list(self.bezier_orders)
-        d["corner_overrides"] = [o if isinstance(o, (int, np.integer)) else list(map(float, o))
-                                 for o in self.corner_overrides]
-        d["up"] = list(self.up)
-        return d
+        """The flat keys (and their order) plan.json has always held."""
+        fit, cor, pas, hd = self.fit, self.corners, self.passes, self.headlands
+        return {
+            "spacing": self.spacing, "bezier_orders": list(fit.orders), "fit_sample_mm": fit.sample_mm,
+            "fit_rms_target_mm": fit.rms_target_mm, "fit_rel_tol": fit.rel_tol, "edge_tolerance_mm": fit.tolerance_mm,
+            "max_bezier_order": fit.max_order, "corner_window_mm": cor.window_mm,
+            "corner_min_turn_deg": cor.min_turn_deg,
+            "corner_overrides": [o if isinstance(o, (int, np.integer)) else list(map(float, o)) for o in cor.overrides],
+            "corner_snap_mm": cor.snap_mm, "corner_trim_mm": cor.trim_mm, "edge_max_angle_deg": cor.edge_max_angle_deg,
+            "width_station_mm": self.width_station_mm, "shift_step_mm": pas.shift_step_mm,
+            "cross_step_mm": pas.cross_step_mm, "surface_spacing": pas.surface_spacing, "extend_mm": pas.extend_mm,
+            "end_margin_mm": pas.end_margin_mm, "min_pass_mm": pas.min_pass_mm,
+            "normal_radius_mm": self.normal_radius_mm, "up": list(self.up), "isotropy_tol": self.isotropy_tol,
+            "edge_min_forward": fit.min_forward, "pass_min_forward": pas.min_forward,
+            "min_turn_radius_mm": pas.min_turn_radius_mm, "bend_ends": pas.bend_ends,
+            "spacing_mode": pas.spacing_mode, "pass_overlap_mm": pas.pass_overlap_mm,
+            "edge_overhang_mm": pas.edge_overhang_mm, "headlands": hd.enabled,
+            "headland_overhang_mm": hd.overhang_mm, "headland_overlap_mm": hd.overlap_mm,
+            "direction": self.direction,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "EdgeFitParams":
+        """The parameters from any subset of the flat keys :meth:`to_dict` writes (a
+        plan.json's, or a caller's ``{"headlands": False, "bend_ends": False}``); the
+        others keep their defaults. TypeError names an unknown key."""
+        unknown = set(d) - set(_FLAT)
+        if unknown:
+            raise TypeError(f"unknown edge-fit parameter(s): {', '.join(sorted(unknown))}")
+        base = cls()
+        groups: dict[str, dict[str, Any]] = {"": {}, "fit": {}, "corners": {}, "passes": {}, "headlands": {}}
+        for key, value in d.items():
+            group, name = _FLAT[key]
+            if name in ("orders", "overrides", "up"):
+                value = tuple(tuple(v) if isinstance(v, list) else v for v in value) if name == "overrides" \
+                    else tuple(value)
+            groups[group][name] = value
+        sub = {g: replace(getattr(base, g), **kw) for g, kw in groups.items() if g and kw}
+        return replace(base, **groups[""], **sub)
+
+    def with_segment(self, overrides: tuple[Override, ...], direction: str) -> "EdgeFitParams":
+        """These parameters for one segment: its operator corners and scan direction."""
+        return replace(self, corners=replace(self.corners, overrides=tuple(overrides)), direction=direction)
+
+
+#: flat key (plan.json, :meth:`EdgeFitParams.to_dict`) → (group, field)
+_FLAT: dict[str, tuple[str, str]] = {
+    "spacing": ("", "spacing"), "bezier_orders": ("fit", "orders"), "fit_sample_mm": ("fit", "sample_mm"),
+    "fit_rms_target_mm": ("fit", "rms_target_mm"), "fit_rel_tol": ("fit", "rel_tol"),
+    "edge_tolerance_mm": ("fit", "tolerance_mm"), "max_bezier_order": ("fit", "max_order"),
+    "edge_min_forward": ("fit", "min_forward"), "corner_window_mm": ("corners", "window_mm"),
+    "corner_min_turn_deg": ("corners", "min_turn_deg"), "corner_overrides": ("corners", "overrides"),
+    "corner_snap_mm": ("corners", "snap_mm"), "corner_trim_mm": ("corners", "trim_mm"),
+    "edge_max_angle_deg": ("corners", "edge_max_angle_deg"), "width_station_mm": ("", "width_station_mm"),
+    "shift_step_mm": ("passes", "shift_step_mm"), "cross_step_mm": ("passes", "cross_step_mm"),
+    "surface_spacing": ("passes", "surface_spacing"), "extend_mm": ("passes", "extend_mm"),
+    "end_margin_mm": ("passes", "end_margin_mm"), "min_pass_mm": ("passes", "min_pass_mm"),
+    "normal_radius_mm": ("", "normal_radius_mm"), "up": ("", "up"), "isotropy_tol": ("", "isotropy_tol"),
+    "pass_min_forward": ("passes", "min_forward"), "min_turn_radius_mm": ("passes", "min_turn_radius_mm"),
+    "bend_ends": ("passes", "bend_ends"), "spacing_mode": ("passes", "spacing_mode"),
+    "pass_overlap_mm": ("passes", "pass_overlap_mm"), "edge_overhang_mm": ("passes", "edge_overhang_mm"),
+    "headlands": ("headlands", "enabled"), "headland_overhang_mm": ("headlands", "overhang_mm"),
+    "headland_overlap_mm": ("headlands", "overlap_mm"), "direction": ("", "direction"),
+}
 
 
 # --------------------------------------------------------------------------- helpers
@@ -244,7 +285,7 @@ class EdgeFitParams:
 def find_corners(loop: BoundaryLoop, params: EdgeFitParams, overrides: Sequence[Override],
                   cleaned_ids: np.ndarray) -> tuple[Corners, PrimaryEdges, bool]:
     """Corners and E1/E2 with the documented fallbacks; returns (corners, edges, fallback)."""
-    w = params.corner_window_mm
+    w = params.corners.window_mm
     if overrides:
         conv: list[Override] = []
         for o in overrides:
@@ -255,14 +296,14 @@ def find_corners(loop: BoundaryLoop, params: EdgeFitParams, overrides: Sequence[
                 conv.append(int(cleaned_ids[int(o)]))
             else:
                 conv.append(o)
-        corners = corners_from_overrides(conv, loop.ids, loop.points, loop.xy, w, params.corner_snap_mm)
-        edges = primary_edges(loop.points, loop.xy, corners.index, params.edge_max_angle_deg)
+        corners = corners_from_overrides(conv, loop.ids, loop.points, loop.xy, w, params.corners.snap_mm)
+        edges = primary_edges(loop.points, loop.xy, corners.index, params.corners.edge_max_angle_deg)
         if edges is None:
             raise NdiError("the corner overrides leave no edge running along the scan direction on each side",
                            "pick the corners at the ends of the two long edges")
         return corners, edges, False
-    corners = detect_corners(loop.xy, w, params.corner_min_turn_deg)
-    edges = primary_edges(loop.points, loop.xy, corners.index, params.edge_max_angle_deg)
+    corners = detect_corners(loop.xy, w, params.corners.min_turn_deg)
+    edges = primary_edges(loop.points, loop.xy, corners.index, params.corners.edge_max_angle_deg)
     if edges is not None:
         return corners, edges, False
     # no clear corners: split at the extremes along v1 (with any corners found)
@@ -275,7 +316,7 @@ def find_corners(loop: BoundaryLoop, params: EdgeFitParams, overrides: Sequence[
         if not keep or np.all(dd >= w):
             keep.append(int(e))
     idx = np.array(sorted(set(keep)), dtype=np.int64)
-    edges = primary_edges(loop.points, loop.xy, idx, params.edge_max_angle_deg)
+    edges = primary_edges(loop.points, loop.xy, idx, params.corners.edge_max_angle_deg)
     src = "detected+extremes" if len(corners.index) else "extremes"
     if edges is None:
         # last resort: the two halves between the extremes
@@ -361,7 +402,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     loop = outer_loop(V, T, axes.project)
     warnings += loop.warnings
     lap("boundary")
-    corners, edges, fallback = find_corners(loop, params, params.corner_overrides, clean.inverse)
+    corners, edges, fallback = find_corners(loop, params, params.corners.overrides, clean.inverse)
     warnings += corners.warnings
     lap("corners")
     e1_pts, e2_pts = loop.points[edges.e1], loop.points[edges.e2]
@@ -380,7 +421,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     smooth = set(int(i) for i in corners.smooth)
     ranges = []
     for fit, pos in ((fits[0], edges.e1), (fits[1], edges.e2)):
-        ends = [0.0 if int(pos[k]) in smooth else params.corner_trim_mm for k in (0, -1)]
+        ends = [0.0 if int(pos[k]) in smooth else params.corners.trim_mm for k in (0, -1)]
         ranges.append(edge_range(fit.ctrl, *ends))
     curves = pass_curves(fits[0].ctrl, fits[1].ctrl, n_pass, surface, probe, pp,
                          np.stack([axes.v1, axes.v2]), (ranges[0], ranges[1]))
@@ -406,10 +447,10 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
 
 def _fit_edge(points: np.ndarray, params: EdgeFitParams, forward: np.ndarray):
     """The Bézier fit of one primary edge (order chosen by :func:`.bezier.fit_bezier_auto`)."""
-    return bz.fit_bezier_auto(points, params.bezier_orders, rms_target_mm=params.fit_rms_target_mm,
-                              rel_tol=params.fit_rel_tol, sample_mm=params.fit_sample_mm,
-                              forward=forward, min_forward=params.edge_min_forward,
-                              tolerance_mm=params.edge_tolerance_mm, max_order=params.max_bezier_order)
+    fit = params.fit
+    return bz.fit_bezier_auto(points, fit.orders, rms_target_mm=fit.rms_target_mm, rel_tol=fit.rel_tol,
+                              sample_mm=fit.sample_mm, forward=forward, min_forward=fit.min_forward,
+                              tolerance_mm=fit.tolerance_mm, max_order=fit.max_order)
 
 
 def _headlands(hp: HeadlandParams, loop, edges, seams, pieces, surface, column, probe: ProbeSpec, d: float):
@@ -488,7 +529,7 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
                   pass_counts: Mapping[int, int] | None = None, only: Sequence[int] | None = None) -> Plan:
     """Plan every segment (ids are their positions in ``meshes``) and order them to
     shorten the transit. Corner overrides: per segment id in ``corner_overrides``; or
-    base-frame points in ``params.corner_overrides``, each given to the segment whose
+    base-frame points in ``params.corners.overrides``, each given to the segment whose
     boundary is nearest (vertex-id overrides there need a single segment).
     ``directions``: per segment id a scan-direction mode (``params.direction``'s
     values; "v1" / "v2": the operator's primary edges) in place of ``params.direction``.
@@ -500,12 +541,12 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
     if not len(meshes):
         raise NdiError("there are no segments to plan", "check the segmentation step")
     per_seg: dict[int, list] = {int(k): list(v) for k, v in (corner_overrides or {}).items()}
-    if params.corner_overrides:
-        if any(isinstance(o, (int, np.integer)) for o in params.corner_overrides) and len(meshes) > 1:
+    if params.corners.overrides:
+        if any(isinstance(o, (int, np.integer)) for o in params.corners.overrides) and len(meshes) > 1:
             raise NdiError("vertex-id corner overrides are ambiguous with several segments",
                            "give base-frame points (x, y, z), or overrides per segment id")
         if len(meshes) == 1:
-            per_seg.setdefault(0, []).extend(params.corner_overrides)
+            per_seg.setdefault(0, []).extend(params.corners.overrides)
         else:
             bounds = []
             for m in meshes:
@@ -513,11 +554,11 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
                 c = clean_topology(v, t)
                 ax = scan_axes(c.vertices, c.triangles, up=params.up)
                 bounds.append(outer_loop(c.vertices, c.triangles, ax.project).points)
-            for o in params.corner_overrides:
+            for o in params.corners.overrides:
                 p = np.asarray(o, dtype=float)
                 dist = [float(np.min(np.linalg.norm(b - p, axis=1))) for b in bounds]
                 k = int(np.argmin(dist))
-                if dist[k] > params.corner_snap_mm:
+                if dist[k] > params.corners.snap_mm:
                     raise NdiError(f"corner override point {p.tolist()} is {dist[k]:.1f} mm from every segment boundary",
                                    "click closer to an edge, or check the frame")
                 per_seg.setdefault(k, []).append(tuple(p))
@@ -528,8 +569,7 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
     for i, m in enumerate(meshes):
         if only is not None and i not in only:
             continue
-        pi = EdgeFitParams(**{**asdict(params), "corner_overrides": tuple(per_seg.get(i, ())),
-                              "direction": (directions or {}).get(i, params.direction)})
+        pi = params.with_segment(tuple(per_seg.get(i, ())), (directions or {}).get(i, params.direction))
         others = [r for k, r in enumerate(rims) if k != i]
         seams = np.concatenate(others) if others else None
         seg, pc, hd = _plan_segment(m, probe, pi, i, timings, seams, column, (pass_counts or {}).get(i))

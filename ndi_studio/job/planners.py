@@ -57,7 +57,9 @@ def plan_with(method: str, meshes: Sequence, probe: ProbeSpec | None = None, spa
     if method not in METHODS:
         raise NdiError(f"unknown planning method {method!r}", f"use one of {', '.join(METHODS)}")
     try:
-        prm = PARAMS[method](spacing=spacing, **params)
+        cls = PARAMS[method]
+        prm = cls.from_dict({"spacing": spacing, **params}) if hasattr(cls, "from_dict") \
+            else cls(spacing=spacing, **params)
     except TypeError as e:
         raise NdiError(f"bad parameter for method {method!r}: {e}", "see the method's parameter dataclass") from None
     return METHODS[method](meshes, probe, prm)

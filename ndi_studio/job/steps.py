@@ -333,7 +333,7 @@ def _plan_segments(job: Job, todo: list[Segment], corners, directions=None,
         else:
             from ..edgefit.planner import EdgeFitParams, plan_segments
 
-            new = plan_segments([s.mesh for s in todo], job.probe, EdgeFitParams(spacing=o.spacing, **extra),
+            new = plan_segments([s.mesh for s in todo], job.probe, EdgeFitParams.from_dict({"spacing": o.spacing, **extra}),
                                 corner_overrides=picked, directions=chosen, pass_counts=pass_counts,
                                 only=sorted(pass_counts) if pass_counts else None)
             return _renumber(new, todo)

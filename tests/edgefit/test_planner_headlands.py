@@ -33,7 +33,7 @@ def test_end_edges_are_the_loop_between_the_primary_edges_with_their_corners():
 def test_headlands_run_along_both_end_edges_and_the_passes_between_give_way():
     m = panel(rectangle(240, 200, cx=350), h=2.0)            # x 230 … 470, y −100 … 100
     seg = plan_segment(m, PROBE)
-    off = plan_segment(m, PROBE, EdgeFitParams(headlands=False))
+    off = plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headlands=False)))
     heads = [p for p in seg.passes if _along_v2(p)]
     assert len(heads) == 2 and len(seg.diagnostics["headlands"]) == 2 and off.diagnostics["headlands"] == []
     # w/2 − 0.5 mm (the overhang) inside each end edge, in the run before and after the passes
@@ -75,4 +75,4 @@ def test_strip_cover_is_the_footprint_strip_less_its_margin():
 def test_bad_headland_parameters_are_user_errors():
     m = panel(rectangle(240, 200, cx=350), h=2.0)
     with pytest.raises(NdiError, match="headland"):
-        plan_segment(m, PROBE, EdgeFitParams(headland_overhang_mm=20.0))
+        plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headland_overhang_mm=20.0)))

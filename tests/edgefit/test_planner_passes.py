@@ -20,7 +20,7 @@ from tests.helpers.planner_meshes import cylinder_height, ellipse, panel, rectan
 PROBE = ProbeSpec()
 # Algorithm 1 alone: these tests count and space the passes between the edges
 # (the headlands along the end edges are tested in test_planner_headlands.py)
-LAYOUT = EdgeFitParams(headlands=False)
+LAYOUT = EdgeFitParams.from_dict(dict(headlands=False))
 
 
 @pytest.fixture(scope="module")
@@ -137,7 +137,7 @@ def test_a_noisy_scan_of_a_curved_panel_is_planned_for_the_true_surface():
 def test_plain_lambda_steps_are_the_papers_convex_combination():
     m = panel(rectangle(200, 150, cx=350), height=cylinder_height(120.0, 60.0), h=2.0)
     surf = plan_segment(m, PROBE, LAYOUT)
-    plain = plan_segment(m, PROBE, EdgeFitParams(headlands=False, surface_spacing=False))
+    plain = plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headlands=False, surface_spacing=False)))
     ys_s = sorted(float(np.mean(p.points[:, 1])) for p in surf.passes)
     ys_p = sorted(float(np.mean(p.points[:, 1])) for p in plain.passes)
     assert ys_s[0] == pytest.approx(ys_p[0], abs=0.1) and ys_s[-1] == pytest.approx(ys_p[-1], abs=0.1)
@@ -230,22 +230,22 @@ def test_segment_order_shortens_transit_and_is_deterministic():
 def test_bad_input_is_a_user_error():
     m = panel(rectangle(100, 60), h=2.0)
     with pytest.raises(NdiError):
-        plan_segment(m, PROBE, EdgeFitParams(headlands=False, spacing=12.0))          # d > b
+        plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headlands=False, spacing=12.0)))          # d > b
     with pytest.raises(NdiError):
         plan_segment("not a mesh", PROBE)
     with pytest.raises(NdiError):
-        plan_segment(m, PROBE, EdgeFitParams(headlands=False, bezier_orders=(1,)))
+        plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headlands=False, bezier_orders=(1,))))
     with pytest.raises(NdiError):
         plan_segments([], PROBE)
     with pytest.raises(NdiError):
-        plan_segments([m, m], PROBE, EdgeFitParams(headlands=False, corner_overrides=(3, 4)))
+        plan_segments([m, m], PROBE, EdgeFitParams.from_dict(dict(headlands=False, corner_overrides=(3, 4))))
 
 
 def test_operator_corner_overrides_change_the_primary_edges():
     m = panel(rectangle(200, 120, cx=350), h=2.0)
     # corners named as points: the plate is planned as if the short sides were the long ones
     pts = ((250.0, -60.0, 0.0), (450.0, -60.0, 0.0), (450.0, 60.0, 0.0), (250.0, 60.0, 0.0))
-    seg = plan_segment(m, PROBE, EdgeFitParams(headlands=False, corner_overrides=pts))
+    seg = plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headlands=False, corner_overrides=pts)))
     d = seg.diagnostics
     assert d["corners"]["source"] == "override"
     assert d["edges"]["E1"]["length_mm"] == pytest.approx(200, abs=1.0)
@@ -257,7 +257,7 @@ def _taper_passes(mode: str):
     from tests.helpers.refine_kit import trapezoid
 
     m = trapezoid(length=200.0, wide=160.0, narrow=60.0, h=1.5)
-    return plan_segment(m, PROBE, EdgeFitParams(headlands=False, spacing_mode=mode)).passes
+    return plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headlands=False, spacing_mode=mode))).passes
 
 
 def _gaps_at(passes, x: float) -> np.ndarray:
@@ -290,16 +290,16 @@ def test_on_a_taper_the_passes_keep_their_spacing_where_fraction_steps_crowd(mod
 def test_unknown_spacing_mode_is_a_user_error():
     m = panel(rectangle(200, 150, cx=350), h=3.0)
     with pytest.raises(NdiError, match="spacing_mode"):
-        plan_segment(m, PROBE, EdgeFitParams(headlands=False, spacing_mode="zigzag"))
+        plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headlands=False, spacing_mode="zigzag")))
 
 
 def test_pass_overlap_none_splits_the_widest_station_evenly():
     m = panel(rectangle(240, 200, cx=350), h=2.0)
-    seg = plan_segment(m, PROBE, EdgeFitParams(headlands=False, pass_overlap_mm=None))
+    seg = plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headlands=False, pass_overlap_mm=None)))
     ys = [float(np.mean(p.points[:, 1])) for p in seg.passes]
     assert np.allclose(np.diff(ys), (200 - 32) / 6, atol=0.05)          # evenly spaced
     with pytest.raises(NdiError, match="pass_overlap_mm"):
-        plan_segment(m, PROBE, EdgeFitParams(headlands=False, pass_overlap_mm=20.0))
+        plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headlands=False, pass_overlap_mm=20.0)))
 
 
 def test_edges_mode_keeps_each_half_parallel_to_its_own_edge_pass():
@@ -336,8 +336,8 @@ def test_auto_spacing_mode_follows_converging_edges_only():
 
 def test_edge_overhang_moves_the_edge_passes_towards_the_edges():
     m = panel(rectangle(240, 200, cx=350), h=2.0)
-    seg = plan_segment(m, PROBE, EdgeFitParams(headlands=False, edge_overhang_mm=0.5))
+    seg = plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(headlands=False, edge_overhang_mm=0.5)))
     ys = sorted(float(np.mean(p.points[:, 1])) for p in seg.passes)
     assert ys[0] == pytest.approx(-100 + 15.5, abs=0.05) and ys[-1] == pytest.approx(100 - 15.5, abs=0.05)
     with pytest.raises(NdiError, match="edge_overhang_mm"):
-        plan_segment(m, PROBE, EdgeFitParams(edge_overhang_mm=2.0))
+        plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(edge_overhang_mm=2.0)))

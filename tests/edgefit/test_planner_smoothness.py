@@ -199,7 +199,7 @@ def test_straight_pass_ends_when_bends_are_switched_off(rounded_plate):
     """bend_ends=False: straight continuations only — still smooth, and the
     corners' edge band is what the bends won."""
     m, seg = rounded_plate
-    straight = plan_segment(m, PROBE, EdgeFitParams(bend_ends=False))
+    straight = plan_segment(m, PROBE, EdgeFitParams.from_dict(dict(bend_ends=False)))
     assert straight.diagnostics["end_turns"] == 0
     assert segment_defects(straight) == []
     a = judge(m, Plan(PROBE, [seg])).edge_coverage
@@ -289,6 +289,21 @@ def test_surface_samples_are_d_apart_on_a_steep_curved_surface():
 def test_pass_params_defaults_match_the_planner():
     p = EdgeFitParams()
     pp = PassParams(spacing_mm=10.0)
-    assert pp.max_angle_deg == p.edge_max_angle_deg and pp.min_forward == p.pass_min_forward
-    assert p.min_turn_radius_mm is None and pp.min_turn_radius_mm is None
-    assert pp.bend_ends and p.bend_ends
+    mine = p.pass_params(10.0)                       # the planner's own pass step
+    assert mine.max_angle_deg == p.corners.edge_max_angle_deg == pp.max_angle_deg
+    assert mine.min_forward == pp.min_forward and mine.min_turn_radius_mm is None and pp.min_turn_radius_mm is None
+    assert mine.bend_ends and pp.bend_ends and mine.spacing_mm == 10.0
+
+
+def test_edge_fit_params_are_nested_and_read_back_from_their_flat_keys():
+    import dataclasses
+
+    p = EdgeFitParams()
+    assert all(len(dataclasses.fields(x)) <= 16 for x in (p, p.fit, p.corners, p.passes, p.headlands))
+    d = p.to_dict()
+    assert EdgeFitParams.from_dict(d) == p                           # plan.json's keys give the same planner
+    q = EdgeFitParams.from_dict({"headlands": False, "bend_ends": False, "corner_overrides": [[1.0, 2.0, 3.0]]})
+    assert not q.headlands.enabled and not q.passes.bend_ends and q.corners.overrides == ((1.0, 2.0, 3.0),)
+    assert q.passes.pass_overlap_mm == p.passes.pass_overlap_mm        # the rest keeps the planner's defaults
+    with pytest.raises(TypeError, match="no_such_key"):
+        EdgeFitParams.from_dict({"no_such_key": 1})

@@ -16,7 +16,7 @@ from ndi_studio.job.planners import plan_with
 from ndi_studio.samples import parts as P
 from ndi_studio.types import ProbeSpec
 
-TOL = EdgeFitParams().edge_tolerance_mm
+TOL = EdgeFitParams().fit.tolerance_mm
 
 
 def _edge(periods: float, amp: float, noise: float, seed: int, n: int = 700) -> np.ndarray:
