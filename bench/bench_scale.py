@@ -2,6 +2,7 @@
 
     python bench/bench_scale.py [--part airfoil] [--sizes 50000,200000,800000,3000000]
                                 [--repeats 3] [--out docs/bench/scale.md]
+    python bench/bench_scale.py --profile 200000     # the profile section only
 
 The scans: ``ndi-studio sample PART --seed 0`` at the scanner spacing that gives about
 each size (the count at 0.5 mm, measured, scaled by the square of the spacing). Each
@@ -209,8 +210,76 @@ def _table(part: str, rows, judge_rows, repeats: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: the stage functions of the job (``report.json: seconds`` names them too)
+_STAGE_FUNCS = (("steps.py", "load"), ("steps.py", "mesh"), ("steps.py", "segment"), ("steps.py", "plan"),
+                ("steps.py", "refine"), ("steps.py", "fit"), ("steps.py", "judge"), ("export.py", "export"),
+                ("export.py", "draw_pictures"), ("export.py", "_post"))
+PROFILE_HEADING = "## Profile"
+
+
+def _profile(part: str, n: int, tmp: Path, top: int = 25) -> str:
+    """One whole ``ndi-studio plan`` of the ~n-point scan under cProfile: per stage its
+    cumulative seconds, and the functions with the most cumulative and own time."""
+    import pstats
+
+    spacing = 0.5 * math.sqrt(_points_in(_scan(part, 0.5, tmp)) / n)
+    scan = tmp / f"prof_{n}.ply"
+    pts = _sample(part, spacing, scan)
+    prof = tmp / "plan.prof"
+    t = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "cProfile", "-o", str(prof), "-m", "ndi_studio", "plan", str(scan),
+                        "--out", str(tmp / "prof_out")], capture_output=True, text=True, cwd=ROOT)
+    wall = time.perf_counter() - t
+    st = pstats.Stats(str(prof))
+    rows = st.stats  # (file, line, name) -> (cc, nc, tt, ct, callers)
+    total = max(v[3] for v in rows.values())
+
+    def short(key):
+        f, line, name = key
+        f = f.replace(str(ROOT) + "/", "")
+        f = f.split("site-packages/")[-1]
+        return f"{f}:{line} {name}"
+
+    stage_lines = []
+    for fname, func in _STAGE_FUNCS:
+        hits = [(k, v) for k, v in rows.items() if k[0].endswith(f"job/{fname}") and k[2] == func]
+        if hits:
+            k, v = max(hits, key=lambda kv: kv[1][3])
+            stage_lines.append(f"| {func} | {v[3]:.2f} | {v[1]} |")
+    cum = sorted(((v[3], k) for k, v in rows.items() if "ndi_studio" in k[0]), reverse=True)[:top]
+    own = sorted(((v[2], k) for k, v in rows.items()), reverse=True)[:top]
+    out = [PROFILE_HEADING, "",
+           f"`bench/bench_scale.py --profile {n}`: one `ndi-studio plan` of the {part} scan at {pts:,} points under "
+           f"cProfile (exit {r.returncode}; {wall:.1f} s wall under the profiler, {total:.1f} s profiled; "
+           "the profiler slows Python-heavy code more than native code). Time spent in a child process "
+           "(the render child of the pictures) is not profiled: only its wait.", "",
+           "| stage function | cumulative s | calls |", "| --- | ---: | ---: |", *stage_lines, "",
+           f"The {top} functions of NDI Studio with the most cumulative time:", "",
+           "| cumulative s | function |", "| ---: | --- |", *[f"| {c:.2f} | `{short(k)}` |" for c, k in cum], "",
+           f"The {top} functions (any library) with the most own time:", "",
+           "| own s | function |", "| ---: | --- |", *[f"| {c:.2f} | `{short(k)}` |" for c, k in own], ""]
+    return "\n".join(out)
+
+
+def _scan(part: str, spacing: float, tmp: Path) -> Path:
+    out = tmp / f"probe_{spacing:.3f}.ply"
+    if not out.exists():
+        _sample(part, spacing, out)
+    return out
+
+
+def _with_section(path: Path, section: str) -> str:
+    """The file's text with its profile section replaced by ``section`` (appended when absent)."""
+    text = path.read_text(encoding="utf-8") if path.exists() else ""
+    head = text.split(PROFILE_HEADING)[0].rstrip("\n")
+    return (head + "\n\n" if head else "") + section
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--profile", type=int, metavar="POINTS",
+                    help="only profile one plan of a scan of about this many points, into the --out file's "
+                         "profile section")
     ap.add_argument("--part", default="airfoil")
     ap.add_argument("--sizes", default="50000,200000,800000,3000000")
     ap.add_argument("--repeats", type=int, default=3)
@@ -219,10 +288,19 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "docs" / "bench" / "scale.md"))
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
+    if a.profile:
+        with tempfile.TemporaryDirectory() as tmp:
+            section = _profile(a.part, a.profile, Path(tmp))
+        write_text(a.out, _with_section(Path(a.out), section))
+        print(section)
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         rows, last = _scale_rows(a.part, [int(s) for s in a.sizes.split(",")], a.repeats, Path(tmp))
         judge_rows = _judge_rows(a.part, last, a.judge_repeats, Path(tmp), a.judge_timeout)
     text = _table(a.part, rows, judge_rows, a.repeats)
+    old = Path(a.out).read_text(encoding="utf-8") if Path(a.out).exists() else ""
+    if PROFILE_HEADING in old:                       # keep the profile section
+        text = text.rstrip("\n") + "\n\n" + PROFILE_HEADING + old.split(PROFILE_HEADING, 1)[1]
     write_text(a.out, text)
     print(text)
     print(f"({time.perf_counter() - t0:.0f} s)")
