@@ -14,12 +14,16 @@ import tomllib
 from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
-from typing import Any, get_type_hints
+from typing import Any, Sequence, get_type_hints
 
 from .errors import NdiError, quoted
 from .geometry import quat_to_matrix
 from .robots import robot_spec
 from .types import DEFAULT_BREADTH, DEFAULT_SCAN_WIDTH, DEFAULT_STANDOFF, ProbeSpec
+
+
+#: where a cell's working folder keeps its hand-eye calibration
+HAND_EYE_PATH = Path("calibration") / "hand_eye.json"
 
 
 @dataclass(frozen=True)
@@ -274,3 +278,22 @@ def cell_to_dict(cfg: CellConfig) -> dict[str, Any]:
         sec: {k: (list(v) if isinstance(v, tuple) else v) for k, v in vals.items()}
         for sec, vals in dataclasses.asdict(cfg).items()
     }
+
+
+def parse_roi(text: str | Sequence[float] | None) -> tuple[float, ...] | None:
+    """ROI box from "xmin,ymin,zmin,xmax,ymax,zmax" (mm) or a 6-sequence; None passes."""
+    if text is None:
+        return None
+    if isinstance(text, str):
+        try:
+            vals = [float(x) for x in text.replace(" ", "").split(",") if x != ""]
+        except ValueError:
+            raise NdiError(f"--roi {text!r}: not six numbers", "write --roi xmin,ymin,zmin,xmax,ymax,zmax (mm)") from None
+    else:
+        vals = [float(x) for x in text]
+    if len(vals) != 6 or not all(math.isfinite(v) for v in vals):
+        raise NdiError(f"ROI {text!r}: need six finite numbers", "write xmin,ymin,zmin,xmax,ymax,zmax (mm, base frame)")
+    lo, hi = vals[:3], vals[3:]
+    if any(h <= l for l, h in zip(lo, hi)):
+        raise NdiError(f"ROI {vals}: every max must exceed its min", "order: xmin,ymin,zmin,xmax,ymax,zmax")
+    return tuple(vals)

@@ -21,6 +21,8 @@ import numpy as np
 #: the default probe (mm): the one source of the defaults of every parameter that
 #: depends on it (the cell file sets the real one)
 DEFAULT_SCAN_WIDTH = 32.0
+#: the spacing a scan is thinned to before meshing, mm (ndi-studio plan --mesh-spacing)
+DEFAULT_MESH_SPACING = 0.5
 DEFAULT_BREADTH = 10.0
 DEFAULT_STANDOFF = 10.0
 

@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 
 from ..errors import NdiError
+from . import SOLVERS
 from ..geometry import matrix_to_quat, quat_to_matrix
 from .camera import Camera
 from .charuco import BoardSpec, Detection
@@ -40,13 +41,7 @@ from .charuco import BoardSpec, Detection
 log = logging.getLogger(__name__)
 
 CAPTURES_SCHEMA = "ndi-studio/captures@1"
-METHODS = {
-    "tsai": cv2.CALIB_HAND_EYE_TSAI,
-    "park": cv2.CALIB_HAND_EYE_PARK,
-    "horaud": cv2.CALIB_HAND_EYE_HORAUD,
-    "andreff": cv2.CALIB_HAND_EYE_ANDREFF,
-    "daniilidis": cv2.CALIB_HAND_EYE_DANIILIDIS,
-}
+METHODS = {name: getattr(cv2, f"CALIB_HAND_EYE_{name.upper()}") for name in SOLVERS}
 
 
 @dataclass(frozen=True)

@@ -6,9 +6,8 @@ from __future__ import annotations
 import json
 import sys
 
-from ..job.calibration import DEFAULT_CALIBRATION as DEFAULT_PATH
-from ..job.calibration import SOLVERS as METHODS
-from ..job.calibration import calibrate_captures
+from ..calibration import SOLVERS as METHODS
+from ..config import HAND_EYE_PATH as DEFAULT_PATH
 
 NAME = "calibrate"
 HELP = "hand-eye calibration from a folder of ChArUco captures: closed forms, refinement, per-view checks, verdict"
@@ -28,6 +27,8 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    from ..job.calibration import calibrate_captures  # OpenCV and SciPy load only when the command runs
+
     cal, path, kept = calibrate_captures(args.captures, args.out, mode=args.mode, method=args.method,
                                          min_corners=args.min_corners, accept_poor=args.accept_poor,
                                          force=args.force,

@@ -17,12 +17,7 @@ import json
 import logging
 import sys
 
-import open3d as o3d
-
 from ..config import load_cell
-from ..coverage import SurfaceModel, judge
-from ..meshio import read_triangle_mesh
-from ..planio import read_plan
 
 NAME = "evaluate"
 HELP = "judge a plan on a surface with the coverage model; print the figures as one JSON line"
@@ -42,6 +37,12 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import open3d as o3d  # loads only when the command runs
+
+    from ..coverage import SurfaceModel, judge
+    from ..meshio import read_triangle_mesh
+    from ..planio import read_plan
+
     cell = load_cell(args.cell)
     # Open3D prints its own warnings to stdout; keep stdout for the one JSON line
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):

@@ -23,11 +23,9 @@ import sys
 
 from ..atomic import write_text
 from ..config import load_cell
-from ..job.chain import MESH_SPACING
-from ..job.options import PlanOptions, parse_roi
-from ..job.pipeline import Pipeline
-from ..job.steps import new_job
-from ..meshio import write_triangle_mesh
+from ..config import parse_roi
+from ..job.options import PlanOptions
+from ..types import DEFAULT_MESH_SPACING as MESH_SPACING
 from .numbers import number
 from .plan import parse_mesh_spacing
 
@@ -61,6 +59,10 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from ..job.pipeline import Pipeline  # Open3D loads only when the command runs
+    from ..job.steps import new_job
+    from ..meshio import write_triangle_mesh
+
     cell = load_cell(args.cell)  # the built-in cell without --cell
     options = PlanOptions(units=args.units, hand_eye=args.hand_eye, roi=parse_roi(args.roi),
                           mesh_spacing=parse_mesh_spacing(args.mesh_spacing))

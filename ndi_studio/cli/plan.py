@@ -5,11 +5,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..config import load_cell
+from ..config import load_cell, parse_roi
 from ..errors import NdiError
-from ..job.options import PlanOptions, parse_roi
-from ..job.run import run_plan
-from ..transaction import final_path, output_folder
+from ..job.options import PlanOptions
 from .numbers import number
 
 NAME = "plan"
@@ -78,6 +76,9 @@ def _truth(path: str | None) -> str | None:
 
 
 def run(args) -> int:
+    from ..job.run import run_plan  # the pipeline (Open3D, Pinocchio, cvxpy) loads only when the command runs
+    from ..transaction import final_path, output_folder
+
     options = PlanOptions(
         method=args.method, units=args.units, roi=parse_roi(args.roi), hand_eye=args.hand_eye,
         scan_width=args.scan_width, breadth=args.breadth, spacing=args.spacing,

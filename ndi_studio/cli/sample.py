@@ -16,14 +16,10 @@ import dataclasses
 import json
 from pathlib import Path
 
-import open3d as o3d
-
 from ..atomic import native_stderr_silenced, write_text, write_with
 from ..errors import NdiError
-from ..meshio import write_triangle_mesh
-from ..samples.parts import PART_NAMES, make_part
-from ..samples.random_parts import random_part
-from ..samples.scanner import LABEL_FIXTURE, LABEL_PART, LABEL_TABLE, ScanParams, simulate_scan
+from ..samples import PART_NAMES
+from ..samples.scan_params import LABEL_FIXTURE, LABEL_PART, LABEL_TABLE, ScanParams
 from .numbers import number
 
 NAME = "sample"
@@ -64,6 +60,13 @@ def _overrides(args: argparse.Namespace) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    import open3d as o3d  # the part makers and the ray caster load only when the command runs
+
+    from ..meshio import write_triangle_mesh
+    from ..samples.parts import make_part
+    from ..samples.random_parts import random_part
+    from ..samples.scanner import simulate_scan
+
     out = _check_suffix(args.out, (".ply",), "scan")
     truth = _check_suffix(args.truth, (".ply",), "true mesh") if args.truth else None
     spec_path = _check_suffix(args.spec, (".json",), "spec") if args.spec else None

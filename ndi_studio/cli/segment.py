@@ -25,11 +25,6 @@ import numpy as np
 from ..config import load_cell
 from ..errors import NdiError
 from ..job.options import PlanOptions
-from ..job.pipeline import Pipeline
-from ..job.steps import new_job
-from ..scan.importer import MESH_EXTENSIONS
-from ..segment.files import write_segments
-from ..transaction import output_folder
 from .numbers import number
 
 NAME = "segment"
@@ -52,6 +47,12 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from ..job.pipeline import Pipeline  # Open3D loads only when the command runs
+    from ..job.steps import new_job
+    from ..scan.importer import MESH_EXTENSIONS
+    from ..segment.files import write_segments
+    from ..transaction import output_folder
+
     path = Path(args.mesh)
     if path.suffix.lower() not in MESH_EXTENSIONS and path.exists():
         raise NdiError(f"{path}: {path.suffix!r} is not a mesh format", f"give a mesh ({', '.join(MESH_EXTENSIONS)}); "

@@ -25,7 +25,7 @@ from ..scan.mesh_params import MeshParams
 from ..scan.meshing import MeshReport, mesh_points, mesh_quality
 from ..scan.repair import repair_mesh
 from ..segment.decomposition import Segment, SegmentParams, SegmentReport, decompose
-from ..types import DEFAULT_BREADTH, DEFAULT_SCAN_WIDTH
+from ..types import DEFAULT_BREADTH, DEFAULT_MESH_SPACING, DEFAULT_SCAN_WIDTH
 
 log = logging.getLogger(__name__)
 
@@ -57,7 +57,7 @@ class PipelineResult:
 
 #: the point spacing (mm) a denser scan is thinned to before meshing, by ``plan`` and
 #: ``mesh`` alike: 0.5 mm keeps the rounded corners and thin edges the edge passes follow
-MESH_SPACING = 0.5
+MESH_SPACING = DEFAULT_MESH_SPACING
 
 
 def chain_params(scan_width: float = DEFAULT_SCAN_WIDTH, breadth: float = DEFAULT_BREADTH, *,

@@ -10,10 +10,9 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from ..config import CellConfig
+from ..config import CellConfig, parse_roi  # noqa: F401 (the --roi / [roi] parser, for the CLI and the window)
 from ..errors import NdiError
-from ..scan.clean import parse_roi  # noqa: F401 (the --roi / [roi] parser, for the CLI and the window)
-from .chain import MESH_SPACING
+from ..types import DEFAULT_MESH_SPACING
 
 
 @dataclass(frozen=True)
@@ -54,7 +53,7 @@ class PlanOptions:
     rapid: bool = True
     picture: bool = True
     name: str | None = None
-    mesh_spacing: float | None = MESH_SPACING
+    mesh_spacing: float | None = DEFAULT_MESH_SPACING
     headlands: bool = True
     notch_cuts: bool = True
     accept_remnant: bool = False

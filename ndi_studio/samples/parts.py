@@ -40,8 +40,7 @@ from scipy.interpolate import PchipInterpolator
 from scipy.spatial import Delaunay, cKDTree
 
 from ..errors import NdiError
-
-PART_NAMES: tuple[str, ...] = ("plate", "airfoil", "nosecone", "stiffener", "taper", "plate_hole")
+from . import PART_NAMES  # noqa: F401 (the names live in the package, light for the command line)
 
 #: target edge length of the true meshes, mm
 EDGE_LENGTH = 1.0

@@ -74,6 +74,7 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial import cKDTree
 
+from ..config import parse_roi
 from ..errors import NdiError
 from ..geometry import unique_rows
 from .clean_params import CleanParams, CleanReport
@@ -92,25 +93,6 @@ log = logging.getLogger(__name__)
 
 # --------------------------------------------------------------------------------------
 # helpers
-
-
-def parse_roi(text: str | Sequence[float] | None) -> tuple[float, ...] | None:
-    """ROI box from "xmin,ymin,zmin,xmax,ymax,zmax" (mm) or a 6-sequence; None passes."""
-    if text is None:
-        return None
-    if isinstance(text, str):
-        try:
-            vals = [float(x) for x in text.replace(" ", "").split(",") if x != ""]
-        except ValueError:
-            raise NdiError(f"--roi {text!r}: not six numbers", "write --roi xmin,ymin,zmin,xmax,ymax,zmax (mm)") from None
-    else:
-        vals = [float(x) for x in text]
-    if len(vals) != 6 or not all(math.isfinite(v) for v in vals):
-        raise NdiError(f"ROI {text!r}: need six finite numbers", "write xmin,ymin,zmin,xmax,ymax,zmax (mm, base frame)")
-    lo, hi = vals[:3], vals[3:]
-    if any(h <= l for l, h in zip(lo, hi)):
-        raise NdiError(f"ROI {vals}: every max must exceed its min", "order: xmin,ymin,zmin,xmax,ymax,zmax")
-    return tuple(vals)
 
 
 def _voxel_average(points: np.ndarray, size: float) -> np.ndarray:

@@ -37,11 +37,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import HAND_EYE_PATH
 from ..errors import NdiError
 
 SCHEMA = "ndi-studio/hand_eye@1"
 #: where the calibration step writes it, relative to the project (working) folder
-DEFAULT_PATH = Path("calibration") / "hand_eye.json"
+DEFAULT_PATH = HAND_EYE_PATH
 _UNIT_SCALE = {"mm": 1.0, "m": 1000.0}
 
 

@@ -15,7 +15,8 @@ from ndi_studio.cli import main
 from ndi_studio.errors import NdiError
 from ndi_studio.samples.parts import make_part
 from ndi_studio.samples.scanner import LABEL_PART, ScanParams, simulate_scan
-from ndi_studio.scan.clean import clean_scan, parse_roi
+from ndi_studio.config import parse_roi
+from ndi_studio.scan.clean import clean_scan
 from ndi_studio.scan.clean_params import CleanParams
 from ndi_studio.scan.handeye_frame import SCHEMA, hand_eye_to_dict, read_hand_eye
 from ndi_studio.scan.importer import MIN_POINTS, CalibrationWarning, load_scan, scan_from_arrays
