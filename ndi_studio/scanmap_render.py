@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import logging
 import os
+import json
 import subprocess
 import sys
 import tempfile
@@ -156,7 +157,7 @@ class Picture:
     compose: Any
 
 
-def render_pictures(pictures: list[Picture], renderer: str = "auto") -> str:
+def render_pictures(pictures: list[Picture], renderer: str = "auto", child: RenderChild | None = None) -> str:
     """Render every picture's scene with Open3D's offscreen renderer (one child process
     for all) and compose each; matplotlib's projection where Open3D is unavailable
     (``auto``). Returns the renderer used."""
@@ -164,7 +165,7 @@ def render_pictures(pictures: list[Picture], renderer: str = "auto") -> str:
         raise NdiError(f"unknown renderer {renderer!r}", f"use one of {', '.join(RENDERERS)}")
     images, used = None, "matplotlib"
     if renderer in ("auto", "open3d") and pictures:
-        images, why = render_open3d([p.scene for p in pictures])
+        images, why = render_open3d([p.scene for p in pictures], child)
         if images is not None:
             used = "open3d"
         elif renderer == "open3d":
@@ -228,12 +229,64 @@ def render_env() -> dict[str, str]:
     return env
 
 
-def render_open3d(scenes: list[Scene]) -> tuple[list[np.ndarray] | None, str]:
+class RenderChild:
+    """A render child started ahead of its work (:func:`start_render_child`): Python,
+    Open3D and its renderer load while the job meshes and plans, and the pictures are
+    sent to it when they are ready (:func:`render_open3d`). Used once; :meth:`close`
+    ends it if it was never used (its stdin closing ends it too, if the parent dies)."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.proc = proc
+        self.used = False
+
+    def render(self, watchdog_s: float, pairs: list[str], timeout_s: float) -> tuple[int | None, str]:
+        """Send the scene/PNG pairs; (exit code, stderr) — (None, why) if it cannot."""
+        self.used = True
+        if self.proc.poll() is not None:
+            return None, f"the warm render child had exited ({self.proc.returncode})"
+        job = json.dumps({"watchdog_s": watchdog_s, "pairs": pairs}) + "\n"
+        try:
+            _, err = self.proc.communicate(job, timeout=timeout_s)
+        except (OSError, ValueError) as e:
+            return None, f"the warm render child failed: {e}"
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.communicate()
+            return None, f"the warm render child timed out after {timeout_s:.0f} s"
+        return self.proc.returncode, err or ""
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self.proc.stdin.close()           # an idle child exits on end of input
+                self.proc.wait(timeout=10)
+            except (OSError, subprocess.TimeoutExpired):
+                self.proc.kill()
+                self.proc.wait()
+        for f in (self.proc.stdout, self.proc.stderr):
+            if f is not None and not f.closed:
+                f.close()
+
+
+def start_render_child() -> RenderChild | None:
+    """A render child loading Open3D now, for pictures drawn later (None if it cannot
+    be started: the pictures then start their own)."""
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "ndi_studio.scanmap_render", "--serve"], env=render_env(),
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    except OSError as e:
+        log.debug("no warm render child: %s", e)
+        return None
+    return RenderChild(proc)
+
+
+def render_open3d(scenes: list[Scene], child: RenderChild | None = None) -> tuple[list[np.ndarray] | None, str]:
     """Render every scene with Open3D's offscreen renderer in one child process;
     ((H, W, 3) uint8 images, "") or (None, reason).
 
     The child arms a watchdog; if it fires (a render that never completes) the render
-    is retried once before giving up.
+    is retried once before giving up. ``child``: a render child started earlier
+    (:func:`start_render_child`) for the first attempt; a fresh one otherwise.
     """
     n_tri = sum(len(sc.triangles) for sc in scenes)
     watchdog_s = _WATCHDOG_BASE_S + _WATCHDOG_PER_100K_S * n_tri / 1e5
@@ -250,12 +303,17 @@ def render_open3d(scenes: list[Scene]) -> tuple[list[np.ndarray] | None, str]:
         cmd = [sys.executable, "-m", "ndi_studio.scanmap_render", f"{watchdog_s:.1f}", *pairs]
         env = render_env()
         for attempt in (1, 2):
-            try:
-                proc = subprocess.run(cmd, capture_output=True, text=True, stdin=subprocess.DEVNULL, env=env,
-                                      timeout=_CHILD_TIMEOUT_S + 3 * watchdog_s)
-            except subprocess.TimeoutExpired:
-                why = f"timed out after {_CHILD_TIMEOUT_S + 3 * watchdog_s:.0f} s"
+            if attempt == 1 and child is not None and not child.used:
+                code, err = child.render(watchdog_s, pairs, _CHILD_TIMEOUT_S + 3 * watchdog_s)
+                if code is None:
+                    log.debug("warm render child: %s; starting a fresh one", err)
+                    code, err = _fresh_child(cmd, env, _CHILD_TIMEOUT_S + 3 * watchdog_s)
+            else:
+                code, err = _fresh_child(cmd, env, _CHILD_TIMEOUT_S + 3 * watchdog_s)
+            if code is None:
+                why = err
                 break
+            proc = subprocess.CompletedProcess(cmd, code, "", err)
             for line in proc.stderr.splitlines() + proc.stdout.splitlines():
                 if line.startswith("scanmap:") or "resolved backend" in line:
                     log.debug("open3d child (attempt %d): %s", attempt, line)
@@ -279,6 +337,28 @@ def render_open3d(scenes: list[Scene]) -> tuple[list[np.ndarray] | None, str]:
             log.info("Open3D render attempt %d did not finish; %s", attempt,
                      "retrying" if attempt == 1 else "giving up")
     return None, why
+
+
+def _fresh_child(cmd: list[str], env: dict[str, str], timeout_s: float) -> tuple[int | None, str]:
+    """Run a render child for one job: (exit code, stderr), or (None, why) on a timeout."""
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, stdin=subprocess.DEVNULL, env=env, timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        return None, f"timed out after {timeout_s:.0f} s"
+    return proc.returncode, (proc.stderr or "") + (proc.stdout or "")
+
+
+def _serve() -> int:
+    """Child-process entry of a warm render child: load Open3D's renderer, then read one
+    job (a JSON line: the watchdog and the scene/PNG pairs) from stdin and render it;
+    end of input before a job: exit quietly."""
+    import open3d.visualization.rendering  # noqa: F401  (the slow part: loaded while the parent works)
+
+    line = sys.stdin.readline()
+    if not line.strip():
+        return 0
+    job = json.loads(line)
+    return _child_render(float(job["watchdog_s"]), *job["pairs"])
 
 
 def _child_render(watchdog_s: float, *pairs: str) -> int:
@@ -448,4 +528,4 @@ def _compose(path, sm, colors, segs, seg_scan, skips, view, px_w, px_h, result, 
 
 
 if __name__ == "__main__":  # child process of render_open3d
-    sys.exit(_child_render(float(sys.argv[1]), *sys.argv[2:]))
+    sys.exit(_serve() if sys.argv[1:] == ["--serve"] else _child_render(float(sys.argv[1]), *sys.argv[2:]))

@@ -64,10 +64,12 @@ def as_surface(surface: o3d.geometry.TriangleMesh | SurfaceModel) -> SurfaceMode
 
 
 def judge_pass(surface: SurfaceModel, p: Pass, probe: ProbeSpec,
-               constants: ModelConstants | None = None) -> PassCoverage:
-    """Sweep one pass: positions, water-column test at each, inspected triangles."""
+               constants: ModelConstants | None = None, merge: bool = False) -> PassCoverage:
+    """Sweep one pass: positions, water-column test at each, inspected triangles.
+    ``merge``: positions of moves shorter than the step merged (:func:`.sweep.sweep_positions`:
+    the judge's figures; the planner's own checks sweep every move)."""
     c = constants or ModelConstants()
-    sw = sweep_positions(p, c.sample_step_mm)
+    sw = sweep_positions(p, c.sample_step_mm, merge=merge)
     hold = column_holds(surface, sw.points, sw.rotations, probe, c)
     mask = inspected_by(surface, sw.points[hold.holds], sw.rotations[hold.holds], probe, c)
     return PassCoverage(mask, sw, hold)
@@ -227,5 +229,5 @@ def judge(surface: o3d.geometry.TriangleMesh | SurfaceModel, plan: Plan,
     the embedded default cell if None. The probe is the plan's.
     """
     sm = as_surface(surface)
-    per_pass = [judge_pass(sm, p, plan.probe, constants) for p in plan.passes()]
+    per_pass = [judge_pass(sm, p, plan.probe, constants, merge=True) for p in plan.passes()]
     return summarize(sm, plan, per_pass, speeds)

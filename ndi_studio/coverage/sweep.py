@@ -86,8 +86,14 @@ def slerp_pairs(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.where(near, out_lin, out_slerp)
 
 
-def sweep_positions(p: Pass, step: float = 1.0) -> Sweep:
-    """The model's sweep positions along ``p`` (see the module docstring)."""
+def sweep_positions(p: Pass, step: float = 1.0, merge: bool = False) -> Sweep:
+    """The model's sweep positions along ``p`` (see the module docstring).
+
+    ``merge``: a move shorter than ``step`` starts no position of its own where the
+    run already has one within the same ``step`` of its arc length — a pass sampled far
+    finer than the step (a million points on a few hundred millimetres) is then swept
+    about once per step, as a coarser pass would be, instead of once per point.
+    Positions on longer moves and each run's final point are always kept."""
     n = len(p)
     length = move_lengths(p) if n > 1 else np.zeros(0)
     insp = inspecting_moves(p) if n > 1 else np.zeros(0, dtype=bool)
@@ -105,6 +111,9 @@ def sweep_positions(p: Pass, step: float = 1.0) -> Sweep:
     t = np.concatenate([t, np.ones(len(ends))])
     order = np.lexsort((t, mv))
     mv, t = mv[order], t[order]
+    if merge and len(mv):
+        keep = _merged(mv, t, length, insp, step)
+        mv, t = mv[keep], t[keep]
     a, b = p.points[mv], p.points[mv + 1]
     pts = a + t[:, None] * (b - a)
     q = slerp_pairs(p.quats[mv], p.quats[mv + 1], t)
@@ -112,3 +121,25 @@ def sweep_positions(p: Pass, step: float = 1.0) -> Sweep:
     pts[at_end] = p.points[mv[at_end] + 1]
     q[at_end] = normalize(p.quats[mv[at_end] + 1])
     return Sweep(pts, q, quat_to_matrix(q), mv, t, length, insp)
+
+
+def _merged(mv: np.ndarray, t: np.ndarray, length: np.ndarray, insp: np.ndarray, step: float) -> np.ndarray:
+    """(P,) bool: the positions :func:`sweep_positions` keeps with ``merge`` (positions
+    sorted by move, then t)."""
+    start = np.r_[0.0, np.cumsum(length)]                    # arc length at each move's start
+    run_start = insp & ~np.r_[False, insp[:-1]]
+    run_of_move = np.cumsum(run_start) - 1                     # run index of every move
+    run_origin = start[np.flatnonzero(run_start)]
+    run = run_of_move[mv]
+    s = start[mv] + t * length[mv] - run_origin[run]           # arc length along the run
+    cell = np.floor(s / step + 1e-9).astype(np.int64)
+    droppable = (t == 0.0) & (length[mv] < step)
+    firm = ~droppable
+    key = run * (int(cell.max()) + 2) + cell
+    firm_cells = np.unique(key[firm])
+    keep = firm.copy()
+    cand = np.flatnonzero(droppable & ~np.isin(key, firm_cells))
+    if len(cand):
+        _, first = np.unique(key[cand], return_index=True)     # the first candidate in each free cell
+        keep[cand[first]] = True
+    return keep

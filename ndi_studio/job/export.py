@@ -226,7 +226,7 @@ def draw_pictures(job: Job, out: Path) -> None:
     if job.truth_coverage is not None:
         pics["scanmap_truth"] = scan_map_picture(job.truth_model, job.truth_coverage, plan, out / "scanmap_truth.png",
                                                  title=f"{name}: judged on the true surface")
-    render_pictures(list(pics.values()))
+    render_pictures(list(pics.values()), child=job.render_child)
     files = {"scanmap": "scanmap.png", "segments_png": "segments.png", "passes_png": "passes.png",
              "scanmap_truth": "scanmap_truth.png", "reachability_png": "reachability.png",
              "given_up_png": "given_up.png"}

@@ -24,8 +24,17 @@ def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: 
     """One part of the scan through every stage into ``out_dir``; what was found is
     written once the part is segmented, so it is kept even when nothing can be planned."""
     job = new_job(source, cell, options)
-    return Pipeline.for_options(options).run(job, kwargs={"export": {"out_dir": out_dir}},
-                                             after={"segment": lambda j: write_part(j, out_dir)})
+    if options.picture:            # the pictures' render child loads Open3D while the job works
+        from ..scanmap_render import start_render_child
+
+        job.render_child = start_render_child()
+    try:
+        return Pipeline.for_options(options).run(job, kwargs={"export": {"out_dir": out_dir}},
+                                                 after={"segment": lambda j: write_part(j, out_dir)})
+    finally:
+        if job.render_child is not None:
+            job.render_child.close()
+            job.render_child = None
 
 
 def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,

@@ -99,6 +99,8 @@ class Job:
     model: Any = None
     #: with keep_all: one entry per further piece planned on its own (name, folder, at, result)
     parts: list[dict[str, Any]] = field(default_factory=list)
+    #: a render child loading Open3D while the job works, for the pictures (scanmap_render.RenderChild)
+    render_child: Any = None
 
     @property
     def probe(self) -> ProbeSpec:

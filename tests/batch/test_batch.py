@@ -18,6 +18,9 @@ import pytest
 
 from ndi_studio.cli import main
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 CONTRACT = ("plan.json", "trajectory.csv", "segments/segments.json", "mesh.ply")
 
 

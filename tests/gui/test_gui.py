@@ -32,6 +32,9 @@ from ndi_studio.planio import read_plan
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
 from tests.helpers.cells import charuco_cell
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 PLATE_LO = np.array([220.0, -90.0, 40.0])   # the sample plate's box, mm (ndi-studio sample plate)
 PLATE_HI = np.array([480.0, 90.0, 40.0])
 

@@ -24,6 +24,9 @@ from ndi_studio.gui.session import Session
 from ndi_studio.gui.session_store import SESSION_FILE, open_session, save_session
 from ndi_studio.planio import dumps_plan, write_plan
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 PLATE_LO = np.array([220.0, -90.0, 40.0])   # the sample plate's box, mm (ndi-studio sample plate)
 PLATE_HI = np.array([480.0, 90.0, 40.0])
 

@@ -25,6 +25,9 @@ import pytest
 
 from tests.gui.test_gui import _run_gui
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 STEPS = ("scan", "mesh", "segment", "plan", "refine", "robot", "export")
 DRAWN = STEPS[:-1]        # export changes no geometry
 

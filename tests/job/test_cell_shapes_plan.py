@@ -15,6 +15,9 @@ from ndi_studio.cli import main
 from ndi_studio.samples.cell_cases import make_case
 from ndi_studio.samples.scanner import simulate_scan
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 
 def _scan(tmp_path, family, draw):
     part, params = make_case(family, draw, spacing=2.0)

@@ -17,6 +17,9 @@ import pytest
 
 from ndi_studio.cli import main
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 FAST = ("--no-picture", "--mesh-spacing", "2")
 
 

@@ -21,6 +21,9 @@ from ndi_studio.errors import NdiError
 from ndi_studio.scan.importer import load_scan
 from ndi_studio.transaction import _Lock, failed_folder, output_folder
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 PLAN_FLAGS = ("--no-picture", "--mesh-spacing", "2")
 #: files that hold the run's timings or date (report.json, report.html): the rest is byte-identical
 DATED = ("report.json", "report.html")

@@ -8,6 +8,10 @@ from pathlib import Path
 from ndi_studio.cli import main
 from ndi_studio.gui.session import Session
 from ndi_studio.job.options import PlanOptions
+import pytest
+
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
 
 CONTRACT = ("plan.json", "trajectory.csv", "segments/segments.json", "mesh.ply", "post_report.json")
 

@@ -14,6 +14,9 @@ from ndi_studio.cli.plan import parse_mesh_spacing
 from ndi_studio.errors import NdiError
 from ndi_studio.planio import read_plan
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 
 def _cli(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "ndi_studio", *map(str, args)], capture_output=True,

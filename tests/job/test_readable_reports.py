@@ -25,6 +25,9 @@ from ndi_studio.scan.importer import scan_from_arrays
 from ndi_studio.transaction import failed_folder, output_folder
 from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 
 def test_many_small_gaps_make_one_note_and_the_pinholes_none(tmp_path):
     """A plate scan (1 mm) with 40 unmeasured patches 6 mm across and 40 holes of the

@@ -7,6 +7,10 @@ import json
 import re
 
 from ndi_studio.cli import main
+import pytest
+
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
 
 
 def test_report_html_embeds_the_pictures_and_escapes_names(tmp_path):

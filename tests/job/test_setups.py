@@ -11,6 +11,10 @@ import open3d as o3d
 from ndi_studio.cli import main
 from ndi_studio.samples.parts import ParamSurface, build_part, rounded_rectangle
 from ndi_studio.samples.scanner import ScanParams, simulate_scan
+import pytest
+
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
 
 
 def test_a_part_larger_than_the_reach_is_planned_in_setups(tmp_path):

@@ -13,6 +13,10 @@ from pathlib import Path
 
 from ndi_studio.planio import write_plan
 from ndi_studio.postproc.sample_plans import flat_plate_plan
+import pytest
+
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
 

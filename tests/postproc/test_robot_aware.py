@@ -17,6 +17,9 @@ from ndi_studio.postproc.sample_plans import line_pass
 from ndi_studio.transaction import failed_folder
 from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def verifier():

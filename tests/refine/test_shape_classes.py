@@ -13,6 +13,9 @@ from ndi_studio.refine.chain import RefineParams, refine_plan
 from ndi_studio.types import ProbeSpec
 from tests.helpers.refine_kit import grid_mesh
 
+#: the whole job on generated scans: `pytest -m "not slow"` leaves these out
+pytestmark = pytest.mark.slow
+
 PROBE = ProbeSpec()
 
 
