@@ -86,14 +86,21 @@ def slerp_pairs(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.where(near, out_lin, out_slerp)
 
 
+#: with ``merge``, a short move's start within this share of the step (along its run) of
+#: another position adds no position of its own: 0.1 mm at the model's 1 mm step
+MERGE_FRACTION = 0.1
+
+
 def sweep_positions(p: Pass, step: float = 1.0, merge: bool = False) -> Sweep:
     """The model's sweep positions along ``p`` (see the module docstring).
 
-    ``merge``: a move shorter than ``step`` starts no position of its own where the
-    run already has one within the same ``step`` of its arc length — a pass sampled far
-    finer than the step (a million points on a few hundred millimetres) is then swept
-    about once per step, as a coarser pass would be, instead of once per point.
-    Positions on longer moves and each run's final point are always kept."""
+    ``merge``: a move shorter than ``step`` starts no position of its own where its run
+    already has one within the same ``MERGE_FRACTION × step`` cell of its arc length —
+    a pass sampled far finer than the step (a million points on a few hundred
+    millimetres) is then swept about ten times per step instead of once per point,
+    and coincident points add nothing. Positions on longer moves and each run's final
+    point are always kept, so a plan whose points are a step or more apart sweeps
+    exactly as without it."""
     n = len(p)
     length = move_lengths(p) if n > 1 else np.zeros(0)
     insp = inspecting_moves(p) if n > 1 else np.zeros(0, dtype=bool)
@@ -112,7 +119,7 @@ def sweep_positions(p: Pass, step: float = 1.0, merge: bool = False) -> Sweep:
     order = np.lexsort((t, mv))
     mv, t = mv[order], t[order]
     if merge and len(mv):
-        keep = _merged(mv, t, length, insp, step)
+        keep = _merged(mv, t, length, insp, step, MERGE_FRACTION * step)
         mv, t = mv[keep], t[keep]
     a, b = p.points[mv], p.points[mv + 1]
     pts = a + t[:, None] * (b - a)
@@ -123,7 +130,8 @@ def sweep_positions(p: Pass, step: float = 1.0, merge: bool = False) -> Sweep:
     return Sweep(pts, q, quat_to_matrix(q), mv, t, length, insp)
 
 
-def _merged(mv: np.ndarray, t: np.ndarray, length: np.ndarray, insp: np.ndarray, step: float) -> np.ndarray:
+def _merged(mv: np.ndarray, t: np.ndarray, length: np.ndarray, insp: np.ndarray, step: float,
+            cell_mm: float) -> np.ndarray:
     """(P,) bool: the positions :func:`sweep_positions` keeps with ``merge`` (positions
     sorted by move, then t)."""
     start = np.r_[0.0, np.cumsum(length)]                    # arc length at each move's start
@@ -132,7 +140,7 @@ def _merged(mv: np.ndarray, t: np.ndarray, length: np.ndarray, insp: np.ndarray,
     run_origin = start[np.flatnonzero(run_start)]
     run = run_of_move[mv]
     s = start[mv] + t * length[mv] - run_origin[run]           # arc length along the run
-    cell = np.floor(s / step + 1e-9).astype(np.int64)
+    cell = np.floor(s / cell_mm + 1e-9).astype(np.int64)
     droppable = (t == 0.0) & (length[mv] < step)
     firm = ~droppable
     key = run * (int(cell.max()) + 2) + cell

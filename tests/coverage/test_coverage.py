@@ -482,3 +482,22 @@ def test_open3d_picture_agrees_with_matplotlib(plate_sm, tmp_path):
     a, b = imread(tmp_path / "o3d.png")[:, :, :3], imread(tmp_path / "mpl.png")[:, :, :3]
     assert a.shape == b.shape
     assert (np.abs(a - b).max(axis=2) < 0.05).mean() > 0.95  # same picture up to edges and lines
+
+
+def test_a_pass_sampled_finer_than_the_step_is_swept_about_ten_times_a_mm():
+    """The judge merges a dense pass's positions (sub-0.1 mm apart) but keeps every
+    position of a pass whose points are a step or more apart."""
+    m = SurfaceModel.from_mesh(plate())
+    coarse = line_pass(20.0, 100.0, 40.0, spacing=5.0)
+    exact = sweep_positions(coarse, 1.0)
+    merged = sweep_positions(coarse, 1.0, merge=True)
+    np.testing.assert_array_equal(exact.points, merged.points)
+    dense = line_pass(20.0, 100.0, 40.0, spacing=0.002)              # 40,001 points on 80 mm
+    assert len(sweep_positions(dense, 1.0)) == len(dense)
+    few = sweep_positions(dense, 1.0, merge=True)
+    assert 790 <= len(few) <= 820                                      # ~10 per mm, the end kept
+    np.testing.assert_allclose(few.points[-1], dense.points[-1])
+    a = judge(m, plan_of(coarse), SpeedConfig())
+    b = judge(m, plan_of(dense), SpeedConfig())
+    assert b.sweep_points.shape[0] == len(few)
+    assert abs(a.coverage - b.coverage) < 5e-4 and abs(a.edge_coverage - b.edge_coverage) < 5e-4
