@@ -195,10 +195,10 @@ def _table(part: str, rows, judge_rows, repeats: int) -> str:
     walls = [r["wall"] for r in rows]
     e = _exponent(ns, walls)
     lines.append("| **scan → RAPID, whole command (s)** | " + " | ".join(
-        f"**{r['wall']:.1f}** ({r['wall_min']:.1f}–{r['wall_max']:.1f})" for r in rows) + f" | {e:.2f} |")
+        f"**{r['wall']:.1f}** ({r['wall_min']:.1f}–{r['wall_max']:.1f})" for r in rows) + f" | {'' if e is None else f'{e:.2f}'} |")
     pk = [r["peak_mb"] for r in rows]
     lines.append("| **peak memory (MB)** | " + " | ".join(f"**{m:,.0f}**" for m in pk) +
-                 f" | {_exponent(ns, pk):.2f} |")
+                 f" | {'' if _exponent(ns, pk) is None else f'{_exponent(ns, pk):.2f}'} |")
     lines.append("| RAPID written, exit codes | " + " | ".join(
         f"{'yes' if r['rapid'] else 'no'}, {r['codes']}" for r in rows) + " | |")
     lines += ["", "The judge alone (`ndi-studio evaluate`, whole command, median of the runs):", "",
