@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -92,20 +93,26 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
     if o.truth:
         judge_truth(job)
     measure_reachability(job)
-    if picture:
-        t = time.perf_counter()
-        draw_pictures(job, out)
-        job.seconds["picture_s"] = time.perf_counter() - t
-    clean = job.part.clean
-    if rapid and clean.remnant and not o.accept_remnant:
-        job.post_error = ("cleaning kept what looks like a remnant of the part, or the scan holds a second part: "
-                          + "; ".join(clean.remnant_reasons))
-        write_report(job)
-        raise NdiError(f"the plan was written ({out / 'plan.json'}) but no RAPID: {job.post_error}",
-                       "check the scan and the ROI (--roi, the cell's [roi] box); if the kept part is right, "
-                       "pass --accept-remnant")
-    if rapid:
-        _post(job, out)
+    pictures = _Pictures(job, out) if picture else None     # drawn while the post-processor runs
+    try:
+        clean = job.part.clean
+        if rapid and clean.remnant and not o.accept_remnant:
+            job.post_error = ("cleaning kept what looks like a remnant of the part, or the scan holds a second "
+                              "part: " + "; ".join(clean.remnant_reasons))
+            _join(pictures, job)
+            write_report(job)
+            raise NdiError(f"the plan was written ({out / 'plan.json'}) but no RAPID: {job.post_error}",
+                           "check the scan and the ROI (--roi, the cell's [roi] box); if the kept part is right, "
+                           "pass --accept-remnant")
+        if rapid:
+            _post(job, out)
+        _join(pictures, job)
+    except KeyboardInterrupt:
+        raise                      # the pictures' thread ends with the process (its render child with its input)
+    except BaseException:
+        if pictures is not None:
+            pictures.thread.join()
+        raise
     write_report(job)
     if job.post_error and not setups_complete(job):
         hint = ""
@@ -195,10 +202,48 @@ def judge_truth(job: Job) -> Job:
     return job
 
 
-def draw_pictures(job: Job, out: Path) -> None:
+class _Pictures:
+    """:func:`draw_pictures` in a thread: the pictures' scenes are built, rendered by
+    the render child and written while the main thread post-processes (the render
+    child, Open3D's ray casting and numpy work outside the interpreter lock). Only
+    reads the job; its files are added by :func:`_join` in the order a serial run
+    writes them (the pictures before the program)."""
+
+    def __init__(self, job: Job, out: Path):
+        self.files_before = list(job.files)
+        self.result: dict[str, Any] = {}
+        job.seconds["picture_s"] = 0.0                 # its place in report.json: seconds
+        self.thread = threading.Thread(target=self._run, args=(job, out), name="pictures", daemon=True)
+        self.thread.start()
+
+    def _run(self, job: Job, out: Path) -> None:
+        t = time.perf_counter()
+        try:
+            self.result["files"] = draw_pictures(job, out, record=False)
+        except BaseException as e:  # re-raised in the main thread by _join
+            self.result["error"] = e
+        self.result["seconds"] = time.perf_counter() - t
+
+
+def _join(pictures: _Pictures | None, job: Job) -> None:
+    """Wait for the pictures; their files go into ``job.files`` before what was added
+    meanwhile (as a serial run orders them); their error, if any, is raised here."""
+    if pictures is None:
+        return
+    pictures.thread.join()
+    if "error" in pictures.result:
+        raise pictures.result["error"]
+    job.seconds["picture_s"] = pictures.result["seconds"]
+    later = {k: job.files.pop(k) for k in list(job.files) if k not in pictures.files_before}
+    job.files.update(pictures.result["files"])
+    job.files.update(later)
+
+
+def draw_pictures(job: Job, out: Path, record: bool = True) -> dict[str, str]:
     """The scan map (``scanmap.png``), the segments (``segments.png``), the passes in run
     order (``passes.png``) and, with a true surface, its scan map (``scanmap_truth.png``):
-    one offscreen render for all."""
+    one offscreen render for all. Returns {files key: path}; ``record`` also puts them
+    in ``job.files``."""
     from ..report_pictures import pass_order_picture, segment_picture
     from ..scanmap_render import render_pictures, scan_map_picture
 
@@ -230,8 +275,10 @@ def draw_pictures(job: Job, out: Path) -> None:
     files = {"scanmap": "scanmap.png", "segments_png": "segments.png", "passes_png": "passes.png",
              "scanmap_truth": "scanmap_truth.png", "reachability_png": "reachability.png",
              "given_up_png": "given_up.png"}
-    for key in pics:
-        job.files[key] = str(out / files[key])
+    written = {key: str(out / files[key]) for key in pics}
+    if record:
+        job.files.update(written)
+    return written
 
 
 #: the share of the part's area out of reach in place from which the job proposes a move (or
