@@ -177,3 +177,23 @@ def test_unique_rows_matches_numpy(case):
     for w, g in zip(want, got):
         assert np.array_equal(np.reshape(w, np.shape(g)), g)
     assert np.array_equal(unique_rows(a), want[0])
+
+
+def test_a_signal_waits_for_the_worker_threads_before_it_raises():
+    """The command line's handler lets native worker threads (SciPy's cKDTree workers)
+    finish before the exception unwinds the arrays they write into."""
+    import signal
+    import threading
+    import time
+
+    from ndi_studio.interrupts import handler
+    from ndi_studio.transaction import Interrupted
+
+    done = []
+    worker = threading.Thread(target=lambda: (time.sleep(0.3), done.append(1)))
+    worker.start()
+    with pytest.raises(Interrupted):
+        handler(signal.SIGTERM, None)
+    assert done == [1] and not worker.is_alive()
+    with pytest.raises(KeyboardInterrupt):
+        handler(signal.SIGINT, None)

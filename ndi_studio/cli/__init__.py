@@ -49,12 +49,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _on_sigterm(signum, frame):
-    from ..transaction import Interrupted
-
-    raise Interrupted()
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -71,9 +65,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from ..transaction import Interrupted
 
-    previous = None
+    previous = {}
     if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        from ..interrupts import handler       # waits for worker threads, then raises
+
+        previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         return int(args._run(args) or 0)
     except NdiError as e:
@@ -101,8 +97,8 @@ def main(argv: list[str] | None = None) -> int:
               "traceback above", file=sys.stderr)
         return 1
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 if __name__ == "__main__":  # pragma: no cover
