@@ -152,9 +152,6 @@ class EdgeFitParams:
         """The pass step's parameters (:mod:`.passes`) for the arc-length spacing ``d``, mm."""
         return replace(self.passes, spacing_mm=d, max_angle_deg=self.corners.edge_max_angle_deg)
 
-    def headland_params(self) -> HeadlandParams:
-        return self.headlands
-
     def spacing_for(self, probe: ProbeSpec) -> float:
         """The arc-length step d for this probe, checked against d ≤ b."""
         return probe.point_spacing(self.spacing)
@@ -213,26 +210,16 @@ class EdgeFitParams:
                            "use e.g. 30")
 
     def to_dict(self) -> dict[str, Any]:
-        """The flat keys (and their order) plan.json has always held."""
-        fit, cor, pas, hd = self.fit, self.corners, self.passes, self.headlands
-        return {
-            "spacing": self.spacing, "bezier_orders": list(fit.orders), "fit_sample_mm": fit.sample_mm,
-            "fit_rms_target_mm": fit.rms_target_mm, "fit_rel_tol": fit.rel_tol, "edge_tolerance_mm": fit.tolerance_mm,
-            "max_bezier_order": fit.max_order, "corner_window_mm": cor.window_mm,
-            "corner_min_turn_deg": cor.min_turn_deg,
-            "corner_overrides": [o if isinstance(o, (int, np.integer)) else list(map(float, o)) for o in cor.overrides],
-            "corner_snap_mm": cor.snap_mm, "corner_trim_mm": cor.trim_mm, "edge_max_angle_deg": cor.edge_max_angle_deg,
-            "width_station_mm": self.width_station_mm, "shift_step_mm": pas.shift_step_mm,
-            "cross_step_mm": pas.cross_step_mm, "surface_spacing": pas.surface_spacing, "extend_mm": pas.extend_mm,
-            "end_margin_mm": pas.end_margin_mm, "min_pass_mm": pas.min_pass_mm,
-            "normal_radius_mm": self.normal_radius_mm, "up": list(self.up), "isotropy_tol": self.isotropy_tol,
-            "edge_min_forward": fit.min_forward, "pass_min_forward": pas.min_forward,
-            "min_turn_radius_mm": pas.min_turn_radius_mm, "bend_ends": pas.bend_ends,
-            "spacing_mode": pas.spacing_mode, "pass_overlap_mm": pas.pass_overlap_mm,
-            "edge_overhang_mm": pas.edge_overhang_mm, "headlands": hd.enabled,
-            "headland_overhang_mm": hd.overhang_mm, "headland_overlap_mm": hd.overlap_mm,
-            "direction": self.direction,
-        }
+        """The flat keys (and their order) plan.json has always held (:data:`_FLAT`)."""
+        out: dict[str, Any] = {}
+        for key, (group, name) in _FLAT.items():
+            v = getattr(getattr(self, group) if group else self, name)
+            if name == "overrides":
+                v = [o if isinstance(o, (int, np.integer)) else list(map(float, o)) for o in v]
+            elif name in ("orders", "up"):
+                v = list(v)
+            out[key] = v
+        return out
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "EdgeFitParams":
@@ -258,19 +245,19 @@ class EdgeFitParams:
         return replace(self, corners=replace(self.corners, overrides=tuple(overrides)), direction=direction)
 
 
-#: flat key (plan.json, :meth:`EdgeFitParams.to_dict`) → (group, field)
+#: flat key (plan.json, :meth:`EdgeFitParams.to_dict`, in its order) → (group, field)
 _FLAT: dict[str, tuple[str, str]] = {
     "spacing": ("", "spacing"), "bezier_orders": ("fit", "orders"), "fit_sample_mm": ("fit", "sample_mm"),
     "fit_rms_target_mm": ("fit", "rms_target_mm"), "fit_rel_tol": ("fit", "rel_tol"),
     "edge_tolerance_mm": ("fit", "tolerance_mm"), "max_bezier_order": ("fit", "max_order"),
-    "edge_min_forward": ("fit", "min_forward"), "corner_window_mm": ("corners", "window_mm"),
-    "corner_min_turn_deg": ("corners", "min_turn_deg"), "corner_overrides": ("corners", "overrides"),
-    "corner_snap_mm": ("corners", "snap_mm"), "corner_trim_mm": ("corners", "trim_mm"),
-    "edge_max_angle_deg": ("corners", "edge_max_angle_deg"), "width_station_mm": ("", "width_station_mm"),
-    "shift_step_mm": ("passes", "shift_step_mm"), "cross_step_mm": ("passes", "cross_step_mm"),
-    "surface_spacing": ("passes", "surface_spacing"), "extend_mm": ("passes", "extend_mm"),
-    "end_margin_mm": ("passes", "end_margin_mm"), "min_pass_mm": ("passes", "min_pass_mm"),
-    "normal_radius_mm": ("", "normal_radius_mm"), "up": ("", "up"), "isotropy_tol": ("", "isotropy_tol"),
+    "corner_window_mm": ("corners", "window_mm"), "corner_min_turn_deg": ("corners", "min_turn_deg"),
+    "corner_overrides": ("corners", "overrides"), "corner_snap_mm": ("corners", "snap_mm"),
+    "corner_trim_mm": ("corners", "trim_mm"), "edge_max_angle_deg": ("corners", "edge_max_angle_deg"),
+    "width_station_mm": ("", "width_station_mm"), "shift_step_mm": ("passes", "shift_step_mm"),
+    "cross_step_mm": ("passes", "cross_step_mm"), "surface_spacing": ("passes", "surface_spacing"),
+    "extend_mm": ("passes", "extend_mm"), "end_margin_mm": ("passes", "end_margin_mm"),
+    "min_pass_mm": ("passes", "min_pass_mm"), "normal_radius_mm": ("", "normal_radius_mm"), "up": ("", "up"),
+    "isotropy_tol": ("", "isotropy_tol"), "edge_min_forward": ("fit", "min_forward"),
     "pass_min_forward": ("passes", "min_forward"), "min_turn_radius_mm": ("passes", "min_turn_radius_mm"),
     "bend_ends": ("passes", "bend_ends"), "spacing_mode": ("passes", "spacing_mode"),
     "pass_overlap_mm": ("passes", "pass_overlap_mm"), "edge_overhang_mm": ("passes", "edge_overhang_mm"),
@@ -429,7 +416,7 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     pieces, stats = sample_passes(curves.ctrl, surface, column, probe, pp, np.stack([axes.v1, axes.v2, axes.v3]))
     pieces, met = split_where_they_meet(pieces, axes.origin, axes.v1, axes.v2)
     lap("passes_sample_trim")
-    pieces, heads = _headlands(params.headland_params(), loop, edges, seams, pieces, surface, column, probe, d)
+    pieces, heads = _headlands(params.headlands, loop, edges, seams, pieces, surface, column, probe, d)
     lap("headlands")
     passes = with_headlands(boustrophedon(pieces), heads)
     lap("ordering")

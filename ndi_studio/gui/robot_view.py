@@ -67,7 +67,7 @@ def robot_mesh(robot, q: np.ndarray, shapes: Sequence,
     the robot base frame, mm, vertex-coloured by part (:data:`PART_COLORS`, lighting
     baked in). ``resolution``: sides of a shape's cross-section. ValueError on a q with
     NaN (an unsolved target has no posture to draw)."""
-    _, A, B, radii = capsules_at(robot, shapes, q)
+    A, B, radii = capsules_at(robot, shapes, q)
     out = o3d.geometry.TriangleMesh()
     for s, a, b, r in zip(shapes, A, B, radii):
         piece = _capsule_piece(a, b, float(r), s.flat_ends, resolution)

@@ -9,15 +9,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
+from ..calibration import SOLVERS
 from ..calibration.calibrate import Calibration, CalibrationParams, calibrate
-from ..calibration.hand_eye import METHODS, load_captures
+from ..calibration.hand_eye import load_captures
 from ..calibration.hand_eye_file import write_calibration
-from ..scan.handeye_frame import DEFAULT_PATH
-
-#: where a cell's working folder keeps its hand-eye file
-DEFAULT_CALIBRATION = DEFAULT_PATH
-#: the closed-form AX = XB solvers the refinement may start from
-SOLVERS = tuple(METHODS)
+from ..config import HAND_EYE_PATH
 
 
 def calibrate_captures(captures: str | Path, out: str | Path | None = None, *, mode: str | None = None,
@@ -25,7 +21,7 @@ def calibrate_captures(captures: str | Path, out: str | Path | None = None, *, m
                        force: bool = False, before_write: Callable[[Calibration], None] | None = None
                        ) -> tuple[Calibration, Path, Path | None]:
     """Calibrate from a capture folder and write the hand-eye file ``out`` (default
-    :data:`DEFAULT_CALIBRATION`). ``mode``: "eye_to_hand" | "eye_in_hand" | None (as
+    :data:`~ndi_studio.config.HAND_EYE_PATH`). ``mode``: "eye_to_hand" | "eye_in_hand" | None (as
     captures.json says); ``method``: start the refinement from this solver only (None:
     all); ``before_write``: called with the calibration once it is computed, before the
     file is written (the command prints its summary; the window stops accepting a
@@ -37,6 +33,6 @@ def calibrate_captures(captures: str | Path, out: str | Path | None = None, *, m
     cal = calibrate(captures, params)
     if before_write is not None:
         before_write(cal)
-    path, kept = write_calibration(cal, captures, Path(out) if out else DEFAULT_CALIBRATION,
+    path, kept = write_calibration(cal, captures, Path(out) if out else HAND_EYE_PATH,
                                    accept_poor=accept_poor, force=force)
     return cal, path, kept

@@ -164,12 +164,12 @@ def robot_for_view(cell: CellConfig) -> tuple[RobotModel, list[Capsule]]:
     """The cell's robot (its ``[robot] model``, with the probe tool) and its shapes:
     the arm's capsules, the probe body and the water column."""
     robot = robot_for_cell(cell)
-    return robot, shapes_for_cell(cell, robot, tool_radius_mm=cell.tool.body_radius)
+    return robot, shapes_for_cell(cell, robot)
 
 
 def capsules_at(robot: RobotModel, shapes: Sequence[Capsule], q: np.ndarray
-                ) -> tuple[list[Capsule], np.ndarray, np.ndarray, np.ndarray]:
-    """The shapes placed at joint values ``q`` (rad): (the shapes, segment starts (K, 3),
-    ends (K, 3), radii (K,)), mm, base frame."""
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The shapes placed at joint values ``q`` (rad): (segment starts (K, 3), ends
+    (K, 3), radii (K,)), mm, base frame."""
     _, a, b, r = world_capsules(robot, shapes, q)
-    return list(shapes), a, b, r
+    return a, b, r

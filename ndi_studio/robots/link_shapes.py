@@ -208,13 +208,15 @@ def robot_shapes(robot: RobotModel, tool_radius_mm: float = DEFAULT_TOOL_RADIUS_
     return [s.inflated(margin_mm) for s in shapes] if margin_mm else shapes
 
 
-def shapes_for_cell(cell, robot: RobotModel | None = None, tool_radius_mm: float = DEFAULT_TOOL_RADIUS_MM,
+def shapes_for_cell(cell, robot: RobotModel | None = None, tool_radius_mm: float | None = None,
                     margin_mm: float = 0.0) -> list[Capsule]:
     """:func:`robot_shapes` for a :class:`~ndi_studio.config.CellConfig`: its robot (or
-    ``robot``) and its ``[probe]``."""
+    ``robot``), its ``[probe]`` and its probe body (``[tool] body_radius``, unless
+    ``tool_radius_mm`` is given)."""
     if robot is None:
         robot = robot_for_cell(cell)
-    return robot_shapes(robot, tool_radius_mm, margin_mm, probe=cell.probe)
+    radius = cell.tool.body_radius if tool_radius_mm is None else tool_radius_mm
+    return robot_shapes(robot, radius, margin_mm, probe=cell.probe)
 
 
 def joint_placements(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
