@@ -372,15 +372,21 @@ def _child_render(watchdog_s: float, *pairs: str) -> int:
     import faulthandler
 
     faulthandler.dump_traceback_later(watchdog_s, exit=True)
+    renderers: dict = {}
     for scene_npz, out_png in zip(pairs[0::2], pairs[1::2]):
-        code = _child_render_one(scene_npz, out_png)
+        code = _child_render_one(scene_npz, out_png, renderers)
         if code:
             return code
+    renderers.clear()
     faulthandler.cancel_dump_traceback_later()
     return 0
 
 
-def _child_render_one(scene_npz: str, out_png: str) -> int:
+def _child_render_one(scene_npz: str, out_png: str, renderers: dict | None = None) -> int:
+    """Render one prepared scene into ``out_png``. ``renderers``: the child's
+    OffscreenRenderers by picture size, reused from one scene to the next (a new one
+    costs its first frame again: on llvmpipe about 0.6 s against 0.33 s for a
+    300,000-triangle scene)."""
     import time
 
     import open3d as o3d
@@ -392,12 +398,16 @@ def _child_render_one(scene_npz: str, out_png: str) -> int:
     half_w, half_h = (float(v) for v in d["half"])
     center, toward, up = d["center"], d["toward"], d["up"]
     t0 = time.monotonic()
-    # unshared vertices so each triangle keeps its own flat colour; both windings, so a
-    # triangle facing away from the viewer is drawn too
-    tv = V[T].reshape(-1, 3)
+    # unshared vertices so each triangle keeps its own flat colour; each drawn once,
+    # wound to face the viewer (the view is orthographic) so that back-face culling,
+    # were it on, would drop none (drawing both windings instead: twice the work, the
+    # same pixels)
+    tv = V[T]
+    away = np.cross(tv[:, 1] - tv[:, 0], tv[:, 2] - tv[:, 0]) @ toward < 0.0
+    tv[away] = tv[away][:, ::-1]
+    tv = tv.reshape(-1, 3)
     idx = np.arange(len(tv)).reshape(-1, 3).astype(np.int32)
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(tv),
-                                     o3d.utility.Vector3iVector(np.concatenate([idx, idx[:, ::-1]])))
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(tv), o3d.utility.Vector3iVector(idx))
     mesh.vertex_colors = o3d.utility.Vector3dVector(np.repeat(C, 3, axis=0))
     geoms = [mesh]
     segs = d["segs"]
@@ -414,7 +424,11 @@ def _child_render_one(scene_npz: str, out_png: str) -> int:
         marks = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(mv), o3d.utility.Vector3iVector(mt.astype(np.int32)))
         marks.paint_uniform_color(ORANGE)
         geoms.append(marks)
-    r = rendering.OffscreenRenderer(px_w, px_h)
+    renderers = {} if renderers is None else renderers
+    r = renderers.get((px_w, px_h))
+    if r is None:
+        r = renderers[(px_w, px_h)] = rendering.OffscreenRenderer(px_w, px_h)
+    r.scene.clear_geometry()
     r.scene.view.set_post_processing(False)   # no tone mapping: the palette's exact colours
     r.scene.set_background([1.0, 1.0, 1.0, 1.0])
     mat = rendering.MaterialRecord()
@@ -437,7 +451,6 @@ def _child_render_one(scene_npz: str, out_png: str) -> int:
         print(f"scanmap: image is {img.shape}, expected {(px_h, px_w)}", file=sys.stderr)
         return 4
     out = o3d.geometry.Image(np.ascontiguousarray(img[:, :, :3]))
-    del r
     return 0 if o3d.io.write_image(out_png, out) else 1
 
 

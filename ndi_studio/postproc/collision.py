@@ -31,6 +31,7 @@ from scipy.spatial import cKDTree
 from ..robots.link_shapes import Capsule, geometry_model
 from .obstacles import Obstacle
 from ..robots.robot_model import RobotModel
+from ..geometry import unique_rows
 
 _AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
 
@@ -175,7 +176,10 @@ def surface_samples(vertices: np.ndarray, triangles: np.ndarray, spacing_mm: flo
     """Points on a mesh's surface about ``spacing_mm`` apart (wider where the surface
     would need more than ``max_points``): its vertices, points along every edge longer
     than the spacing and, inside triangles wider than it, a seeded uniform fill of one
-    point per spacing² (deterministic)."""
+    point per spacing² (deterministic); then one point per cube of half the spacing
+    (the first, in that order), so a mesh denser than the spacing (a 0.5 mm scan mesh
+    for 3 mm samples) gives about as many samples as a coarse one: a nearest-sample
+    query from a link 100 mm above a dense sheet is as slow as the sheet is dense."""
     v = np.asarray(vertices, dtype=float)
     t = np.asarray(triangles, dtype=np.int64)
     p = v[t]                                                    # (T, 3 corners, 3)
@@ -199,7 +203,10 @@ def surface_samples(vertices: np.ndarray, triangles: np.ndarray, spacing_mm: flo
         a[flip], b[flip] = 1.0 - a[flip], 1.0 - b[flip]
         q = p[owner]
         out.append(q[:, 0] + a[:, None] * (q[:, 1] - q[:, 0]) + b[:, None] * (q[:, 2] - q[:, 0]))
-    return np.vstack(out)
+    pts = np.vstack(out)
+    cells = np.floor((pts - pts.min(axis=0)) / (0.5 * spacing_mm)).astype(np.int64)
+    _, first = unique_rows(cells, return_index=True)
+    return pts[np.sort(first)]
 
 
 class CollisionModel:

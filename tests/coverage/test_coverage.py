@@ -484,6 +484,45 @@ def test_open3d_picture_agrees_with_matplotlib(plate_sm, tmp_path):
     assert (np.abs(a - b).max(axis=2) < 0.05).mean() > 0.95  # same picture up to edges and lines
 
 
+def test_open3d_draws_triangles_wound_either_way_and_reuses_its_renderer(tmp_path):
+    """The render child winds every triangle to face the viewer (Filament culls back
+    faces): a plate whose every other triangle is wound away is drawn whole, the same
+    picture as the consistently wound plate; three scenes in one child (one renderer
+    reused) give the pixels each gives alone."""
+    from matplotlib.image import imread
+
+    from ndi_studio.scanmap_render import BLUE, GREEN, RED, Picture, Scene, View, render_pictures
+
+    m = plate(40, 30)
+    V, T = np.asarray(m.vertices), np.asarray(m.triangles)
+    mixed = T.copy()
+    mixed[::2] = mixed[::2, ::-1]
+    rng = np.random.default_rng(0)
+    colors = rng.choice(np.array([GREEN, BLUE, RED]), size=len(T))
+    view = View(np.array([20.0, 15.0, 0.0]), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0]),
+                22.0, 16.5)
+    none = np.zeros((0, 2, 3)), np.zeros((0, 3)), np.zeros((0, 3))
+    got = {}
+
+    def picture(name, tris):
+        def compose(image):
+            assert image is not None, "Open3D did not render"
+            got[name] = image
+        return Picture(Scene(V, tris, colors, *none, view, 400, 300), compose)
+
+    assert render_pictures([picture("consistent", T), picture("mixed", mixed), picture("again", T)],
+                           renderer="open3d") == "open3d"
+    assert render_pictures([picture("alone", mixed)], renderer="open3d") == "open3d"
+    np.testing.assert_array_equal(got["consistent"], got["mixed"])
+    np.testing.assert_array_equal(got["mixed"], got["alone"])
+    np.testing.assert_array_equal(got["consistent"], got["again"])
+    img = got["mixed"].astype(float) / 255.0
+    white = (np.abs(img - 1.0).max(axis=2) < 0.02).mean()
+    assert abs(white - (1.0 - (40 * 30) / (44 * 33))) < 0.02     # the plate's share of the view: none culled
+    for colour in (GREEN, BLUE, RED):
+        assert (np.abs(img - np.array(colour)).max(axis=2) < 0.02).mean() > 0.2, colour
+
+
 def test_a_pass_sampled_finer_than_the_step_is_swept_about_ten_times_a_mm():
     """The judge merges a dense pass's positions (sub-0.1 mm apart) but keeps every
     position of a pass whose points are a step or more apart."""

@@ -170,3 +170,24 @@ def test_a_scanned_wall_is_not_grown_to_the_far_side_of_its_cells():
     assert np.allclose(lo[:2], pts.min(axis=0)[:2] - 1.0, atol=1e-9)
     assert np.allclose(hi[:2], pts.max(axis=0)[:2] + 1.0, atol=1e-9)
     assert lo[2] == 20.0 and abs(hi[2] - (pts[:, 2].max() + 1.0)) < 1e-9
+
+
+def test_surface_samples_of_a_dense_mesh_are_about_the_spacing_apart():
+    """A 0.5 mm mesh sampled for 3 mm: about as many samples as its area needs (not one
+    per vertex), every vertex within the spacing of one, deterministic."""
+    from scipy.spatial import cKDTree
+
+    from ndi_studio.postproc.collision import surface_samples
+
+    x, y = np.meshgrid(np.arange(0.0, 100.01, 0.5), np.arange(0.0, 60.01, 0.5), indexing="ij")
+    z = 5.0 * np.sin(x / 20.0)
+    V = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+    nx, ny = x.shape
+    i, j = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1), indexing="ij")
+    k = (i * ny + j).ravel()
+    T = np.concatenate([np.stack([k, k + ny, k + ny + 1], 1), np.stack([k, k + ny + 1, k + 1], 1)])
+    s = surface_samples(V, T, 3.0)
+    assert len(s) < 0.2 * len(V)                       # 24,000+ vertices
+    d, _ = cKDTree(s).query(V)
+    assert d.max() <= 3.0
+    np.testing.assert_array_equal(s, surface_samples(V, T, 3.0))
