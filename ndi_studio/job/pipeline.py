@@ -75,7 +75,7 @@ def _export(job: Job, out_dir=None, *, rapid: bool | None = None, picture: bool 
 #: every stage the pipeline knows, in chain order (``fit`` only runs with RAPID on)
 STAGES: tuple[Stage, ...] = (
     Stage("load", "input", steps.load, ("scan",)),
-    Stage("mesh", "mesh modifier", steps.mesh, ("part", "model", "reachability", "reachability_of")),
+    Stage("mesh", "mesh modifier", steps.mesh, ("part", "model", "surfaces", "reachability", "reachability_of")),
     Stage("segment", "segmenter", steps.segment, ("segments", "segment_report", "segment_params")),
     Stage("plan", "planner", steps.plan, ("planned", "fallback", "planned_fewer", "fewer_widest"), keeps_own=True),
     Stage("refine", "plan modifier", steps.refine, ("refined", "refine_report")),

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..config import CellConfig
+from ..coverage.surface_cache import SurfaceCache
 from ..errors import NdiError
 from ..scan.importer import CalibrationWarning, Scan, load_scan
 from ..scan.meshing import gaps_line
@@ -97,6 +98,8 @@ class Job:
     segment_params: Any = None
     #: the coverage model's surface of the measured part (built once per mesh)
     model: Any = None
+    #: the judge's surfaces by content, each built once (the part, the segments' union)
+    surfaces: SurfaceCache = field(default_factory=SurfaceCache)
     #: with keep_all: one entry per further piece planned on its own (name, folder, at, result)
     parts: list[dict[str, Any]] = field(default_factory=list)
     #: a render child loading Open3D while the job works, for the pictures (scanmap_render.RenderChild)
@@ -408,7 +411,7 @@ def refine(job: Job) -> Job:
         meshes = {int(s.id): s.mesh for s in job.segments if s.ok}
         unmeasured = job.part.mesh_report.repair.unmeasured_centroids if job.part is not None else None
         params = RefineParams(refine=o.refine, redundancy=o.redundancy, fill=o.fill)
-        refined, report = refine_plan(job.planned, meshes, job.probe, params, unmeasured)
+        refined, report = refine_plan(job.planned, meshes, job.probe, params, unmeasured, job.surfaces)
         job.seconds.update({f"refine_{k}_s": v for k, v in report.seconds.items()})
         choices = []
         if job.planned_fewer is not None:
@@ -429,11 +432,11 @@ def _choose_pass_counts(job: Job, refined: Plan, report, meshes, params, unmeasu
 
     t = time.perf_counter()
     ids = [int(s.id) for s in refined.segments]
-    model, owner = union_surface([meshes[i] for i in ids], unmeasured)
+    model, owner = union_surface([meshes[i] for i in ids], unmeasured, job.surfaces)
     own = {i: owner == k for k, i in enumerate(ids)}
     kept, kept_report, choices = choose_pass_counts(
         job.planned, refined, job.planned_fewer,
-        lambda p: refine_plan(p, meshes, job.probe, params, unmeasured), model, own, job.cell.speeds,
+        lambda p: refine_plan(p, meshes, job.probe, params, unmeasured, job.surfaces), model, own, job.cell.speeds,
         job.fewer_widest)
     by_id = {c.segment: c.to_dict() for c in choices}
     for seg in kept.segments:
@@ -565,7 +568,7 @@ def surface(job: Job):
     if job.part is None:
         raise NdiError("mesh the scan first (Mesh step)")
     if job.model is None:
-        job.model = measured_surface(job.part.mesh, job.part.mesh_report.repair.unmeasured_centroids)
+        job.model = measured_surface(job.part.mesh, job.part.mesh_report.repair.unmeasured_centroids, job.surfaces)
     return job.model
 
 

@@ -48,6 +48,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..coverage import ModelConstants, SurfaceModel
+from ..coverage.surface_cache import SurfaceCache
 from ..surface.directions import ScanAxes, scan_axes
 from ..surface.poses import SurfaceQuery
 from ..errors import NdiError
@@ -178,14 +179,15 @@ class _Seg:
     uncovered: list[dict[str, Any]] = field(default_factory=list)
 
 
-def measured_surface(mesh, unmeasured: np.ndarray | None = None) -> SurfaceModel:
+def measured_surface(mesh, unmeasured: np.ndarray | None = None, cache: SurfaceCache | None = None) -> SurfaceModel:
     """The judge's surface of one mesh whose ``unmeasured`` triangles (centroids (K, 3)
     mm, see :func:`union_surface`) do not support the water column."""
-    model, _ = union_surface([mesh], unmeasured)
+    model, _ = union_surface([mesh], unmeasured, cache)
     return model
 
 
-def union_surface(meshes: list, unmeasured: np.ndarray | None = None) -> tuple[SurfaceModel, np.ndarray]:
+def union_surface(meshes: list, unmeasured: np.ndarray | None = None,
+                  cache: SurfaceCache | None = None) -> tuple[SurfaceModel, np.ndarray]:
     """The judge's surface of all segments together (so that a footprint over a seam
     finds the neighbouring segment) and the segment index of every triangle.
 
@@ -194,7 +196,8 @@ def union_surface(meshes: list, unmeasured: np.ndarray | None = None) -> tuple[S
     is one of them stay area to inspect, but the water column is not counted on them
     (``SurfaceModel.support``): the gap may be a hole in the part, and then a
     footprint over it loses its water. Where the gap was only a dropout in the scan,
-    the plan is a little more careful than it had to be."""
+    the plan is a little more careful than it had to be. ``cache``: the job's surfaces,
+    to build a model of the same content once (:mod:`~ndi_studio.coverage.surface_cache`)."""
     v, t, owner = union_arrays(meshes)
     support = None
     if unmeasured is not None and len(unmeasured) and len(t):
@@ -204,6 +207,8 @@ def union_surface(meshes: list, unmeasured: np.ndarray | None = None) -> tuple[S
         support = d > 1e-6
         if not support.any():
             support = None
+    if cache is not None:
+        return cache.model(v, t, support), owner
     return SurfaceModel(v, t, support=support), owner
 
 
@@ -256,15 +261,16 @@ def _own_coverage(model: SurfaceModel, inspected: np.ndarray, own: np.ndarray) -
 
 
 def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec | None = None,
-                params: RefineParams | None = None, unmeasured: np.ndarray | None = None
-                ) -> tuple[Plan, RefineReport]:
+                params: RefineParams | None = None, unmeasured: np.ndarray | None = None,
+                surfaces: SurfaceCache | None = None) -> tuple[Plan, RefineReport]:
     """Refine every segment of ``plan`` (module docstring).
 
     ``segment_meshes``: the meshes the plan was made on — a sequence indexed by segment
     id (as :func:`~ndi_studio.edgefit.planner.plan_segments` numbers them) or a mapping id → mesh.
     ``probe``: must be the plan's (None: the plan's). ``unmeasured``: centroids (K, 3) of
     the triangles no scan point measured (see :func:`union_surface`), which the judge
-    does not stand on. Returns the new plan and the report.
+    does not stand on. ``surfaces``: the job's surface cache (the judge's surface of
+    the segments built once across calls). Returns the new plan and the report.
 
     The coverage judge runs on all segment meshes together (a footprint over a seam
     between two segments stands on the neighbour), each segment's passes are moved and
@@ -283,7 +289,7 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
     steps = prm.steps()
     if not plan.segments or not any(steps.values()) or not plan.passes():
         return _unrefined(plan, probe, steps, rep)
-    run = _setup(plan, segment_meshes, probe, prm, unmeasured, rep)
+    run = _setup(plan, segment_meshes, probe, prm, unmeasured, rep, surfaces)
     figs: dict[str, Any] = {}
     _field_step(run, figs)                  # 1. scan map and potential field
     if prm.redundancy:
@@ -323,11 +329,12 @@ def _unrefined(plan: Plan, probe: ProbeSpec, steps: dict[str, bool], rep: Refine
     return Plan(probe, out, extras), rep
 
 
-def _setup(plan: Plan, segment_meshes, probe: ProbeSpec, prm: RefineParams, unmeasured, rep: RefineReport) -> _Run:
+def _setup(plan: Plan, segment_meshes, probe: ProbeSpec, prm: RefineParams, unmeasured, rep: RefineReport,
+           surfaces: SurfaceCache | None = None) -> _Run:
     clock = _Clock(rep.seconds)
     steps = prm.steps()
     meshes = [_mesh_for(segment_meshes, int(seg.id)) for seg in plan.segments]
-    model, tri_seg = union_surface(meshes, unmeasured)
+    model, tri_seg = union_surface(meshes, unmeasured, surfaces)
     segs: list[_Seg] = []
     for k, (seg, mesh) in enumerate(zip(plan.segments, meshes)):
         v, t = mesh_arrays(mesh)

@@ -540,3 +540,25 @@ def test_a_pass_sampled_finer_than_the_step_is_swept_about_ten_times_a_mm():
     b = judge(m, plan_of(dense), SpeedConfig())
     assert b.sweep_points.shape[0] == len(few)
     assert abs(a.coverage - b.coverage) < 5e-4 and abs(a.edge_coverage - b.edge_coverage) < 5e-4
+
+
+def test_surface_cache_builds_a_content_once():
+    """The job's surface cache: the same arrays (another copy) give the same model,
+    other content (a moved vertex, a support mask) a new one; least recently used dropped."""
+    from ndi_studio.coverage.surface_cache import SurfaceCache
+
+    m = plate(20, 10)
+    V, T = np.asarray(m.vertices).copy(), np.asarray(m.triangles).copy()
+    cache = SurfaceCache(size=2)
+    a = cache.model(V, T)
+    assert cache.model(V.copy(), T.copy()) is a and (cache.hits, cache.builds) == (1, 1)
+    V2 = V.copy()
+    V2[5, 2] += 1e-9
+    b = cache.model(V2, T)
+    assert b is not a and cache.builds == 2
+    support = np.ones(len(T), dtype=bool)
+    support[0] = False
+    c = cache.model(V, T, support)
+    assert c is not a and not c.support[0] and cache.builds == 3
+    assert cache.model(V, T) is not a and cache.builds == 4        # a was the least recently used
+    np.testing.assert_array_equal(cache.model(V, T).areas, a.areas)
