@@ -5,6 +5,6 @@ post-processor for the registry's robots: the IRB-120, the IRB 1200).
 
 __version__ = "0.1.0"
 
-from ndi_studio.open3d_import import defer_open3d_ml as _defer_open3d_ml
+from ndi_studio.open3d_import import defer_open3d_addons as _defer_open3d_addons
 
-_defer_open3d_ml()
+_defer_open3d_addons()
