@@ -229,55 +229,122 @@ def render_env() -> dict[str, str]:
     return env
 
 
+#: the line a serving render child writes after each job (stdout also carries the
+#: library's own prints, so the answer is told apart by it)
+_DONE = "@@ndi-render-done "
+
+
 class RenderChild:
     """A render child started ahead of its work (:func:`start_render_child`): Python,
     Open3D and its renderer load while the job meshes and plans, and the pictures are
-    sent to it when they are ready (:func:`render_open3d`). Used once; :meth:`close`
-    ends it if it was never used (its stdin closing ends it too, if the parent dies)."""
+    sent to it when they are ready (:func:`render_open3d`), in one or more batches (the
+    plan's pictures while the job judges, the scan map after); its renderers are kept
+    from one batch to the next. One batch at a time (a lock). :meth:`close` ends it
+    (its stdin closing ends it too, if the parent dies)."""
 
-    def __init__(self, proc: subprocess.Popen):
+    def __init__(self, proc: subprocess.Popen, stderr_file):
+        import queue
+        import threading
+
         self.proc = proc
-        self.used = False
+        self._stderr = stderr_file
+        self._lock = threading.Lock()
+        self._lines: "queue.Queue[str | None]" = queue.Queue()
+        self._reader = threading.Thread(target=self._read, name="render-child-stdout", daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        try:
+            for line in self.proc.stdout:
+                self._lines.put(line)
+        except (OSError, ValueError):
+            pass
+        self._lines.put(None)
+
+    def _stderr_text(self, start: int) -> str:
+        try:
+            self._stderr.seek(start)
+            return self._stderr.read().decode("utf-8", "replace")
+        except (OSError, ValueError):
+            return ""
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
 
     def render(self, watchdog_s: float, pairs: list[str], timeout_s: float) -> tuple[int | None, str]:
-        """Send the scene/PNG pairs; (exit code, stderr) — (None, why) if it cannot."""
-        self.used = True
-        if self.proc.poll() is not None:
-            return None, f"the warm render child had exited ({self.proc.returncode})"
-        job = json.dumps({"watchdog_s": watchdog_s, "pairs": pairs}) + "\n"
-        try:
-            _, err = self.proc.communicate(job, timeout=timeout_s)
-        except (OSError, ValueError) as e:
-            return None, f"the warm render child failed: {e}"
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.communicate()
-            return None, f"the warm render child timed out after {timeout_s:.0f} s"
-        return self.proc.returncode, err or ""
+        """Send one batch of scene/PNG pairs and wait for it: (0, stderr) when rendered,
+        (exit code, stderr) when the child ended on it (its watchdog: a frame that never
+        completed), (None, why) when it cannot be used."""
+        import queue
+        import time
+
+        with self._lock:
+            if self.proc.poll() is not None:
+                return None, f"the warm render child had exited ({self.proc.returncode})"
+            try:
+                start = os.fstat(self._stderr.fileno()).st_size
+            except (OSError, ValueError):
+                start = 0
+            try:
+                self.proc.stdin.write(json.dumps({"watchdog_s": watchdog_s, "pairs": pairs}) + "\n")
+                self.proc.stdin.flush()
+            except (OSError, ValueError) as e:
+                return None, f"the warm render child failed: {e}"
+            deadline = time.monotonic() + timeout_s
+            while True:
+                try:
+                    line = self._lines.get(timeout=max(0.0, deadline - time.monotonic()))
+                except queue.Empty:
+                    self.proc.kill()
+                    self.proc.wait()
+                    return None, f"the warm render child timed out after {timeout_s:.0f} s"
+                if line is None:                                   # it ended
+                    code = self.proc.wait()
+                    return code, self._stderr_text(start)
+                if line.startswith(_DONE):
+                    code = int(json.loads(line[len(_DONE):]).get("code", 1))
+                    return code, self._stderr_text(start)
 
     def close(self) -> None:
-        if self.proc.poll() is None:
-            try:
-                self.proc.stdin.close()           # an idle child exits on end of input
-                self.proc.wait(timeout=10)
-            except (OSError, subprocess.TimeoutExpired):
-                self.proc.kill()
-                self.proc.wait()
-        for f in (self.proc.stdout, self.proc.stderr):
-            if f is not None and not f.closed:
-                f.close()
+        """End the child: on end of input when idle, killed when a batch is still being
+        rendered (a job that stopped: its pictures are not wanted)."""
+        idle = self._lock.acquire(blocking=False)
+        try:
+            if self.proc.poll() is None:
+                try:
+                    if not idle:
+                        raise OSError("busy")
+                    self.proc.stdin.close()           # a serving child exits on end of input
+                    self.proc.wait(timeout=10)
+                except (OSError, ValueError, subprocess.TimeoutExpired):
+                    self.proc.kill()
+                    self.proc.wait()
+            if idle:
+                for f in (self.proc.stdin, self.proc.stdout):
+                    if f is not None and not f.closed:
+                        try:
+                            f.close()
+                        except OSError:
+                            pass
+                self._reader.join(timeout=5)
+                self._stderr.close()
+        finally:
+            if idle:
+                self._lock.release()
 
 
 def start_render_child() -> RenderChild | None:
     """A render child loading Open3D now, for pictures drawn later (None if it cannot
     be started: the pictures then start their own)."""
+    stderr_file = tempfile.TemporaryFile(prefix="ndi-render-child-")
     try:
         proc = subprocess.Popen([sys.executable, "-m", "ndi_studio.scanmap_render", "--serve"], env=render_env(),
-                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=stderr_file, text=True)
     except OSError as e:
+        stderr_file.close()
         log.debug("no warm render child: %s", e)
         return None
-    return RenderChild(proc)
+    return RenderChild(proc, stderr_file)
 
 
 def render_open3d(scenes: list[Scene], child: RenderChild | None = None) -> tuple[list[np.ndarray] | None, str]:
@@ -303,7 +370,7 @@ def render_open3d(scenes: list[Scene], child: RenderChild | None = None) -> tupl
         cmd = [sys.executable, "-m", "ndi_studio.scanmap_render", f"{watchdog_s:.1f}", *pairs]
         env = render_env()
         for attempt in (1, 2):
-            if attempt == 1 and child is not None and not child.used:
+            if attempt == 1 and child is not None and child.alive():
                 code, err = child.render(watchdog_s, pairs, _CHILD_TIMEOUT_S + 3 * watchdog_s)
                 if code is None:
                     log.debug("warm render child: %s; starting a fresh one", err)
@@ -349,19 +416,25 @@ def _fresh_child(cmd: list[str], env: dict[str, str], timeout_s: float) -> tuple
 
 
 def _serve() -> int:
-    """Child-process entry of a warm render child: load Open3D's renderer, then read one
-    job (a JSON line: the watchdog and the scene/PNG pairs) from stdin and render it;
-    end of input before a job: exit quietly."""
+    """Child-process entry of a warm render child: load Open3D's renderer, then render
+    each job read from stdin (a JSON line: the watchdog and the scene/PNG pairs),
+    answering each with a line ``@@ndi-render-done {"code": N}`` on stdout, until the
+    end of input. A job's watchdog ends the process (the parent sees it end)."""
     import open3d.visualization.rendering  # noqa: F401  (the slow part: loaded while the parent works)
 
-    line = sys.stdin.readline()
-    if not line.strip():
-        return 0
-    job = json.loads(line)
-    return _child_render(float(job["watchdog_s"]), *job["pairs"])
+    renderers: dict = {}
+    for line in sys.stdin:
+        if not line.strip():
+            continue
+        job = json.loads(line)
+        code = _child_render(float(job["watchdog_s"]), *job["pairs"], renderers=renderers)
+        sys.stdout.write("\n" + _DONE + json.dumps({"code": code}) + "\n")
+        sys.stdout.flush()
+    renderers.clear()
+    return 0
 
 
-def _child_render(watchdog_s: float, *pairs: str) -> int:
+def _child_render(watchdog_s: float, *pairs: str, renderers: dict | None = None) -> int:
     """Child-process entry: render each prepared scene (``scene.npz out.png`` pairs) with
     Open3D, one after the other in one process.
 
@@ -372,13 +445,17 @@ def _child_render(watchdog_s: float, *pairs: str) -> int:
     import faulthandler
 
     faulthandler.dump_traceback_later(watchdog_s, exit=True)
-    renderers: dict = {}
-    for scene_npz, out_png in zip(pairs[0::2], pairs[1::2]):
-        code = _child_render_one(scene_npz, out_png, renderers)
-        if code:
-            return code
-    renderers.clear()
-    faulthandler.cancel_dump_traceback_later()
+    own = renderers is None
+    renderers = {} if own else renderers
+    try:
+        for scene_npz, out_png in zip(pairs[0::2], pairs[1::2]):
+            code = _child_render_one(scene_npz, out_png, renderers)
+            if code:
+                return code
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+        if own:
+            renderers.clear()
     return 0
 
 

@@ -93,7 +93,9 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
     if o.truth:
         judge_truth(job)
     measure_reachability(job)
-    pictures = _Pictures(job, out) if picture else None     # drawn while the post-processor runs
+    early = _plan_pictures_of(job, out, picture)
+    pictures = _Pictures(job, out, exclude=early.keys if early else ()) if picture else None  # during the post
+    pictures = _Both(early, pictures) if early is not None else pictures
     try:
         clean = job.part.clean
         if rapid and clean.remnant and not o.accept_remnant:
@@ -111,7 +113,7 @@ def export(job: Job, out: str | Path, *, rapid: bool | None = None, picture: boo
         raise                      # the pictures' thread ends with the process (its render child with its input)
     except BaseException:
         if pictures is not None:
-            pictures.thread.join()
+            pictures.wait()
         raise
     write_report(job)
     if job.post_error and not setups_complete(job):
@@ -203,75 +205,138 @@ def judge_truth(job: Job) -> Job:
 
 
 class _Pictures:
-    """:func:`draw_pictures` in a thread: the pictures' scenes are built, rendered by
-    the render child and written while the main thread post-processes (the render
-    child, Open3D's ray casting and numpy work outside the interpreter lock). Only
-    reads the job; its files are added by :func:`_join` in the order a serial run
-    writes them (the pictures before the program)."""
+    """:func:`draw_pictures` (of the pictures not in ``exclude``) in a thread: the
+    pictures' scenes are built, rendered by the render child and written while the main
+    thread judges or post-processes (the render child, Open3D's ray casting and numpy
+    work outside the interpreter lock). Only reads the job; its files are added by
+    :func:`_join` in the order a serial run writes them (the pictures before the program)."""
 
-    def __init__(self, job: Job, out: Path):
+    def __init__(self, job: Job, out: Path, keys: tuple[str, ...] | None = None, exclude: tuple[str, ...] = ()):
         self.files_before = list(job.files)
+        self.plan, self.out = job.plan, Path(out)
+        self.keys = tuple(k for k in (keys or PICTURES) if k not in exclude)
         self.result: dict[str, Any] = {}
-        job.seconds["picture_s"] = 0.0                 # its place in report.json: seconds
+        if keys is None:
+            job.seconds["picture_s"] = 0.0             # its place in report.json: seconds
         self.thread = threading.Thread(target=self._run, args=(job, out), name="pictures", daemon=True)
         self.thread.start()
 
     def _run(self, job: Job, out: Path) -> None:
         t = time.perf_counter()
         try:
-            self.result["files"] = draw_pictures(job, out, record=False)
+            self.result["files"] = draw_pictures(job, out, record=False, keys=self.keys)
         except BaseException as e:  # re-raised in the main thread by _join
             self.result["error"] = e
         self.result["seconds"] = time.perf_counter() - t
 
+    def wait(self) -> None:
+        self.thread.join()
 
-def _join(pictures: _Pictures | None, job: Job) -> None:
+
+class _Both:
+    """The plan's pictures started before the judge and the rest: joined as one."""
+
+    def __init__(self, early: _Pictures, late: _Pictures | None):
+        self.parts = [early] + ([late] if late is not None else [])
+        self.files_before = (late or early).files_before
+
+    def wait(self) -> None:
+        for p in self.parts:
+            p.wait()
+
+
+def _join(pictures: _Pictures | _Both | None, job: Job) -> None:
     """Wait for the pictures; their files go into ``job.files`` before what was added
-    meanwhile (as a serial run orders them); their error, if any, is raised here."""
+    meanwhile, in :data:`PICTURES` order (as a serial run orders them); their error,
+    if any, is raised here."""
     if pictures is None:
         return
-    pictures.thread.join()
-    if "error" in pictures.result:
-        raise pictures.result["error"]
-    job.seconds["picture_s"] = pictures.result["seconds"]
+    pictures.wait()
+    parts = pictures.parts if isinstance(pictures, _Both) else [pictures]
+    files: dict[str, str] = {}
+    for p in parts:
+        if "error" in p.result:
+            raise p.result["error"]
+        files.update(p.result["files"])
+    job.seconds["picture_s"] = sum(p.result["seconds"] for p in parts)
     later = {k: job.files.pop(k) for k in list(job.files) if k not in pictures.files_before}
-    job.files.update(pictures.result["files"])
+    job.files.update({k: files[k] for k in PICTURES if k in files})
     job.files.update(later)
 
 
-def draw_pictures(job: Job, out: Path, record: bool = True) -> dict[str, str]:
+#: the pictures' files keys, in the order they are listed (report.json: files)
+PICTURES = ("scanmap", "segments_png", "passes_png", "reachability_png", "given_up_png", "scanmap_truth")
+#: the pictures drawn from the plan alone (no coverage): started once the plan is final,
+#: while the job judges it (:func:`start_plan_pictures`)
+PLAN_PICTURES = ("segments_png", "passes_png")
+
+
+def start_plan_pictures(job: Job, out: Path) -> Job:
+    """Start drawing :data:`PLAN_PICTURES` of the job's final plan into ``out`` in a
+    thread (the job's render child renders them while the job judges); the export
+    draws the rest and joins them. Nothing with pictures off."""
+    if not job.options.picture or job.plan is None:
+        return job
+    surface(job)                        # built here, not raced for by the judge
+    job.plan_pictures = _Pictures(job, Path(out), keys=PLAN_PICTURES)
+    return job
+
+
+def _plan_pictures_of(job: Job, out: Path, picture: bool) -> _Pictures | None:
+    """The plan's pictures started earlier for this plan and folder, else None (any
+    other is waited for and dropped: the export draws them all)."""
+    early, job.plan_pictures = job.plan_pictures, None
+    if early is None:
+        return None
+    early.wait()
+    return early if picture and early.plan is job.plan and early.out == Path(out) else None
+
+
+def wait_for_pictures(job: Job) -> None:
+    """Wait for pictures still being drawn (a job that stops before its export)."""
+    if job.plan_pictures is not None:
+        job.plan_pictures.wait()
+
+
+def draw_pictures(job: Job, out: Path, record: bool = True, keys: tuple[str, ...] | None = None) -> dict[str, str]:
     """The scan map (``scanmap.png``), the segments (``segments.png``), the passes in run
-    order (``passes.png``) and, with a true surface, its scan map (``scanmap_truth.png``):
-    one offscreen render for all. Returns {files key: path}; ``record`` also puts them
-    in ``job.files``."""
+    order (``passes.png``), where the part is partly out of reach the reachability, where
+    the program leaves areas out what and why and, with a true surface, its scan map
+    (``scanmap_truth.png``): one offscreen render for all (``keys``: only those of
+    :data:`PICTURES`). Returns {files key: path}; ``record`` also puts them in ``job.files``."""
     from ..report_pictures import pass_order_picture, segment_picture
     from ..scanmap_render import render_pictures, scan_map_picture
 
+    want = set(PICTURES if keys is None else keys)
     name, plan, sm = Path(str(job.source)).name, job.plan, surface(job)
-    pics = {"scanmap": scan_map_picture(sm, job.coverage, plan, out / "scanmap.png",
-                                        title=f"{name}: {job.options.method}, judged on the scanned mesh")}
-    if job.segments:
+    pics = {}
+    if "scanmap" in want:
+        pics["scanmap"] = scan_map_picture(sm, job.coverage, plan, out / "scanmap.png",
+                                           title=f"{name}: {job.options.method}, judged on the scanned mesh")
+    if job.segments and "segments_png" in want:
         pics["segments_png"] = segment_picture([s.mesh for s in job.segments], [s.id for s in job.segments],
                                                [s.ok for s in job.segments], plan, sm, out / "segments.png",
                                                title=f"{name}: {len(job.segments)} segment{'s' if len(job.segments) != 1 else ''}")
-    pics["passes_png"] = pass_order_picture(plan, sm, out / "passes.png",
-                                            title=f"{name}: {len(plan.passes())} passes, numbered in run order")
-    if job.reachability is not None and job.reachability.share < 1.0:
+    if "passes_png" in want:
+        pics["passes_png"] = pass_order_picture(plan, sm, out / "passes.png",
+                                                title=f"{name}: {len(plan.passes())} passes, numbered in run order")
+    if "reachability_png" in want and job.reachability is not None and job.reachability.share < 1.0:
         from ..report_pictures import reachability_picture
 
         pics["reachability_png"] = reachability_picture(
             sm, job.reachability.triangle_ok(sm.vertices, sm.triangles), plan, out / "reachability.png",
             title=f"{name}: {100 * job.reachability.share:.1f} % reachable where the part lies")
-    kind = given_up_kind(job, sm)
+    kind = given_up_kind(job, sm) if "given_up_png" in want else None
     if kind is not None:
         from ..report_pictures import given_up_picture
 
         pics["given_up_png"] = given_up_picture(sm, kind, plan, out / "given_up.png",
                                                 title=f"{name}: what the program leaves out, and why")
-    if job.truth_coverage is not None:
+    if job.truth_coverage is not None and "scanmap_truth" in want:
         pics["scanmap_truth"] = scan_map_picture(job.truth_model, job.truth_coverage, plan, out / "scanmap_truth.png",
                                                  title=f"{name}: judged on the true surface")
-    render_pictures(list(pics.values()), child=job.render_child)
+    if pics:
+        render_pictures(list(pics.values()), child=job.render_child)
     files = {"scanmap": "scanmap.png", "segments_png": "segments.png", "passes_png": "passes.png",
              "scanmap_truth": "scanmap_truth.png", "reachability_png": "reachability.png",
              "given_up_png": "given_up.png"}

@@ -14,7 +14,7 @@ from pathlib import Path
 from ..atomic import write_text
 from ..config import CellConfig
 from ..errors import NdiError
-from .export import write_part
+from .export import start_plan_pictures, wait_for_pictures, write_part
 from .options import PlanOptions
 from .pipeline import Pipeline
 from .steps import Job, new_job, part_folder, program_name
@@ -28,9 +28,17 @@ def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: 
         from ..scanmap_render import start_render_child
 
         job.render_child = start_render_child()
+    pipeline = Pipeline.for_options(options)
+    final_plan = pipeline.names[pipeline.index("judge") - 1]      # the last stage to change the plan
     try:
-        return Pipeline.for_options(options).run(job, kwargs={"export": {"out_dir": out_dir}},
-                                                 after={"segment": lambda j: write_part(j, out_dir)})
+        return pipeline.run(job, kwargs={"export": {"out_dir": out_dir}},
+                            after={"segment": lambda j: write_part(j, out_dir),
+                                   final_plan: lambda j: start_plan_pictures(j, out_dir)})
+    except KeyboardInterrupt:
+        raise                                 # the pictures' thread ends with the process
+    except BaseException:
+        wait_for_pictures(job)                # none is written once the job has failed
+        raise
     finally:
         if job.render_child is not None:
             job.render_child.close()

@@ -104,6 +104,8 @@ class Job:
     parts: list[dict[str, Any]] = field(default_factory=list)
     #: a render child loading Open3D while the job works, for the pictures (scanmap_render.RenderChild)
     render_child: Any = None
+    #: the plan's pictures being drawn while the job judges (export.start_plan_pictures)
+    plan_pictures: Any = None
 
     @property
     def probe(self) -> ProbeSpec:

@@ -523,6 +523,41 @@ def test_open3d_draws_triangles_wound_either_way_and_reuses_its_renderer(tmp_pat
         assert (np.abs(img - np.array(colour)).max(axis=2) < 0.02).mean() > 0.2, colour
 
 
+def test_a_warm_render_child_serves_several_batches(tmp_path):
+    """The job's render child renders batch after batch (the plan's pictures, then the
+    scan map), the pixels a fresh child gives; once it has ended (closed, or killed),
+    a fresh child takes over."""
+    from ndi_studio.scanmap_render import BLUE, GREEN, RED, Scene, View, render_open3d, start_render_child
+
+    m = plate(30, 20)
+    V, T = np.asarray(m.vertices), np.asarray(m.triangles)
+    colors = np.random.default_rng(1).choice(np.array([GREEN, BLUE, RED]), size=len(T))
+    view = View(np.array([15.0, 10.0, 0.0]), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0]),
+                16.0, 11.0)
+    none = np.zeros((0, 2, 3)), np.zeros((0, 3)), np.zeros((0, 3))
+    scenes = [Scene(V, T, colors, *none, view, 320, 220), Scene(V, T, colors[::-1].copy(), *none, view, 320, 220)]
+    fresh, why = render_open3d(scenes)
+    assert fresh is not None, why
+    child = start_render_child()
+    assert child is not None
+    try:
+        for batch in ([scenes[0]], [scenes[1]], scenes):
+            got, why = render_open3d(batch, child)
+            assert got is not None, why
+            assert child.alive()
+            want = fresh if len(batch) == 2 else [fresh[0 if batch[0] is scenes[0] else 1]]
+            for a, b in zip(got, want):
+                np.testing.assert_array_equal(a, b)
+        child.proc.kill()
+        child.proc.wait()
+        got, why = render_open3d(scenes, child)                   # a fresh child instead
+        assert got is not None, why
+        np.testing.assert_array_equal(got[1], fresh[1])
+    finally:
+        child.close()
+    assert not child.alive()
+
+
 def test_a_pass_sampled_finer_than_the_step_is_swept_about_ten_times_a_mm():
     """The judge merges a dense pass's positions (sub-0.1 mm apart) but keeps every
     position of a pass whose points are a step or more apart."""
