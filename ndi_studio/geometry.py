@@ -154,8 +154,20 @@ def boundary_edges(triangles: np.ndarray) -> np.ndarray:
     e = e[e[:, 0] != e[:, 1]]
     if len(e) == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    uniq, count = unique_rows(e, return_counts=True)
-    return uniq[count == 1]
+    lo, n = int(e.min()), int(e.max()) - int(e.min()) + 1
+    if float(n) * float(n) >= 2.0**62:
+        uniq, count = unique_rows(e, return_counts=True)
+        return uniq[count == 1]
+    # one int64 key per edge, sorted (lexicographic order of the pairs): an edge used
+    # once differs from both its sorted neighbours (one sort, no inverse: 4× faster
+    # than unique_rows on a 1.4M-triangle mesh)
+    key = np.sort((e[:, 0] - lo) * n + (e[:, 1] - lo))
+    single = np.ones(len(key), dtype=bool)
+    same = key[1:] == key[:-1]
+    single[1:] &= ~same
+    single[:-1] &= ~same
+    k = key[single]
+    return np.stack([k // n + lo, k % n + lo], axis=1)
 
 
 def true_runs(mask: np.ndarray, min_len: int = 1) -> list[tuple[int, int]]:

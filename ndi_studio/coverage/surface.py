@@ -126,28 +126,13 @@ class SurfaceModel:
         else:
             w = np.asarray(which)
             cand = np.flatnonzero(w) if w.dtype == bool else np.unique(w.astype(np.int64))
-        seg = self.boundary_segments
-        if len(seg) == 0 or radius <= 0:
+        if len(self.boundary_segments) == 0 or radius <= 0:
             return dist
-        # split long edges into pieces of at most radius/2 so that the candidate search
-        # radius (radius + half a piece) stays small; min over pieces == edge distance
-        a, b = seg[:, 0], seg[:, 1]
-        length = np.linalg.norm(b - a, axis=1)
-        n_piece = np.maximum(1, np.ceil(length / (0.5 * radius)).astype(np.int64))
-        owner = np.repeat(np.arange(len(seg)), n_piece)
-        k = np.arange(len(owner)) - np.repeat(np.cumsum(n_piece) - n_piece, n_piece)
-        t0 = (k / n_piece[owner])[:, None]
-        t1 = ((k + 1) / n_piece[owner])[:, None]
-        pa = a[owner] + t0 * (b - a)[owner]
-        pb = a[owner] + t1 * (b - a)[owner]
-        mid = 0.5 * (pa + pb)
-        half = 0.5 * np.linalg.norm(pb - pa, axis=1)
-        hmax = float(half.max()) + 1e-9
+        pa, pb, mids, hmax = self._boundary_pieces(radius)
         # the nearest piece midpoint m of a centroid bounds its distance (≤ m), and the
         # piece at the true distance d has its midpoint within d + half ≤ m + hmax: so
         # only the centroids with m ≤ radius + hmax are candidates, each checked against
         # the few pieces within m + hmax (a thin band of pairs, not a ball per piece)
-        mids = cKDTree(mid)
         m = np.full(T, np.inf)
         m[cand], _ = mids.query(self.centroids[cand], k=1, distance_upper_bound=radius + hmax, workers=-1)
         near = np.flatnonzero(np.isfinite(m))
@@ -160,6 +145,46 @@ class SurfaceModel:
         dist[dist > radius] = np.inf
         return dist
 
+    def boundary_within(self, radius: float) -> np.ndarray:
+        """(T,) bool: centroids within ``radius`` mm (3-D) of a boundary edge — what
+        ``isfinite(boundary_distance_within(radius))`` says, measured only where it is
+        in doubt: a centroid whose nearest piece midpoint is within ``radius`` is in
+        (the edge is at most as far as its midpoint), one whose nearest midpoint is
+        beyond ``radius`` + the longest half piece is out, and only the thin shell
+        between is measured to the segments (on a 1.4M-triangle surface 5.2 → 0.5 s)."""
+        T = self.n_triangles
+        if len(self.boundary_segments) == 0 or radius <= 0:
+            return np.zeros(T, dtype=bool)
+        pa, pb, mids, hmax = self._boundary_pieces(radius)
+        m, _ = mids.query(self.centroids, k=1, distance_upper_bound=radius + hmax, workers=-1)
+        inside = m <= radius
+        shell = np.flatnonzero(np.isfinite(m) & ~inside)
+        if len(shell):
+            own, piece = flatten_rows(mids.query_ball_point(self.centroids[shell], m[shell] + hmax, workers=-1))
+            d = np.full(len(shell), np.inf)
+            np.minimum.at(d, own, point_segment_distance(self.centroids[shell[own]], pa[piece], pb[piece]))
+            inside[shell[d <= radius]] = True
+        return inside
+
+    def _boundary_pieces(self, radius: float):
+        """The boundary edges split into pieces of at most ``radius`` / 2 (so the
+        candidate search radius, radius + half a piece, stays small; the min over an
+        edge's pieces is the distance to the edge): (starts, ends, a cKDTree of their
+        midpoints, the longest half piece + 1e-9), mm."""
+        seg = self.boundary_segments
+        a, b = seg[:, 0], seg[:, 1]
+        length = np.linalg.norm(b - a, axis=1)
+        n_piece = np.maximum(1, np.ceil(length / (0.5 * radius)).astype(np.int64))
+        owner = np.repeat(np.arange(len(seg)), n_piece)
+        k = np.arange(len(owner)) - np.repeat(np.cumsum(n_piece) - n_piece, n_piece)
+        t0 = (k / n_piece[owner])[:, None]
+        t1 = ((k + 1) / n_piece[owner])[:, None]
+        pa = a[owner] + t0 * (b - a)[owner]
+        pb = a[owner] + t1 * (b - a)[owner]
+        mid = 0.5 * (pa + pb)
+        half = 0.5 * np.linalg.norm(pb - pa, axis=1)
+        return pa, pb, cKDTree(mid), float(half.max()) + 1e-9
+
     def edge_band(self, half_width: float) -> np.ndarray:
         """(T,) bool: centroids within ``half_width`` mm (3-D) of a boundary edge.
 
@@ -167,7 +192,7 @@ class SurfaceModel:
         """
         key = float(half_width)
         if key not in self._band_cache:
-            band = np.isfinite(self.boundary_distance_within(key + 1e-9))
+            band = self.boundary_within(key + 1e-9)
             band.setflags(write=False)
             self._band_cache[key] = band
         return self._band_cache[key]

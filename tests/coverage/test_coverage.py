@@ -597,3 +597,23 @@ def test_surface_cache_builds_a_content_once():
     assert c is not a and not c.support[0] and cache.builds == 3
     assert cache.model(V, T) is not a and cache.builds == 4        # a was the least recently used
     np.testing.assert_array_equal(cache.model(V, T).areas, a.areas)
+
+
+def test_edge_band_and_boundary_edges_agree_with_the_exact_measures():
+    """The edge band (measured only where in doubt) is the set the exact distances give,
+    and the boundary edges those np.unique counts once, on a bumpy plate with holes cut."""
+    from ndi_studio.geometry import boundary_edges
+
+    m = plate(60, 40)
+    V = np.asarray(m.vertices).copy()
+    V[:, 2] = 3.0 * np.sin(V[:, 0] / 7.0) * np.cos(V[:, 1] / 5.0)
+    T = np.asarray(m.triangles)
+    rng = np.random.default_rng(3)
+    T = T[rng.random(len(T)) > 0.03]                       # pinholes: many short boundary loops
+    sm = SurfaceModel(V, T)
+    for r in (0.3, 1.0, 2.5, 8.0, 16.0):
+        np.testing.assert_array_equal(sm.boundary_within(r), np.isfinite(sm.boundary_distance_within(r)))
+    e = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
+    u, n = np.unique(e, axis=0, return_counts=True)
+    np.testing.assert_array_equal(boundary_edges(T), u[n == 1])
+    assert len(boundary_edges(np.array([[0, 1, 2]]))) == 3 and len(boundary_edges(np.array([[0, 0, 1], [2, 2, 2]]))) == 0
