@@ -158,7 +158,11 @@ class PassAtlas:
             if key not in self._pattern_cache:
                 self._pattern_cache[key] = self._tris_of_moves(act)
             return self._pattern_cache[key]
-        return np.unique(np.concatenate([self.move_tris[j] for j in act]))
+        # sorted unique ids through a mask (linear; np.unique sorts or hashes the
+        # concatenation, several times the moves' ids)
+        m = np.zeros(self.n_triangles, dtype=bool)
+        m[np.concatenate([self.move_tris[j] for j in act])] = True
+        return np.flatnonzero(m)
 
     def inspected(self, scan: np.ndarray) -> np.ndarray:
         """(T,) bool mask of :meth:`inspected_ids`."""
