@@ -85,7 +85,7 @@ def run_part(task: dict[str, Any]) -> dict[str, Any]:
             root.addHandler(handler)
             root.setLevel(logging.INFO)
             try:
-                job = run_plan(task["scan"], stage, cell, options)
+                job = run_plan(task["scan"], stage, cell, options, cores=int(task.get("cores", 1)))
             finally:
                 root.removeHandler(handler)
                 handler.close()

@@ -69,6 +69,10 @@ def run_tasks(tasks: list[dict], jobs: int, timeout: float | None, scheduler: st
     cluster); rows by part name."""
     if not tasks:
         return {}
+    # a part's own worker processes only when the parts run one at a time: side by
+    # side, the parts already use the cores (a dask worker runs several)
+    cores = 0 if jobs <= 1 and not scheduler else 1
+    tasks = [dict(t, cores=cores) for t in tasks]
     if scheduler:
         return _run_dask(tasks, timeout, scheduler, on_done)
     rows = {}

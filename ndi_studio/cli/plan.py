@@ -35,6 +35,9 @@ def add_arguments(p) -> None:
     p.add_argument("--no-notch-cuts", action="store_true",
                    help="do not split the part at the inner corners of its outline (the Morse sweep alone)")
     p.add_argument("--no-rapid", action="store_true", help="do not post-process to RAPID")
+    p.add_argument("--cores", type=int, default=0, metavar="N",
+                   help="cores the job may use: the segments of a part are planned side by side "
+                        "(default 0: every core; 1: one process); the plan is the same for any")
     p.add_argument("--no-picture", action="store_true",
                    help="do not draw the pictures (scanmap.png, segments.png, passes.png)")
     p.add_argument("--truth", metavar="TRUTH.ply",
@@ -88,9 +91,11 @@ def run(args) -> int:
         notch_cuts=not args.no_notch_cuts, accept_remnant=args.accept_remnant,
         keep_all=args.keep_all, truth=_truth(args.truth),
     )
+    if args.cores < 0:
+        raise NdiError(f"--cores {args.cores} must be 0 (every core) or more", "use e.g. --cores 2, or leave it out")
     cell = load_cell(args.cell)
     with output_folder(args.out, "plan") as stage:
-        job = run_plan(args.input, stage, cell, options)
+        job = run_plan(args.input, stage, cell, options, cores=args.cores)
     for w in job.warnings:
         print(f"note: {w}")
     print(json.dumps(job.figures))

@@ -32,10 +32,12 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
+import open3d as o3d
 
+from ..coverage.surface_cache import content_key
 from ..errors import NdiError
 from ..surface.topology import mesh_arrays, union_arrays
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
@@ -53,6 +55,9 @@ from .passes import PassParams, edge_range, pass_curves
 from ..surface.poses import SurfaceQuery
 from .primary_edges import PrimaryEdges, loop_edges, primary_edges
 from .scan_direction import MODES as SCAN_DIRECTION_MODES, choose_direction
+
+if TYPE_CHECKING:
+    from ..workers import WorkerPool
 
 log = logging.getLogger(__name__)
 
@@ -513,7 +518,8 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
                   corner_overrides: Mapping[int, Sequence[Override]] | None = None,
                   timings: dict[str, float] | None = None,
                   directions: Mapping[int, str] | None = None,
-                  pass_counts: Mapping[int, int] | None = None, only: Sequence[int] | None = None) -> Plan:
+                  pass_counts: Mapping[int, int] | None = None, only: Sequence[int] | None = None,
+                  pool: "WorkerPool | None" = None) -> Plan:
     """Plan every segment (ids are their positions in ``meshes``) and order them to
     shorten the transit. Corner overrides: per segment id in ``corner_overrides``; or
     base-frame points in ``params.corners.overrides``, each given to the segment whose
@@ -522,7 +528,9 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
     values; "v1" / "v2": the operator's primary edges) in place of ``params.direction``.
     ``pass_counts``: per segment id the pass count to use (else ceil(widest / w));
     ``only``: plan just these segment ids (their seams and water column still see
-    every segment)."""
+    every segment). ``pool``: worker processes (:mod:`ndi_studio.workers`) that plan
+    some of the segments meanwhile (the same plan: each segment's planning depends only
+    on its mesh, its neighbours' rims and the water column on all of them)."""
     probe = probe or ProbeSpec()
     params = params or EdgeFitParams()
     if not len(meshes):
@@ -549,19 +557,67 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
                     raise NdiError(f"corner override point {p.tolist()} is {dist[k]:.1f} mm from every segment boundary",
                                    "click closer to an edge, or check the frame")
                 per_seg.setdefault(k, []).append(tuple(p))
-    segs, pieces, heads = [], [], []
     rims = [boundary_points(m) for m in meshes] if len(meshes) > 1 else [np.zeros((0, 3))]
-    # the water-column test runs on all segments together: it holds across a seam
-    column = ColumnTest(*union_arrays(meshes)[:2], probe) if len(meshes) > 1 else None
-    for i, m in enumerate(meshes):
-        if only is not None and i not in only:
-            continue
+    todo = [i for i in range(len(meshes)) if only is None or i in only]
+    jobs = {}
+    for i in todo:
         pi = params.with_segment(tuple(per_seg.get(i, ())), (directions or {}).get(i, params.direction))
         others = [r for k, r in enumerate(rims) if k != i]
-        seams = np.concatenate(others) if others else None
-        seg, pc, hd = _plan_segment(m, probe, pi, i, timings, seams, column, (pass_counts or {}).get(i))
-        segs.append(seg)
-        pieces.append(pc)
-        heads.append(hd)
+        jobs[i] = (pi, np.concatenate(others) if others else None, (pass_counts or {}).get(i))
+    # the water-column test runs on all segments together: it holds across a seam
+    union = union_arrays(meshes)[:2] if len(meshes) > 1 else None
+    sent = _send_to_workers(pool, meshes, todo, jobs, probe, union)
+    column = ColumnTest(*union, probe) if union is not None and len(sent) < len(todo) else None
+    done = {}
+    for i in todo:
+        if i not in sent:
+            pi, seams, n = jobs[i]
+            done[i] = _plan_segment(meshes[i], probe, pi, i, timings, seams, column, n)
+    for i, task in sent.items():
+        seg, pc, hd, tm = task.result()
+        done[i] = (seg, pc, hd)
+        if timings is not None:
+            for k, v in tm.items():
+                timings[k] = timings.get(k, 0.0) + v
+    segs, pieces, heads = ([done[i][k] for i in todo] for k in range(3))
     return ordered_plan(segs, pieces, probe, "edgefit", params.to_dict(), heads)
+
+
+def _send_to_workers(pool, meshes, todo: list[int], jobs: dict, probe: ProbeSpec, union) -> dict:
+    """{segment id: its task} for the segments the pool's workers plan: the segments
+    shared out by triangle count, largest first, each to the least loaded of this
+    process and the workers (this process keeps the largest). {} without a pool or
+    with one segment."""
+    if pool is None or len(todo) < 2:
+        return {}
+    sizes = {i: len(mesh_arrays(meshes[i])[1]) for i in todo}
+    load = [0] * (pool.processes + 1)                   # 0: this process
+    mine: dict[int, int] = {}
+    for i in sorted(todo, key=lambda i: (-sizes[i], i)):
+        k = min(range(len(load)), key=lambda b: (load[b], b))
+        load[k] += sizes[i]
+        mine[i] = k
+    key = content_key(*union) if union is not None else ""
+    sent = {}
+    for i in todo:
+        if mine[i] == 0:
+            continue
+        v, t = mesh_arrays(meshes[i])
+        pi, seams, n = jobs[i]
+        sent[i] = pool.submit(_plan_segment_task, v, t, probe, pi, i, seams, union, key, n)
+    return sent
+
+
+def _plan_segment_task(v: np.ndarray, t: np.ndarray, probe: ProbeSpec, params: EdgeFitParams, segment_id: int,
+                       seams, union, union_key: str, n_passes):
+    """In a worker process: :func:`_plan_segment` of one segment given as arrays, its
+    water column on ``union`` (built once per worker: :func:`ndi_studio.workers.memo`);
+    returns (segment plan, pieces, headlands, timings)."""
+    from ..workers import memo
+
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v), o3d.utility.Vector3iVector(t.astype(np.int32)))
+    column = memo("column:" + union_key, lambda: ColumnTest(*union, probe)) if union is not None else None
+    tm: dict[str, float] = {}
+    seg, pc, hd = _plan_segment(mesh, probe, params, segment_id, tm, seams, column, n_passes)
+    return seg, pc, hd, tm
 

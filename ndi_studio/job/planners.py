@@ -20,9 +20,11 @@ from ..errors import NdiError
 from ..types import Plan, ProbeSpec
 
 
-def plan_edgefit(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None) -> Plan:
-    """The paper's method (:func:`~ndi_studio.edgefit.planner.plan_segments`)."""
-    return plan_segments(meshes, probe, params)
+def plan_edgefit(meshes: Sequence, probe: ProbeSpec | None = None, params: EdgeFitParams | None = None,
+                 pool=None) -> Plan:
+    """The paper's method (:func:`~ndi_studio.edgefit.planner.plan_segments`); ``pool``:
+    worker processes that plan some segments meanwhile (:mod:`ndi_studio.workers`)."""
+    return plan_segments(meshes, probe, params, pool=pool)
 
 
 @dataclass(frozen=True)
@@ -34,11 +36,13 @@ class Planner:
     name: str
     plan: Callable[..., Plan]
     params: type
+    #: whether ``plan`` takes ``pool=`` (worker processes, :mod:`ndi_studio.workers`)
+    parallel: bool = False
 
 
 #: the registry: every method ``ndi-studio plan --method`` accepts
 PLANNERS: tuple[Planner, ...] = (
-    Planner("edgefit", plan_edgefit, EdgeFitParams),
+    Planner("edgefit", plan_edgefit, EdgeFitParams, parallel=True),
     Planner("raster", plan_raster, RasterParams),
     Planner("propagate", plan_propagate, PropagateParams),
 )
@@ -51,9 +55,10 @@ PARAMS: Mapping[str, type] = MappingProxyType({p.name: p.params for p in PLANNER
 
 
 def plan_with(method: str, meshes: Sequence, probe: ProbeSpec | None = None, spacing: float | None = None,
-              **params: Any) -> Plan:
+              pool=None, **params: Any) -> Plan:
     """Plan with the method named ``method`` (its default parameters, with ``spacing``
-    and any other field given as a keyword)."""
+    and any other field given as a keyword); ``pool``: worker processes for a method
+    that can use them (``Planner.parallel``)."""
     if method not in METHODS:
         raise NdiError(f"unknown planning method {method!r}", f"use one of {', '.join(METHODS)}")
     try:
@@ -62,6 +67,8 @@ def plan_with(method: str, meshes: Sequence, probe: ProbeSpec | None = None, spa
             else cls(spacing=spacing, **params)
     except TypeError as e:
         raise NdiError(f"bad parameter for method {method!r}: {e}", "see the method's parameter dataclass") from None
+    if pool is not None and next(p for p in PLANNERS if p.name == method).parallel:
+        return METHODS[method](meshes, probe, prm, pool=pool)
     return METHODS[method](meshes, probe, prm)
 
 

@@ -20,14 +20,20 @@ from .pipeline import Pipeline
 from .steps import Job, new_job, part_folder, program_name
 
 
-def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: PlanOptions = PlanOptions()) -> Job:
+def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: PlanOptions = PlanOptions(),
+            cores: int = 0) -> Job:
     """One part of the scan through every stage into ``out_dir``; what was found is
-    written once the part is segmented, so it is kept even when nothing can be planned."""
+    written once the part is segmented, so it is kept even when nothing can be planned.
+    ``cores``: how many cores the job may use (0: the machine's; 1: this process alone;
+    :mod:`ndi_studio.workers`) — the plan is the same for any."""
+    from ..workers import start_workers
+
     job = new_job(source, cell, options)
     if options.picture:            # the pictures' render child loads Open3D while the job works
         from ..scanmap_render import start_render_child
 
         job.render_child = start_render_child()
+    job.workers = start_workers(cores)    # they load the planner while the job works
     pipeline = Pipeline.for_options(options)
     final_plan = pipeline.names[pipeline.index("judge") - 1]      # the last stage to change the plan
     try:
@@ -40,13 +46,16 @@ def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: 
         wait_for_pictures(job)                # none is written once the job has failed
         raise
     finally:
+        if job.workers is not None:
+            job.workers.close()
+            job.workers = None
         if job.render_child is not None:
             job.render_child.close()
             job.render_child = None
 
 
 def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
-             options: PlanOptions = PlanOptions()) -> Job:
+             options: PlanOptions = PlanOptions(), cores: int = 0) -> Job:
     """The whole job; NdiError on bad input or (after writing the plan) on an unsafe
     post-processing result.
 
@@ -56,7 +65,7 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
     ``report.json: parts`` lists them. One piece failing fails the run (NdiError
     naming each), as one part failing does.
     """
-    job = run_job(source, out_dir, cell, options)
+    job = run_job(source, out_dir, cell, options, cores)
     if not options.keep_all:
         return job
     failures = []
@@ -66,7 +75,7 @@ def run_plan(source: str | Path, out_dir: str | Path, cell: CellConfig,
         sub = dataclasses.replace(options, keep_all=False, part_at=tuple(c["at"]), name=f"{base}_p{k + 2:02d}")
         entry = {"name": f"part_{k + 2:02d}", "folder": folder, "at": c["at"], "area_mm2": c["area_mm2"]}
         try:
-            piece = run_job(source, Path(out_dir) / folder, cell, sub)
+            piece = run_job(source, Path(out_dir) / folder, cell, sub, cores)
             entry.update(status="ok", figures=piece.figures, rapid=bool(piece.files.get("rapid")),
                          warnings=len(piece.warnings))
         except NdiError as e:

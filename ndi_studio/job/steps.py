@@ -106,6 +106,8 @@ class Job:
     render_child: Any = None
     #: the plan's pictures being drawn while the job judges (export.start_plan_pictures)
     plan_pictures: Any = None
+    #: worker processes for the job's independent work (ndi_studio.workers.WorkerPool), or None
+    workers: Any = None
 
     @property
     def probe(self) -> ProbeSpec:
@@ -342,9 +344,10 @@ def _plan_segments(job: Job, todo: list[Segment], corners, directions=None,
 
             new = plan_segments([s.mesh for s in todo], job.probe, EdgeFitParams.from_dict({"spacing": o.spacing, **extra}),
                                 corner_overrides=picked, directions=chosen, pass_counts=pass_counts,
-                                only=sorted(pass_counts) if pass_counts else None)
+                                only=sorted(pass_counts) if pass_counts else None, pool=job.workers)
             return _renumber(new, todo)
-    return _renumber(plan_with(o.method, [s.mesh for s in todo], job.probe, o.spacing, **extra), todo)
+    return _renumber(plan_with(o.method, [s.mesh for s in todo], job.probe, o.spacing, pool=job.workers, **extra),
+                     todo)
 
 
 def _fewer_passes(job: Job, todo: list[Segment], corners, directions) -> tuple[Plan | None, dict[int, int]]:
@@ -413,11 +416,13 @@ def refine(job: Job) -> Job:
         meshes = {int(s.id): s.mesh for s in job.segments if s.ok}
         unmeasured = job.part.mesh_report.repair.unmeasured_centroids if job.part is not None else None
         params = RefineParams(refine=o.refine, redundancy=o.redundancy, fill=o.fill)
+        fewer = _refine_fewer_meanwhile(job, meshes, params, unmeasured)
         refined, report = refine_plan(job.planned, meshes, job.probe, params, unmeasured, job.surfaces)
         job.seconds.update({f"refine_{k}_s": v for k, v in report.seconds.items()})
         choices = []
         if job.planned_fewer is not None:
-            refined, report, choices = _choose_pass_counts(job, refined, report, meshes, params, unmeasured)
+            refined, report, choices = _choose_pass_counts(job, refined, report, meshes, params, unmeasured,
+                                                           fewer.result() if fewer is not None else None)
         job.seconds["refine_s"] = time.perf_counter() - t
         job.refine_report = report.to_dict()
         if choices:
@@ -426,9 +431,23 @@ def refine(job: Job) -> Job:
     return job
 
 
-def _choose_pass_counts(job: Job, refined: Plan, report, meshes, params, unmeasured):
+def _refine_fewer_meanwhile(job: Job, meshes, params, unmeasured):
+    """The refinement of the plan with one pass fewer (:func:`_fewer_passes`) sent to a
+    worker process, to run while this one refines the plan (None without workers or
+    without that plan)."""
+    if job.planned_fewer is None or job.workers is None:
+        return None
+    from ..refine.chain import refine_plan_task
+    from ..surface.topology import mesh_arrays
+
+    arrays = {int(s.id): mesh_arrays(meshes[int(s.id)]) for s in job.planned_fewer.segments}
+    return job.workers.submit(refine_plan_task, job.planned_fewer, arrays, job.probe, params, unmeasured)
+
+
+def _choose_pass_counts(job: Job, refined: Plan, report, meshes, params, unmeasured, fewer=None):
     """Per segment the faster of its two pass counts at equal coverage (:mod:`ndi_studio.
-    refine.pass_choice`); the choice also in each such segment's ``pass_count_choice``."""
+    refine.pass_choice`); the choice also in each such segment's ``pass_count_choice``.
+    ``fewer``: the one-pass-fewer plan's refinement, if a worker made it."""
     from ..refine.chain import refine_plan, union_surface
     from ..refine.pass_choice import choose_pass_counts
 
@@ -439,7 +458,7 @@ def _choose_pass_counts(job: Job, refined: Plan, report, meshes, params, unmeasu
     kept, kept_report, choices = choose_pass_counts(
         job.planned, refined, job.planned_fewer,
         lambda p: refine_plan(p, meshes, job.probe, params, unmeasured, job.surfaces), model, own, job.cell.speeds,
-        job.fewer_widest)
+        job.fewer_widest, fewer)
     by_id = {c.segment: c.to_dict() for c in choices}
     for seg in kept.segments:
         if int(seg.id) in by_id:

@@ -329,6 +329,19 @@ def _unrefined(plan: Plan, probe: ProbeSpec, steps: dict[str, bool], rep: Refine
     return Plan(probe, out, extras), rep
 
 
+def refine_plan_task(plan: Plan, segment_arrays: Mapping[int, tuple[np.ndarray, np.ndarray]],
+                     probe: ProbeSpec | None, params: RefineParams | None,
+                     unmeasured: np.ndarray | None) -> tuple[Plan, RefineReport]:
+    """:func:`refine_plan` with the segment meshes given as (vertices, triangles) arrays
+    by segment id: what a worker process (:mod:`ndi_studio.workers`) runs, the same result."""
+    import open3d as o3d
+
+    meshes = {int(k): o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(v, dtype=float)),
+                                                o3d.utility.Vector3iVector(np.asarray(t, dtype=np.int32)))
+              for k, (v, t) in segment_arrays.items()}
+    return refine_plan(plan, meshes, probe, params, unmeasured)
+
+
 def _setup(plan: Plan, segment_meshes, probe: ProbeSpec, prm: RefineParams, unmeasured, rep: RefineReport,
            surfaces: SurfaceCache | None = None) -> _Run:
     clock = _Clock(rep.seconds)

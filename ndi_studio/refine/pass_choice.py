@@ -105,15 +105,17 @@ def better(fewer: SegmentFigures, full: SegmentFigures) -> bool:
 
 def choose_pass_counts(full_raw: Plan, full: Plan, fewer_raw: Plan, refine: Callable[[Plan], tuple[Plan, Any]],
                        model: SurfaceModel, owner: Mapping[int, np.ndarray], speeds,
-                       widest: Mapping[int, int]) -> tuple[Plan, Any | None, list[PassCountChoice]]:
+                       widest: Mapping[int, int], fewer: tuple[Plan, Any] | None = None
+                       ) -> tuple[Plan, Any | None, list[PassCountChoice]]:
     """Per segment the faster of n and n − 1 passes at equal coverage.
 
     full_raw / full: the planner's plan and its refinement; fewer_raw: the same plan with
     the segments in ``widest`` (id → n) planned with n − 1 passes; refine: plan → (refined
     plan, report), the job's refinement; model / owner: the union surface and each
-    segment id's triangles (T,) bool; speeds: the cell's. Returns the plan to keep,
-    its refinement report (None: ``full``'s stands) and the choices."""
-    alt, alt_report = refine(fewer_raw)
+    segment id's triangles (T,) bool; speeds: the cell's; fewer: ``refine(fewer_raw)``
+    if already made (by a worker process, while ``full`` was refined). Returns the plan
+    to keep, its refinement report (None: ``full``'s stands) and the choices."""
+    alt, alt_report = refine(fewer_raw) if fewer is None else fewer
     by_id = {int(s.id): s for s in full.segments}
     alt_by_id = {int(s.id): s for s in alt.segments}
     choices, take = [], set()

@@ -1,0 +1,82 @@
+"""The job's worker process (``ndi_studio.workers``): segments planned there and the
+one-pass-fewer plan refined there give byte for byte what the job's own process gives,
+with the planner's messages logged in the job's process."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from ndi_studio.edgefit.planner import plan_segments
+from ndi_studio.planio import dumps_plan
+from ndi_studio.refine.chain import RefineParams, refine_plan, refine_plan_task
+from ndi_studio.surface.topology import mesh_arrays
+from ndi_studio.types import ProbeSpec
+from ndi_studio.workers import WorkerPool, cores_for, start_workers
+from tests.helpers.refine_kit import grid_mesh
+
+PROBE = ProbeSpec()
+
+
+def _text(plan) -> str:
+    return dumps_plan(plan)
+
+
+@pytest.fixture(scope="module")
+def pool():
+    p = WorkerPool(1)
+    yield p
+    p.close()
+
+
+@pytest.fixture(scope="module")
+def three_strips():
+    """Three strips side by side (seams between them), of different sizes."""
+    return [grid_mesh(0.0, 120.0, 0.0, 40.0, h=1.0), grid_mesh(0.0, 90.0, 40.0, 75.0, h=1.0),
+            grid_mesh(0.0, 60.0, 75.0, 100.0, h=1.0)]
+
+
+def test_segments_planned_in_a_worker_give_the_same_plan(pool, three_strips, caplog):
+    with caplog.at_level(logging.WARNING):
+        serial = plan_segments(three_strips, PROBE)
+        said_serial = sorted(r.getMessage() for r in caplog.records if r.name.startswith("ndi_studio"))
+    caplog.clear()
+    timings: dict = {}
+    with caplog.at_level(logging.WARNING):
+        parallel = plan_segments(three_strips, PROBE, timings=timings, pool=pool)
+        said_parallel = sorted(r.getMessage() for r in caplog.records if r.name.startswith("ndi_studio"))
+    assert _text(parallel) == _text(serial)
+    assert said_parallel == said_serial
+    assert timings and all(v >= 0 for v in timings.values())
+
+
+def test_a_refinement_in_a_worker_gives_the_same_plan(pool, three_strips):
+    raw = plan_segments(three_strips[:2], PROBE)
+    prm = RefineParams()
+    here, rep_here = refine_plan(raw, three_strips[:2], PROBE, prm)
+    arrays = {k: mesh_arrays(m) for k, m in enumerate(three_strips[:2])}
+    there, rep_there = pool.submit(refine_plan_task, raw, arrays, PROBE, prm, None).result()
+    assert _text(there) == _text(here)
+    assert rep_there.totals() == rep_here.totals()
+
+
+def test_a_worker_error_reaches_the_job(pool):
+    from ndi_studio.errors import NdiError
+
+    with pytest.raises(NdiError):
+        pool.submit(plan_segments, [], PROBE).result()
+
+
+def test_cores():
+    assert cores_for(1) == 1 and cores_for(3) == 3 and cores_for(0) >= 1
+    assert start_workers(1) is None
+
+
+def test_negative_cores_is_refused(tmp_path, capsys):
+    from ndi_studio.cli import main
+
+    assert main(["plan", str(tmp_path / "scan.ply"), "--out", str(tmp_path / "out"), "--cores", "-1"]) == 2
+    assert "--cores -1" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
