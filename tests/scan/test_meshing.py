@@ -184,3 +184,23 @@ def test_scanned_meshes_segment_as_the_true_parts(meshed, name):
         assert len(segs) == 4  # around the hole: before, either side, after
     else:
         assert len(segs) == 1
+
+
+def test_planes_in_threads_are_the_serial_planes(monkeypatch):
+    """planes_from_neighbors in one chunk per core gives the rows one chunk gives."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    import ndi_studio.scan.meshing as meshing
+
+    rng = np.random.default_rng(5)
+    pts = np.column_stack([rng.uniform(0, 50, 9000), rng.uniform(0, 30, 9000), np.zeros(9000)])
+    pts[:, 2] = 0.3 * np.sin(pts[:, 0]) + rng.normal(0, 0.01, len(pts))
+    _, idx = cKDTree(pts).query(pts, k=12)
+    monkeypatch.setattr(meshing, "PARALLEL_ROWS", 10**9)
+    c1, n1 = meshing.planes_from_neighbors(pts, idx)
+    monkeypatch.setattr(meshing, "PARALLEL_ROWS", 1000)
+    monkeypatch.setattr(meshing.os, "cpu_count", lambda: 3)
+    c2, n2 = meshing.planes_from_neighbors(pts, idx)
+    np.testing.assert_array_equal(c1, c2)
+    np.testing.assert_array_equal(n1, n2)
