@@ -52,6 +52,10 @@ def test_segments_planned_in_a_worker_give_the_same_plan(pool, three_strips, cap
     assert timings and all(v >= 0 for v in timings.values())
 
 
+def test_one_segment_with_its_second_edge_fitted_in_a_worker_is_the_same_plan(pool, three_strips):
+    assert _text(plan_segments(three_strips[:1], PROBE, pool=pool)) == _text(plan_segments(three_strips[:1], PROBE))
+
+
 def test_a_refinement_in_a_worker_gives_the_same_plan(pool, three_strips):
     raw = plan_segments(three_strips[:2], PROBE)
     prm = RefineParams()

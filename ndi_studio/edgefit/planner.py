@@ -360,13 +360,15 @@ def plan_segment(mesh, probe: ProbeSpec | None = None, params: EdgeFitParams | N
 
 def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, segment_id: int,
                   timings: dict[str, float] | None, seams: np.ndarray | None = None,
-                  column: ColumnTest | None = None, n_passes: int | None = None) -> tuple[SegmentPlan, list, list]:
+                  column: ColumnTest | None = None, n_passes: int | None = None,
+                  pool: "WorkerPool | None" = None) -> tuple[SegmentPlan, list, list]:
     """:func:`plan_segment`, also returning the per-pass pieces (all along +v1) and
     the headlands. ``seams``: boundary points of the neighbouring segments (mm); an
     end edge along them is a seam, not the part's edge, and gets no headland.
     ``column``: the water-column test (default: on this segment's mesh; :func:`plan_segments`
     gives one on all segments together, as the column holds across a seam).
-    ``n_passes``: the pass count to use instead of ceil(widest station / w)."""
+    ``n_passes``: the pass count to use instead of ceil(widest station / w).
+    ``pool``: an idle worker process, which fits the second primary edge meanwhile."""
     probe = probe or ProbeSpec()
     params = params or EdgeFitParams()
     params.check(probe)
@@ -399,7 +401,11 @@ def _plan_segment(mesh, probe: ProbeSpec | None, params: EdgeFitParams | None, s
     lap("corners")
     e1_pts, e2_pts = loop.points[edges.e1], loop.points[edges.e2]
     lap("primary_edges")
-    fits = [_fit_edge(p, params, axes.v1) for p in (e1_pts, e2_pts)]
+    if pool is not None:            # the two fits are independent: the second in the worker
+        second = pool.submit(_fit_edge, e2_pts, params, axes.v1)
+        fits = [_fit_edge(e1_pts, params, axes.v1), second.result()]
+    else:
+        fits = [_fit_edge(p, params, axes.v1) for p in (e1_pts, e2_pts)]
     lap("bezier")
     prof = slice_widths(V, T, axes.origin, axes.v1, axes.v2, params.width_station_mm)
     n_pass = pass_count(prof.max_width, probe.scan_width) if n_passes is None else max(1, int(n_passes))
@@ -572,7 +578,7 @@ def plan_segments(meshes: Sequence, probe: ProbeSpec | None = None, params: Edge
     for i in todo:
         if i not in sent:
             pi, seams, n = jobs[i]
-            done[i] = _plan_segment(meshes[i], probe, pi, i, timings, seams, column, n)
+            done[i] = _plan_segment(meshes[i], probe, pi, i, timings, seams, column, n, None if sent else pool)
     for i, task in sent.items():
         seg, pc, hd, tm = task.result()
         done[i] = (seg, pc, hd)
