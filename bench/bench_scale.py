@@ -173,14 +173,26 @@ def _judge_rows(part: str, plan_dir: Path, repeats: int, tmp: Path, timeout: flo
     return rows
 
 
+def _commit() -> str:
+    """The checkout's commit (with "+changes" when its tree differs), or "unknown"."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True, cwd=ROOT).stdout.strip()
+        return head + ("+changes" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
 def _table(part: str, rows, judge_rows, repeats: int) -> str:
     ns = [r["points"] for r in rows]
     head = ["stage"] + [f"{n:,} pts" for n in ns] + ["growth exponent"]
     lines = [
         "# Scale benchmark",
         "",
-        f"`bench/bench_scale.py` on {platform.machine()}, {os.cpu_count()} cores, Python "
-        f"{platform.python_version()}: the {part} sample scanned at four densities, each planned "
+        f"`bench/bench_scale.py` at commit {_commit()} on {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}: the {part} sample scanned at {len(rows)} densities, each planned "
         f"{repeats} times by a whole `ndi-studio plan SCAN --out DIR` in a fresh process. Seconds are the "
         "median of the runs (stage times from `report.json: seconds`); peak memory is the process's "
         "maximum resident set. Growth exponent: slope of log(time) against log(points).",
@@ -249,7 +261,8 @@ def _profile(part: str, n: int, tmp: Path, top: int = 25) -> str:
     cum = sorted(((v[3], k) for k, v in rows.items() if "ndi_studio" in k[0]), reverse=True)[:top]
     own = sorted(((v[2], k) for k, v in rows.items()), reverse=True)[:top]
     out = [PROFILE_HEADING, "",
-           f"`bench/bench_scale.py --profile {n}`: one `ndi-studio plan` of the {part} scan at {pts:,} points under "
+           f"`bench/bench_scale.py --profile {n}` at commit {_commit()}: one `ndi-studio plan` of the {part} scan "
+           f"at {pts:,} points under "
            f"cProfile (exit {r.returncode}; {wall:.1f} s wall under the profiler, {total:.1f} s profiled; "
            "the profiler slows Python-heavy code more than native code). Time spent in a child process "
            "(the render child of the pictures) is not profiled: only its wait.", "",
@@ -299,8 +312,8 @@ def main(argv=None) -> int:
         judge_rows = _judge_rows(a.part, last, a.judge_repeats, Path(tmp), a.judge_timeout)
     text = _table(a.part, rows, judge_rows, a.repeats)
     old = Path(a.out).read_text(encoding="utf-8") if Path(a.out).exists() else ""
-    if PROFILE_HEADING in old:                       # keep the profile section
-        text = text.rstrip("\n") + "\n\n" + PROFILE_HEADING + old.split(PROFILE_HEADING, 1)[1]
+    if "\n## " in old:                               # keep every later section (the profile, notes)
+        text = text.rstrip("\n") + "\n\n## " + old.split("\n## ", 1)[1]
     write_text(a.out, text)
     print(text)
     print(f"({time.perf_counter() - t0:.0f} s)")
