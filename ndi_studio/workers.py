@@ -134,3 +134,33 @@ def start_workers(cores: int | None = 0) -> WorkerPool | None:
     except (OSError, ValueError) as e:                      # no process can be started: plan serially
         log.debug("no worker process: %s", e)
         return None
+
+
+class Workers:
+    """A job's workers, started when the job first has work for them (:meth:`pool`):
+    a part of one segment and no second pass count never starts them — starting a
+    Python with the planner takes a core for about 2.5 s, which cleaning and meshing,
+    whose neighbour searches use both cores, would otherwise have (measured: started
+    with every job, the 200k-point airfoil took 4 % longer)."""
+
+    def __init__(self, cores: int | None = 0):
+        self.cores = cores
+        self._pool: WorkerPool | None = None
+        self._tried = False
+
+    @property
+    def started(self) -> WorkerPool | None:
+        """The pool if it is running, without starting it."""
+        return self._pool
+
+    def pool(self) -> WorkerPool | None:
+        """The pool, started now if it was not (None with one core)."""
+        if not self._tried:
+            self._tried = True
+            self._pool = start_workers(self.cores)
+        return self._pool
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None

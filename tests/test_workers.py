@@ -84,3 +84,19 @@ def test_negative_cores_is_refused(tmp_path, capsys):
     assert main(["plan", str(tmp_path / "scan.ply"), "--out", str(tmp_path / "out"), "--cores", "-1"]) == 2
     assert "--cores -1" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_job_starts_its_workers_only_when_it_has_work_for_them():
+    from ndi_studio.workers import Workers
+
+    w = Workers(1)
+    assert w.started is None and w.pool() is None            # one core: never
+    w = Workers(2)
+    assert w.started is None                                  # not until asked
+    try:
+        p = w.pool()
+        assert p is not None and w.started is p and w.pool() is p
+        assert p.submit(cores_for, 3).result() == 3
+    finally:
+        w.close()
+    assert w.started is None

@@ -26,14 +26,14 @@ def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: 
     written once the part is segmented, so it is kept even when nothing can be planned.
     ``cores``: how many cores the job may use (0: the machine's; 1: this process alone;
     :mod:`ndi_studio.workers`) — the plan is the same for any."""
-    from ..workers import start_workers
+    from ..workers import Workers
 
     job = new_job(source, cell, options)
     if options.picture:            # the pictures' render child loads Open3D while the job works
         from ..scanmap_render import start_render_child
 
         job.render_child = start_render_child()
-    job.workers = start_workers(cores)    # they load the planner while the job works
+    job.workers = Workers(cores)          # started when the job first has work for them
     pipeline = Pipeline.for_options(options)
     final_plan = pipeline.names[pipeline.index("judge") - 1]      # the last stage to change the plan
     try:

@@ -106,7 +106,7 @@ class Job:
     render_child: Any = None
     #: the plan's pictures being drawn while the job judges (export.start_plan_pictures)
     plan_pictures: Any = None
-    #: worker processes for the job's independent work (ndi_studio.workers.WorkerPool), or None
+    #: worker processes for the job's independent work (ndi_studio.workers.Workers), or None
     workers: Any = None
 
     @property
@@ -344,10 +344,18 @@ def _plan_segments(job: Job, todo: list[Segment], corners, directions=None,
 
             new = plan_segments([s.mesh for s in todo], job.probe, EdgeFitParams.from_dict({"spacing": o.spacing, **extra}),
                                 corner_overrides=picked, directions=chosen, pass_counts=pass_counts,
-                                only=sorted(pass_counts) if pass_counts else None, pool=job.workers)
+                                only=sorted(pass_counts) if pass_counts else None, pool=_pool_for(job, todo))
             return _renumber(new, todo)
-    return _renumber(plan_with(o.method, [s.mesh for s in todo], job.probe, o.spacing, pool=job.workers, **extra),
-                     todo)
+    return _renumber(plan_with(o.method, [s.mesh for s in todo], job.probe, o.spacing, pool=_pool_for(job, todo),
+                               **extra), todo)
+
+
+def _pool_for(job: Job, todo: list[Segment]):
+    """The job's worker pool for planning ``todo``: started for two segments or more;
+    for one, only if it is already running (it then fits one of its edges)."""
+    if job.workers is None:
+        return None
+    return job.workers.pool() if len(todo) >= 2 else job.workers.started
 
 
 def _fewer_passes(job: Job, todo: list[Segment], corners, directions) -> tuple[Plan | None, dict[int, int]]:
@@ -435,13 +443,14 @@ def _refine_fewer_meanwhile(job: Job, meshes, params, unmeasured):
     """The refinement of the plan with one pass fewer (:func:`_fewer_passes`) sent to a
     worker process, to run while this one refines the plan (None without workers or
     without that plan)."""
-    if job.planned_fewer is None or job.workers is None:
+    pool = job.workers.pool() if job.planned_fewer is not None and job.workers is not None else None
+    if pool is None:
         return None
     from ..refine.chain import refine_plan_task
     from ..surface.topology import mesh_arrays
 
     arrays = {int(s.id): mesh_arrays(meshes[int(s.id)]) for s in job.planned_fewer.segments}
-    return job.workers.submit(refine_plan_task, job.planned_fewer, arrays, job.probe, params, unmeasured)
+    return pool.submit(refine_plan_task, job.planned_fewer, arrays, job.probe, params, unmeasured)
 
 
 def _choose_pass_counts(job: Job, refined: Plan, report, meshes, params, unmeasured, fewer=None):
