@@ -99,6 +99,16 @@ def _cos_between(normals: np.ndarray, axes: np.ndarray, two_sided: bool) -> np.n
     return np.abs(c) if two_sided else c
 
 
+def _rotated(R: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """(P, G, 3): R_p · local_g for P rotations (P, 3, 3) and G points (G, 3), written
+    out per component (3× faster than ``einsum("pij,gj->pgi")`` for a footprint grid)."""
+    out = np.empty((len(R), len(local), 3))
+    for i in range(3):
+        out[:, :, i] = (R[:, None, i, 0] * local[None, :, 0] + R[:, None, i, 1] * local[None, :, 1]
+                        + R[:, None, i, 2] * local[None, :, 2])
+    return out
+
+
 def column_holds(surface: SurfaceModel, points: np.ndarray, rotations: np.ndarray,
                  probe: ProbeSpec, constants: ModelConstants | None = None) -> HoldResult:
     """Water-column test (step 1 of the model) at P poses, vectorised."""
@@ -127,7 +137,7 @@ def column_holds(surface: SurfaceModel, points: np.ndarray, rotations: np.ndarra
     local = np.concatenate([grid, np.full((G, 1), c.ray_start_mm)], axis=1)  # (G, 3)
     for s in range(0, P, per):
         R = rotations[s:s + per]
-        o = points[s:s + per, None, :] + np.einsum("pij,gj->pgi", R, local)
+        o = points[s:s + per, None, :] + _rotated(R, local)
         d = np.broadcast_to(-R[:, None, :, 2], o.shape)
         rays = np.concatenate([o, d], axis=2).reshape(-1, 6).astype(np.float32)
         hit = surface.scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()

@@ -88,12 +88,15 @@ def footprint_members(tree: cKDTree, targets: np.ndarray, target_normals: np.nda
             own, mem = flatten_rows(tree.query_ball_point(centres, radius, workers=workers, return_sorted=True))
             if len(mem) == 0:
                 continue
-            Ro = R[own]
-            loc = np.einsum("nji,nj->ni", Ro, targets[mem] - P[own])
+            d = targets[mem] - P[own]
+            # Rᵀ d per pair, written out per component (no (n, 3, 3) gather of the frames)
+            loc = np.empty_like(d)
+            for i in range(3):
+                loc[:, i] = R[own, 0, i] * d[:, 0] + R[own, 1, i] * d[:, 1] + R[own, 2, i] * d[:, 2]
             half = loc[:, 1] >= 0.0 if side > 0 else loc[:, 1] < 0.0
             ok = half & (loc[:, 0] >= -hb[own]) & (loc[:, 0] <= ha[own]) & (np.abs(loc[:, 1]) <= hy) & \
                 (np.abs(loc[:, 2]) <= hz)
-            cosang = np.einsum("ij,ij->i", target_normals[mem[ok]], Ro[ok, :, 2])
+            cosang = np.einsum("ij,ij->i", target_normals[mem[ok]], R[own[ok], :, 2])
             if c.two_sided:
                 cosang = np.abs(cosang)
             sel = np.flatnonzero(ok)[cosang >= cos_min]
