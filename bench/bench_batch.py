@@ -28,6 +28,12 @@ CONFIGS = (("--jobs 1", ["--jobs", "1"]), ("--jobs 2", ["--jobs", "2"]),
            ("LocalCluster, 2 workers", ["--scheduler", "local:2"]))
 
 
+def _commit() -> str:
+    from bench_scale import _commit as commit   # this folder is on sys.path when a bench runs
+
+    return commit()
+
+
 def _cli(*args) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "ndi_studio", *map(str, args)], capture_output=True, text=True,
                           cwd=ROOT)
@@ -64,7 +70,7 @@ def main(argv=None) -> int:
     lines = ["# The nightly batch on one machine", "",
              f"12 sample scans (the six samples, scanner seeds 0 and 1, {a.spacing:g} mm spacing) through "
              "`ndi-studio batch`, each configuration once into a fresh folder (wall clock of the whole command; "
-             f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}). "
+             f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}; commit {_commit()}). "
              f"`python bench/bench_batch.py --spacing {a.spacing:g}`.", "",
              "| configuration | time | planned | failed | speed-up |", "| --- | --- | --- | --- | --- |"]
     for label, dt, ok, failed, _ in rows:
