@@ -1,15 +1,19 @@
 """A second process for a job's independent work: the machine's other core (issue 31).
 
 NDI Studio's planner is Python (cvxpy, numpy on small arrays): threads would share one
-interpreter lock. :class:`WorkerPool` is a ``ProcessPoolExecutor`` of freshly started
-(``spawn``) processes that import the planner while the job cleans and meshes the scan,
-so a multi-segment part's segments are planned half here, half there
-(:func:`~ndi_studio.edgefit.planner.plan_segments`). Each task is a pure function of
-its arguments, so the plan is byte-identical to the serial one; what a task logs is
-sent back and logged in the job's process.
+interpreter lock. A :class:`WorkerPool` runs ``python -m ndi_studio.workers`` children,
+started when the job first has work for them; a segment's planning or a refinement is
+sent as a pickle over the child's stdin and its result comes back the same way, so a
+multi-segment part's segments are planned half here, half there
+(:func:`~ndi_studio.edgefit.planner.plan_segments`). Each task is a pure function of its
+arguments, so the plan is byte-identical to the serial one; what a task logs is sent
+back and logged in the job's process, and its exception is raised there.
 
-``spawn``, not ``fork``: a forked child of a process whose OpenMP (Open3D) or BLAS
-thread pools have run may hang in them.
+A plain child process, not ``multiprocessing``: no ``fork`` of a process whose OpenMP
+(Open3D) or BLAS threads have run (a forked child may hang in them), no re-import of
+the caller's ``__main__``, no resource-tracker process outliving the job. The child
+ignores Ctrl-C (the job stops it) and ends when its input ends; it writes its answers
+on a descriptor of its own, so what the libraries print never mixes with them.
 
 Sizes: ``cores`` is how many cores a job may use; 0 means every core of the machine,
 1 means no worker process (the batch, which runs parts side by side, gives its parts 1).
@@ -18,9 +22,13 @@ Sizes: ``cores`` is how many cores a job may use; 0 means every core of the mach
 from __future__ import annotations
 
 import logging
-import multiprocessing
 import os
-from concurrent.futures import Future, ProcessPoolExecutor
+import pickle
+import queue
+import struct
+import subprocess
+import sys
+import threading
 from typing import Any, Callable
 
 log = logging.getLogger(__name__)
@@ -75,52 +83,140 @@ def memo(key: str, build: Callable[[], Any], keep: int = 2) -> Any:
     return _MEMO[key]
 
 
-def _warm(modules: tuple[str, ...]) -> int:
-    """In a worker: import what its tasks will need, while the job works."""
-    import importlib
+def _send(f, obj: Any) -> None:
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    f.write(struct.pack("<Q", len(data)))
+    f.write(data)
+    f.flush()
+
+
+def _receive(f) -> Any:
+    head = f.read(8)
+    if len(head) < 8:
+        raise EOFError("the worker's pipe closed")
+    (n,) = struct.unpack("<Q", head)
+    data = f.read(n)
+    if len(data) < n:
+        raise EOFError("the worker's pipe closed mid-message")
+    return pickle.loads(data)
+
+
+def _serve() -> int:
+    """The worker child: run each task read from stdin, answer on the descriptor that
+    was stdout (stdout itself now goes to stderr: the libraries' prints), until the end
+    of input."""
+    import signal
 
     import ndi_studio  # noqa: F401  (defers Open3D's add-ons: ndi_studio.open3d_import)
 
-    for m in modules:
-        importlib.import_module(m)
-    return os.getpid()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)          # the job stops its workers
+    answers = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    inp = sys.stdin.buffer
+    for name in sys.argv[2:]:                              # what the tasks will need, loaded now
+        __import__(name)
+    while True:
+        try:
+            fn, args, kwargs = _receive(inp)
+        except EOFError:
+            return 0
+        try:
+            answer = (True,) + _run_logged(fn, args, kwargs)
+        except BaseException as e:                         # sent to the job, raised there
+            try:
+                pickle.dumps(e)
+            except Exception:
+                e = RuntimeError(f"{type(e).__name__}: {e}")
+            answer = (False, e, [])
+        _send(answers, answer)
+
+
+class _Worker:
+    """One child and the thread that feeds it its tasks one at a time (a request is
+    sent only once the previous answer is read: neither side ever blocks on a full pipe)."""
+
+    def __init__(self, modules: tuple[str, ...]):
+        self.proc = subprocess.Popen([sys.executable, "-m", "ndi_studio.workers", "--serve", *modules],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.jobs: "queue.Queue[Task | None]" = queue.Queue()
+        self.busy = 0                                   # tasks sent and not answered (under _lock)
+        self._lock = threading.Lock()
+        self.thread = threading.Thread(target=self._feed, name="ndi-worker-feed", daemon=True)
+        self.thread.start()
+
+    def _feed(self) -> None:
+        while True:
+            task = self.jobs.get()
+            if task is None:
+                return
+            try:
+                _send(self.proc.stdin, (task.fn, task.args, task.kwargs))
+                task._answer = _receive(self.proc.stdout)
+            except (OSError, EOFError, ValueError) as e:
+                task._answer = (False, RuntimeError(f"the worker process ended ({e})"), [])
+            with self._lock:
+                self.busy -= 1
+            task._done.set()
+
+    def take(self, task: "Task") -> None:
+        with self._lock:
+            self.busy += 1
+        self.jobs.put(task)
+
+    def stop(self) -> None:
+        self.jobs.put(None)
+        try:
+            if self.busy:
+                raise OSError("busy")
+            self.proc.stdin.close()                       # the child ends at the end of its input
+            self.proc.wait(timeout=5)
+        except (OSError, ValueError, subprocess.TimeoutExpired):
+            self.proc.kill()
+            self.proc.wait()
+        for f in (self.proc.stdin, self.proc.stdout):
+            try:
+                f.close()
+            except OSError:
+                pass
 
 
 class WorkerPool:
-    """``processes`` worker processes, started now and importing ``modules``."""
+    """``processes`` worker processes, started now and importing ``modules``; tasks go
+    to the least busy one."""
 
     def __init__(self, processes: int = 1, modules: tuple[str, ...] = ("ndi_studio.edgefit.planner",)):
         self.processes = max(1, int(processes))
-        self._pool = ProcessPoolExecutor(max_workers=self.processes, mp_context=multiprocessing.get_context("spawn"))
-        self._warming = [self._pool.submit(_warm, tuple(modules)) for _ in range(self.processes)]
+        self._workers = [_Worker(tuple(modules)) for _ in range(self.processes)]
 
     def submit(self, fn: Callable, *args: Any, **kwargs: Any) -> "Task":
         """Run ``fn(*args, **kwargs)`` (a module-level function; picklable arguments) in a worker."""
-        return Task(self._pool.submit(_run_logged, fn, args, kwargs))
+        task = Task(fn, args, kwargs)
+        min(self._workers, key=lambda w: w.busy).take(task)
+        return task
 
     def close(self) -> None:
         """Stop the workers now: a job that ends has used what it waited for, and a job
         that stops (an error, Ctrl-C) does not wait for the rest."""
-        procs = list((getattr(self._pool, "_processes", None) or {}).values())
-        self._pool.shutdown(wait=False, cancel_futures=True)
-        for p in procs:
-            if p.is_alive():
-                p.terminate()
-        for p in procs:
-            p.join(timeout=5)
+        for w in self._workers:
+            w.stop()
 
 
 class Task:
     """A task sent to a worker; :meth:`result` waits for it, logs what it logged, and
     returns its value or raises its exception."""
 
-    def __init__(self, future: Future):
-        self._future = future
+    def __init__(self, fn: Callable, args: tuple, kwargs: dict):
+        self.fn, self.args, self.kwargs = fn, args, kwargs
+        self._done = threading.Event()
+        self._answer: tuple | None = None
 
     def result(self) -> Any:
-        value, records = self._future.result()
+        self._done.wait()
+        ok, value, records = self._answer
         for r in records:
             logging.getLogger(r.name).handle(r)
+        if not ok:
+            raise value
         return value
 
 
@@ -131,7 +227,7 @@ def start_workers(cores: int | None = 0) -> WorkerPool | None:
         return None
     try:
         return WorkerPool(n)
-    except (OSError, ValueError) as e:                      # no process can be started: plan serially
+    except OSError as e:                                    # no process can be started: plan serially
         log.debug("no worker process: %s", e)
         return None
 
@@ -164,3 +260,7 @@ class Workers:
         if self._pool is not None:
             self._pool.close()
             self._pool = None
+
+
+if __name__ == "__main__":  # a worker child of WorkerPool
+    sys.exit(_serve() if sys.argv[1:2] == ["--serve"] else 2)
