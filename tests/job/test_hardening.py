@@ -109,24 +109,30 @@ MOMENTS = [None, "mesh.ply"]   # at the start; after meshing, while it plans
 @pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
 def test_ctrl_c_and_sigterm_stop_cleanly(done, sig, code, word, moment):
     out = done / "good"
-    before = _tree(out)
-    p = _cli("plan", done / "scan.ply", "--out", out, *PLAN_FLAGS)
-    _wait_for(done, "good", p, moment)
-    p.send_signal(sig)
-    rc = p.wait(timeout=120)
-    err = p.stderr.read()
-    assert rc == code and word in err and "Traceback" not in err, err
-    assert _tree(out) == before and _leftovers(done) == [] and not failed_folder(out).exists()
+    for attempt in range(3):
+        before = _tree(out)
+        p = _cli("plan", done / "scan.ply", "--out", out, *PLAN_FLAGS)
+        _wait_for(done, "good", p, moment)
+        p.send_signal(sig)
+        rc = p.wait(timeout=120)
+        err = p.stderr.read()
+        if rc == 0 and attempt < 2:     # the small job finished before the signal landed (a loaded machine): again
+            continue
+        assert rc == code and word in err and "Traceback" not in err, err
+        assert _tree(out) == before and _leftovers(done) == [] and not failed_folder(out).exists()
+        return
 
 
 @pytest.mark.parametrize("moment", MOMENTS)
 def test_kill_9_leaves_the_result_and_the_next_run_cleans_up(done, capsys, moment):
     out = done / "good"
-    before = _tree(out)
-    p = _cli("plan", done / "scan.ply", "--out", out, *PLAN_FLAGS)
-    _wait_for(done, "good", p, moment)
-    p.kill()
-    p.wait(timeout=60)
+    for attempt in range(3):
+        before = _tree(out)
+        p = _cli("plan", done / "scan.ply", "--out", out, *PLAN_FLAGS)
+        _wait_for(done, "good", p, moment)
+        p.kill()
+        if p.wait(timeout=60) != 0 or attempt == 2:   # 0: the small job finished before the kill landed: again
+            break
     assert _tree(out) == before
     assert any(".staging." in n for n in _leftovers(done))       # what a kill leaves …
     assert main(["plan", str(done / "cut.ply"), "--out", str(out), *PLAN_FLAGS]) == 2
