@@ -265,7 +265,7 @@ def _profile(part: str, n: int, tmp: Path, top: int = 25) -> str:
            f"at {pts:,} points under "
            f"cProfile (exit {r.returncode}; {wall:.1f} s wall under the profiler, {total:.1f} s profiled; "
            "the profiler slows Python-heavy code more than native code). Time spent in a child process "
-           "(the render child of the pictures) is not profiled: only its wait.", "",
+           "(the render child of the pictures, a worker) or in a thread (the pictures are drawn in threads) is not profiled: only the waits for it.", "",
            "| stage function | cumulative s | calls |", "| --- | ---: | ---: |", *stage_lines, "",
            f"The {top} functions of NDI Studio with the most cumulative time:", "",
            "| cumulative s | function |", "| ---: | --- |", *[f"| {c:.2f} | `{short(k)}` |" for c, k in cum], "",
