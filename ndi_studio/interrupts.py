@@ -22,14 +22,30 @@ from typing import Any
 SETTLE_S = 10.0
 
 
-def settle(timeout_s: float = SETTLE_S) -> None:
-    """Join every other live non-daemon thread, within ``timeout_s`` in all."""
+#: how long the handler looks again for a thread that was being started when it ran, s
+QUIET_S = 0.05
+
+
+def settle(timeout_s: float = SETTLE_S, quiet_s: float = QUIET_S) -> None:
+    """Join every other live non-daemon thread, within ``timeout_s`` in all, until a
+    look ``quiet_s`` after the last join finds none: a signal that lands while the
+    main thread starts SciPy's workers (``Thread.start`` waits for the new thread to
+    register) would otherwise miss the one being started, which then ran on into freed
+    arrays (reproduced: 1 in 80 signals with both cores loaded)."""
     deadline = time.monotonic() + timeout_s
     me = threading.current_thread()
-    for t in threading.enumerate():
-        if t is me or t.daemon or not t.is_alive():
+    looked_again = False
+    while time.monotonic() < deadline:
+        others = [t for t in threading.enumerate() if t is not me and not t.daemon and t.is_alive()]
+        if not others:
+            if looked_again:
+                return
+            looked_again = True
+            time.sleep(quiet_s)
             continue
-        t.join(max(0.0, deadline - time.monotonic()))
+        looked_again = False
+        for t in others:
+            t.join(max(0.0, deadline - time.monotonic()))
 
 
 def handler(signum: int, frame: Any) -> None:
