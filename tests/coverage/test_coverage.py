@@ -485,10 +485,11 @@ def test_open3d_picture_agrees_with_matplotlib(plate_sm, tmp_path):
 
 
 def test_open3d_draws_triangles_wound_either_way_and_reuses_its_renderer(tmp_path):
-    """The render child winds every triangle to face the viewer (Filament culls back
-    faces): a plate whose every other triangle is wound away is drawn whole, the same
-    picture as the consistently wound plate; three scenes in one child (one renderer
-    reused) give the pixels each gives alone."""
+    """Each triangle is drawn once, whichever way it is wound (the render child winds it
+    to face the viewer; Open3D 0.19's unlit material culls nothing either way): a plate
+    whose every other triangle is wound away is drawn whole, the same picture as the
+    consistently wound plate; three scenes in one child (one renderer reused) give the
+    pixels each gives alone."""
     from matplotlib.image import imread
 
     from ndi_studio.scanmap_render import BLUE, GREEN, RED, Picture, Scene, View, render_pictures
