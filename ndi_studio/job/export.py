@@ -283,13 +283,16 @@ def start_plan_pictures(job: Job, out: Path) -> Job:
 
 
 def _plan_pictures_of(job: Job, out: Path, picture: bool) -> _Pictures | None:
-    """The plan's pictures started earlier for this plan and folder, else None (any
-    other is waited for and dropped: the export draws them all)."""
+    """The plan's pictures started earlier for this plan and folder (still being drawn:
+    :func:`_join` waits for them, the render child's lock orders its batches), else None
+    (any other is waited for and dropped: the export draws them all)."""
     early, job.plan_pictures = job.plan_pictures, None
     if early is None:
         return None
+    if picture and early.plan is job.plan and early.out == Path(out):
+        return early
     early.wait()
-    return early if picture and early.plan is job.plan and early.out == Path(out) else None
+    return None
 
 
 def wait_for_pictures(job: Job) -> None:
