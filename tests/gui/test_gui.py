@@ -414,18 +414,23 @@ def test_a_cancelled_step_leaves_the_session_as_it_was(segmented, tmp_path):
     s = Session(out_dir=tmp_path)
     for step, kw in (("scan", {"path": segmented.scan_path, "hand_eye": np.eye(4)}), ("mesh", {}), ("segment", {})):
         assert s.run(step, **kw).ok
-    segs, version = list(s.segments), s.view_version
-    out = {}
-    t = threading.Thread(target=lambda: out.setdefault("r", s.run("plan")))
-    t.start()
-    deadline = time.monotonic() + 30
-    while s.progress() is None and time.monotonic() < deadline:
-        time.sleep(0.01)
-    time.sleep(0.3)
-    assert s.progress() is not None and "plan" in s.progress().line()
-    assert s.cancel()
-    t.join(60)
-    r = out["r"]
+    for wait_s in (0.3, 0.1, 0.0):
+        segs, version = list(s.segments), s.view_version
+        out = {}
+        t = threading.Thread(target=lambda: out.setdefault("r", s.run("plan")))
+        t.start()
+        deadline = time.monotonic() + 30
+        while s.progress() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(wait_s)
+        assert s.progress() is not None and "plan" in s.progress().line()
+        assert s.cancel()
+        t.join(60)
+        r = out["r"]
+        if r.ok and wait_s > 0.0:     # the step (now ~2 s) passed its last check before the cancel: again, sooner
+            assert s.run("segment").ok
+            continue
+        break
     assert r.cancelled and not r.ok and "cancelled" in r.error
     assert s.plan is None and s.segments == segs and s.view_version >= version
     assert not s.busy and s.progress() is None and not s.cancel()   # nothing runs now
