@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import os
 import platform
+import posixpath
+import re
 import subprocess
 import sys
 import time
@@ -18,6 +20,19 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from ndi_studio.atomic import write_text  # noqa: E402
+
+
+LINK = re.compile(r"(!?\[[^\]]*\]\()([^)\s]+)(\))")
+
+
+def relinked(text: str) -> str:
+    """A docs/bench/*.md table's relative links as they read from docs/benchmarks.md."""
+    def fix(m: re.Match) -> str:
+        target = m.group(2)
+        if re.match(r"[a-z]+:|#|/", target):
+            return m.group(0)
+        return m.group(1) + posixpath.normpath(posixpath.join("bench", target)) + m.group(3)
+    return LINK.sub(fix, text)
 
 
 def main(argv: list[str]) -> int:
@@ -41,7 +56,7 @@ def main(argv: list[str]) -> int:
         f"{platform.system()} {platform.release()}.\n",
     ]
     for md in sorted((ROOT / "docs" / "bench").glob("*.md")):
-        parts.append(md.read_text(encoding="utf-8").rstrip() + "\n")
+        parts.append(relinked(md.read_text(encoding="utf-8")).rstrip() + "\n")
     write_text(ROOT / "docs" / "benchmarks.md", "\n".join(parts))
     print(f"wrote {ROOT / 'docs' / 'benchmarks.md'}")
     if failed:
