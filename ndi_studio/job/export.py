@@ -488,7 +488,7 @@ def pattern_of(job: Job) -> dict[str, Any] | None:
 
 
 def write_report(job: Job) -> None:
-    """``report.json`` (schema ``ndi-studio/plan-report@1``; README: the keys)."""
+    """``report.json`` (schema ``ndi-studio/plan-report@1``; docs/formats.md: the keys)."""
     out = job.out_dir
     job.files["report"] = str(out / "report.json")
     files = _relative(job.files, out)

@@ -1,7 +1,7 @@
 """``ndi-studio plan``: the job's pipeline (:class:`~.pipeline.Pipeline`, built from
 the options) run from the scan to the verified plan (and RAPID), what was found
 written as soon as the part is segmented. See :mod:`.pipeline` for the stages and
-:mod:`.export` for what is written; outputs in README "File formats". Units mm, base frame. The same
+:mod:`.export` for what is written; outputs in docs/formats.md. Units mm, base frame. The same
 input and configuration give byte-identical plan.json and RAPID.
 """
 
