@@ -40,7 +40,7 @@ class OperatorActions:
             self._error("plan", str(e))
             return False
         self._redraw_view()
-        self._refresh_text()
+        self.refresh_text()
         return True
 
     def _selected_id(self) -> int | None:
@@ -157,7 +157,7 @@ class OperatorActions:
             return
         self.session.note("cell", "info", f"cell {path or '(built-in)'} loaded; mesh the scan again")
         self._redraw_view()
-        self._refresh_text()
+        self.refresh_text()
 
     def _do_save(self) -> None:
         from ..session_store import save_session
@@ -171,7 +171,7 @@ class OperatorActions:
             self._error("save", str(e))
             return
         self.session.note("save", "info", f"session saved to {path}")
-        self._refresh_text()
+        self.refresh_text()
 
     def _do_open(self) -> None:
         self._start("open", folder=self.store_dir.text_value.strip())

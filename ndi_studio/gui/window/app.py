@@ -123,7 +123,7 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
         w.add_child(self.cancel_button)
         w.set_on_layout(self._on_layout)
         w.set_on_tick_event(self._on_tick)
-        self._refresh_text()
+        self.refresh_text()
         if self.script:
             self._next_script_step()
         elif self.screenshot is not None:
@@ -184,7 +184,7 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
             self._error("settings", str(e))
         if self.session.view_version != self._shown_version:
             self._redraw_view()                # a dropped plan leaves the view
-        self._refresh_text()
+        self.refresh_text()
 
     def _set_breadth(self, b: float) -> None:
         self._set(breadth=b)
@@ -305,7 +305,7 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
         if res.step == "robot" or self.session.preview is None:
             self._show_robot_text()
         self._segment_key()
-        self._refresh_text()
+        self.refresh_text()
         if not res.ok and not (res.cancelled and self._item == "cancel"):
             if res.cancelled:
                 self._status(res.error or "cancelled")
@@ -373,11 +373,13 @@ class StudioWindow(FramePump, OperatorActions, PanelSections, PanelWidgets):
             if self._item:                     # a scripted action failed: the run fails
                 self.session.results.append(StepResult(self._item, False, error=message))
                 self._script_failed, self.script = True, []
-            self._refresh_text()
+            self.refresh_text()
         self._status(f"{step} failed: {message.splitlines()[0]}")
         self.window.show_message_box(f"{step}: error", shown(short_message(message)))
 
-    def _refresh_text(self) -> None:
+    def refresh_text(self) -> None:
+        """Put the session's state into the panel's texts: the segment and review lists,
+        the figures, the log strip, the status line, the calibration verdict."""
         s = self.session
         self.seg_list.set_items([shown(r) for r in s.segment_rows()] or ["(no segments yet)"])
         ids = [int(g.id) for g in s.segments]

@@ -235,10 +235,11 @@ class PanelSections:
             c.add_child(cb)
 
     def _build_overlays(self) -> None:
-        """The figures (with the scan-map legend) over the view's top-left corner, the
-        log over its bottom."""
+        """The figures (with the scan-map legend) over the view's top-left corner, and
+        the log strip (under the view: placed by the window's layout)."""
         em = self.em
-        box_bg = gui.Color(0.12, 0.13, 0.15, 0.82)
+        box_bg_rgb = (0.12, 0.13, 0.15)
+        box_bg = gui.Color(*box_bg_rgb, 0.82)       # the figures: over the view, which is drawn every frame
         self.fig_box = gui.Vert(int(0.2 * em), gui.Margins(int(0.5 * em), int(0.4 * em), int(0.5 * em), int(0.4 * em)))
         self.fig_box.background_color = box_bg
         self.fig_box.add_child(gui.Label("Figures (judged on the scanned mesh)"))
@@ -258,6 +259,9 @@ class PanelSections:
             legend.add_child(lab)
         self.fig_box.add_child(legend)
         self.log_box = gui.Vert(0, gui.Margins(int(0.5 * em), int(0.3 * em), int(0.5 * em), int(0.3 * em)))
-        self.log_box.background_color = box_bg
+        # opaque: the strip lies under the view, where nothing else is drawn, and the
+        # window's frame is not cleared between frames; a translucent background blended
+        # each frame over the last one, so the lines it scrolled past stayed behind, faint
+        self.log_box.background_color = gui.Color(*box_bg_rgb, 1.0)
         self.log_label = gui.Label("")
         self.log_box.add_child(self.log_label)
