@@ -10,9 +10,10 @@ mode the tests and the docs use, under a virtual screen::
         --screenshot gui.png
 
 Exit status: 0 when every scripted step succeeded, 2 when one failed (its message is
-printed; an unsafe plan still leaves plan.json), when there is no display, or when the
-window did not finish within ``--timeout`` (a software renderer can stall on large
-scenes; the process then leaves by itself rather than hang).
+printed; an unsafe plan still leaves plan.json), when there is no display (or $DISPLAY
+names an X server that does not answer, or an 8- or 16-bit screen: the renderer needs
+24-bit colour), or when the window did not finish within ``--timeout`` (a software
+renderer can stall on large scenes; the process then leaves by itself rather than hang).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Fixtures of the GUI tests: the sample plate's scan (2 mm spacing: small and fast)
-and a private Xvfb screen."""
+and private Xvfb screens (24-bit, and an 8-bit one the window must refuse)."""
 
 from __future__ import annotations
 
@@ -21,13 +21,13 @@ def plate(tmp_path_factory) -> Path:
     return path
 
 
-@pytest.fixture(scope="module")
-def xvfb_display():
+def _xvfb(screen: str):
+    """A private Xvfb with one screen of ``screen`` (WxHxDEPTH); yields its DISPLAY."""
     exe = shutil.which("Xvfb")
     if exe is None:
         pytest.fail("the Xvfb binary is missing: run `make setup`, which installs xvfb")
     r, w = os.pipe()
-    proc = subprocess.Popen([exe, "-displayfd", str(w), "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
+    proc = subprocess.Popen([exe, "-displayfd", str(w), "-screen", "0", screen, "-nolisten", "tcp"],
                             pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     os.close(w)
     try:
@@ -43,3 +43,14 @@ def xvfb_display():
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
+
+
+@pytest.fixture(scope="module")
+def xvfb_display():
+    yield from _xvfb("1600x1000x24")
+
+
+@pytest.fixture(scope="module")
+def xvfb_8bit_display():
+    """An 8-bit (PseudoColor) X screen: the window's OpenGL renderer cannot use it."""
+    yield from _xvfb("1280x800x8")

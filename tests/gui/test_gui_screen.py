@@ -1,5 +1,6 @@
 """The window's pixels on the X screen: the log strip draws its text once while it
-scrolls (issue 38: the lines it scrolled past stayed behind, faint).
+scrolls (issue 38: the lines it scrolled past stayed behind, faint), and an 8-bit X
+screen is refused with a user error before any window opens.
 
 The log test runs tests/gui/log_frames.py on a private Xvfb (the real window, an empty
 session, a log that gains an entry every frame; no plan) and compares the log strip of
@@ -57,3 +58,13 @@ def test_gui_log_is_drawn_once_while_it_scrolls(xvfb_display, tmp_path):
         shares.append(round(float((diff > GHOST_LEVELS).mean()), 4))
     assert max(shares) <= GHOST_SHARE, f"share of the log strip off the lines drawn once, per grab: {shares}"
 
+
+def test_gui_refuses_an_8_bit_screen(xvfb_8bit_display, tmp_path):
+    png = tmp_path / "shot.png"
+    r = subprocess.run([sys.executable, "-m", "ndi_studio", "gui", "--screenshot", str(png), "--size", "640x480",
+                        "--timeout", "60"], env=_env(xvfb_8bit_display), cwd=tmp_path,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stdout[-2000:] + r.stderr[-2000:]
+    assert f"the X screen {xvfb_8bit_display} is 8-bit" in r.stderr
+    assert "-screen 0 WIDTHxHEIGHTx24" in r.stderr           # what to do
+    assert "Traceback" not in r.stderr and not png.exists() and not list(tmp_path.glob("*.tmp*"))

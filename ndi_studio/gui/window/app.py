@@ -39,7 +39,7 @@ from ...errors import NdiError
 from .actions import ACTIONS, OperatorActions
 from .frames import STATUS_RGB, FramePump
 from .panel import PanelSections
-from .screen import has_display
+from .screen import check_x11_screen, has_display
 from ..session import REFINE_UNAVAILABLE, STEPS, Session
 from ..steplog import StepResult
 from ..texts import short_message, shown
@@ -486,6 +486,7 @@ def run_window(session: Session, *, script: list[tuple[str, dict]] | None = None
     bad = [s for s, _ in (script or []) if s not in STEPS and s not in ACTIONS]
     if bad:
         raise NdiError(f"unknown step(s) in the script: {', '.join(bad)}", f"steps: {', '.join(STEPS)}")
+    check_x11_screen()              # an unreachable or 8-bit X screen: a user error, not a raw X one
     app = gui.Application.instance
     app.initialize()
     out: dict[str, Any] = {"note": None}

@@ -1,6 +1,7 @@
-"""Screen grabs of the window for a scripted run's screenshot: the window's pixels from
-the X server (panel included), or the 3-D view alone where there is no X11; the PNG
-written atomically."""
+"""The X screen the window opens on: checked before any window opens (it must be
+reachable and have 24-bit colour), and grabbed for a scripted run's screenshot (the
+window's pixels from the X server, panel included, or the 3-D view alone where there is
+no X11; the PNG written atomically)."""
 
 from __future__ import annotations
 
@@ -25,11 +26,20 @@ class _XImage(ctypes.Structure):
                 ("blue_mask", ctypes.c_ulong)]
 
 
-def grab_x11(x: int, y: int, width: int, height: int) -> np.ndarray | None:
-    """(H, W, 3) uint8 RGB of a screen rectangle from the X server of $DISPLAY (what is
-    on screen there: the window and its widgets), or None when there is no X11."""
-    if not os.environ.get("DISPLAY"):
-        return None
+class _XVisualInfo(ctypes.Structure):
+    _fields_ = [("visual", ctypes.c_void_p), ("visualid", ctypes.c_ulong), ("screen", ctypes.c_int),
+                ("depth", ctypes.c_int), ("c_class", ctypes.c_int), ("red_mask", ctypes.c_ulong),
+                ("green_mask", ctypes.c_ulong), ("blue_mask", ctypes.c_ulong), ("colormap_size", ctypes.c_int),
+                ("bits_per_rgb", ctypes.c_int)]
+
+
+TRUE_COLOR = 4            # X11's TrueColor visual class
+COLOUR_DEPTHS = (24, 32)  # the window's OpenGL renderer needs one of these TrueColor depths
+GOOD_SCREEN = 'xvfb-run -a -s "-screen 0 1600x1000x24" ndi-studio gui ... (or Xvfb :99 -screen 0 1600x1000x24)'
+
+
+def _xlib() -> ctypes.CDLL | None:
+    """libX11 with the prototypes used here, or None when it is not installed."""
     name = ctypes.util.find_library("X11")
     if not name:
         return None
@@ -38,11 +48,51 @@ def grab_x11(x: int, y: int, width: int, height: int) -> np.ndarray | None:
     xl.XOpenDisplay.argtypes = [ctypes.c_char_p]
     xl.XDefaultRootWindow.restype = ctypes.c_ulong
     xl.XDefaultRootWindow.argtypes = [ctypes.c_void_p]
+    xl.XDefaultScreen.argtypes = [ctypes.c_void_p]
+    xl.XDefaultDepth.argtypes = [ctypes.c_void_p, ctypes.c_int]
+    xl.XMatchVisualInfo.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int,
+                                    ctypes.POINTER(_XVisualInfo)]
     xl.XGetImage.restype = ctypes.POINTER(_XImage)
     xl.XGetImage.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.c_int, ctypes.c_int, ctypes.c_uint,
                              ctypes.c_uint, ctypes.c_ulong, ctypes.c_int]
     xl.XFree.argtypes = [ctypes.c_void_p]
     xl.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    return xl
+
+
+def check_x11_screen() -> None:
+    """Raise :class:`NdiError` when $DISPLAY names an X server that cannot be reached, or
+    whose default screen has no 24-bit TrueColor visual (an 8- or 16-bit screen: the
+    window's OpenGL renderer crashes on it with a raw X error). Nothing is checked
+    without $DISPLAY (Wayland, Windows, macOS) or without libX11."""
+    display = os.environ.get("DISPLAY")
+    xl = _xlib() if display else None
+    if xl is None:
+        return
+    d = xl.XOpenDisplay(None)
+    if not d:
+        raise NdiError(f"cannot open the X display {display!r} (DISPLAY): no X server answers there",
+                       f"set DISPLAY to a running X server, or start a virtual one: {GOOD_SCREEN}")
+    try:
+        screen = xl.XDefaultScreen(d)
+        depth = int(xl.XDefaultDepth(d, screen))
+        info = _XVisualInfo()
+        if any(xl.XMatchVisualInfo(d, screen, k, TRUE_COLOR, ctypes.byref(info)) for k in COLOUR_DEPTHS):
+            return
+    finally:
+        xl.XCloseDisplay(d)
+    raise NdiError(f"the X screen {display} is {depth}-bit and has no 24-bit colour (TrueColor) visual: "
+                   "the window's OpenGL renderer needs 24-bit colour",
+                   f"set DISPLAY to a 24-bit display, or give Xvfb a 24-bit screen (-screen 0 WIDTHxHEIGHTx24): "
+                   f"{GOOD_SCREEN}")
+
+
+def grab_x11(x: int, y: int, width: int, height: int) -> np.ndarray | None:
+    """(H, W, 3) uint8 RGB of a screen rectangle from the X server of $DISPLAY (what is
+    on screen there: the window and its widgets), or None when there is no X11."""
+    xl = _xlib() if os.environ.get("DISPLAY") else None
+    if xl is None:
+        return None
     d = xl.XOpenDisplay(None)
     if not d:
         return None
