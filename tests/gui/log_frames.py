@@ -1,14 +1,16 @@
 """The window's log strip while it scrolls, and the same lines drawn still: pictures for
-the ghost test (tests/gui/test_gui_log.py). Run under an X server:
+the ghost test (tests/gui/test_gui_screen.py). Run under an X server:
 ``python tests/gui/log_frames.py OUT_DIR``.
 
 The real window (:class:`~ndi_studio.gui.window.app.StudioWindow`) on an empty session;
 its log gets one more entry before every frame (the log scrolls by a line or two a frame,
 the fastest it scrolls in a run) and the window is grabbed from the X server now and
-then. Each frame paints the status bar a shade of its own, so a grab tells which frame reached the screen (Filament presents
-frames late). Then, for each frame a grab showed, the same log entries are put back and
-left unchanged for :data:`STILL_FRAMES` frames before a grab: the lines drawn on a panel
-with nothing else drawn there before. Everything counts frames, never seconds.
+then. Each frame paints the status bar a shade of its own, so a grab tells which frame
+reached the screen (Filament presents frames late: up to twelve behind, seen). Then, for
+each frame a grab showed, the same log entries are put back and left unchanged for
+:data:`STILL_FRAMES` frames before a grab: the lines as a fresh panel draws them (a
+translucent strip's ghost fades by 0.18 a frame: after eight it is below a level).
+Everything counts frames, never seconds.
 
 Writes ``OUT_DIR/scroll_NN.png`` and ``OUT_DIR/still_NN.png`` (window pixels, RGB) and
 ``OUT_DIR/frames.json``: the log strip's rectangle (window pixels: x, y, width, height),

@@ -5,10 +5,10 @@ screen is refused with a user error before any window opens.
 The log test runs tests/gui/log_frames.py on a private Xvfb (the real window, an empty
 session, a log that gains an entry every frame; no plan) and compares the log strip of
 each grab taken while it scrolls with the same lines left unchanged for eight frames.
-Figures (1000x700 window, Open3D 0.19, llvmpipe, 2 cores, 4 grabs a run): with the
-strip's old translucent background 2.5 % to 21 % of the strip's pixels differed by more
-than 3 levels (ghosts of the previous frame's lines: up to 34 levels, 0.18 of the text's
-contrast); with the opaque one none, in every grab (the largest difference 0).
+Figures (1000x700 window, Open3D 0.19, llvmpipe, 2 cores, 4 grabs a run, 2 runs each):
+with the strip's old translucent background 2.8 % to 15 % of the strip's pixels differed
+by more than 3 levels (ghosts of the previous frame's lines: up to 34 levels, 0.18 of the
+text's contrast); with the opaque one none, in every grab (the largest difference 0).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import pytest
 HARNESS = Path(__file__).with_name("log_frames.py")
 ROOT = Path(__file__).resolve().parents[2]
 GHOST_LEVELS = 3          # a pixel of the strip differing by more than this is not the lines drawn once
-GHOST_SHARE = 0.002       # ... and at most this share of the strip may (measured: 0 fixed, >= 0.025 ghosted)
+GHOST_SHARE = 0.002       # ... and at most this share of the strip may (measured: 0 fixed, >= 0.027 ghosted)
 
 
 def _env(display: str) -> dict[str, str]:
