@@ -22,7 +22,8 @@ def read_triangle_mesh(path: str | Path) -> o3d.geometry.TriangleMesh:
     if not path.exists():
         raise NdiError(f"{path} does not exist", "check the file name")
     if path.suffix.lower() not in MESH_EXTENSIONS:
-        raise NdiError(f"{path}: unsupported mesh format {path.suffix!r}", f"use one of {', '.join(MESH_EXTENSIONS)}")
+        what = f"unsupported mesh format {path.suffix!r}" if path.suffix else "no mesh file extension"
+        raise NdiError(f"{path}: {what}", f"use one of {', '.join(MESH_EXTENSIONS)}")
     if path.stat().st_size == 0:
         raise NdiError(f"{path} is empty", "give a mesh file with vertices and triangles")
     if path.suffix.lower() == ".ply":

@@ -19,7 +19,9 @@ new complete result, never a mix, and two runs never write one folder.
    is removed. On a user error or a crash ``--out`` is not touched: what the run
    wrote goes to ``<name>.failed/`` beside it with ``failed_run.json`` (the command,
    the error and what to do), so the suggestion of a refused run (a placement, the
-   plan) can be read without losing the previous good program. On Ctrl-C or SIGTERM
+   plan) can be read without losing the previous good program; the files ``carry``
+   brought over and the run did not rewrite are left out of it (they are the previous
+   run's, still in ``--out``). On Ctrl-C or SIGTERM
    the staging folder is removed and nothing is left behind.
 
 A folder that holds files ndi-studio did not write is never replaced (a typo in
@@ -83,8 +85,10 @@ def _rmtree(p: Path) -> None:
         p.unlink()  # a file or a dangling link under that name
 
 
-def _link_tree(src: Path, dst: Path) -> None:
-    """Hard-link every file of ``src`` into ``dst`` (copy where linking is refused)."""
+def _link_tree(src: Path, dst: Path) -> dict[Path, tuple[int, int]]:
+    """Hard-link every file of ``src`` into ``dst`` (copy where linking is refused);
+    returns the files made in ``dst`` with their (device, inode)."""
+    made: dict[Path, tuple[int, int]] = {}
     for root, dirs, files in os.walk(src):
         rel = Path(root).relative_to(src)
         (dst / rel).mkdir(parents=True, exist_ok=True)
@@ -96,6 +100,31 @@ def _link_tree(src: Path, dst: Path) -> None:
                 os.link(s, d)
             except OSError:
                 shutil.copy2(s, d)
+            st = os.lstat(d)
+            made[d] = (st.st_dev, st.st_ino)
+    return made
+
+
+def _drop_carried(stage: Path, carried: dict[Path, tuple[int, int]]) -> None:
+    """Remove from ``stage`` the files :func:`_link_tree` carried over that the run did
+    not replace (same inode: the previous run's output), and the folders left empty:
+    a failed run's folder holds only what that run wrote. (Outputs are written by
+    rename, so a file the run wrote is a new inode.)"""
+    for path, key in carried.items():
+        try:
+            st = os.lstat(path)
+        except OSError:
+            continue                         # the run removed it
+        if (st.st_dev, st.st_ino) == key:
+            with contextlib.suppress(OSError):
+                path.unlink()
+    for d in sorted({p.parent for p in carried}, key=lambda p: len(p.parts), reverse=True):
+        while d != stage and stage in d.parents:
+            try:
+                d.rmdir()                    # only when empty
+            except OSError:
+                break
+            d = d.parent
 
 
 class _Lock:
@@ -173,14 +202,14 @@ def output_folder(out: str | os.PathLike, command: str, carry: bool = False) -> 
     except OSError as e:
         raise _os_error(e, "create", out.parent) from None
     lock = _Lock(out.parent / f".{out.name}.lock", out, command)
-    stage = None
+    stage, carried = None, {}
     try:
         try:
             _recover(out)
             stage = out.parent / f".{out.name}.staging.{os.getpid()}.{secrets.token_hex(4)}"
             stage.mkdir()
             if carry and out.is_dir():
-                _link_tree(out, stage)
+                carried = _link_tree(out, stage)
         except OSError as e:
             raise _os_error(e, "write in", out.parent) from None
         try:
@@ -190,12 +219,14 @@ def output_folder(out: str | os.PathLike, command: str, carry: bool = False) -> 
             raise
         except NdiError as e:
             failed = failed_folder(out)
+            _drop_carried(stage, carried)
             kept = _keep_failed(stage, out, command, e)
             sub = (lambda t: t.replace(str(stage), str(failed)) if t else t) if kept else (lambda t: t)
             more = f"the previous result in {out} is kept" if out.exists() else None
             hint = "; ".join(h for h in (sub(e.hint), more) if h) or None
             raise NdiError(sub(e.message), hint) from None
         except BaseException as e:
+            _drop_carried(stage, carried)
             _keep_failed(stage, out, command, e)
             raise
         try:
@@ -209,6 +240,27 @@ def output_folder(out: str | os.PathLike, command: str, carry: bool = False) -> 
         if stage is not None and stage.exists() and stage.name.startswith(f".{out.name}.staging."):
             _rmtree(stage)
         lock.release()
+
+
+def clean_after_stopped(out: str | os.PathLike, command: str) -> bool:
+    """Remove what a run on ``out`` that was killed (or crashed) left beside it: its
+    staging folder, an ``.old`` cut between the renames of a swap (put back) and its
+    lock file. Only when no run holds the lock now (False then: nothing touched); for
+    a parent that stopped the run (the batch after a part's timeout)."""
+    out = Path(os.path.abspath(out))
+    if not out.parent.is_dir():
+        return True
+    try:
+        lock = _Lock(out.parent / f".{out.name}.lock", out, command)
+    except NdiError:
+        return False                          # another run is writing it: its own
+    try:
+        _recover(out)
+    except OSError:
+        pass
+    finally:
+        lock.release()
+    return True
 
 
 def failed_folder(out: str | os.PathLike) -> Path:

@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
           f"(min |j5| {s['min_abs_j5_deg']:.1f} deg, peak axis speed {100 * s['max_axis_speed_ratio']:.0f}% of max)")
     if s["axis_speed_flags"]:
         print(f"note: at {len(s['axis_speed_flags'])} target(s) an axis would exceed its speed at the planned TCP "
-              f"speed; the controller slows down there (listed in {res.report})")
+              f"speed; the controller slows down there (listed in {final_path(res.report, stage, args.out)})")
     for m in res.modules:
         print(f"  wrote {final_path(m, stage, args.out)}")
     print(f"  wrote {final_path(res.trajectory, stage, args.out)}")

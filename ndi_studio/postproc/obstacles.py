@@ -36,6 +36,13 @@ from ..errors import NdiError
 
 ENV_SCHEMA = "ndi-studio/environment@1"
 ENV_FILE = "environment.json"
+#: the obstacle kinds of an environment.json
+KINDS = ("mesh", "halfspace")
+#: how far from the robot base (mm, every coordinate; a plane's distance) an obstacle
+#: of environment.json may lie: 10 m, eleven times the reach of the largest robot
+#: supported (IRB-1200, 901 mm) and the bound of a scan's extent, so any real cell fits
+#: and a file in the wrong units (m read as mm is 1000x off, 1e9 a typo) does not
+CELL_BOUND_MM = 10_000.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,8 +213,6 @@ def write_environment(out_dir: str | Path, obstacles: list[Obstacle], part_file:
 
 def read_environment(path: str | Path) -> list[Obstacle]:
     """The obstacles of an ``environment.json`` (NdiError naming what is wrong)."""
-    from ..meshio import read_triangle_mesh
-
     path = Path(path)
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
@@ -220,14 +225,48 @@ def read_environment(path: str | Path) -> list[Obstacle]:
     out = []
     for item in doc["obstacles"]:
         try:
-            if item["kind"] == "halfspace":
-                out.append(Obstacle(str(item["name"]), "halfspace", plane=tuple(item["plane"]),
-                                    exempt=tuple(item.get("exempt", ()))))
-            else:
-                m = read_triangle_mesh(path.parent / item["file"])
-                out.append(Obstacle(str(item["name"]), "mesh", np.asarray(m.vertices), np.asarray(m.triangles),
-                                    exempt=tuple(item.get("exempt", ()))))
+            ob = _read_obstacle(path, item)
         except (KeyError, TypeError, ValueError) as e:
             raise NdiError(f"{path}: obstacle {item!r:.80} is malformed ({e})",
                            "re-run `ndi-studio plan`, which writes it") from None
+        _check_bound(path, ob)
+        out.append(ob)
     return out
+
+
+def _read_obstacle(path: Path, item: dict[str, Any]) -> Obstacle:
+    """One obstacle entry of ``path`` (its mesh file relative to ``path``'s folder);
+    NdiError for an unknown kind or a file that is no mesh, KeyError/TypeError/ValueError
+    for a malformed entry."""
+    from ..meshio import MESH_EXTENSIONS, read_triangle_mesh
+
+    name, kind = str(item["name"]), item["kind"]
+    if kind not in KINDS:
+        raise NdiError(f"{path}: obstacle {name!r} has kind {kind!r}; the kinds are "
+                       + " and ".join(repr(k) for k in KINDS),
+                       "describe it as a mesh (\"kind\": \"mesh\", \"file\": a .ply, .stl or .obj) or as a "
+                       "half-space (\"kind\": \"halfspace\", \"plane\": [nx, ny, nz, offset])")
+    exempt = tuple(str(e) for e in item.get("exempt", ()))
+    if kind == "halfspace":
+        return Obstacle(name, "halfspace", plane=tuple(item["plane"]), exempt=exempt)
+    if not isinstance(item["file"], str):
+        raise TypeError(f"'file' must be a path, got {item['file']!r:.40}")
+    try:
+        m = read_triangle_mesh(path.parent / item["file"])
+    except NdiError as e:
+        raise NdiError(f"{path}: the file of obstacle {name!r} is not a mesh Open3D reads: {e.message}",
+                       f"give a triangle mesh ({', '.join(MESH_EXTENSIONS)}) in mm, robot base frame") from None
+    return Obstacle(name, "mesh", np.asarray(m.vertices), np.asarray(m.triangles), exempt=exempt)
+
+
+def _check_bound(path: Path, ob: Obstacle) -> None:
+    """NdiError for an obstacle farther than :data:`CELL_BOUND_MM` from the robot base."""
+    if ob.kind == "halfspace":
+        far = abs(ob.plane[3])                      # n is a unit vector: the plane's distance from the base
+    else:
+        far = float(np.abs(ob.vertices).max())
+    if far > CELL_BOUND_MM:
+        raise NdiError(f"{path}: obstacle {ob.name!r} reaches {far:.6g} mm from the robot base; obstacles must lie "
+                       f"within {CELL_BOUND_MM / 1000:g} m of it (mm, robot base frame)",
+                       "check the units (mm, not m) and the coordinates; cut an obstacle larger than the cell "
+                       "down to the part of it near the robot")

@@ -71,9 +71,23 @@ def sanitize_identifier(name: str, max_len: int = MAX_ID, fallback: str = "NdiPr
     return s
 
 
+#: prefixes of the names ndi-studio generates inside a program (targets, procedures)
+GENERATED_PREFIXES = ("T_S", "PASS_S", "VNDI", "TRNDI", "JNDI")
+
+
+def module_name(name: str) -> str:
+    """The RAPID module name made from a part or program name (room left for ``_NN``
+    suffixes; never starting like a generated name). RAPID compares names ignoring
+    case: compare results with ``.upper()``."""
+    s = sanitize_identifier(name, max_len=MAX_ID - 4)
+    if s.upper().startswith(GENERATED_PREFIXES):
+        s = sanitize_identifier("M_" + s, max_len=MAX_ID - 4)
+    return s
+
+
 def check_identifier(name: str, what: str, allow: tuple[str, ...] = ()) -> str:
     """``name`` if it is a valid RAPID identifier for ``what`` (a cell-file key), else NdiError."""
-    if name in allow:
+    if name.upper() in {a.upper() for a in allow}:      # RAPID names ignore case
         return name
     if not is_identifier(name) or name.upper() in PREDEFINED:
         raise NdiError(f"{what} = {quoted(name)} is not a usable RAPID name",

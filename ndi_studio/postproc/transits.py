@@ -52,7 +52,9 @@ class ViaTarget:
 @dataclass
 class Collision:
     """A motion that hits: which, the robot shape and obstacle, the signed distance
-    (mm, negative = penetration), the obstacle's closest point (mm) and the TCP there."""
+    (mm, negative = penetration), the obstacle's closest point (mm) and the TCP there;
+    ``segment``/``pass_index``: the pass the motion belongs to (a transit: the pass it
+    leads to, or leaves for home), ``where``: the motion in words."""
 
     motion: str
     shape: str
@@ -60,6 +62,9 @@ class Collision:
     distance_mm: float
     point: tuple[float, float, float] | None
     tcp: tuple[float, float, float]
+    segment: int | None = None
+    pass_index: int | None = None
+    where: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         r = lambda v: None if v is None else [round(float(x), 3) for x in v]  # noqa: E731
@@ -208,20 +213,32 @@ class ProgramChecker:
         """Check a verified program: ``solved`` the post-processor's solved passes (each
         with ``targets``, ``q`` at the targets and ``q_path`` at every sample)."""
         check = ProgramCheck()
-        q_prev, prev_label = np.asarray(q_home, dtype=float), "home"
+        q_prev, prev_label, prev_words = np.asarray(q_home, dtype=float), "home", "home"
         for i, sp in enumerate(solved):
             t = sp.targets
-            name = f"segment {t.segment} pass {t.pass_index}"
+            name, words = f"segment {t.segment} pass {t.pass_index}", f"pass {t.pass_index} of segment {t.segment}"
             label = f"transit {prev_label} → {name} approach"
+            k = len(check.collisions)
             vias = self._transit(label, q_prev, sp.q[0], ("V1", "V2"), (-3, -2), check, from_home=(i == 0))
             if vias:
                 check.entry[i] = vias
+            _tag(check.collisions[k:], t, f"the transit from {prev_words} to the approach of {words}")
             hit = self._measure(f"{name} (approach, scan and retract moves)", sp.q_path, check)
             if hit is not None:
                 check.collisions.append(hit)
-            q_prev, prev_label = sp.q[-1], f"{name} retract"
+                _tag([hit], t, f"the approach, scan and retract moves of {words}")
+            q_prev, prev_label, prev_words = sp.q[-1], f"{name} retract", f"the retract of {words}"
         n = len(solved[-1].targets) - 2 if solved else 0
+        k = len(check.collisions)
         check.exit = self._transit(f"transit {prev_label} → home", q_prev, np.asarray(q_home, dtype=float),
                                    ("X1", "X2"), (n + 1, n + 2), check, to_home=True)
+        if solved:
+            _tag(check.collisions[k:], solved[-1].targets, f"the transit from {prev_words} to home")
         self._settle(check)
         return check
+
+
+def _tag(collisions: list[Collision], t, where: str) -> None:
+    """Name the pass (``t``: its PassTargets) and the motion in words of collisions."""
+    for c in collisions:
+        c.segment, c.pass_index, c.where = int(t.segment), int(t.pass_index), where

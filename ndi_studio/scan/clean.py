@@ -223,15 +223,14 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
         pts = pts[~(on | below)]
         nrm = nrm[~(on | below)] if nrm is not None else None
     if len(pts) < MIN_POINTS:
-        raise NdiError(f"only {len(pts)} points are left after removing the table plane",
-                       "the scan may hold only the table; check the ROI")
+        raise too_few_left(rep, len(pts), params, "after removing the table plane")
     # steep faces
     if nrm is not None:
         steep = np.abs(nrm @ up) < math.cos(math.radians(params.max_slope_deg))
         rep.removed_steep = int(steep.sum())
         pts = pts[~steep]
     if len(pts) < MIN_POINTS:
-        raise NdiError(f"only {len(pts)} points are left after cleaning", "check the ROI and the scan")
+        raise too_few_left(rep, len(pts), params, "after cleaning")
     # clusters
     gap = params.cluster_gap if params.cluster_gap else params.cluster_gap_factor * rep.spacing
     labels = cluster_points(pts, gap)
@@ -251,6 +250,28 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
     rep.kept_bounds = bounds_of(pts)
     check_remnant(rep, params, float(rep.kept_points))
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+
+
+def too_few_left(rep: CleanReport, left: int, params: CleanParams, when: str) -> NdiError:
+    """The error for a point cloud that cleaning left with fewer than MIN_POINTS points:
+    what removed how many (the counts of ``rep`` so far), and what to do about the
+    step that removed the most."""
+    steps = {"roi": ("the ROI", rep.removed_by_roi), "outliers": ("outliers", rep.removed_outliers),
+             "voxel": ("thinning merged", rep.removed_by_voxel),
+             "table": ("the table plane", rep.removed_table + rep.removed_below_table),
+             "steep": (f"steep faces (slope > {params.max_slope_deg:g}°)" if params.max_slope_deg is not None
+                       else "steep faces", rep.removed_steep)}
+    top = max(steps, key=lambda k: steps[k][1])
+    hints = {"steep": "most of the scan is steeper than the slope limit as seen from +z of the robot base: the part "
+                      "stands on edge or is seen from the side; lay it flat under the scanner, or check the frame "
+                      "(units, hand-eye calibration: +z of the base points up)",
+             "table": "the scan may hold only the table; check the ROI and that the part is in the scan",
+             "roi": "enlarge the ROI (mm, robot base frame) or check the units and the calibration",
+             "outliers": "the scan is too sparse or noisy for its neighbourhoods; check the scan file and its units",
+             "voxel": "the scan is coarser than it looks to thinning: give a smaller --mesh-spacing"}
+    removed = ", ".join(f"{name} {n}" for name, n in steps.values() if n)
+    return NdiError(f"only {left} points are left {when}: of the {rep.input_points} points of the scan, "
+                    f"{removed or 'nothing was removed'}; most went to {steps[top][0]}", hints[top])
 
 
 def _clean_mesh(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d.geometry.TriangleMesh:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ndi_studio.cli import main
@@ -176,3 +177,177 @@ def test_a_broken_input_is_a_clear_error_and_changes_nothing(world, capsys, case
     if target is not None:
         assert _tree(target) == before, case
         assert _temporaries(target.parent) == [], case
+
+
+# ------------------------------------------------------------ issue 38: the minor cases
+def _small_plan(folder: Path, plan=None) -> Path:
+    """plan.json of a small reachable plate (or ``plan``) in ``folder``."""
+    from ndi_studio.planio import write_plan
+    from ndi_studio.postproc.sample_plans import flat_plate_plan
+
+    folder.mkdir(parents=True, exist_ok=True)
+    return write_plan(plan if plan is not None else flat_plate_plan(), folder / "plan.json")
+
+
+def _files(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
+
+
+def test_a_failed_post_leaves_only_its_own_files_in_out_failed(tmp_path, capsys):
+    # post's staging folder starts with links to what --out holds: a run refused before
+    # it wrote anything must not show the previous run's program as its own
+    plan = _small_plan(tmp_path / "in")
+    out = tmp_path / "post_out"
+    assert main(["post", str(plan), "--out", str(out)]) == 0
+    before = _tree(out)
+    assert "trajectory.csv" in before and any(n.startswith("rapid/") for n in before)
+    bad = tmp_path / "cut.json"
+    bad.write_text(plan.read_text()[:200])
+    assert main(["post", str(bad), "--out", str(out)]) == 2
+    assert _tree(out) == before
+    assert _files(tmp_path / "post_out.failed") == ["failed_run.json"]
+    # the plan in its own folder, refused there (the cell's standoff differs): the plan
+    # and the program of the folder are not the failed run's output either
+    assert main(["post", str(plan), "--out", str(plan.parent)]) == 0
+    held = _tree(plan.parent)
+    cell = tmp_path / "cell.toml"
+    cell.write_text("[probe]\nstandoff = 14\n")
+    capsys.readouterr()
+    assert main(["post", str(plan), "--out", str(plan.parent), "--cell", str(cell)]) == 2
+    assert "standoff" in capsys.readouterr().err
+    assert _tree(plan.parent) == held
+    assert _files(tmp_path / "in.failed") == ["failed_run.json"]
+
+
+def test_a_refused_post_keeps_the_report_it_wrote_in_out_failed(tmp_path):
+    from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
+    from ndi_studio.postproc.sample_plans import line_pass
+
+    out = tmp_path / "post_out"
+    assert main(["post", str(_small_plan(tmp_path / "in")), "--out", str(out)]) == 0
+    far = Plan(ProbeSpec(), [SegmentPlan(0, [line_pass((500.0, 0.0, 50.0), (700.0, 0.0, 50.0), 5)])])
+    assert main(["post", str(_small_plan(tmp_path / "far", far)), "--out", str(out)]) == 2
+    failed = tmp_path / "post_out.failed"
+    assert _files(failed) == ["failed_run.json", "post_report.json"]
+    assert json.loads((failed / "post_report.json").read_text())["ok"] is False
+
+
+def _environment(folder: Path, items: list[dict]) -> Path:
+    p = folder / "env.json"
+    p.write_text(json.dumps({"schema": "ndi-studio/environment@1", "units": "mm", "frame": "robot_base",
+                             "obstacles": items}))
+    return p
+
+
+def _post_env(tmp_path, capsys, items) -> str:
+    plan = _small_plan(tmp_path / "in")
+    env = _environment(tmp_path, items)
+    capsys.readouterr()
+    assert main(["post", str(plan), "--out", str(tmp_path / "out"), "--environment", str(env)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "error:" in err
+    assert not (tmp_path / "out").exists()
+    return err
+
+
+def _box_file(folder: Path, half_mm: float) -> str:
+    import open3d as o3d
+
+    box = o3d.geometry.TriangleMesh.create_box(2 * half_mm, 2 * half_mm, 2 * half_mm)
+    box.translate((-half_mm, -half_mm, -half_mm))
+    o3d.io.write_triangle_mesh(str(folder / "box.ply"), box)
+    return "box.ply"
+
+
+def test_an_obstacle_of_an_unknown_kind_is_refused_naming_the_kinds(tmp_path, capsys):
+    name = _box_file(tmp_path, 50.0)           # a readable mesh: it must not be read as one
+    err = _post_env(tmp_path, capsys, [{"name": "ball", "kind": "sphere", "file": name, "radius": 30}])
+    assert "'sphere'" in err and "'mesh'" in err and "'halfspace'" in err
+
+
+def test_an_obstacle_file_that_is_no_mesh_is_refused_clearly(tmp_path, capsys):
+    (tmp_path / "passwd").write_text("root:x:0:0:root:/root:/bin/bash\n")
+    err = _post_env(tmp_path, capsys, [{"name": "clamp", "kind": "mesh", "file": str(tmp_path / "passwd")}])
+    assert "obstacle 'clamp'" in err and "not a mesh" in err and ".ply" in err
+    assert "format ''" not in err
+
+
+@pytest.mark.parametrize("item", [{"name": "box", "kind": "mesh", "file": "box.ply"},
+                                  {"name": "floor", "kind": "halfspace", "plane": [0.0, 0.0, 1.0, 1e9]}],
+                         ids=["mesh", "halfspace"])
+def test_an_obstacle_out_of_the_cell_is_refused(tmp_path, capsys, item):
+    _box_file(tmp_path, 1e9)                   # a ±1e9 mm box
+    err = _post_env(tmp_path, capsys, [item])
+    assert f"obstacle '{item['name']}'" in err and "10 m" in err and "units" in err
+
+
+def test_an_obstacle_just_inside_the_bound_is_taken(tmp_path, capsys):
+    plan = _small_plan(tmp_path / "in")
+    env = _environment(tmp_path, [{"name": "floor", "kind": "halfspace", "plane": [0.0, 0.0, 1.0, 9_000.0]}])
+    assert main(["post", str(plan), "--out", str(tmp_path / "out"), "--environment", str(env)]) == 0
+    assert "clear of floor" in capsys.readouterr().out
+
+
+def test_the_axis_speed_note_names_the_report_where_it_is(tmp_path, capsys):
+    from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
+    from ndi_studio.postproc.sample_plans import line_pass
+
+    # 90 deg about the normal within 1 mm at the scan speed: axis 6 would exceed its speed
+    fast = Plan(ProbeSpec(), [SegmentPlan(0, [line_pass((350.0, 0.0, 50.0), (350.0, 1.0, 50.0), 2,
+                                                        spin_deg=90.0)])])
+    out = tmp_path / "out"
+    capsys.readouterr()
+    assert main(["post", str(_small_plan(tmp_path / "in", fast)), "--out", str(out)]) == 0
+    note = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("note:"))
+    listed = Path(note.split("(listed in ")[1].rstrip(")"))
+    assert listed == out.resolve() / "post_report.json" and listed.is_file()
+    assert json.loads(listed.read_text())["axis_speed_flags"]
+
+
+def test_a_refused_program_says_which_motions_collide_in_words(tmp_path, capsys):
+    from ndi_studio.postproc.obstacles import Obstacle, columns, table_obstacle, write_environment
+    from ndi_studio.postproc.sample_plans import line_pass
+    from ndi_studio.types import Plan, ProbeSpec, SegmentPlan
+
+    # two plates with a 900 mm wall between them: the transit cannot be lifted over it
+    plan = Plan(ProbeSpec(), [SegmentPlan(0, [line_pass((305.0, -40.0, 50.0), (305.0, 40.0, 50.0), 5)]),
+                              SegmentPlan(1, [line_pass((435.0, 40.0, 50.0), (435.0, -40.0, 50.0), 5)])])
+    folder = tmp_path / "in"
+    _small_plan(folder, plan)
+    xs, ys = np.meshgrid(np.arange(360.0, 380.1, 4.0), np.arange(-80.0, 80.1, 4.0), indexing="ij")
+    wall = np.column_stack([xs.ravel(), ys.ravel(), np.full(xs.size, 900.0)])
+    v, t = columns(wall, 4.0, 20.0)
+    write_environment(folder, [table_obstacle([0.0, 0.0, 1.0, -20.0]), Obstacle("fixture_1", "mesh", v, t)])
+    capsys.readouterr()
+    assert main(["post", str(folder / "plan.json"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "colliding program" in err and "segment -1" not in err and "pass -1" not in err, err
+    assert "the transit from the retract of pass 0 of segment 0 to the approach of pass 0 of segment 1" in err
+    doc = json.loads((tmp_path / "out.failed" / "post_report.json").read_text())
+    assert all(o["segment"] in (0, 1) and o["where"] for o in doc["offences"])
+
+
+def test_a_plate_standing_on_edge_is_refused_with_the_cause(tmp_path, capsys):
+    import open3d as o3d
+
+    assert main(["sample", "plate", "--out", str(tmp_path / "plate.ply"), "--spacing", "2.0"]) == 0
+    p = np.asarray(o3d.io.read_point_cloud(str(tmp_path / "plate.ply")).points)
+    c = p.mean(axis=0)
+    edge = (p - c) @ np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]).T + c   # turned about x
+    o3d.io.write_point_cloud(str(tmp_path / "edge.ply"), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(edge)))
+    capsys.readouterr()
+    assert main(["plan", str(tmp_path / "edge.ply"), "--out", str(tmp_path / "out"), *FAST]) == 2
+    err = capsys.readouterr().err
+    assert "steep faces (slope > 80°)" in err and "most went to steep faces" in err, err
+    assert f"of the {len(p)} points" in err and "on edge" in err
+
+
+def test_cell_names_rapid_takes_for_one_are_refused(tmp_path, capsys):
+    plan = _small_plan(tmp_path / "in")
+    cell = tmp_path / "cell.toml"
+    cell.write_text('[tool]\nname = "VNDISCAN"\n')          # the program's speed is vNdiScan
+    capsys.readouterr()
+    assert main(["post", str(plan), "--out", str(tmp_path / "out"), "--cell", str(cell)]) == 2
+    assert "same RAPID name" in capsys.readouterr().err
+    cell.write_text('[motion]\nwobj = "WOBJ0"\n')           # wobj0, in capitals
+    assert main(["post", str(plan), "--out", str(tmp_path / "out"), "--cell", str(cell)]) == 0
