@@ -60,13 +60,11 @@ def _orphaned(parent: int, wait_s: float = 5.0) -> bool:
 
 def main(argv: list[str]) -> int:
     from ..atomic import write_text
+    from ..interrupts import handler
     from ..transaction import Interrupted
     from .part import run_part
 
-    def stop(signum, frame):
-        raise Interrupted()
-
-    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGTERM, handler)     # raises Interrupted once worker threads are done
     parent = int(argv[2]) if len(argv) > 2 else 0
     try:
         die_with_parent(parent)

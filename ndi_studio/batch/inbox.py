@@ -1,7 +1,8 @@
 """What the batch plans: the parts of an inbox folder or a ``batch.toml`` manifest.
 
 A folder: every scan file in it (the supported extensions), one part each, named after
-the file's stem. A manifest (``batch.toml``)::
+the file's stem. A part's RAPID program (module) is named after the part, so no two
+parts may give one module name (RAPID ignores case). A manifest (``batch.toml``)::
 
     [[part]]
     name = "plate_07"            # folder name under OUTDIR (letters, digits, _ - .)
@@ -57,7 +58,27 @@ def read_inbox(path: str | Path) -> list[PartSpec]:
     if dup:
         raise NdiError(f"inbox {p}: the part name(s) {', '.join(dup)} appear more than once",
                        "give every part its own name (two scans with the same stem need a manifest)")
+    _check_module_names(p, names)
     return parts
+
+
+def _check_module_names(inbox: Path, names: list[str]) -> None:
+    """NdiError when two parts would get one RAPID module name: a part's program is
+    named after it (:func:`~ndi_studio.postproc.rapid.module_name`: letters, digits and
+    ``_``), and RAPID ignores case, so ``part`` and ``PART`` (or ``plate-1`` and
+    ``plate_1``) would be one module on the controller (and ``part``/``PART`` one
+    folder on a case-insensitive disk)."""
+    from ..postproc.rapid import module_name
+
+    by_module: dict[str, list[str]] = {}
+    for n in names:
+        by_module.setdefault(module_name(n).upper(), []).append(n)
+    clash = next((v for v in by_module.values() if len(v) > 1), None)
+    if clash:
+        raise NdiError(f"inbox {inbox}: the parts {' and '.join(quoted(n) for n in clash)} would get the same RAPID "
+                       f"module name {module_name(clash[0])} (RAPID ignores case, and a name keeps letters, digits "
+                       "and _ only)",
+                       "rename one of the scans, or give the parts distinct names in a batch.toml manifest")
 
 
 def _from_folder(folder: Path) -> list[PartSpec]:

@@ -2,7 +2,8 @@
 
 :func:`run_isolated` starts a fresh Python process for the part (``spawn``), waits at
 most ``timeout`` s, then stops it (SIGTERM: the part's transaction removes its staging
-folder; SIGKILL after a grace period) and reports a crash of that process as the
+folder; SIGKILL after a grace period, after which the staging folder and the lock
+are removed here, as after a crash) and reports a crash of that process as the
 part's failure. The same function runs on the local pool's threads and on dask
 workers, so both paths give the same bytes. Inside, :func:`run_part` plans the part
 with the one job (:func:`~ndi_studio.job.run.run_plan`) in one output transaction on
@@ -29,7 +30,7 @@ from ..atomic import write_text
 from ..config import CellConfig, cell_to_dict, merge_cell
 from ..errors import NdiError
 from ..logfmt import ShortFormatter
-from ..transaction import failed_folder, output_folder
+from ..transaction import clean_after_stopped, failed_folder, output_folder
 
 DONE_FILE = "batch.json"
 #: the temporary folder of a part process: ndi-part-<batch pid>-…
@@ -148,11 +149,13 @@ def run_isolated(task: dict[str, Any], timeout: float | None) -> dict[str, Any]:
                 try:
                     proc.wait(GRACE_S)
                 except subprocess.TimeoutExpired:
-                    proc.kill()
+                    proc.kill()                    # stuck: its staging folder and lock stay...
                     proc.wait()
+                clean_after_stopped(task["out"], "batch")   # ...and are removed here
                 return _failed(task, f"timeout: stopped after {timeout:g} s", time.monotonic() - t0)
         if row_file.is_file():
             return json.loads(row_file.read_text(encoding="utf-8"))
+        clean_after_stopped(task["out"], "batch")
         tail = [ln for ln in err_file.read_text(encoding="utf-8", errors="replace").splitlines() if ln.strip()]
         why = f": {tail[-1][:200]}" if tail else ""
         return _failed(task, f"the part's process crashed (exit code {proc.returncode}){why}", time.monotonic() - t0)
@@ -192,6 +195,7 @@ def make_task(spec, out_root: Path, cell: CellConfig, base_options: dict[str, An
     """The picklable task of one part (its cell and options resolved, its key computed)."""
     cell = part_cell(cell, spec.cell, spec.name)
     options = dict(base_options, **spec.options)
+    options.setdefault("name", spec.name)      # the RAPID program is named after the part (unique: inbox)
     key = part_key(file_digest(spec.scan), options, cell) if spec.scan.is_file() else "missing"
     return {"name": spec.name, "scan": str(spec.scan), "out": str(out_root / spec.name), "options": options,
             "cell": cell, "key": key}

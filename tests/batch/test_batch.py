@@ -251,3 +251,49 @@ def test_a_manifest_part_may_name_its_true_surface(tmp_path):
     m.write_text('[[part]]\nname = "p1"\nscan = "p1.ply"\ntruth = "cad/none.ply"\n')
     with pytest.raises(NdiError, match="truth 'cad/none.ply' is not a mesh file"):
         read_inbox(m)
+
+
+def test_a_part_killed_after_its_timeout_leaves_no_staging_folder_or_lock(inbox, tmp_path, monkeypatch):
+    # a part that does not stop within the grace period is killed outright (SIGKILL):
+    # its own transaction cannot clean up, the batch removes its staging folder and lock
+    import ndi_studio.batch.part as part
+
+    monkeypatch.setattr(part, "GRACE_S", 0.0)            # killed at once after the SIGTERM
+    one = _inbox_of(inbox, tmp_path, "plate")
+    out = tmp_path / "out"
+    assert main(["batch", str(one), "--out", str(out), "--jobs", "1", "--timeout", "6"]) == 3
+    (row,) = json.loads((out / "summary.json").read_text())["parts"]
+    assert row["status"] == "failed" and row["reason"].startswith("timeout")
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".plate.")) == []
+    assert not (out / "plate").exists()
+
+
+def test_parts_rapid_would_take_for_one_module_are_refused(tmp_path, capsys):
+    inbox = tmp_path / "inbox"
+    inbox.mkdir()
+    for name in ("part", "PART"):                        # RAPID names ignore case
+        (inbox / f"{name}.ply").write_text("ply\n")
+    assert main(["batch", str(inbox), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "same RAPID module name" in err and "'PART'" in err and "'part'" in err
+    assert not (tmp_path / "o").exists()
+    m = tmp_path / "batch.toml"                           # - becomes _ in a RAPID name
+    m.write_text('[[part]]\nname = "plate-1"\nscan = "inbox/part.ply"\n'
+                 '[[part]]\nname = "plate_1"\nscan = "inbox/PART.ply"\n')
+    assert main(["batch", str(m), "--out", str(tmp_path / "o")]) == 2
+    assert "same RAPID module name plate_1" in capsys.readouterr().err
+
+
+def test_a_part_s_program_is_named_after_the_part(tmp_path):
+    # two scans of one stem in a manifest, named apart: their programs are named apart too
+    from ndi_studio.batch.inbox import read_inbox
+    from ndi_studio.batch.part import make_task
+    from ndi_studio.config import load_cell
+
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        (tmp_path / sub / "part.ply").write_text("ply\n")
+    m = tmp_path / "batch.toml"
+    m.write_text('[[part]]\nname = "left"\nscan = "a/part.ply"\n[[part]]\nname = "right"\nscan = "b/part.ply"\n')
+    tasks = [make_task(s, tmp_path / "o", load_cell(None), {}) for s in read_inbox(m)]
+    assert [t["options"]["name"] for t in tasks] == ["left", "right"]
