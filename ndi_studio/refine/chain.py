@@ -56,7 +56,7 @@ from ..surface.topology import mesh_arrays, union_arrays
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
 from .fill import FillParams, fill_segment, join_passes, order_supplementary
 from .pass_atlas import PassAtlas, figures
-from .patches import FillContext, red_patches
+from .patches import FillContext, red_patches, uncovered_entry
 from .potential_field import FieldParams, apply_potential_field, verify_with_judge
 from .redundancy import (RedundancyParams, decomposition_order, densify_ends, drop_inserted_skips, drop_isolated,
                          mark_redundant, prune_overlap, restore_lost)
@@ -212,19 +212,6 @@ def union_surface(meshes: list, unmeasured: np.ndarray | None = None,
     return SurfaceModel(v, t, support=support), owner
 
 
-def _uncovered_entry(ctx: FillContext, patch, reason: str, detail: str) -> dict[str, Any]:
-    m = ctx.model
-    pts = m.vertices[m.triangles[patch.tris]].reshape(-1, 3)
-    return {
-        "area_mm2": round(patch.area, 3),
-        "centroid": [round(float(x), 3) for x in patch.centroid],
-        "bbox": [[round(float(x), 3) for x in pts.min(axis=0)], [round(float(x), 3) for x in pts.max(axis=0)]],
-        "distance_to_edge_mm": round(float(ctx.edge_distance(m.centroids[patch.tris]).min()), 3),
-        "reason": reason,
-        "detail": detail,
-    }
-
-
 def _all_figures(model: SurfaceModel, segs: list[_Seg], probe: ProbeSpec, with_added: bool) -> dict[str, Any]:
     atl = [a for g in segs for a in g.atlases]
     scans = [p.scan for g in segs for p in g.passes]
@@ -289,7 +276,7 @@ def refine_plan(plan: Plan, segment_meshes: Sequence | Mapping, probe: ProbeSpec
     steps = prm.steps()
     if not plan.segments or not any(steps.values()) or not plan.passes():
         return _unrefined(plan, probe, steps, rep)
-    run = _setup(plan, segment_meshes, probe, prm, unmeasured, rep, surfaces)
+    run = prepare_run(plan, segment_meshes, probe, prm, unmeasured, rep, surfaces)
     figs: dict[str, Any] = {}
     _field_step(run, figs)                  # 1. scan map and potential field
     if prm.redundancy:
@@ -342,8 +329,12 @@ def refine_plan_task(plan: Plan, segment_arrays: Mapping[int, tuple[np.ndarray, 
     return refine_plan(plan, meshes, probe, params, unmeasured)
 
 
-def _setup(plan: Plan, segment_meshes, probe: ProbeSpec, prm: RefineParams, unmeasured, rep: RefineReport,
-           surfaces: SurfaceCache | None = None) -> _Run:
+def prepare_run(plan: Plan, segment_meshes, probe: ProbeSpec, prm: RefineParams, unmeasured, rep: RefineReport,
+                surfaces: SurfaceCache | None = None) -> _Run:
+    """The refinement's working state for ``plan``: the coverage model of the segments'
+    union (filled data gaps in ``unmeasured`` not stood on), each segment's surface
+    query and scan frame (the planner's ``diagnostics.axes``, else the frame its passes
+    run in) and a copy of its passes; mm, robot base frame. Times itself into ``rep``."""
     clock = _Clock(rep.seconds)
     steps = prm.steps()
     meshes = [_mesh_for(segment_meshes, int(seg.id)) for seg in plan.segments]
@@ -457,7 +448,7 @@ def _fill_step(run: _Run) -> np.ndarray:
             g.uncovered = frep.uncovered
         else:
             red = ~inspected & (model.areas > 0) & g.own
-            g.uncovered = [_uncovered_entry(ctx, pt, "not_filled", "the coverage fill was switched off (--no-fill)")
+            g.uncovered = [uncovered_entry(ctx, pt, "not_filled", "the coverage fill was switched off (--no-fill)")
                            for pt in red_patches(ctx, red, prm.fill_params.link_mm)
                            if pt.area >= prm.fill_params.report_min_mm2]
         run.clock.lap("fill" if prm.fill else "uncovered")

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -166,3 +167,19 @@ def make_patch(ctx: FillContext, tris: np.ndarray) -> Patch:
         e1 = -e1
     e2 = normalize(np.cross(n, e1))
     return Patch(tris, A, c, n, e1, e2)
+
+
+def uncovered_entry(ctx: FillContext, patch, reason: str, detail: str) -> dict[str, Any]:
+    """The ``uncovered`` entry of a red ``patch`` that stays red (area mm², centroid and
+    bounding box mm in the robot base frame, distance to the segment's edge mm), with
+    its ``reason`` (a short code) and ``detail`` (a sentence for the operator)."""
+    m = ctx.model
+    pts = m.vertices[m.triangles[patch.tris]].reshape(-1, 3)
+    return {
+        "area_mm2": round(patch.area, 3),
+        "centroid": [round(float(x), 3) for x in patch.centroid],
+        "bbox": [[round(float(x), 3) for x in pts.min(axis=0)], [round(float(x), 3) for x in pts.max(axis=0)]],
+        "distance_to_edge_mm": round(float(ctx.edge_distance(m.centroids[patch.tris]).min()), 3),
+        "reason": reason,
+        "detail": detail,
+    }

@@ -26,9 +26,9 @@ import numpy as np
 
 from ..coverage.judge import pass_inspected
 from ..types import Pass, Plan, ProbeSpec, SegmentPlan
-from .chain import RefineParams, RefineReport, _setup, _uncovered_entry
+from .chain import RefineParams, RefineReport, prepare_run
 from .fill import FillParams, fill_segment, order_supplementary
-from .patches import FillContext, red_patches
+from .patches import FillContext, red_patches, uncovered_entry
 
 
 #: candidate searches per segment in the refill (each screens up to 6 candidates with the cell)
@@ -153,17 +153,9 @@ def refill_plan(plan: Plan, segment_meshes, probe: ProbeSpec, stretches: Sequenc
     if not stretches or not plan.passes():
         return plan, rep
     prm = RefineParams(fill_params=fill_params or FillParams())
-    run = _setup(plan, segment_meshes, probe, prm, unmeasured, RefineReport(prm.to_dict()))
+    run = prepare_run(plan, segment_meshes, probe, prm, unmeasured, RefineReport(prm.to_dict()))
     model = run.model
-    inspected = np.zeros(model.n_triangles, dtype=bool)
-    for p in plan.passes():
-        inspected |= pass_inspected(model, p, probe, run.constants)
-    lost = np.zeros(model.n_triangles, dtype=bool)
-    owner = np.full(model.n_triangles, -1, dtype=int)
-    for k, (_, _, st) in enumerate(stretches):
-        m = pass_inspected(model, st, probe, run.constants) & ~inspected & (owner < 0)
-        owner[m] = k
-        lost |= m
+    inspected, lost, owner = _lost_area(run, plan, stretches)
     rep.lost_mm2 = float(model.areas[lost].sum())
     try_here = lost if reachable is None else lost & reachable(model.vertices, model.triangles)
     # the fill may take more candidates per attempt here: near an obstacle most fail the cell
@@ -197,20 +189,47 @@ def refill_plan(plan: Plan, segment_meshes, probe: ProbeSpec, stretches: Sequenc
             diag["refinement"] = ref
         # what stays red of the lost area, with the reason of the stretch that lost it
         left = lost & ~inspected & g.own
-        ctx = FillContext(model, g.query, probe, run.constants)
-        entries = []
-        for patch in red_patches(ctx, left, prm.fill_params.link_mm):
-            if patch.area < prm.fill_params.report_min_mm2:
-                continue
-            k = np.bincount(owner[patch.tris][owner[patch.tris] >= 0], weights=model.areas[patch.tris][
-                owner[patch.tris] >= 0], minlength=len(stretches)).argmax()
-            e = stretches[int(k)][1]
-            u = _uncovered_entry(ctx, patch, e["reason"], f"segment {seg.id} pass {e['pass']}: " + stopped_by(e))
-            if e.get("obstacle"):
-                u["obstacle"], u["clearance_mm"] = e["obstacle"], e["clearance_mm"]
-            entries.append(u)
+        entries = _left_entries(FillContext(model, g.query, probe, run.constants), left, owner, stretches,
+                                int(seg.id), prm.fill_params)
         if entries:
             diag["uncovered"] = list(diag.get("uncovered", [])) + entries
         out.append(SegmentPlan(seg.id, list(seg.passes) + added, diag))
     rep.left_mm2 = float(model.areas[lost & ~inspected].sum())
     return Plan(plan.probe, out, dict(plan.extras)), rep
+
+
+def _lost_area(run, plan: Plan, stretches: Sequence[tuple[int, dict, Pass]]):
+    """On the run's model (the segments' union): the triangles the plan inspects, those
+    the cut ``stretches`` alone would have inspected (``lost``), and for each lost
+    triangle the index of the first stretch that lost it (``owner``, -1 elsewhere)."""
+    model, probe = run.model, run.probe
+    inspected = np.zeros(model.n_triangles, dtype=bool)
+    for p in plan.passes():
+        inspected |= pass_inspected(model, p, probe, run.constants)
+    lost = np.zeros(model.n_triangles, dtype=bool)
+    owner = np.full(model.n_triangles, -1, dtype=int)
+    for k, (_, _, st) in enumerate(stretches):
+        m = pass_inspected(model, st, probe, run.constants) & ~inspected & (owner < 0)
+        owner[m] = k
+        lost |= m
+    return inspected, lost, owner
+
+
+def _left_entries(ctx: FillContext, left: np.ndarray, owner: np.ndarray, stretches, sid: int,
+                  fp: FillParams) -> list[dict[str, Any]]:
+    """The ``uncovered`` entries of segment ``sid``'s ``left`` triangles (lost and still
+    red), each patch with the reason of the stretch that lost most of its area (mm²),
+    and the obstacle and clearance (mm) that stopped it."""
+    model, entries = ctx.model, []
+    for patch in red_patches(ctx, left, fp.link_mm):
+        if patch.area < fp.report_min_mm2:
+            continue
+        mine = owner[patch.tris] >= 0
+        k = np.bincount(owner[patch.tris][mine], weights=model.areas[patch.tris][mine],
+                        minlength=len(stretches)).argmax()
+        e = stretches[int(k)][1]
+        u = uncovered_entry(ctx, patch, e["reason"], f"segment {sid} pass {e['pass']}: " + stopped_by(e))
+        if e.get("obstacle"):
+            u["obstacle"], u["clearance_mm"] = e["obstacle"], e["clearance_mm"]
+        entries.append(u)
+    return entries

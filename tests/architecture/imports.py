@@ -92,3 +92,61 @@ def cycles(g: dict[str, set[str]]) -> list[list[str]]:
         if v not in index:
             visit(v)
     return out
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _dotted(node: ast.AST) -> list[str] | None:
+    """``a.b.c`` as ["a", "b", "c"]; None for anything but names and attributes."""
+    parts = []
+    while isinstance(node, ast.Attribute):
+        parts.append(node.attr)
+        node = node.value
+    if not isinstance(node, ast.Name):
+        return None
+    return [node.id, *reversed(parts)]
+
+
+def _module_bindings(name: str, tree: ast.AST, is_package: bool, known: set[str]) -> dict[str, str]:
+    """Local name → the package module it is bound to by an import anywhere in the file
+    (``import a.b`` binds ``a``; ``import a.b as x`` and ``from a import b`` bind the
+    module itself)."""
+    out: dict[str, str] = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.asname and a.name in known:
+                    out[a.asname] = a.name
+                elif not a.asname and a.name.split(".")[0] in known:
+                    out[a.name.split(".")[0]] = a.name.split(".")[0]
+        elif isinstance(node, ast.ImportFrom):
+            target = _resolve(name, is_package, node)
+            for a in node.names:
+                if f"{target}.{a.name}" in known:
+                    out[a.asname or a.name] = f"{target}.{a.name}"
+    return out
+
+
+def private_imports(name: str, path: Path, known: set[str]) -> list[str]:
+    """Where module ``name`` reaches for another package module's private name (one
+    ``_x``, not a ``__dunder__``): ``from m import _x``, or ``m._x`` on a module it
+    imported (imports inside functions too). Each as ``line: m._x``."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    is_package = path.name == "__init__.py"
+    found: list[tuple[int, str]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            target = _resolve(name, is_package, node)
+            if target != name and (target in known or target.split(".")[0] == "ndi_studio"):
+                found += [(node.lineno, f"{target}.{a.name}") for a in node.names if _is_private(a.name)]
+    bound = _module_bindings(name, tree, is_package, known)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and _is_private(node.attr):
+            chain = _dotted(node.value)
+            if chain and chain[0] in bound:
+                module = ".".join([bound[chain[0]], *chain[1:]])
+                if module in known and module != name:
+                    found.append((node.lineno, f"{module}.{node.attr}"))
+    return [f"{line}: {what}" for line, what in sorted(set(found))]

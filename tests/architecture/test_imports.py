@@ -62,3 +62,24 @@ def test_no_folder_is_crowded():
     for d in [PACKAGE, *sorted(p for p in PACKAGE.rglob("*") if p.is_dir() and (p / "__init__.py").is_file())]:
         n = len([p for p in d.glob("*.py") if p.name != "__init__.py"])
         assert n <= 14 or d == PACKAGE, f"{d.relative_to(PACKAGE.parent)} holds {n} modules: split it by meaning"
+
+
+def test_no_module_imports_a_private_name_of_another():
+    from .imports import modules, private_imports
+
+    mods = modules()
+    bad = [f"{mods[n].relative_to(mods[n].parents[len(n.split('.')) - 1])}:{x}"
+           for n in mods for x in private_imports(n, mods[n], set(mods))]
+    assert not bad, "private names reached for across modules (make them public, or move them):\n" + "\n".join(bad)
+
+
+def test_the_private_name_check_finds_both_forms(tmp_path):
+    from .imports import private_imports
+
+    a = tmp_path / "a.py"
+    a.write_text("from .b import _hidden, shown, __version__\n"
+                 "def f():\n"
+                 "    from . import b\n"
+                 "    import pkg.b as bb\n"
+                 "    return b._other(), bb.shown, b.__doc__, pkg_attr._nope\n", encoding="utf-8")
+    assert private_imports("pkg.a", a, {"pkg", "pkg.a", "pkg.b"}) == ["1: pkg.b._hidden", "5: pkg.b._other"]
