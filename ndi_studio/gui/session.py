@@ -45,7 +45,7 @@ from ..errors import NdiError
 from ..job import steps
 from ..job.pipeline import Pipeline
 from ..job.options import PlanOptions, effective_cell, parse_roi
-from ..job.planners import METHODS
+from ..job.planners import METHODS, planner_named, planners_offering
 from ..job.steps import Job
 from ..types import ProbeSpec
 from .steplog import LogEntry, StepCapture, StepResult
@@ -378,8 +378,9 @@ class Session(JobState, PanelText):
             raise NdiError("segment the mesh first (Segment step)")
         if not self.ok_segments() and segment_id is None and not any(s.fallback for s in self.segments):
             raise NdiError("no segment passes the planner's preconditions", "see the segment list for the reasons")
-        if self.corners and self.options.method != "edgefit":
-            self.note("plan", "warning", f"picked corners are used by edgefit only, not {self.options.method}")
+        if self.corners and not planner_named(self.options.method).decides:
+            self.note("plan", "warning", f"picked corners are used by {' and '.join(planners_offering('decides'))} "
+                      f"only, not {self.options.method}")
         self.pipeline.run_stage(self.job, "plan", segment_id=segment_id, corners=self.corners,
                                 directions=self.decisions.directions)
         self._drop_from("refine")
@@ -389,7 +390,7 @@ class Session(JobState, PanelText):
 
     def _step_refine(self) -> str:
         """Refinement, redundancy elimination and coverage fill (each switchable) on the
-        planned plan (:func:`ndi_studio.job.steps.refine`); then judge. Says
+        planned plan (:func:`ndi_studio.job.plan_modifiers.refine`); then judge. Says
         "refinement not available" without the module."""
         if self.planned_plan is None:
             raise NdiError("plan first (Plan step)")
@@ -605,7 +606,7 @@ def _refine_api() -> tuple[Callable, type]:
     """(refine_plan, RefineParams) of ndi_studio.refine.chain, or NdiError saying
     refinement is not available (module not there yet)."""
     try:
-        from ..job.steps import refine_api
+        from ..job.plan_modifiers import refine_api
 
         return refine_api()
     except ModuleNotFoundError as e:

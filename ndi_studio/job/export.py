@@ -29,7 +29,8 @@ from ..planio import write_plan
 from ..postproc.obstacles import ENV_FILE, write_environment
 from ..segment.files import write_segments
 from .report_html import write_report_html
-from .steps import Job, cell_obstacles, given_up_entries, measure_reachability, program_name, surface
+from .plan_modifiers import cell_obstacles
+from .steps import Job, given_up_entries, measure_reachability, program_name, surface
 
 log = logging.getLogger(__name__)
 

@@ -6,8 +6,8 @@ fill the data gaps), a segmenter (``segment``), a planner (``plan``: the method 
 ``[options] method``, :mod:`.planners`), plan modifiers (``refine``: potential field,
 redundancy, fill, pass choice and route; ``fit``: the robot fit, with the refill over
 what it cut), the judge (``judge``) and the post-processor (``export``: plan.json,
-pictures, verified RAPID, report). Each stage is one function of :mod:`.steps` (or
-:mod:`.export`) taking the :class:`~.steps.Job` and keyword arguments, and writing its
+pictures, verified RAPID, report). Each stage is one function of :mod:`.steps` (the
+plan modifiers: :mod:`.plan_modifiers`; the post-processor: :mod:`.export`) taking the :class:`~.steps.Job` and keyword arguments, and writing its
 own fields of the job (:attr:`Stage.produces`).
 
 ``ndi-studio plan`` (:mod:`.run`), the ``mesh`` and ``segment`` commands, the window's
@@ -25,7 +25,7 @@ from typing import Any, Callable, Sequence
 
 from ..errors import NdiError
 from . import export as export_step
-from . import steps
+from . import plan_modifiers, steps
 from .options import PlanOptions
 from .steps import Job
 
@@ -65,7 +65,7 @@ def _export(job: Job, out_dir=None, *, rapid: bool | None = None, picture: bool 
     if job.plan is None:
         raise NdiError("plan first (Plan step)")
     if (job.options.rapid if rapid is None else bool(rapid)) and job.fit_report is None and job.verifier is None:
-        steps.fit(job)
+        plan_modifiers.fit(job)
         job.figures = None
     if job.figures is None:
         steps.judge(job)
@@ -78,8 +78,8 @@ STAGES: tuple[Stage, ...] = (
     Stage("mesh", "mesh modifier", steps.mesh, ("part", "model", "surfaces", "reachability", "reachability_of")),
     Stage("segment", "segmenter", steps.segment, ("segments", "segment_report", "segment_params")),
     Stage("plan", "planner", steps.plan, ("planned", "fallback", "planned_fewer", "fewer_widest"), keeps_own=True),
-    Stage("refine", "plan modifier", steps.refine, ("refined", "refine_report")),
-    Stage("fit", "plan modifier", steps.fit, ("fit", "fit_report", "obstacles", "collider", "verifier")),
+    Stage("refine", "plan modifier", plan_modifiers.refine, ("refined", "refine_report")),
+    Stage("fit", "plan modifier", plan_modifiers.fit, ("fit", "fit_report", "obstacles", "collider", "verifier")),
     Stage("judge", "judge", steps.judge, ("coverage", "figures", "truth_coverage")),
     Stage("export", "post-processor", _export,
           ("post_error", "placement", "setups", "unplaced_passes", "setup_plans", "setups_left_points",

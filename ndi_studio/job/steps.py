@@ -1,7 +1,8 @@
 """The one job: its typed state (:class:`Job`) and one function per step.
 
 ``load`` → ``mesh`` → ``segment`` → ``plan`` → ``refine`` (→ ``fit``) → ``judge`` →
-``export``, composed once as the stages of :class:`~.pipeline.Pipeline`, which
+``export`` (the plan modifiers ``refine`` and ``fit`` in :mod:`.plan_modifiers`, the
+export in :mod:`.export`), composed once as the stages of :class:`~.pipeline.Pipeline`, which
 ``ndi-studio plan`` (:func:`.run.run_plan`), the standalone ``mesh`` and ``segment``
 commands, the window's session and the benchmarks run; the window adds only viewing
 and deciding (picked corners, one segment re-planned). Each step reads what the
@@ -20,8 +21,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..config import CellConfig
 from ..coverage.surface_cache import SurfaceCache
 from ..errors import NdiError
@@ -31,7 +30,7 @@ from ..segment.decomposition import FALLBACK_PLANNER, Segment, SegmentReport, de
 from ..types import Plan, ProbeSpec
 from .chain import PipelineResult, chain_params, mesh_scan
 from .options import PlanOptions, effective_cell
-from .planners import METHODS, plan_with
+from .planners import Decisions, planner_named, planners_offering, plan_with
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +42,7 @@ class Job:
     ``source``: the scan file (or a name, when ``scan`` was given in memory); ``cell``:
     the cell with the options' probe overrides applied; ``part``: the cleaned part mesh
     and the import, clean and mesh reports; ``planned``: the plan of the well-posed
-    segments as the planner made it; ``fallback``: the raster plan of the segments
+    segments as the planner made it; ``fallback``: the fallback planner's plan of the segments
     that fail the preconditions; ``plan``: the plan to judge and export (after the
     tool-path modifiers and the robot fit); ``figures``: the coverage model's figures
     on the measured part; the rest is what the export wrote or refused.
@@ -163,11 +162,11 @@ def program_name(job: Job) -> str:
 
 def new_job(source: str | Path, cell: CellConfig, options: PlanOptions = PlanOptions()) -> Job:
     """A job with its options checked at the door (NdiError naming the option)."""
-    if options.method not in METHODS:
-        raise NdiError(f"unknown planning method {options.method!r}", f"use one of {', '.join(METHODS)}")
-    if not options.headlands and options.method != "edgefit":
-        raise NdiError(f"--no-headlands applies to the edgefit method, not {options.method!r}",
-                       "drop --no-headlands, or plan with --method edgefit")
+    entry = planner_named(options.method)           # NdiError for a method there is not
+    if not options.headlands and not entry.headlands:
+        which = " or ".join(planners_offering("headlands"))
+        raise NdiError(f"--no-headlands applies to the {which} method, not {options.method!r}",
+                       f"drop --no-headlands, or plan with --method {which}")
     cell = effective_cell(cell, options)
     probe = cell.probe_spec()
     if options.spacing is not None and not (0 < options.spacing <= probe.breadth):
@@ -285,7 +284,8 @@ def plan(job: Job, segment_id: int | None = None,
     """Plan every well-posed segment with the job's method and the others with the
     fallback planner; or, with ``segment_id``, re-plan that one segment and keep the
     others. ``corners``: segment id → picked corners (mm); ``directions``: segment id →
-    "v1" | "v2", the primary edges the operator chose (edge-fit only, both)."""
+    "v1" | "v2", the primary edges the operator chose (both for a method that takes
+    them, ``Planner.decides``)."""
     if not job.segments:
         raise NdiError("segment the mesh first (Segment step)")
     ok = [s for s in job.segments if s.ok]
@@ -330,24 +330,21 @@ def plan(job: Job, segment_id: int | None = None,
 def _plan_segments(job: Job, todo: list[Segment], corners, directions=None,
                    pass_counts: dict[int, int] | None = None) -> Plan:
     """Plan ``todo`` with the job's method; with picked corners, chosen primary edges or
-    ``pass_counts`` (position in ``todo`` → count; only those segments are planned) by
-    the edge-fit planner with those decisions."""
+    ``pass_counts`` (position in ``todo`` → count; only those segments are planned)
+    given to it as its decisions, if it takes them (``Planner.decides``)."""
     o = job.options
     picked = {k: corners[s.id] for k, s in enumerate(todo) if corners and corners.get(s.id)}
     chosen = {k: directions[s.id] for k, s in enumerate(todo) if directions and directions.get(s.id)}
     extra: dict[str, Any] = {} if o.headlands else {"headlands": False}
+    decisions = None
     if picked or chosen or pass_counts:
-        if o.method != "edgefit":
-            log.warning("picked corners and primary edges are used by edgefit only, not %s", o.method)
+        if planner_named(o.method).decides:
+            decisions = Decisions(picked, chosen, pass_counts)
         else:
-            from ..edgefit.planner import EdgeFitParams, plan_segments
-
-            new = plan_segments([s.mesh for s in todo], job.probe, EdgeFitParams.from_dict({"spacing": o.spacing, **extra}),
-                                corner_overrides=picked, directions=chosen, pass_counts=pass_counts,
-                                only=sorted(pass_counts) if pass_counts else None, pool=_pool_for(job, todo))
-            return _renumber(new, todo)
+            log.warning("picked corners and primary edges are used by %s only, not %s",
+                        " and ".join(planners_offering("decides")), o.method)
     return _renumber(plan_with(o.method, [s.mesh for s in todo], job.probe, o.spacing, pool=_pool_for(job, todo),
-                               **extra), todo)
+                               decisions=decisions, **extra), todo)
 
 
 def _pool_for(job: Job, todo: list[Segment]):
@@ -359,27 +356,23 @@ def _pool_for(job: Job, todo: list[Segment]):
 
 
 def _fewer_passes(job: Job, todo: list[Segment], corners, directions) -> tuple[Plan | None, dict[int, int]]:
-    """The plan with one pass fewer on each edge-fit segment whose widest station is a
-    little wider than a whole number of passes (:func:`~ndi_studio.edgefit.pass_count.
-    fewer_pass_count`), the other segments as planned; and those segments' own counts.
-    (None, {}) when no segment qualifies or the method is not edge-fit."""
-    from ..edgefit.pass_count import fewer_pass_count
-
+    """The plan with one pass fewer on each segment the method offers it for
+    (``Planner.fewer_passes``: the paper's method offers it where the widest station
+    is a little wider than a whole number of passes), the other segments as planned; and those segments' own
+    counts (the one pass more). (None, {}) when no segment qualifies or the method
+    offers no such alternative."""
     o = job.options
-    if job.planned is None or o.method != "edgefit" or not (o.refine and o.fill):
+    fewer = planner_named(o.method).fewer_passes
+    if job.planned is None or fewer is None or not (o.refine and o.fill):
         return None, {}
     w = job.probe.scan_width
     pos = {int(s.id): k for k, s in enumerate(todo)}
     counts, widest = {}, {}
     for seg in job.planned.segments:
-        d = seg.diagnostics
-        if d.get("method") != "edgefit" or int(seg.id) not in pos:
-            continue
-        n = int(d.get("n_passes", 0))
-        m = fewer_pass_count(float(d.get("curvilinear_width_mm", 0.0)), w)
-        if m is not None and m == n - 1:
+        m = fewer(seg.diagnostics, w) if int(seg.id) in pos else None
+        if m is not None:
             counts[pos[int(seg.id)]] = m
-            widest[int(seg.id)] = n
+            widest[int(seg.id)] = m + 1
     if not counts:
         return None, {}
     alt = _plan_segments(job, todo, corners, directions, pass_counts=counts)
@@ -400,193 +393,6 @@ def with_fallback(planned: Plan | None, fallback: Plan | None) -> Plan | None:
     if fallback is None:
         return planned
     return Plan(planned.probe, list(planned.segments) + list(fallback.segments), planned.extras)
-
-
-# ------------------------------------------------------------------------------ refine
-def refine_api():
-    """(refine_plan, RefineParams) of the refinement (ImportError when a build lacks it)."""
-    from ..refine.chain import RefineParams, refine_plan
-
-    return refine_plan, RefineParams
-
-
-def refine(job: Job) -> Job:
-    """The tool-path modifiers on the well-posed segments' plan — potential field,
-    redundancy elimination, coverage fill, each switched by the options — the
-    fallback's segments following unrefined. Filled data gaps are not stood on."""
-    from ..refine.chain import RefineParams, refine_plan
-
-    if job.planned is None and job.fallback is None:
-        raise NdiError("plan first (Plan step)")
-    o = job.options
-    if job.planned is not None:
-        t = time.perf_counter()
-        meshes = {int(s.id): s.mesh for s in job.segments if s.ok}
-        unmeasured = job.part.mesh_report.repair.unmeasured_centroids if job.part is not None else None
-        params = RefineParams(refine=o.refine, redundancy=o.redundancy, fill=o.fill)
-        fewer = _refine_fewer_meanwhile(job, meshes, params, unmeasured)
-        refined, report = refine_plan(job.planned, meshes, job.probe, params, unmeasured, job.surfaces)
-        job.seconds.update({f"refine_{k}_s": v for k, v in report.seconds.items()})
-        choices = []
-        if job.planned_fewer is not None:
-            refined, report, choices = _choose_pass_counts(job, refined, report, meshes, params, unmeasured,
-                                                           fewer.result() if fewer is not None else None)
-        job.seconds["refine_s"] = time.perf_counter() - t
-        job.refine_report = report.to_dict()
-        if choices:
-            job.refine_report["pass_counts"] = [c.to_dict() for c in choices]
-        job.plan = job.refined = _routed(job, with_fallback(refined, job.fallback))
-    return job
-
-
-def _refine_fewer_meanwhile(job: Job, meshes, params, unmeasured):
-    """The refinement of the plan with one pass fewer (:func:`_fewer_passes`) sent to a
-    worker process, to run while this one refines the plan (None without workers or
-    without that plan)."""
-    pool = job.workers.pool() if job.planned_fewer is not None and job.workers is not None else None
-    if pool is None:
-        return None
-    from ..refine.chain import refine_plan_task
-    from ..surface.topology import mesh_arrays
-
-    arrays = {int(s.id): mesh_arrays(meshes[int(s.id)]) for s in job.planned_fewer.segments}
-    return pool.submit(refine_plan_task, job.planned_fewer, arrays, job.probe, params, unmeasured)
-
-
-def _choose_pass_counts(job: Job, refined: Plan, report, meshes, params, unmeasured, fewer=None):
-    """Per segment the faster of its two pass counts at equal coverage (:mod:`ndi_studio.
-    refine.pass_choice`); the choice also in each such segment's ``pass_count_choice``.
-    ``fewer``: the one-pass-fewer plan's refinement, if a worker made it."""
-    from ..refine.chain import refine_plan, union_surface
-    from ..refine.pass_choice import choose_pass_counts
-
-    t = time.perf_counter()
-    ids = [int(s.id) for s in refined.segments]
-    model, owner = union_surface([meshes[i] for i in ids], unmeasured, job.surfaces)
-    own = {i: owner == k for k, i in enumerate(ids)}
-    kept, kept_report, choices = choose_pass_counts(
-        job.planned, refined, job.planned_fewer,
-        lambda p: refine_plan(p, meshes, job.probe, params, unmeasured, job.surfaces), model, own, job.cell.speeds,
-        job.fewer_widest, fewer)
-    by_id = {c.segment: c.to_dict() for c in choices}
-    for seg in kept.segments:
-        if int(seg.id) in by_id:
-            seg.diagnostics = dict(seg.diagnostics, pass_count_choice=by_id[int(seg.id)])
-    job.seconds["pass_count_choice_s"] = time.perf_counter() - t
-    return kept, kept_report if kept_report is not None else report, choices
-
-
-def _routed(job: Job, plan: Plan) -> Plan:
-    """The plan in the run order with the shortest transits (:mod:`ndi_studio.refine.
-    route`); the transit before and after in ``refine_report.route`` (mm)."""
-    from ..surface.ordering import transit_length
-    from ..refine.route import route_plan
-
-    t = time.perf_counter()
-    routed = route_plan(plan)
-    before, after = transit_length(plan.passes()), transit_length(routed.passes())
-    if job.refine_report is not None:
-        r = dict(job.refine_report.get("route") or {})
-        r.setdefault("transit_before_mm", round(before, 3))
-        r["transit_after_mm"] = round(after, 3)
-        job.refine_report = dict(job.refine_report, route=r)
-    job.seconds["route_s"] = job.seconds.get("route_s", 0.0) + time.perf_counter() - t
-    return routed
-
-
-def fit(job: Job) -> Job:
-    """The robot-aware tool-path modifier (:mod:`ndi_studio.postproc.robot_fit`): a
-    pass the robot cannot run as planned, or whose probe, water column or arm would
-    meet the part, the table or a fixture, is run reversed, tilted or split; what
-    nothing saves is cut out, with its reason (the program covers the rest). Needs the
-    cell's robot; the obstacles are the scan's (:func:`cell_obstacles`)."""
-    from ..postproc.cell_check import PassCollider
-    from ..postproc.post import Verifier
-    from ..postproc.robot_fit import fit_plan
-
-    if job.plan is None:
-        raise NdiError("plan first (Plan step)")
-    t = time.perf_counter()
-    try:
-        job.verifier = Verifier(job.cell)
-    except NdiError:  # a cell the post-processor refuses: the export says why
-        job.verifier = None
-    if job.verifier is not None:
-        job.obstacles = cell_obstacles(job) if job.part is not None else None
-        collider = job.collider = PassCollider(job.cell, job.verifier.robot, job.obstacles) \
-            if job.obstacles is not None else None
-        plan, result = fit_plan(job.plan, job.verifier, collider=collider, inspects=_inspects(job))
-        if result.removed and job.options.fill and job.segments:
-            plan, result = _refill(job, plan, result, collider)
-        if result.whole is not None and not plan.passes():
-            # nothing of it runs where it lies: the plan stays whole (no program here; the
-            # export proposes where to put the part)
-            plan, result.trimmed, result.removed, result.whole = result.whole, [], [], None
-        job.plan = plan
-        job.fit = result
-        job.fit_report = result.to_dict()
-        for c in result.changes:
-            job.note(f"segment {c['segment']} pass {c['pass']} ({', '.join(c['problems'])} as planned): {c['fix']}")
-        for c in result.dropped_supplementary:
-            job.note(f"segment {c['segment']}: a supplementary pass of {c['scan_mm']:.0f} mm at "
-                     f"({c['centre'][0]:.0f}, {c['centre'][1]:.0f}, {c['centre'][2]:.0f}) was left out: the "
-                     f"robot cannot run it safely ({', '.join(c['problems'])}); the figures are without it")
-    job.seconds["robot_fit_s"] = time.perf_counter() - t
-    return job
-
-
-def _inspects(job: Job):
-    """pass → the area (mm²) it inspects on the measured surface (the robot fit's test
-    of a tilted variant); None before the mesh."""
-    from ..coverage.judge import pass_inspected
-
-    if job.part is None:
-        return None
-    model, probe = surface(job), job.probe
-    return lambda p: float(model.areas[pass_inspected(model, p, probe)].sum())
-
-
-def _refill(job: Job, plan: Plan, first, collider):
-    """After the robot fit cut stretches: the coverage fill again over what they lost,
-    with passes the robot runs (:mod:`ndi_studio.refine.refill`), then the fit once more
-    in run order to confirm them. Returns (plan, the fit's report: every stretch cut,
-    the area the confirming fit still cuts in ``removed``, the refill's figures)."""
-    from ..postproc.robot_fit import fit_plan, runnable, shaper
-    from ..refine.refill import refill_plan
-
-    t = time.perf_counter()
-    reach = measure_reachability(job).reachability
-    stretches = [(sid, first.trimmed[k], st) for sid, k, st in first.removed]
-    meshes = {int(s.id): s.mesh for s in job.segments}
-    probe_r = max((s.radius for s in collider.model.shapes if s.name == "probe"), default=0.0) if collider else 0.0
-    inspects = _inspects(job)
-    refilled, rr = refill_plan(plan, meshes, job.probe, stretches,
-                               runnable(job.verifier, collider=collider, inspects=inspects),
-                               unmeasured=job.part.mesh_report.repair.unmeasured_centroids,
-                               reachable=None if reach is None else reach.triangle_ok,
-                               obstacles={o.name: o.vertices for o in collider.model.obstacles
-                                          if o.kind == "mesh" and o.name != "part"} if collider else None,
-                               clearance_mm=probe_r + 1.0,
-                               shape=shaper(job.verifier, collider=collider, inspects=inspects),
-                               end_clearance_mm=probe_r + collider.end_clearance + 1.0 if collider else None)
-    final, second = fit_plan(_routed(job, refilled), job.verifier, collider=collider, inspects=inspects)
-    n = len(first.trimmed)
-    first.changes += second.changes
-    first.trimmed += [dict(e, after_refill=True) for e in second.trimmed]
-    first.removed = [(sid, n + k, st) for sid, k, st in second.removed]
-    first.refill = rr.to_dict()
-    job.seconds["refill_s"] = time.perf_counter() - t
-    return final, first
-
-
-def cell_obstacles(job: Job) -> list:
-    """The cell's obstacles as the scan shows them: the part's mesh, the table plane and
-    the pieces cleaning removed (:func:`~ndi_studio.postproc.obstacles.scan_obstacles`)."""
-    from ..postproc.obstacles import scan_obstacles
-
-    clean, mesh = job.part.clean, job.part.mesh
-    return scan_obstacles(np.asarray(mesh.vertices), np.asarray(mesh.triangles), clean.table_plane,
-                          clean.removed_pieces, clean.spacing or 1.0)
 
 
 # ------------------------------------------------------------------------------ judge

@@ -355,7 +355,21 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
         write_text(pth, text)
     _clean_stale(out_dir, set(paths))
     traj = write_trajectory(out_dir / "trajectory.csv", traj_lines)
-    summary = {
+    summary = _summary(paths, solved, speed_flags, collision)
+    doc = {"schema": REPORT_SCHEMA, "ok": True, "program": module_name, "source": source,
+           "n_targets": n_targets, "n_passes": len(solved), "n_offences": 0, "offences": [], **summary}
+    _write_report(report_path, doc)
+    t_write = time.perf_counter() - t2
+    return PostResult(out_dir=out_dir, modules=paths, trajectory=traj, report=report_path, n_targets=n_targets,
+                      n_passes=len(solved), summary=summary,
+                      timings={"ik_s": t_ik, "collision_s": t_collision, "rapid_s": t_rapid, "write_s": t_write})
+
+
+def _summary(paths: list[Path], solved: list, speed_flags: list[Offence], collision: dict[str, Any]) -> dict[str, Any]:
+    """post_report.json's account of an accepted program: its modules, the least wrist
+    angle |J5| (°) and the highest axis speed ratio over the passes, the speed flags,
+    the collision check, and per pass its targets and configuration."""
+    return {
         "n_modules": len(paths),
         "modules": [pth.name for pth in paths],
         "min_abs_j5_deg": round(min(sp.min_wrist_deg for sp in solved), 3),
@@ -365,13 +379,6 @@ def post_process(plan: Plan, cell: CellConfig, out_dir: str | Path, name: str = 
         "passes": [{"segment": sp.targets.segment, "pass": sp.targets.pass_index, "targets": len(sp.targets),
                     "cfx": int(sp.conf[0, 3]), "min_abs_j5_deg": round(sp.min_wrist_deg, 3)} for sp in solved],
     }
-    doc = {"schema": REPORT_SCHEMA, "ok": True, "program": module_name, "source": source,
-           "n_targets": n_targets, "n_passes": len(solved), "n_offences": 0, "offences": [], **summary}
-    _write_report(report_path, doc)
-    t_write = time.perf_counter() - t2
-    return PostResult(out_dir=out_dir, modules=paths, trajectory=traj, report=report_path, n_targets=n_targets,
-                      n_passes=len(solved), summary=summary,
-                      timings={"ik_s": t_ik, "collision_s": t_collision, "rapid_s": t_rapid, "write_s": t_write})
 
 
 def _refuse(out_dir: Path, report_path: Path, doc: dict[str, Any], offences: list[Offence], options: PostOptions,

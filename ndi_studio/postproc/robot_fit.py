@@ -404,6 +404,70 @@ def shaper(verifier: Verifier, params: RobotFitParams = RobotFitParams(), collid
     return run
 
 
+def _fit_segment(fitter: _Fitter, seg: SegmentPlan, q_ref: np.ndarray, report: FitReport,
+                 held: list[tuple[int, int, Pass]], si: int) -> tuple[SegmentPlan, SegmentPlan, np.ndarray]:
+    """One segment's passes fitted in run order from the joints ``q_ref`` (rad): each
+    kept as planned, run another way, cut (``trim_unsafe``), held out (a supplementary
+    pass, recorded in ``held`` as (``si``, its position, the pass) and left as None) or
+    kept unsafe, each recorded in ``report``. Returns (the fitted segment, the segment
+    with every pass whole — cut ones as planned —, the joints after it)."""
+    passes: list[Pass | None] = []
+    whole: list[Pass] = []
+    fill = (seg.diagnostics.get("refinement") or {}).get("fill") or {}
+    n_sup = int(fill.get("supplementary_passes", 0) or 0)
+    n_sup_out = 0
+    for pi, p in enumerate(seg.passes):
+        supplementary = p.kind == "supplementary"
+        n_before = len(passes)
+        c = fitter.check(seg.id, p, q_ref)
+        if c.q_end is not None:
+            passes.append(p)
+            whole.append(p)
+            q_ref = c.q_end
+        else:
+            problems = sorted({name for o in c.offences for name in o.problems})
+            tries = [("as planned", p, c)]
+            got = fitter.fix(seg.id, p, q_ref, offences=c.offences, tries=tries)
+            if got is not None:
+                new, label, q_ref = got
+                passes.extend(new)
+                whole.extend(new)
+                report.changes.append({"segment": int(seg.id), "pass": pi, "offences": len(c.offences),
+                                       "problems": problems, "fix": label, "pieces": len(new)})
+            elif fitter.params.trim_unsafe:
+                pieces, entries, stretches, q_end = fitter.trim(seg.id, p, q_ref, tries)
+                passes.extend(pieces)
+                whole.append(p)
+                for e, st in zip(entries, stretches):
+                    report.removed.append((int(seg.id), len(report.trimmed), st))
+                    report.trimmed.append({"segment": int(seg.id), "pass": pi,
+                                           "supplementary": bool(supplementary), **e})
+                if q_end is not None:
+                    q_ref = q_end
+            elif fitter.params.drop_unsafe_supplementary and supplementary:
+                report.dropped_supplementary.append({
+                    "segment": int(seg.id), "pass": pi, "problems": problems, "scan_mm": round(_scan_mm(p), 1),
+                    "centre": [round(float(x), 1) for x in p.points.mean(axis=0)], "offences": len(c.offences)})
+                held.append((si, len(passes), p))
+                passes.append(None)
+                whole.append(p)
+            else:
+                passes.append(p)
+                whole.append(p)
+                report.unsafe_passes.append({"segment": int(seg.id), "pass": pi, "offences": len(c.offences),
+                                             "problems": problems})
+                if c.q_last is not None:
+                    q_ref = c.q_last
+        if supplementary:
+            n_sup_out += len(passes) - n_before
+    diag = dict(seg.diagnostics)
+    if fill and fitter.params.trim_unsafe and n_sup_out != n_sup:
+        ref = dict(diag.get("refinement") or {})
+        ref["fill"] = dict(fill, supplementary_passes=n_sup_out)
+        diag["refinement"] = ref
+    return SegmentPlan(seg.id, passes, diag), SegmentPlan(seg.id, whole, dict(seg.diagnostics)), q_ref
+
+
 def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitParams(),
              collider=None, inspects=None) -> tuple[Plan, FitReport]:
     """A plan whose failing passes are run another way where that makes them safe, and
@@ -424,62 +488,9 @@ def fit_plan(plan: Plan, verifier: Verifier, params: RobotFitParams = RobotFitPa
     held: list[tuple[int, int, Pass]] = []   # (segment position, pass position, pass) left out
     total = sum(_scan_mm(p) for p in plan.passes())
     for seg in plan.segments:
-        passes: list[Pass | None] = []
-        whole: list[Pass] = []
-        fill = (seg.diagnostics.get("refinement") or {}).get("fill") or {}
-        n_sup = int(fill.get("supplementary_passes", 0) or 0)
-        n_sup_out = 0
-        for pi, p in enumerate(seg.passes):
-            supplementary = p.kind == "supplementary"
-            n_before = len(passes)
-            c = fitter.check(seg.id, p, q_ref)
-            if c.q_end is not None:
-                passes.append(p)
-                whole.append(p)
-                q_ref = c.q_end
-            else:
-                problems = sorted({name for o in c.offences for name in o.problems})
-                tries = [("as planned", p, c)]
-                got = fitter.fix(seg.id, p, q_ref, offences=c.offences, tries=tries)
-                if got is not None:
-                    new, label, q_ref = got
-                    passes.extend(new)
-                    whole.extend(new)
-                    report.changes.append({"segment": int(seg.id), "pass": pi, "offences": len(c.offences),
-                                           "problems": problems, "fix": label, "pieces": len(new)})
-                elif params.trim_unsafe:
-                    pieces, entries, stretches, q_end = fitter.trim(seg.id, p, q_ref, tries)
-                    passes.extend(pieces)
-                    whole.append(p)
-                    for e, st in zip(entries, stretches):
-                        report.removed.append((int(seg.id), len(report.trimmed), st))
-                        report.trimmed.append({"segment": int(seg.id), "pass": pi,
-                                               "supplementary": bool(supplementary), **e})
-                    if q_end is not None:
-                        q_ref = q_end
-                elif params.drop_unsafe_supplementary and supplementary:
-                    report.dropped_supplementary.append({
-                        "segment": int(seg.id), "pass": pi, "problems": problems, "scan_mm": round(_scan_mm(p), 1),
-                        "centre": [round(float(x), 1) for x in p.points.mean(axis=0)], "offences": len(c.offences)})
-                    held.append((len(segments), len(passes), p))
-                    passes.append(None)
-                    whole.append(p)
-                else:
-                    passes.append(p)
-                    whole.append(p)
-                    report.unsafe_passes.append({"segment": int(seg.id), "pass": pi, "offences": len(c.offences),
-                                                 "problems": problems})
-                    if c.q_last is not None:
-                        q_ref = c.q_last
-            if supplementary:
-                n_sup_out += len(passes) - n_before
-        diag = dict(seg.diagnostics)
-        if fill and params.trim_unsafe and n_sup_out != n_sup:
-            ref = dict(diag.get("refinement") or {})
-            ref["fill"] = dict(fill, supplementary_passes=n_sup_out)
-            diag["refinement"] = ref
-        segments.append(SegmentPlan(seg.id, passes, diag))
-        whole_segments.append(SegmentPlan(seg.id, whole, dict(seg.diagnostics)))
+        fitted, whole, q_ref = _fit_segment(fitter, seg, q_ref, report, held, len(segments))
+        segments.append(fitted)
+        whole_segments.append(whole)
     if report.trimmed:
         report.whole = Plan(plan.probe, whole_segments, dict(plan.extras))
     if held and sum(d["scan_mm"] for d in report.dropped_supplementary) > params.max_drop_fraction * total:

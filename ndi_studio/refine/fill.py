@@ -290,42 +290,9 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
         for group in red_patches(ctx, red, prm.group_mm):
             if group.area < prm.min_patch_mm2:
                 continue
-            failed: set[tuple[int, int]] = set()
-            queue: list[Patch] = []
-            taken = 0
-            while taken < prm.max_passes_per_patch:
-                if len(added) >= prm.max_passes:
-                    budget_hit = True
-                    break
-                if not queue:
-                    left = np.zeros(m.n_triangles, dtype=bool)
-                    left[group.tris[~insp[group.tris]]] = True
-                    queue = [pc for pc in red_patches(ctx, left, prm.group_mm)
-                             if pc.area >= prm.min_patch_mm2 and _key(pc) not in failed]
-                    if not queue:
-                        break
-                sub = queue.pop(0)        # the largest piece of what is left of the group
-                red_now = sub.tris[~insp[sub.tris]]
-                if float(m.areas[red_now].sum()) < prm.min_patch_mm2:
-                    continue
-                if len(red_now) != len(sub.tris):
-                    sub = make_patch(ctx, red_now)
-                rep.attempts += 1
-                if prm.max_attempts is not None and rep.attempts > prm.max_attempts:
-                    budget_hit = True
-                    break
-                best = _best_candidate(ctx, sub, red_now, red_ids, red_model, sub_area, yield_area, insp, d, prm,
-                                       low_yield)
-                if best is None:
-                    # no candidate around this piece: try its parts (a crescent or an
-                    # L-shaped piece has its centre off the red area)
-                    failed.add(_key(sub))
-                    queue = [pc for pc in _split(ctx, sub, prm) if _key(pc) not in failed] + queue
-                    continue
-                queue = []
-                _take(best, added, masks, insp, rep)
-                taken += 1
-                progress = True
+            gained, budget_hit = _fill_group(ctx, group, (red_ids, red_model, sub_area, yield_area), insp, d, prm,
+                                             low_yield, added, masks, rep)
+            progress = progress or gained
             if budget_hit:
                 break
         if not progress or budget_hit:
@@ -333,6 +300,53 @@ def fill_segment(ctx: FillContext, inspected: np.ndarray, params: FillParams | N
     _report_left(ctx, insp, own, prm, rep, d, budget_hit, low_yield)
     rep.supplementary_passes = len(added)
     return added, masks, insp, rep
+
+
+def _fill_group(ctx: FillContext, group: Patch, red_set: tuple, insp: np.ndarray, d: float, prm: FillParams,
+                low_yield: np.ndarray, added: list[Pass], masks: list[np.ndarray],
+                rep: FillReport) -> tuple[bool, bool]:
+    """Supplementary passes for one group of nearby red patches: the largest piece of
+    what is left of it first, a piece with no candidate tried in its parts, up to
+    ``prm.max_passes_per_patch`` passes. ``red_set``: this round's red triangles (ids,
+    their model, areas mm², yield weights); ``d``: pass spacing, mm. ``insp``,
+    ``low_yield``, ``added``, ``masks`` and ``rep`` are updated in place. Returns
+    (whether a pass was taken, whether a budget — passes or attempts — ran out)."""
+    red_ids, red_model, sub_area, yield_area = red_set
+    m = ctx.model
+    failed: set[tuple[int, int]] = set()
+    queue: list[Patch] = []
+    taken = 0
+    while taken < prm.max_passes_per_patch:
+        if len(added) >= prm.max_passes:
+            return taken > 0, True
+        if not queue:
+            left = np.zeros(m.n_triangles, dtype=bool)
+            left[group.tris[~insp[group.tris]]] = True
+            queue = [pc for pc in red_patches(ctx, left, prm.group_mm)
+                     if pc.area >= prm.min_patch_mm2 and _key(pc) not in failed]
+            if not queue:
+                break
+        sub = queue.pop(0)        # the largest piece of what is left of the group
+        red_now = sub.tris[~insp[sub.tris]]
+        if float(m.areas[red_now].sum()) < prm.min_patch_mm2:
+            continue
+        if len(red_now) != len(sub.tris):
+            sub = make_patch(ctx, red_now)
+        rep.attempts += 1
+        if prm.max_attempts is not None and rep.attempts > prm.max_attempts:
+            return taken > 0, True
+        best = _best_candidate(ctx, sub, red_now, red_ids, red_model, sub_area, yield_area, insp, d, prm,
+                               low_yield)
+        if best is None:
+            # no candidate around this piece: try its parts (a crescent or an
+            # L-shaped piece has its centre off the red area)
+            failed.add(_key(sub))
+            queue = [pc for pc in _split(ctx, sub, prm) if _key(pc) not in failed] + queue
+            continue
+        queue = []
+        _take(best, added, masks, insp, rep)
+        taken += 1
+    return taken > 0, False
 
 
 def _take(best: tuple, added: list[Pass], masks: list[np.ndarray], insp: np.ndarray, rep: FillReport) -> None:

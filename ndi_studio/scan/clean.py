@@ -208,20 +208,7 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
                                       params.slope_neighbors + 1), params)
         del t2
         nrm = local_planes(pts, params.slope_neighbors)[1] if slope else None
-    # table
-    info: dict[str, Any] = {}
-    table = find_table(pts, params, rep.spacing, info) if params.remove_table else None
-    record_planes(rep, info)
-    if table is not None:
-        n, off, tilt = table
-        dist = pts @ n + off
-        on = np.abs(dist) <= params.table_tolerance
-        below = dist < -params.table_tolerance
-        rep.table_plane = [float(x) for x in n] + [float(off)]
-        rep.table_tilt_deg = float(tilt)
-        rep.removed_table, rep.removed_below_table = int(on.sum()), int(below.sum())
-        pts = pts[~(on | below)]
-        nrm = nrm[~(on | below)] if nrm is not None else None
+    pts, nrm, table = _remove_table(pts, nrm, params, rep)
     if len(pts) < MIN_POINTS:
         raise NdiError(f"only {len(pts)} points are left after removing the table plane",
                        "the scan may hold only the table; check the ROI")
@@ -251,6 +238,27 @@ def _clean_points(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d
     rep.kept_bounds = bounds_of(pts)
     check_remnant(rep, params, float(rep.kept_points))
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+
+
+def _remove_table(pts: np.ndarray, nrm: np.ndarray | None, params: CleanParams, rep: CleanReport):
+    """The table plane found (with ``params.remove_table``) and the points on it or below
+    it dropped, with their normals; the plane, its tilt and the counts in ``rep``.
+    Returns (points (N, 3) mm, normals or None, the table (normal, offset mm, tilt °) or
+    None)."""
+    info: dict[str, Any] = {}
+    table = find_table(pts, params, rep.spacing, info) if params.remove_table else None
+    record_planes(rep, info)
+    if table is not None:
+        n, off, tilt = table
+        dist = pts @ n + off
+        on = np.abs(dist) <= params.table_tolerance
+        below = dist < -params.table_tolerance
+        rep.table_plane = [float(x) for x in n] + [float(off)]
+        rep.table_tilt_deg = float(tilt)
+        rep.removed_table, rep.removed_below_table = int(on.sum()), int(below.sum())
+        pts = pts[~(on | below)]
+        nrm = nrm[~(on | below)] if nrm is not None else None
+    return pts, nrm, table
 
 
 def _clean_mesh(scan: Scan, params: CleanParams, roi, rep: CleanReport) -> o3d.geometry.TriangleMesh:
