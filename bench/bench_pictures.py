@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from ndi_studio.atomic import write_text  # noqa: E402
-from ndi_studio.scanmap_render import render_env  # noqa: E402
+from ndi_studio.render_child import render_env  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "bench"))
 from bench_scale import _cli, _points_in  # noqa: E402  (the scale benchmark's helpers)

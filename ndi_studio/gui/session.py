@@ -7,8 +7,8 @@ calls (``ndi-studio calibrate`` / ``plan``): :func:`~ndi_studio.calibration.cali
 :func:`~ndi_studio.scan.importer.load_scan`,
 :func:`~ndi_studio.job.chain.mesh_scan` and
 :func:`~ndi_studio.segment.decomposition.decompose`,
-:mod:`~ndi_studio.job.planners` (or
-:func:`~ndi_studio.edgefit.planner.plan_segments` when the operator picked corners),
+:mod:`~ndi_studio.job.planners` (with the operator's picked corners and primary
+edges for a method that takes them, :attr:`~ndi_studio.job.planners.Planner.decides`),
 :func:`~ndi_studio.refine.chain.refine_plan`, :func:`~ndi_studio.coverage.judge`,
 :func:`~ndi_studio.planio.write_plan` and :func:`~ndi_studio.postproc.post.post_process`.
 Nothing here re-implements an algorithm; this module only sequences the steps, keeps
@@ -52,7 +52,8 @@ from .steplog import LogEntry, StepCapture, StepResult
 from .state import JobState
 from .texts import PanelText
 from .decisions import Decisions
-from .layers import SegmentPicker, session_layers
+from .layers import session_layers
+from .picking import OperatorPicks
 from .view import Layer
 from .worker import Cancelled, StageLog, StepControl, restore, snapshot
 
@@ -65,7 +66,7 @@ UNDONE_BY_CANCEL = ("job", "decisions", "refined", "export_files", "post_error",
                     "calibration", "calibration_path", "scan_path", "_options", "cell", "step_args", "view_version")
 
 
-class Session(JobState, PanelText):
+class Session(JobState, PanelText, OperatorPicks):
     """One technician's session (see the module docstring).
 
     ``cell``: the cell configuration (or ``cell_path`` to load one; default: the
@@ -519,58 +520,6 @@ class Session(JobState, PanelText):
 
     def _judge(self) -> None:
         self.pipeline.run_stage(self.job, "judge")
-
-
-    # ------------------------------------------------------------------ operator decisions
-    @property
-    def corners(self) -> dict[int, list[tuple[float, float, float]]]:
-        """Picked corners per segment id (the decisions'), mm, base frame."""
-        return self.decisions.corners
-
-    def decide(self, action: str, *args) -> str:
-        """Apply one operator decision — a method of :class:`~.decisions.Decisions`
-        ("add_corner", "move_corner", "delete_corner", "set_direction", "pick_edge",
-        "clear" or "undo") — note it in the log and mark the view changed. NdiError (a
-        duplicate, a fifth corner, two neighbouring edges picked …) changes nothing."""
-        if action not in ("add_corner", "move_corner", "delete_corner", "set_direction", "pick_edge", "clear",
-                          "undo"):
-            raise NdiError(f"unknown decision {action!r}")
-        if action in ("add_corner", "set_direction", "pick_edge") and \
-                int(args[0]) not in {int(s.id) for s in self.segments}:
-            raise NdiError(f"there is no segment {args[0]}", "segment the mesh first and pick on a segment")
-        if action == "pick_edge":
-            args = (*args, self._edge_resolver(int(args[0])))
-        text = getattr(self.decisions, action)(*args)
-        if action == "undo":
-            text = f"undone: {text}" if text else "nothing to undo"
-        self.view_version += 1
-        self._bump("corners")
-        self.note("plan", "info", text + ("; plan the segment to use it" if action != "undo" else ""))
-        return text
-
-    def _edge_resolver(self, segment_id: int):
-        """The geometry that reads two picked outline points of a segment as its
-        primary edges (:func:`ndi_studio.edgefit.primary_edges.choice_from_picked_edges`)."""
-        from ..job.planners import edges_from_picks
-
-        seg = next(s for s in self.segments if int(s.id) == segment_id)
-        return lambda points: edges_from_picks(seg.mesh, points)
-
-    def add_corner(self, segment_id: int, point) -> None:
-        """Add an operator corner (base-frame point near the segment's outline) for the
-        next planning of that segment; the planner snaps it to the boundary."""
-        self.decide("add_corner", segment_id, point)
-
-    def clear_corners(self, segment_id: int | None = None) -> None:
-        self.decide("clear", segment_id)
-
-    def pick(self, origin, direction) -> tuple[int, np.ndarray] | None:
-        """Cast one ray (base frame, mm) at the segments; (segment id, hit point) or None."""
-        if not self.segments:
-            return None
-        if self._raycaster is None:
-            self._raycaster = SegmentPicker(self.segments)
-        return self._raycaster.cast(origin, direction)
 
     # ------------------------------------------------------------------ geometry for the 3-D view
     def layers(self) -> list[Layer]:

@@ -47,7 +47,7 @@ import hashlib
 import json
 import math
 import shutil
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -63,29 +63,9 @@ from ..transaction import failed_folder, output_folder
 from ..types import Plan
 from .decisions import Decisions
 from .session import Session
+from .session_layout import (AREA_RTOL, CELL_NAME, HAND_EYE_NAME, INPUTS, OPEN_HINT, RERUN_STEPS, RESULT_FILES,
+                             RESULT_STEPS, RESULTS, SCHEMA, SCHEMA_PREFIX, SESSION_FILE, corrupt, inside)
 from .steplog import StepResult
-
-SCHEMA = "ndi-studio/session@1"
-SCHEMA_PREFIX = "ndi-studio/session@"
-SESSION_FILE = "session.json"
-INPUTS = "inputs"
-RESULTS = "results"
-HAND_EYE_NAME = "hand_eye"
-CELL_NAME = "cell.toml"
-#: the steps re-run on opening (deterministic); plan and refine are restored from files
-RERUN_STEPS = ("scan", "mesh", "segment")
-RESULT_STEPS = ("scan", "mesh", "segment", "plan", "refine", "robot")
-RESULT_FILES = {"plan_planned": f"{RESULTS}/plan_planned.json", "plan": f"{RESULTS}/plan.json",
-                "figures": f"{RESULTS}/figures.json", "refine_report": f"{RESULTS}/refine_report.json",
-                "robot_preview": f"{RESULTS}/robot_preview.json"}
-#: relative tolerance on a segment's area between the saved and the re-made segmentation
-AREA_RTOL = 0.01
-_OPEN_HINT = "open the scan anew (Scan step) and plan again"
-
-
-def _corrupt(folder: Path, what: str) -> NdiError:
-    return NdiError(f"{folder / SESSION_FILE} is corrupt: {what}", "open an earlier copy, or open the scan anew")
-
 
 # ------------------------------------------------------------------------------ save
 def save_session(session: Session, folder: str | Path) -> Path:
@@ -325,7 +305,7 @@ def read_session_file(folder: str | Path) -> dict[str, Any]:
         raise NdiError(f"{path} is corrupt and cannot be read ({type(e).__name__}: {e})",
                        "the save was damaged: open an earlier copy, or open the scan anew") from None
     if not isinstance(doc, dict):
-        raise _corrupt(folder, "not a JSON object")
+        raise corrupt(folder, "not a JSON object")
     schema = doc.get("schema")
     if schema != SCHEMA:
         newer = isinstance(schema, str) and schema.startswith(SCHEMA_PREFIX)
@@ -335,25 +315,17 @@ def read_session_file(folder: str | Path) -> dict[str, Any]:
     for key, typ in (("options", dict), ("cell", dict), ("step_args", dict), ("results", dict), ("files", dict),
                      ("inputs", list), ("segments", list), ("decisions", dict)):
         if not isinstance(doc.get(key), typ):
-            raise _corrupt(folder, f"{key!r} is missing or not a {typ.__name__}")
+            raise corrupt(folder, f"{key!r} is missing or not a {typ.__name__}")
     _check_inputs(folder, doc)
     return doc
-
-
-def _inside(folder: Path, rel: Any, what: str) -> Path:
-    """``folder / rel`` for a relative name saved in session.json (never outside it)."""
-    p = PurePosixPath(str(rel))
-    if not isinstance(rel, str) or not rel or p.is_absolute() or ".." in p.parts:
-        raise _corrupt(folder, f"{what} {rel!r} is not a name inside the folder")
-    return folder / p
 
 
 def _check_inputs(folder: Path, doc: dict[str, Any]) -> None:
     for item in doc["inputs"]:
         if not isinstance(item, dict):
-            raise _corrupt(folder, "an input entry is not an object")
+            raise corrupt(folder, "an input entry is not an object")
         role = str(item.get("role", "input"))
-        path = _inside(folder, item.get("file"), f"the {role} file")
+        path = inside(folder, item.get("file"), f"the {role} file")
         if not path.is_file():
             raise NdiError(f"the saved session's {role} file {path} is missing",
                            f"copy the whole session folder, with its {INPUTS}/ folder, or open the scan anew")
@@ -395,13 +367,13 @@ def open_session(folder: str | Path, out_dir: str | Path | None = None) -> Sessi
 def _restore_cell(folder: Path, doc: dict[str, Any]) -> tuple[CellConfig, Path | None]:
     source = doc.get("source")
     if source == "file":
-        path = _inside(folder, doc.get("file"), "the cell file")
+        path = inside(folder, doc.get("file"), "the cell file")
         return load_cell(path), path
     if source == "builtin":
         return default_cell(), None
     if source == "values" and isinstance(doc.get("values"), dict):
         return merge_cell(CellConfig(), doc["values"], f"{folder / SESSION_FILE} cell"), None
-    raise _corrupt(folder, f"the cell is {source!r}, not a file, the built-in cell or values")
+    raise corrupt(folder, f"the cell is {source!r}, not a file, the built-in cell or values")
 
 
 def _restore_options(folder: Path, doc: dict[str, Any]) -> PlanOptions:
@@ -418,7 +390,7 @@ def _restore_options(folder: Path, doc: dict[str, Any]) -> PlanOptions:
                 vals[key] = tuple(float(x) for x in vals[key])
         return PlanOptions(**vals)
     except (TypeError, ValueError) as e:
-        raise _corrupt(folder, f"the plan options cannot be read: {e}") from None
+        raise corrupt(folder, f"the plan options cannot be read: {e}") from None
 
 
 def _restore_hand_eye(folder: Path, v: Any) -> Any:
@@ -429,10 +401,10 @@ def _restore_hand_eye(folder: Path, v: Any) -> Any:
         if "matrix" in v:
             return np.asarray(v["matrix"], dtype=float)
         if v.get("file"):
-            return str(_inside(folder, v["file"], "the hand-eye file"))
+            return str(inside(folder, v["file"], "the hand-eye file"))
         if v.get("path"):
             return str(v["path"])
-    raise _corrupt(folder, f"hand_eye {v!r}")
+    raise corrupt(folder, f"hand_eye {v!r}")
 
 
 def _rerun(session: Session, folder: Path, doc: dict[str, Any], done: dict[str, bool]) -> None:
@@ -440,7 +412,7 @@ def _rerun(session: Session, folder: Path, doc: dict[str, Any], done: dict[str, 
     segment through :meth:`Session.run` with the saved arguments."""
     scan = doc.get("scan")
     if not isinstance(scan, dict):
-        raise _corrupt(folder, "the scan step has results but no scan entry")
+        raise corrupt(folder, "the scan step has results but no scan entry")
     session.options = dataclasses.replace(session.options, units=scan.get("units"),
                                           hand_eye=_restore_hand_eye(folder, scan.get("frame")))
     for step in RERUN_STEPS:
@@ -448,7 +420,7 @@ def _rerun(session: Session, folder: Path, doc: dict[str, Any], done: dict[str, 
             break
         kwargs = doc["step_args"].get(step) or {}
         if not isinstance(kwargs, dict):
-            raise _corrupt(folder, f"the {step} step's arguments are not an object")
+            raise corrupt(folder, f"the {step} step's arguments are not an object")
         if step == "scan":
             kwargs = _scan_kwargs(folder, scan, kwargs)
         try:
@@ -456,25 +428,25 @@ def _rerun(session: Session, folder: Path, doc: dict[str, Any], done: dict[str, 
         except TypeError as e:   # an argument the step does not take
             raise NdiError(f"{folder}: reopening the session failed at the {step} step: {e}",
                            f"the session was saved by another NDI Studio ({doc.get('ndi_studio', '?')}); "
-                           f"{_OPEN_HINT}") from None
+                           f"{OPEN_HINT}") from None
         if not res.ok:
             raise NdiError(f"{folder}: reopening the session failed at the {step} step: {res.error}",
                            f"the saved inputs no longer give the saved {step} result with NDI Studio "
-                           f"{__version__} (saved with {doc.get('ndi_studio', '?')}); {_OPEN_HINT}")
+                           f"{__version__} (saved with {doc.get('ndi_studio', '?')}); {OPEN_HINT}")
 
 
 def _scan_kwargs(folder: Path, scan: dict[str, Any], saved: dict[str, Any]) -> dict[str, Any]:
     """The scan step's saved arguments, pointed at the copies; an argument that named
     a default (a hand-eye of "" looks in the working folder) is left to the options,
     set to what the scan was imported with."""
-    kwargs: dict[str, Any] = {"path": _inside(folder, scan.get("file"), "the scan file")}
+    kwargs: dict[str, Any] = {"path": inside(folder, scan.get("file"), "the scan file")}
     if saved.get("units") is not None:
         kwargs["units"] = saved["units"]
     he = saved.get("hand_eye")
     if isinstance(he, list):
         kwargs["hand_eye"] = he
     elif isinstance(he, str) and he.startswith(f"{INPUTS}/"):
-        kwargs["hand_eye"] = str(_inside(folder, he, "the hand-eye file"))
+        kwargs["hand_eye"] = str(inside(folder, he, "the hand-eye file"))
     return kwargs
 
 
@@ -488,7 +460,7 @@ def _check_segments(session: Session, folder: Path, doc: dict[str, Any]) -> None
         raise NdiError(f"{folder}: reopening the session failed at the segment step: the segmentation came out "
                        f"as {len(now)} segment(s) ({_rows(now)}), the saved one has {len(saved)} ({_rows(saved)})",
                        f"the scan, the options or NDI Studio (saved with {doc.get('ndi_studio', '?')}, this is "
-                       f"{__version__}) changed; {_OPEN_HINT}")
+                       f"{__version__}) changed; {OPEN_HINT}")
 
 
 def _same_segment(saved: Any, now: dict[str, Any]) -> bool:
@@ -509,7 +481,7 @@ def _restore_decisions(session: Session, folder: Path, doc: dict[str, Any]) -> N
     stray = sorted((set(decisions.corners) | set(decisions.directions)) - ids)
     if stray:
         raise NdiError(f"{folder}: the saved operator decisions name segment(s) {stray}, which the re-made "
-                       f"segmentation does not have (segments {sorted(ids)})", _OPEN_HINT)
+                       f"segmentation does not have (segments {sorted(ids)})", OPEN_HINT)
     session.decisions = decisions
     session.mark_changed("corners")
 
@@ -556,7 +528,7 @@ def _restore_robot(session: Session, folder: Path, doc: dict[str, Any]) -> None:
         pv = ProgramPreview.from_dict(saved["preview"])
         index = int(saved.get("robot_index", 0))
     except (KeyError, TypeError, ValueError) as e:
-        raise _corrupt(folder, f"the robot check cannot be read: {e}") from None
+        raise corrupt(folder, f"the robot check cannot be read: {e}") from None
     passes = [p for seg in session.plan.segments for p in seg.passes]
     # every pass's rows: its approach (-1), its points 0 … n-1 and its retract (n)
     rows = np.concatenate([np.arange(-1, len(p) + 1) for p in passes]) if passes else np.zeros(0, int)
@@ -572,30 +544,30 @@ def _restore_robot(session: Session, folder: Path, doc: dict[str, Any]) -> None:
 def _read_json(folder: Path, rel: Any, what: str) -> Any:
     if not rel:
         return None
-    path = _inside(folder, rel, what)
+    path = inside(folder, rel, what)
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
         raise NdiError(f"{what} {path} cannot be read ({e})",
-                       f"copy the whole session folder, or {_OPEN_HINT}") from None
+                       f"copy the whole session folder, or {OPEN_HINT}") from None
 
 
 def _read_saved_plan(session: Session, folder: Path, rel: Any, ids: set[int], step: str) -> Plan:
-    path = _inside(folder, rel, f"the {step} step's plan")
+    path = inside(folder, rel, f"the {step} step's plan")
     if not path.is_file():
         raise NdiError(f"the saved session's plan {path} is missing",
-                       f"copy the whole session folder, with its {RESULTS}/ folder, or {_OPEN_HINT}")
+                       f"copy the whole session folder, with its {RESULTS}/ folder, or {OPEN_HINT}")
     plan = read_plan(path)
     stray = sorted({int(s.id) for s in plan.segments} - ids)
     if stray:
         raise NdiError(f"{folder}: reopening the session failed at the {step} step: the saved plan {path.name} has "
                        f"segment(s) {stray}, which the re-made segmentation cannot plan (plannable: {sorted(ids)})",
-                       _OPEN_HINT)
+                       OPEN_HINT)
     p, q = plan.probe, session.probe
     if any(not math.isclose(getattr(p, k), getattr(q, k), rel_tol=1e-9) for k in ("scan_width", "breadth",
                                                                                   "standoff")):
         raise NdiError(f"{folder}: the saved plan {path.name} was made for the probe {p.to_dict()} mm, the session's "
-                       f"cell and options give {q.to_dict()} mm", _OPEN_HINT)
+                       f"cell and options give {q.to_dict()} mm", OPEN_HINT)
     return plan
 
 

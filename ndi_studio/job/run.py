@@ -30,7 +30,7 @@ def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: 
 
     job = new_job(source, cell, options)
     if options.picture:            # the pictures' render child loads Open3D while the job works
-        from ..scanmap_render import start_render_child
+        from ..render_child import start_render_child
 
         job.render_child = start_render_child()
     job.workers = Workers(cores)          # started when the job first has work for them

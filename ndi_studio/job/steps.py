@@ -101,7 +101,7 @@ class Job:
     surfaces: SurfaceCache = field(default_factory=SurfaceCache)
     #: with keep_all: one entry per further piece planned on its own (name, folder, at, result)
     parts: list[dict[str, Any]] = field(default_factory=list)
-    #: a render child loading Open3D while the job works, for the pictures (scanmap_render.RenderChild)
+    #: a render child loading Open3D while the job works, for the pictures (render_child.RenderChild)
     render_child: Any = None
     #: the plan's pictures being drawn while the job judges (export.start_plan_pictures)
     plan_pictures: Any = None

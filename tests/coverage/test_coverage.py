@@ -528,7 +528,8 @@ def test_a_warm_render_child_serves_several_batches(tmp_path):
     """The job's render child renders batch after batch (the plan's pictures, then the
     scan map), the pixels a fresh child gives; once it has ended (closed, or killed),
     a fresh child takes over."""
-    from ndi_studio.scanmap_render import BLUE, GREEN, RED, Scene, View, render_open3d, start_render_child
+    from ndi_studio.render_child import render_open3d, start_render_child
+    from ndi_studio.scanmap_render import BLUE, GREEN, RED, Scene, View
 
     m = plate(30, 20)
     V, T = np.asarray(m.vertices), np.asarray(m.triangles)

@@ -13,7 +13,7 @@ import os
 import subprocess
 import sys
 
-from ndi_studio.scanmap_render import render_env
+from ndi_studio.render_child import render_env
 
 OFFSCREEN = """
 import open3d.visualization.rendering as rendering
