@@ -24,7 +24,9 @@ The steps (each figure is in :class:`Calibration` and in ``hand_eye.json``):
    never because a view sits above the median of the rest. A view over
    ``weaker_sigma`` (2) σ that is kept is named "weaker" in the table.
 5. **Verdict** (:mod:`.verdict`): good, marginal or poor, with the reasons and what to
-   do; the other setup (eye-in-hand for eye-to-hand) and a free board scale are tried
+   do, judged on what the result is worth at the part (the camera pose's 1 σ carried to
+   the working distance: the median camera-to-board-centre distance of the used views)
+   beside the fit's residuals, each against the measure its limit comes from; the other setup (eye-in-hand for eye-to-hand) and a free board scale are tried
    when the verdict is not good, to name the likely mistake.
 
 Transforms are 4×4, mm: ``transform`` is T_base_camera (eye-to-hand) or
@@ -34,7 +36,7 @@ T_flange_camera (eye-in-hand); ``board`` is T_flange_board or T_base_board.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +48,8 @@ from .charuco import BoardSpec, detect, homography_error, read_image
 from .hand_eye import METHODS, HandEyeParams, board_pose, invert, load_captures, pose_of_view, solve_hand_eye
 from .refine import (Observation, Refined, board_scale, camera_board, chain_differences, mean_transform, refine,
                      reprojections)
-from .verdict import QualityThresholds, Verdict, judge_calibration, rotation_diversity_deg
+from .verdict import (QualityThresholds, Uncertainty, Verdict, judge_calibration, reference_cost_px,
+                      rotation_diversity_deg, uncertainty)
 
 log = logging.getLogger(__name__)
 
@@ -84,13 +87,16 @@ class ViewRecord:
     #: its corners' miss in units of the fit's noise σ (the fit without it, if dropped)
     sigma_ratio: float | None = None
     weaker: bool = False
+    #: camera to the board's centre as the calibrated chain places it (mm)
+    distance_mm: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         r = (lambda x, n: None if x is None else round(float(x), n))
         return {"image": self.name, "corners": self.corners, "homography_px": r(self.homography_px, 3),
                 "pnp_px": r(self.pnp_px, 3), "reprojection_px": r(self.reprojection_px, 3),
                 "chain_mm": r(self.chain_mm, 3), "chain_deg": r(self.chain_deg, 4), "used": self.used,
-                "reason": self.reason, "sigma_ratio": r(self.sigma_ratio, 2), "weaker": self.weaker}
+                "reason": self.reason, "sigma_ratio": r(self.sigma_ratio, 2), "weaker": self.weaker,
+                "distance_mm": r(self.distance_mm, 1)}
 
 
 @dataclass
@@ -108,6 +114,8 @@ class Calibration:
     diversity_deg: float
     camera: Camera
     spec: BoardSpec
+    uncertainty: Uncertainty
+    thresholds: QualityThresholds = field(default_factory=QualityThresholds)
 
     @property
     def views_used(self) -> int:
@@ -133,10 +141,14 @@ class Calibration:
         """What the technician reads (the command prints it, the window shows it): the
         verdict, the figures, each view (``width``: characters of its name) and what to do."""
         d = self.to_dict()
+        u = self.uncertainty
         lines = [f"hand-eye calibration ({self.mode}): {self.verdict.quality.upper()}",
-                 f"  reprojection {d['reprojection_px']:.3f} px over {self.views_used} views "
-                 f"(closed form {d['initial_reprojection_px']:.3f} px); camera position ± {d['std_mm']:.3f} mm, "
-                 f"± {d['std_deg']:.4f}°; rotation diversity {d['rotation_diversity_deg']:.0f}°"]
+                 f"  at the part: ± {u.part_mm:.2f} mm (1 σ at {u.distance_mm:.0f} mm, the views' median distance); "
+                 f"camera ± {u.camera_mm:.2f} mm, ± {u.camera_deg:.3f}°",
+                 f"  reprojection {d['reprojection_px']:.3f} px RMS, cost √(½Σr²/n) {d['reference_cost_px']:.3f} px, "
+                 f"over {self.views_used} views (closed form {d['initial_reprojection_px']:.3f} px); chain "
+                 f"{d['chain_mm_mean']:.2f} mm / {d['chain_deg_mean']:.3f}° mean; rotation diversity "
+                 f"{d['rotation_diversity_deg']:.0f}°"]
         lines += [f"  why: {r}" for r in self.verdict.reasons]
         if self.refined.correlations:
             lines.append("  correlated: " + ", ".join(f"{a}–{b} {c:+.2f}" for a, b, c in self.refined.correlations))
@@ -151,7 +163,10 @@ class Calibration:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        r = self.refined
+        r, u = self.refined, self.uncertainty
+        used = [v for v in self.views if v.used]
+        worst = max(used, key=lambda v: v.chain_mm) if used else None
+        f = (lambda x, n: None if not np.isfinite(x) else round(float(x), n))
         return {
             "quality": self.verdict.quality, "reasons": self.verdict.reasons, "advice": self.verdict.advice,
             "mode": self.mode, "method": f"{self.method} + refinement", "views_used": self.views_used,
@@ -162,6 +177,15 @@ class Calibration:
             "converged": r.converged, "residual_mm": round(self.residual_mm, 4),
             "residual_deg": round(self.residual_deg, 4), "std_mm": round(r.std_mm, 4), "std_deg": round(r.std_deg, 5),
             "correlations": [list(c) for c in r.correlations], "rotation_diversity_deg": round(self.diversity_deg, 2),
+            "reference_cost_px": round(reference_cost_px(r), 4),
+            "chain_mm_mean": round(float(np.mean([v.chain_mm for v in used])), 4) if used else None,
+            "chain_deg_mean": round(float(np.mean([v.chain_deg for v in used])), 4) if used else None,
+            "chain_mm_max": {"view": worst.name, "mm": round(worst.chain_mm, 3)} if worst else None,
+            "part_mm": f(u.part_mm, 4), "working_distance_mm": round(u.distance_mm, 1),
+            "part_mm_independent": f(u.part_mm_independent, 4), "part_mm_views": f(u.part_mm_views, 4),
+            "camera_mm": f(u.camera_mm, 4), "camera_deg": f(u.camera_deg, 5),
+            "weaker_views": [v.name for v in used if v.weaker],
+            "thresholds": {k: list(v) for k, v in asdict(self.thresholds).items()},
             "solvers": self.solvers,
         }
 
@@ -212,11 +236,21 @@ def solve(views: list[ViewRecord], obs: list[Observation], pnp: list[np.ndarray]
         res = reprojections(params.mode, fit.X, fit.Y, [obs[k]], cam)[0]
         used[k].reprojection_px = float(np.sqrt(np.mean(np.sum(res ** 2, axis=1))))
     sub = [obs[k] for k in keep]
+    for k in range(len(obs)):
+        used[k].distance_mm = board_distance(params.mode, fit.X, fit.Y, obs[k])
     diversity = rotation_diversity_deg([o.T_base_flange for o in sub])
-    verdict = judge_calibration(fit, views, diversity, params.thresholds, params.mode)
+    unc = uncertainty(fit, float(np.median([used[k].distance_mm for k in keep])))
+    verdict = judge_calibration(fit, views, diversity, params.thresholds, params.mode, unc)
     if verdict.quality != "good":
         _explain(verdict, fit, sub, [pnp[k] for k in keep], cam, params)
-    return Calibration(fit.X, fit.Y, params.mode, method, fit, views, solvers, verdict, diversity, cam, spec)
+    return Calibration(fit.X, fit.Y, params.mode, method, fit, views, solvers, verdict, diversity, cam, spec, unc,
+                       params.thresholds)
+
+
+def board_distance(mode: str, X: np.ndarray, Y: np.ndarray, o: Observation) -> float:
+    """Camera to the centre of the view's board corners as the chain X, Y places them (mm)."""
+    c = np.r_[np.mean(o.board_points, axis=0), 1.0]
+    return float(np.linalg.norm((camera_board(mode, X, Y, o.T_base_flange) @ c)[:3]))
 
 
 def _detect_views(folder: Path, doc: dict, cam: Camera, spec: BoardSpec, params: CalibrationParams):
@@ -346,7 +380,7 @@ def _explain(verdict: Verdict, fit: Refined, obs, pnp, cam: Camera, params: Cali
     other = "eye_in_hand" if params.mode == "eye_to_hand" else "eye_to_hand"
     try:
         alt, _, _ = _best_fit(other, obs, pnp, cam)
-        if alt.rms_px < 0.5 * fit.rms_px and alt.rms_px < params.thresholds.rms_px[1]:
+        if alt.rms_px < 0.5 * fit.rms_px and reference_cost_px(alt) < params.thresholds.cost_px[1]:
             verdict.reasons.append(f"the views fit far better as {other} ({alt.rms_px:.2f} px against "
                                    f"{fit.rms_px:.2f} px): the likely mistake is the setup")
             verdict.advice.insert(0, f"check the mode: calibrate with --mode {other} if the camera is "
