@@ -81,11 +81,22 @@ def main(argv=None) -> int:
         rows, cal = _rows("eye_to_hand, rendered images", cal, X)
         lines += rows
         verdicts.append(("eye_to_hand, rendered images", cal))
-    lines += ["", "| case | verdict | reprojection px | camera ± mm (1 σ) | ± ° | views | reasons |",
-              "| --- | --- | ---: | ---: | ---: | ---: | --- |"]
+    icd = ROOT.parent / "shared" / "data" / "handeye_icd"
+    if (icd / "captures.json").is_file():
+        verdicts.append(("industrial_calibration's 16-view set (real)", calibrate(icd)))
+    lines += ["", "The verdicts (`calibration/verdict.py`): cost = √(½ Σ r² / components), the reference's measure "
+              "(2-D RMS / 2); chain = mean PnP-against-chain difference; at the part = the camera pose's 1 σ "
+              "(the larger of the independent-corner and the view-clustered covariance) at the views' median "
+              "distance.", "",
+              "| case | verdict | 2-D RMS px | cost px | chain mm / ° (mean) | at the part ± mm (distance) "
+              "| camera ± mm / ° | views | reasons |",
+              "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
     for label, cal in verdicts:
-        lines.append(f"| {label} | {cal.verdict.quality} | {cal.reprojection_px:.3f} | {cal.refined.std_mm:.3f} | "
-                     f"{cal.refined.std_deg:.4f} | {cal.views_used} | {'; '.join(cal.verdict.reasons) or '-'} |")
+        d, u = cal.to_dict(), cal.uncertainty
+        lines.append(f"| {label} | {cal.verdict.quality} | {cal.reprojection_px:.3f} | {d['reference_cost_px']:.3f} | "
+                     f"{d['chain_mm_mean']:.2f} / {d['chain_deg_mean']:.3f} | {u.part_mm:.3f} ({u.distance_mm:.0f} mm) | "
+                     f"{u.camera_mm:.3f} / {u.camera_deg:.4f} | {cal.views_used} | "
+                     f"{'; '.join(cal.verdict.reasons) or '-'} |")
     lines += _recovery(a.seeds)
     text = "\n".join(lines) + "\n"
     write_text(a.out, text)

@@ -19,11 +19,12 @@ between its own PnP board pose and the one the calibrated chain predicts (mm, de
 
 That covariance takes every corner's miss as independent. A recorded robot pose that
 is off moves all the corners of its view together, so it understates the uncertainty
-when the poses, not the pixels, dominate the misses (4× on simulated 16-view sets with
-0.5 mm / 0.03° pose noise). :func:`view_clustered_covariance` is the sandwich estimate
-clustered by view, with the jackknife correction (CR3): on the same sets the error of
-the camera's place was 0.96 of its σ (RMS over 12 sets); the larger of the two is
-what the verdict judges.
+when the poses, not the pixels, dominate the misses: on simulated 16-view sets with
+0.5 mm / 0.03° pose noise the error of a point at the working distance was 4.3–5.7 times
+its σ (RMS over 12 and 40 sets). :func:`view_clustered_covariance` is the sandwich
+estimate clustered by view, with the jackknife correction (CR3): 0.96–1.23 times its
+σ on the same sets (with pixel noise only: 0.85, the independent one 0.91). The larger
+of the two is what the verdict judges.
 """
 
 from __future__ import annotations

@@ -60,6 +60,10 @@ def test_a_good_calibration_says_what_it_is(captures, tmp_path, capsys):
     ("square size", lambda d: d["board"].update(square_mm=16.6, marker_mm=8.3), (), "square size looks wrong"),
     ("setup", None, ("--mode", "eye_in_hand"), "fit far better as eye_to_hand"),
     ("three views", lambda d: d.update(views=d["views"][:3]), (), "views used 3"),
+    ("intrinsics fx 20 % off", lambda d: d["camera"].update(fx=d["camera"]["fx"] * 1.2), (),
+     "check the camera intrinsics"),
+    ("swapped poses that cannot be told apart", lambda d: _swap(d, (0, 1), (2, 3), (4, 5)), (),
+     "chain position difference (mean over the views)"),
 ])
 def test_poor_calibrations_write_nothing_and_say_why(captures, tmp_path, capsys, case, edit, args, words):
     folder = _copy(captures, tmp_path, edit)
@@ -72,6 +76,27 @@ def test_poor_calibrations_write_nothing_and_say_why(captures, tmp_path, capsys,
     assert json.loads(out.read_text())["verdict"] == "poor"
     with pytest.raises(NdiError, match="poor hand-eye calibration|hand_eye_flange"):
         read_hand_eye(out)                                  # mesh and plan refuse it
+
+
+def _swap(doc, *pairs):
+    """The recorded flange poses of each pair of views swapped."""
+    for a, b in pairs:
+        va, vb = doc["views"][a], doc["views"][b]
+        for key in ("flange_xyz", "flange_quat"):
+            va[key], vb[key] = vb[key], va[key]
+
+
+def test_every_view_blurred_writes_nothing(captures, tmp_path, capsys):
+    import cv2
+
+    folder = _copy(captures, tmp_path)
+    for png in folder.glob("*.png"):
+        cv2.imwrite(str(png), cv2.GaussianBlur(cv2.imread(str(png), cv2.IMREAD_UNCHANGED), (0, 0), 5.0))
+    out = tmp_path / "hand_eye.json"
+    assert main(["calibrate", str(folder), "--out", str(out), "--accept-poor"]) == 2
+    err = capsys.readouterr().err
+    assert "views are usable" in err and "Traceback" not in err, err
+    assert not out.exists()
 
 
 def test_a_good_file_is_not_replaced_by_a_worse_one(captures, tmp_path, capsys):

@@ -122,3 +122,31 @@ def test_few_views_turning_about_one_axis_are_poor():
     text = " ".join(cal.verdict.reasons)
     assert "rotation diversity" in text and "views used 5" in text
     assert any("two different axes" in a for a in cal.verdict.advice)
+
+
+def test_the_uncertainty_at_the_part_is_honest_when_the_robot_poses_are_noisy():
+    """16 views whose recorded poses are off by 0.5 mm / 0.03° (each view's corners move
+    together): the error of the point at the working distance, against the truth, is
+    about the view-clustered 1 σ the verdict judges, while the covariance that takes
+    every corner as independent is several times too small."""
+    from ndi_studio.calibration.calibrate import board_distance
+    from ndi_studio.calibration.hand_eye import invert
+    from ndi_studio.calibration.refine import refine
+    from ndi_studio.calibration.verdict import uncertainty
+    from tests.helpers.handeye_recovery import CAM as C, SPEC as S
+
+    ratio_views, ratio_independent = [], []
+    for seed in range(12):
+        X, Y, poses = charuco_cell(n_views=16, seed=100 + seed)
+        noise = np.random.default_rng(seed).uniform(0.3, 1.0, 16)
+        views, obs, pnp = corner_views("eye_to_hand", X, Y, poses, C, S, noise_px=noise, seed=seed,
+                                       pose_noise=(0.5, 0.03))
+        fit = refine("eye_to_hand", X, Y, obs, C)               # the optimum, whatever the start
+        u = uncertainty(fit, float(np.median([board_distance("eye_to_hand", fit.X, fit.Y, o) for o in obs])))
+        p = np.array([0.0, 0.0, u.distance_mm, 1.0])
+        err = float(np.linalg.norm((invert(X) @ fit.X @ p)[:3] - p[:3]))
+        ratio_views.append(err / u.part_mm_views)
+        ratio_independent.append(err / u.part_mm_independent)
+    rms = (lambda z: float(np.sqrt(np.mean(np.square(z)))))
+    assert 0.5 < rms(ratio_views) < 1.8, ratio_views
+    assert rms(ratio_independent) > 2.5, ratio_independent
