@@ -36,11 +36,10 @@ def reference(tmp_path_factory):
 def _optimum(obs, cam, X0, Y0):
     """The minimiser of the plain squared reprojection error of every corner over both
     unknowns: Levenberg-Marquardt from a start 20 mm / 1° away, tolerances at 1e-15."""
-    pk = rf._pack("eye_to_hand", obs)
     nudge = rf.from_vec(np.r_[np.radians([1.0, 0.0, 0.0]), 20.0, 0.0, 0.0])
 
     def fun(p):
-        return rf._residuals(pk, rf.from_vec(p[:6]), rf.from_vec(p[6:]), cam).ravel()
+        return np.concatenate(rf.reprojections("eye_to_hand", rf.from_vec(p[:6]), rf.from_vec(p[6:]), obs, cam)).ravel()
 
     sol = least_squares(fun, np.r_[rf.to_vec(X0 @ nudge), rf.to_vec(Y0)], method="lm", xtol=1e-15, ftol=1e-15,
                         gtol=1e-15, max_nfev=20000)
