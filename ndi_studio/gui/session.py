@@ -306,7 +306,8 @@ class Session(JobState, PanelText, OperatorPicks):
         else:
             self.note("calibrate", "warning", "eye-in-hand calibration written; scans still need T_base_camera")
         return (f"{res.verdict.quality}: {res.views_used} views, reprojection {res.reprojection_px:.2f} px, "
-                f"camera ± {res.refined.std_mm:.2f} mm, chain {res.residual_mm:.2f} mm / {res.residual_deg:.3f}° -> {path}")
+                f"± {res.uncertainty.part_mm:.2f} mm at the part ({res.uncertainty.distance_mm:.0f} mm away), "
+                f"chain {res.residual_mm:.2f} mm / {res.residual_deg:.3f}° -> {path}")
 
     def _step_scan(self, path: str | Path | None = None, units: str | None = None,
                    hand_eye: str | Path | None = None) -> str:

@@ -109,9 +109,10 @@ def hand_eye_verdict(path: str | Path) -> str | None:
     if not isinstance(doc, dict) or doc.get("verdict") not in ("good", "marginal", "poor"):
         return None
     q = doc.get("quality") if isinstance(doc.get("quality"), dict) else {}
+    at_part = (f"± {q['part_mm']} mm at the part, {q.get('working_distance_mm', '?')} mm away"
+               if q.get("part_mm") is not None else f"camera position ± {q.get('std_mm', '?')} mm")
     line = (f"hand-eye calibration {Path(path).name}: {doc['verdict']} "
-            f"({q.get('reprojection_px', '?')} px, {q.get('views_used', '?')} views, camera position "
-            f"± {q.get('std_mm', '?')} mm)")
+            f"({q.get('reprojection_px', '?')} px, {q.get('views_used', '?')} views, {at_part})")
     if doc["verdict"] != "good" and q.get("reasons"):
         line += ": " + "; ".join(str(r) for r in q["reasons"][:3])
     return line
