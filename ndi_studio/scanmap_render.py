@@ -338,7 +338,8 @@ def start_render_child() -> RenderChild | None:
     be started: the pictures then start their own)."""
     stderr_file = tempfile.TemporaryFile(prefix="ndi-render-child-")
     try:
-        proc = subprocess.Popen([sys.executable, "-m", "ndi_studio.scanmap_render", "--serve"], env=render_env(),
+        proc = subprocess.Popen([sys.executable, "-m", "ndi_studio.scanmap_render", "--serve", str(os.getpid())],
+                                env=render_env(),
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=stderr_file, text=True)
     except OSError as e:
         stderr_file.close()
@@ -420,6 +421,9 @@ def _serve() -> int:
     each job read from stdin (a JSON line: the watchdog and the scene/PNG pairs),
     answering each with a line ``@@ndi-render-done {"code": N}`` on stdout, until the
     end of input. A job's watchdog ends the process (the parent sees it end)."""
+    from .lifeline import die_with_parent
+
+    die_with_parent(int(sys.argv[2]))          # a kill -9 of the job ends it too, even mid-import
     import open3d.visualization.rendering  # noqa: F401  (the slow part: loaded while the parent works)
 
     renderers: dict = {}
@@ -618,4 +622,4 @@ def _compose(path, sm, colors, segs, seg_scan, skips, view, px_w, px_h, result, 
 
 
 if __name__ == "__main__":  # child process of render_open3d
-    sys.exit(_serve() if sys.argv[1:] == ["--serve"] else _child_render(float(sys.argv[1]), *sys.argv[2:]))
+    sys.exit(_serve() if sys.argv[1:2] == ["--serve"] else _child_render(float(sys.argv[1]), *sys.argv[2:]))

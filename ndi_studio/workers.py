@@ -15,8 +15,15 @@ the caller's ``__main__``, no resource-tracker process outliving the job. The ch
 ignores Ctrl-C (the job stops it) and ends when its input ends; it writes its answers
 on a descriptor of its own, so what the libraries print never mixes with them.
 
-Sizes: ``cores`` is how many cores a job may use; 0 means every core of the machine,
-1 means no worker process (the batch, which runs parts side by side, gives its parts 1).
+Sizes: ``cores`` is how many cores a job may use; 0 means every core this process may
+run on (its affinity mask), and more than that is capped to it (``--cores 100000``
+started 342 workers: load over 280, 14-16 GB); 1 means no worker process (the batch,
+which runs parts side by side, gives its parts 1).
+
+A worker dies with the job whatever stops it, ``kill -9`` included
+(:func:`ndi_studio.lifeline.die_with_parent`). A worker that is lost (killed, crashed)
+loses no work: its tasks are run in the job's process instead, with a warning — each
+is a pure function, so the plan is the same bytes.
 """
 
 from __future__ import annotations
@@ -29,16 +36,28 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 from typing import Any, Callable
 
 log = logging.getLogger(__name__)
 
 
-def cores_for(cores: int | None) -> int:
-    """The cores a job uses for ``cores`` (0 or None: the machine's)."""
-    if not cores:
+def available_cores() -> int:
+    """The cores this process may run on: its affinity mask where the system has one
+    (a container or ``taskset`` may allow fewer than the machine has), else the machine's."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
         return max(1, os.cpu_count() or 1)
-    return max(1, int(cores))
+
+
+def cores_for(cores: int | None) -> int:
+    """The cores a job uses for ``cores`` (0 or None: every available one; more than
+    :func:`available_cores`: capped to it)."""
+    n = available_cores()
+    if not cores:
+        return n
+    return max(1, min(int(cores), n))
 
 
 class _Records(logging.Handler):
@@ -107,13 +126,16 @@ def _serve() -> int:
     of input."""
     import signal
 
+    from .lifeline import die_with_parent
+
+    die_with_parent(int(sys.argv[2]))                      # first: even a kill -9 of the job ends it
     import ndi_studio  # noqa: F401  (defers Open3D's add-ons: ndi_studio.open3d_import)
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)          # the job stops its workers
     answers = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
     inp = sys.stdin.buffer
-    for name in sys.argv[2:]:                              # what the tasks will need, loaded now
+    for name in sys.argv[3:]:                              # what the tasks will need, loaded now
         __import__(name)
     while True:
         try:
@@ -131,18 +153,28 @@ def _serve() -> int:
         _send(answers, answer)
 
 
+#: how long a worker that ends with the job gets to leave by itself before it is killed, s
+GRACE_S = 5.0
+
+
 class _Worker:
     """One child and the thread that feeds it its tasks one at a time (a request is
-    sent only once the previous answer is read: neither side ever blocks on a full pipe)."""
+    sent only once the previous answer is read: neither side ever blocks on a full pipe).
+    Once its pipe breaks the worker is ``lost``: the task it had and every later one
+    come back unanswered, to be run in the job's process (:meth:`Task.result`)."""
 
     def __init__(self, modules: tuple[str, ...]):
-        self.proc = subprocess.Popen([sys.executable, "-m", "ndi_studio.workers", "--serve", *modules],
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.proc = subprocess.Popen([sys.executable, "-m", "ndi_studio.workers", "--serve", str(os.getpid()),
+                                      *modules], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         self.jobs: "queue.Queue[Task | None]" = queue.Queue()
         self.busy = 0                                   # tasks sent and not answered (under _lock)
+        self.lost = False
         self._lock = threading.Lock()
         self.thread = threading.Thread(target=self._feed, name="ndi-worker-feed", daemon=True)
         self.thread.start()
+
+    def alive(self) -> bool:
+        return not self.lost and self.proc.poll() is None
 
     def _feed(self) -> None:
         while True:
@@ -150,27 +182,48 @@ class _Worker:
             if task is None:
                 return
             try:
+                if self.lost:
+                    raise EOFError("lost before")
                 _send(self.proc.stdin, (task.fn, task.args, task.kwargs))
                 task._answer = _receive(self.proc.stdout)
-            except (OSError, EOFError, ValueError) as e:
-                task._answer = (False, RuntimeError(f"the worker process ended ({e})"), [])
+            except (OSError, EOFError, ValueError, pickle.UnpicklingError):
+                self.lost = True
+                task._answer = (None, f"the worker process (pid {self.proc.pid}) ended ({self._how()})", [])
+            except Exception as e:                          # an argument that cannot be pickled (nothing was sent)
+                task._answer = (False, e, [])
             with self._lock:
                 self.busy -= 1
             task._done.set()
+
+    def _how(self) -> str:
+        """How the child ended: its exit status or the signal that killed it."""
+        try:
+            code = self.proc.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            return "its pipe closed"
+        return f"killed by signal {-code}" if code < 0 else f"exit status {code}"
 
     def take(self, task: "Task") -> None:
         with self._lock:
             self.busy += 1
         self.jobs.put(task)
 
-    def stop(self) -> None:
+    def finish(self, grace: bool) -> None:
+        """Stop feeding; ask the child to leave (the end of its input) if it is idle
+        and ``grace``, else kill it."""
         self.jobs.put(None)
         try:
-            if self.busy:
+            if self.busy or not grace:
                 raise OSError("busy")
             self.proc.stdin.close()                       # the child ends at the end of its input
-            self.proc.wait(timeout=5)
-        except (OSError, ValueError, subprocess.TimeoutExpired):
+        except (OSError, ValueError):
+            self.proc.kill()
+
+    def reap(self, deadline: float) -> None:
+        """Wait for the child until ``deadline`` (time.monotonic()), then kill it."""
+        try:
+            self.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
         for f in (self.proc.stdin, self.proc.stdout):
@@ -182,28 +235,52 @@ class _Worker:
 
 class WorkerPool:
     """``processes`` worker processes, started now and importing ``modules``; tasks go
-    to the least busy one."""
+    to the least busy live one. If starting them is cut short (an error, a signal), the
+    ones started are stopped before the exception goes on."""
 
     def __init__(self, processes: int = 1, modules: tuple[str, ...] = ("ndi_studio.edgefit.planner",)):
         self.processes = max(1, int(processes))
-        self._workers = [_Worker(tuple(modules)) for _ in range(self.processes)]
+        self._workers: list[_Worker] = []
+        try:
+            for _ in range(self.processes):
+                self._workers.append(_Worker(tuple(modules)))
+        except BaseException:
+            self.close(grace=False)
+            raise
+
+    @property
+    def pids(self) -> list[int]:
+        """The worker processes' ids (for a watchdog or a test)."""
+        return [w.proc.pid for w in self._workers]
 
     def submit(self, fn: Callable, *args: Any, **kwargs: Any) -> "Task":
-        """Run ``fn(*args, **kwargs)`` (a module-level function; picklable arguments) in a worker."""
+        """Run ``fn(*args, **kwargs)`` (a module-level function; picklable arguments) in a
+        worker; with none alive, it runs in this process when its result is asked for."""
         task = Task(fn, args, kwargs)
-        min(self._workers, key=lambda w: w.busy).take(task)
+        live = [w for w in self._workers if w.alive()]
+        if live:
+            min(live, key=lambda w: w.busy).take(task)
+        else:
+            task._answer = (None, "no worker process is left", [])
+            task._done.set()
         return task
 
-    def close(self) -> None:
+    def close(self, grace: bool = True) -> None:
         """Stop the workers now: a job that ends has used what it waited for, and a job
-        that stops (an error, Ctrl-C) does not wait for the rest."""
+        that stops (an error, Ctrl-C, SIGTERM: ``grace`` False) does not wait for the
+        rest. Idle workers get :data:`GRACE_S` in all to leave, then are killed."""
         for w in self._workers:
-            w.stop()
+            w.finish(grace)
+        deadline = time.monotonic() + (GRACE_S if grace else 0.0)
+        for w in self._workers:
+            w.reap(deadline)
+        _MEMO.clear()                                       # what lost tasks built here
 
 
 class Task:
     """A task sent to a worker; :meth:`result` waits for it, logs what it logged, and
-    returns its value or raises its exception."""
+    returns its value or raises its exception. A task whose worker was lost is run
+    here instead (with a warning): the same value, since every task is a pure function."""
 
     def __init__(self, fn: Callable, args: tuple, kwargs: dict):
         self.fn, self.args, self.kwargs = fn, args, kwargs
@@ -213,6 +290,11 @@ class Task:
     def result(self) -> Any:
         self._done.wait()
         ok, value, records = self._answer
+        if ok is None:                                      # the worker was lost: run it here
+            log.warning("%s: its task (%s) was run in the job's process instead", value,
+                        getattr(self.fn, "__name__", "a task"))
+            self._answer = (True, self.fn(*self.args, **self.kwargs), [])
+            return self._answer[1]
         for r in records:
             logging.getLogger(r.name).handle(r)
         if not ok:
@@ -256,9 +338,10 @@ class Workers:
             self._pool = start_workers(self.cores)
         return self._pool
 
-    def close(self) -> None:
+    def close(self, grace: bool = True) -> None:
+        """Stop the pool (``grace`` False: at once, for a job that failed or was stopped)."""
         if self._pool is not None:
-            self._pool.close()
+            self._pool.close(grace)
             self._pool = None
 
 

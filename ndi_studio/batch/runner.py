@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..config import CellConfig
-from ..errors import NdiError
+from ..errors import NdiError, quoted
 from ..transaction import failed_folder
 from .inbox import PartSpec
 from .part import done_record, failed_placement, make_task, run_isolated, sweep_stale_temp
@@ -96,16 +96,22 @@ def _run_dask(tasks: list[dict], timeout: float | None, scheduler: str, on_done)
             try:
                 n = int(scheduler.split(":", 1)[1])
             except ValueError:
-                raise NdiError(f"--scheduler {scheduler}: give local:N with N workers, e.g. local:2") from None
+                raise NdiError(f"--scheduler {quoted(scheduler)}: give local:N with N workers, e.g. local:2") from None
             if n < 1:
-                raise NdiError(f"--scheduler {scheduler}: at least one worker")
+                raise NdiError(f"--scheduler {quoted(scheduler)}: at least one worker")
+            from ..workers import available_cores
+
+            if n > available_cores():                 # each worker is a part's process: no more than the cores
+                print(f"note: --scheduler {quoted(scheduler)}: more workers than the {available_cores()} cores "
+                      f"this process may use: using {available_cores()}")
+                n = available_cores()
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
             client = Client(cluster)
         else:
             try:
                 client = Client(scheduler, timeout="20s")
             except (OSError, TimeoutError) as e:
-                raise NdiError(f"cannot reach the dask scheduler at {scheduler}: {e}",
+                raise NdiError(f"cannot reach the dask scheduler at {quoted(scheduler)}: {e}",
                                "start it with `dask scheduler` and workers with `dask worker ADDRESS`") from None
         rows = {}
         with client:

@@ -15,19 +15,33 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import re
 import signal
 import sys
 import threading
 import traceback
 
-from ..errors import NdiError
+from ..errors import MAX_QUOTED, NdiError, clipped, quoted
 
 # Subcommands in the order a user runs them.
 COMMANDS = ("calibrate", "sample", "mesh", "segment", "plan", "batch", "evaluate", "post", "gui")
 
 
+#: a value argparse quotes in a usage error ('…' or "…"), longer than an error quotes
+_LONG_QUOTED = re.compile(r"'([^']{%d,})'|\"([^\"]{%d,})\"" % (MAX_QUOTED + 1, MAX_QUOTED + 1))
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, with every value its usage errors quote cut to its start and its length
+    (``--units`` given 10 MB is named as ``'mmmm…' (10,485,760 characters)``, not echoed)."""
+
+    def error(self, message: str):
+        message = _LONG_QUOTED.sub(lambda m: quoted(m.group(1) or m.group(2)), message)
+        super().error(clipped(message, 1000))
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="ndi-studio",
         description="Plan robotic ultrasonic inspection of composite parts: scan → mesh → "
         "segments → coverage plan → verified ABB RAPID.",

@@ -12,7 +12,6 @@ Exit 0 when every part is planned (or unchanged), 3 when some parts failed (list
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -60,11 +59,10 @@ def run(args) -> int:
     from ..batch.inbox import ignored_entries, read_inbox
     from ..batch.runner import run_batch
     from ..batch.summary import print_table, write_summary
-    from .plan import parse_mesh_spacing
+    from ..workers import available_cores
+    from .plan import cores_option, parse_mesh_spacing
 
-    jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
-    if jobs < 1:
-        raise NdiError(f"--jobs {jobs} must be at least 1")
+    jobs = cores_option("--jobs", args.jobs, 1) if args.jobs is not None else available_cores()
     parts = read_inbox(args.inbox)
     cell = load_cell(args.cell)
     out = Path(args.out)

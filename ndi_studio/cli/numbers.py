@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from ..errors import quoted
+
 
 def number(lo: float, hi: float, low_inclusive: bool = False, unit: str = "mm"):
     """An argparse ``type``: a float, finite, in (lo, hi] (or [lo, hi])."""
@@ -15,10 +17,11 @@ def number(lo: float, hi: float, low_inclusive: bool = False, unit: str = "mm"):
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number (want one in {span})") from None
+            raise argparse.ArgumentTypeError(f"{quoted(text)} is not a number (want one in {span})") from None
         if not math.isfinite(v) or v > hi or (v < lo if low_inclusive else v <= lo):
-            raise argparse.ArgumentTypeError(f"{text} is out of range: want a finite number in {span}")
+            raise argparse.ArgumentTypeError(f"{quoted(text)} is out of range: want a finite number in {span}")
         return v
 
     parse.__name__ = f"number in {span}"
     return parse
+

@@ -78,6 +78,22 @@ def _truth(path: str | None) -> str | None:
     return str(p.resolve())
 
 
+def cores_option(flag: str, value: int, lo: int) -> int:
+    """A count of cores or parallel parts given as ``flag``: at least ``lo`` (0: every
+    core) or a user error; more than the cores this process may run on is capped to
+    them, with a note (``--cores 100000`` started 342 processes)."""
+    from ..workers import available_cores
+
+    if value < lo:
+        raise NdiError(f"{flag} {value} must be {'0 (every core)' if lo == 0 else lo} or more",
+                       f"use e.g. {flag} 2, or leave it out")
+    n = available_cores()
+    if value > n:
+        print(f"note: {flag} {value} is more than the {n} core{'s' if n > 1 else ''} this process may use: using {n}")
+        return n
+    return value
+
+
 def run(args) -> int:
     from ..job.run import run_plan  # the pipeline (Open3D, Pinocchio, cvxpy) loads only when the command runs
     from ..transaction import final_path, output_folder
@@ -91,11 +107,10 @@ def run(args) -> int:
         notch_cuts=not args.no_notch_cuts, accept_remnant=args.accept_remnant,
         keep_all=args.keep_all, truth=_truth(args.truth),
     )
-    if args.cores < 0:
-        raise NdiError(f"--cores {args.cores} must be 0 (every core) or more", "use e.g. --cores 2, or leave it out")
+    cores = cores_option("--cores", args.cores, 0)
     cell = load_cell(args.cell)
     with output_folder(args.out, "plan") as stage:
-        job = run_plan(args.input, stage, cell, options, cores=args.cores)
+        job = run_plan(args.input, stage, cell, options, cores=cores)
     for w in job.warnings:
         print(f"note: {w}")
     print(json.dumps(job.figures))

@@ -18,6 +18,7 @@ from .export import start_plan_pictures, wait_for_pictures, write_part
 from .options import PlanOptions
 from .pipeline import Pipeline
 from .steps import Job, new_job, part_folder, program_name
+from .truth import check_truth
 
 
 def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: PlanOptions = PlanOptions(),
@@ -36,10 +37,14 @@ def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: 
     job.workers = Workers(cores)          # started when the job first has work for them
     pipeline = Pipeline.for_options(options)
     final_plan = pipeline.names[pipeline.index("judge") - 1]      # the last stage to change the plan
+    ended = False
     try:
-        return pipeline.run(job, kwargs={"export": {"out_dir": out_dir}},
-                            after={"segment": lambda j: write_part(j, out_dir),
+        done = pipeline.run(job, kwargs={"export": {"out_dir": out_dir}},
+                            after={"load": check_truth,            # a truth in metres: refused before planning
+                                   "segment": lambda j: write_part(j, out_dir),
                                    final_plan: lambda j: start_plan_pictures(j, out_dir)})
+        ended = True
+        return done
     except KeyboardInterrupt:
         raise                                 # the pictures' thread ends with the process
     except BaseException:
@@ -47,7 +52,7 @@ def run_job(source: str | Path, out_dir: str | Path, cell: CellConfig, options: 
         raise
     finally:
         if job.workers is not None:
-            job.workers.close()
+            job.workers.close(grace=ended)    # stopped or failed: the workers are killed at once
             job.workers = None
         if job.render_child is not None:
             job.render_child.close()
