@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .atomic import write_text
-from .errors import NdiError
+from .errors import NdiError, quoted
 from .types import PASS_KINDS, Pass, Plan, ProbeSpec, SegmentPlan
 
 SCHEMA = "ndi-studio/plan@1"
@@ -116,7 +116,7 @@ def validate_plan(plan: Plan) -> None:
     for name in ("scan_width", "breadth", "standoff"):
         v = getattr(pr, name)
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise _err("probe", f"{name} must be a positive number, got {v!r}")
+            raise _err("probe", f"{name} must be a positive number, got {quoted(v)}")
     for si, seg in enumerate(plan.segments):
         for pi, p in enumerate(seg.passes):
             where = f"segment {seg.id} pass {pi}"
@@ -147,11 +147,11 @@ def plan_from_dict(doc: Any) -> Plan:
     if not isinstance(doc, dict):
         raise _err("top level", "must be a JSON object")
     if doc.get("schema") != SCHEMA:
-        raise _err("schema", f"expected {SCHEMA!r}, got {doc.get('schema')!r}")
+        raise _err("schema", f"expected {SCHEMA!r}, got {quoted(doc.get('schema'))}")
     if doc.get("units", "mm") != "mm":
-        raise _err("units", f"only 'mm' is supported, got {doc.get('units')!r}")
+        raise _err("units", f"only 'mm' is supported, got {quoted(doc.get('units'))}")
     if doc.get("frame", "robot_base") != "robot_base":
-        raise _err("frame", f"only 'robot_base' is supported, got {doc.get('frame')!r}")
+        raise _err("frame", f"only 'robot_base' is supported, got {quoted(doc.get('frame'))}")
     pr = doc.get("probe")
     if not isinstance(pr, dict):
         raise _err("probe", "missing or not an object")
@@ -168,7 +168,7 @@ def plan_from_dict(doc: Any) -> Plan:
             raise _err(f"segment #{si}", "needs an 'id' and a 'passes' list")
         sid = s.get("id", si)
         if isinstance(sid, bool) or not isinstance(sid, int) or not 0 <= sid < 10**6:
-            raise _err(f"segment #{si}", f"id must be a whole number in [0, 1000000), got {sid!r}")
+            raise _err(f"segment #{si}", f"id must be a whole number in [0, 1000000), got {quoted(sid)}")
         passes = []
         for pi, p in enumerate(s["passes"]):
             where = f"segment {sid} pass {pi}"
@@ -191,7 +191,7 @@ def plan_from_dict(doc: Any) -> Plan:
             qs = np.where(near, _unit(np.where(near, qs, 1.0)), qs)
             kind = p.get("kind", "planned")
             if kind not in PASS_KINDS:
-                raise _err(where, f"kind must be one of {', '.join(PASS_KINDS)} (got {kind!r})")
+                raise _err(where, f"kind must be one of {', '.join(PASS_KINDS)} (got {quoted(kind)})")
             passes.append(Pass(pts, qs, np.array(p["scan"], dtype=bool), kind))
         diag = {k: v for k, v in s.items() if k not in ("id", "passes")}
         out.append(SegmentPlan(int(sid), passes, diag))

@@ -15,20 +15,15 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
-import re
 import signal
 import sys
 import threading
 import traceback
 
-from ..errors import MAX_QUOTED, NdiError, clipped, quoted
+from ..errors import NdiError, clipped, shorten_quoted
 
 # Subcommands in the order a user runs them.
 COMMANDS = ("calibrate", "sample", "mesh", "segment", "plan", "batch", "evaluate", "post", "gui")
-
-
-#: a value argparse quotes in a usage error ('…' or "…"), longer than an error quotes
-_LONG_QUOTED = re.compile(r"'([^']{%d,})'|\"([^\"]{%d,})\"" % (MAX_QUOTED + 1, MAX_QUOTED + 1))
 
 
 class Parser(argparse.ArgumentParser):
@@ -36,8 +31,7 @@ class Parser(argparse.ArgumentParser):
     (``--units`` given 10 MB is named as ``'mmmm…' (10,485,760 characters)``, not echoed)."""
 
     def error(self, message: str):
-        message = _LONG_QUOTED.sub(lambda m: quoted(m.group(1) or m.group(2)), message)
-        super().error(clipped(message, 1000))
+        super().error(clipped(shorten_quoted(message), 1000))
 
 
 def build_parser() -> argparse.ArgumentParser:

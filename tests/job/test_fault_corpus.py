@@ -176,3 +176,81 @@ def test_a_broken_input_is_a_clear_error_and_changes_nothing(world, capsys, case
     if target is not None:
         assert _tree(target) == before, case
         assert _temporaries(target.parent) == [], case
+
+
+# ---------------------------------------------------------------- issue 38's defects: one command each
+def _refused(d: Path, capsys, argv: list[str], out: str | None) -> str:
+    """Run ``argv``: exit 2, no traceback, ``d/out`` unchanged, nothing temporary; the stderr."""
+    target = d / out if out else None
+    before = _tree(target) if target is not None else None
+    capsys.readouterr()
+    assert main(argv) == 2, argv[:2]
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "error:" in err, err
+    if target is not None:
+        assert _tree(target) == before
+        assert _temporaries(target.parent) == []
+    return err
+
+
+def test_a_10_mb_pass_kind_is_quoted_by_its_start_and_its_length(world, capsys):
+    """A 10 MB ``kind`` in plan.json: named by its start and its length — one short
+    line and a small failed_run.json (it was a 4,049-character line and 4.3 KB)."""
+    d = world
+    doc = json.loads((d / "plan_out" / "plan.json").read_text())
+    kind = "planned" + "d" * (10 * 2 ** 20 - 7)
+    doc["segments"][0]["passes"][0]["kind"] = kind
+    (d / "bad" / "plan_kind.json").write_text(json.dumps(doc))
+    err = _refused(d, capsys, ["post", str(d / "bad" / "plan_kind.json"), "--out", str(d / "post_out")], "post_out")
+    assert "kind" in err and "'planneddd" in err and f"({len(kind):,} characters)" in err, err[:600]
+    assert max(len(line) for line in err.splitlines()) < 500, err[:600]
+    failed = d / "post_out.failed" / "failed_run.json"
+    assert failed.stat().st_size < 2048 and "10,485,760 characters" in failed.read_text()
+
+
+def test_long_values_on_the_command_line_are_quoted_by_their_start_and_length(world, capsys):
+    d = world
+    for flag in ("--units", "--cores", "--method"):
+        value = "m" * 1_000_000
+        err = _refused(d, capsys, ["plan", str(d / "scan.ply"), flag, value, "--out", str(d / "plan_out"), *FAST],
+                       "plan_out")
+        assert "1,000,000 characters" in err and max(len(line) for line in err.splitlines()) < 500, (flag, err[:600])
+
+
+@pytest.mark.parametrize("value, words", [("-1", "--cores -1"), ("2.5", "invalid int"), ("all", "invalid int")])
+def test_nonsense_cores_are_refused(world, capsys, value, words):
+    d = world
+    err = _refused(d, capsys, ["plan", str(d / "scan.ply"), "--cores", value, "--out", str(d / "plan_out"), *FAST],
+                   "plan_out")
+    assert words in err, err
+
+
+@pytest.fixture(scope="module")
+def truths(world):
+    """The plate's true surface (mm), the same in metres, and one 2 m away."""
+    import numpy as np
+    import open3d as o3d
+
+    d = world / "truths"
+    d.mkdir()
+    assert main(["sample", "plate", "--out", str(d / "scan.ply"), "--truth", str(d / "truth.ply"),
+                 "--spacing", "2.0"]) == 0
+    for name, move in (("metres", lambda v: v / 1000.0), ("kilometres", lambda v: v * 1000.0),
+                       ("far", lambda v: v + [2000.0, 0.0, 0.0]), ("tiny", lambda v: (v - v.mean(0)) / 40 + v.mean(0))):
+        m = o3d.io.read_triangle_mesh(str(d / "truth.ply"))
+        m.vertices = o3d.utility.Vector3dVector(move(np.asarray(m.vertices).copy()))
+        o3d.io.write_triangle_mesh(str(d / f"{name}.ply"), m)
+    return d
+
+
+@pytest.mark.parametrize("truth, words", [("metres", ("metres", "1000 times smaller")),
+                                          ("kilometres", ("1000 times larger",)),
+                                          ("far", ("does not overlap", "base frame")),
+                                          ("tiny", ("times the size",))])
+def test_a_truth_that_is_not_the_scanned_part_is_refused_before_planning(world, truths, capsys, truth, words):
+    """``--truth`` in metres was judged silently after the whole job ("0.0 %",
+    0.046 mm²): its extent is checked against the scan's first."""
+    d = world
+    err = _refused(d, capsys, ["plan", str(truths / "scan.ply"), "--truth", str(truths / f"{truth}.ply"),
+                               "--out", str(d / "plan_out"), *FAST], "plan_out")
+    assert "--truth" in err and all(w in err for w in words), err
