@@ -426,3 +426,99 @@ def test_an_immutable_folder_is_a_clear_error(done, tmp_path, capsys):
     finally:
         subprocess.run(["chattr", "-i", str(tmp_path)], check=False)
     assert _tree(out) == before
+
+
+# ---------------------------------------------------------------- issue 38: the job's worker processes
+def _workers_of(pid: int) -> list[int]:
+    """The worker children (``python -m ndi_studio.workers``) of process ``pid``."""
+    kids = []
+    for f in Path(f"/proc/{pid}/task").glob("*/children"):
+        try:
+            kids += [int(x) for x in f.read_text().split()]
+        except OSError:
+            pass
+    found = []
+    for k in kids:
+        try:
+            if b"ndi_studio.workers" in Path(f"/proc/{k}/cmdline").read_bytes():
+                found.append(k)
+        except OSError:
+            pass
+    return found
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rfind(")") + 2:][:1] not in ("Z", "X")
+
+
+def _until_a_worker(proc, timeout: float = 300.0) -> list[int]:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        found = _workers_of(proc.pid)
+        if found:
+            return found
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.05)
+    raise AssertionError("the job never started a worker")
+
+
+@pytest.fixture(scope="module")
+def holed(tmp_path_factory):
+    """A plate with a hole (4 segments: the job plans some in its worker) and its
+    plan, undisturbed, with 2 cores."""
+    from ndi_studio.workers import available_cores
+
+    if not Path("/proc/self/task").is_dir() or available_cores() < 2:
+        pytest.skip("needs Linux's /proc and 2 cores (a worker process)")
+    d = tmp_path_factory.mktemp("workers")
+    p = _cli("sample", "plate_hole", "--out", d / "scan.ply", "--spacing", "2.0")
+    assert p.wait(timeout=300) == 0, p.stderr.read()
+    p = _cli("plan", d / "scan.ply", "--out", d / "calm", "--cores", "2", *PLAN_FLAGS)
+    assert p.wait(timeout=900) == 0, p.stderr.read()
+    return d
+
+
+def test_a_killed_worker_s_work_is_done_by_the_job_and_the_plan_is_the_same(holed):
+    """kill -9 of the worker during a 4-segment plan: was exit 1, "the worker process
+    ended (Broken pipe)" as an internal error; now its tasks run in the job, with a
+    warning, and plan.json is byte-identical to the undisturbed run's."""
+    p = _cli("plan", holed / "scan.ply", "--out", holed / "lost", "--cores", "2", *PLAN_FLAGS)
+    found = _until_a_worker(p)
+    time.sleep(0.5)
+    for k in found:
+        os.kill(k, signal.SIGKILL)
+    out, err = p.communicate(timeout=900)
+    assert p.returncode == 0, err
+    assert "run in the job's process" in out + err and "Traceback" not in err, err
+    assert (holed / "lost" / "plan.json").read_bytes() == (holed / "calm" / "plan.json").read_bytes()
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGKILL, -signal.SIGKILL), (signal.SIGTERM, 143)])
+def test_the_workers_end_with_the_job_whatever_stops_it(holed, sig, code):
+    """kill -9 of the job left its workers running (342 of them); SIGTERM stops the
+    run at once (exit 143), its workers with it."""
+    p = _cli("plan", holed / "scan.ply", "--out", holed / f"stopped{int(sig)}", "--cores", "2", *PLAN_FLAGS)
+    found = _until_a_worker(p)
+    t0 = time.monotonic()
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == code, err
+    assert time.monotonic() - t0 < 30.0
+    while time.monotonic() - t0 < 40.0 and [k for k in found if _running(k)]:
+        time.sleep(0.1)
+    assert not [k for k in found if _running(k)]
+    if sig == signal.SIGTERM:                               # a kill leaves its staging folder: the next run's
+        assert [n for n in _leftovers(holed) if f"stopped{int(sig)}" in n] == [], err
+
+
+def test_cores_beyond_the_machine_are_capped_with_a_note(done, capsys):
+    from ndi_studio.workers import available_cores
+
+    assert main(["plan", str(done / "scan.ply"), "--out", str(done / "capped"), "--cores", "100000",
+                 *PLAN_FLAGS]) == 0
+    assert f"--cores 100000 is more than the {available_cores()} core" in capsys.readouterr().out
