@@ -37,10 +37,3 @@ def die_with_parent(parent: int, sig: int = signal.SIGKILL) -> bool:
         os.kill(os.getpid(), sig)
     return armed
 
-
-def parent_arg(argv: list[str], k: int) -> int:
-    """The parent pid passed as ``argv[k]`` (0 when it is missing or not a number: no check)."""
-    try:
-        return int(argv[k])
-    except (IndexError, ValueError):
-        return 0

@@ -183,3 +183,13 @@ def test_the_job_starts_its_workers_only_when_it_has_work_for_them():
     finally:
         w.close()
     assert w.started is None
+
+
+def test_a_stopped_job_does_not_wait_for_its_workers():
+    """A job that is stopped (SIGTERM, an error) kills its workers at once: each idle
+    one used to get 5 s to leave, one after the other (20 s for 7 still importing)."""
+    p = WorkerPool(3)
+    t0 = time.monotonic()
+    p.close(grace=False)
+    assert time.monotonic() - t0 < 2.0
+    assert not [q for q in p.pids if _running(q)]
