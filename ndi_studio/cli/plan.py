@@ -37,7 +37,8 @@ def add_arguments(p) -> None:
     p.add_argument("--no-rapid", action="store_true", help="do not post-process to RAPID")
     p.add_argument("--cores", type=int, default=0, metavar="N",
                    help="cores the job may use: the segments of a part are planned side by side "
-                        "(default 0: every core; 1: one process); the plan is the same for any")
+                        "(default 0: every core; 1: one process; more than this process may use: capped to them); "
+                        "the plan is the same for any")
     p.add_argument("--no-picture", action="store_true",
                    help="do not draw the pictures (scanmap.png, segments.png, passes.png)")
     p.add_argument("--truth", metavar="TRUTH.ply",
