@@ -20,14 +20,22 @@ import sys
 import threading
 import traceback
 
-from ..errors import NdiError
+from ..errors import NdiError, clipped, shorten_quoted
 
 # Subcommands in the order a user runs them.
 COMMANDS = ("calibrate", "sample", "mesh", "segment", "plan", "batch", "evaluate", "post", "gui")
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, with every value its usage errors quote cut to its start and its length
+    (``--units`` given 10 MB is named as ``'mmmm…' (10,485,760 characters)``, not echoed)."""
+
+    def error(self, message: str):
+        super().error(clipped(shorten_quoted(message), 1000))
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="ndi-studio",
         description="Plan robotic ultrasonic inspection of composite parts: scan → mesh → "
         "segments → coverage plan → verified ABB RAPID.",
