@@ -1,0 +1,78 @@
+"""Crossing moves between the candidate passes of a segment: the pairs the selector
+may not choose together.
+
+The rule is the pattern measure's (:func:`ndi_studio.coverage.pattern.count_crossings`):
+two moves cross when they cross properly in the segment's scan plane (v1, v2) — each
+end strictly on either side of the other move's line — whether they belong to two
+passes or are non-adjacent moves of one pass; touching ends do not count. Every move
+of every candidate is tested (any may become an inspecting move), so a selection that
+keeps no listed pair both inspecting has no crossing by that measure.
+
+Units and frames: mm; points in the robot base frame, projected onto the plane of
+``ScanAxes`` (:class:`~ndi_studio.surface.directions.ScanAxes`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...types import Pass
+
+
+def moves_2d(passes: list[Pass], axes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every move of the passes in the scan plane of ``axes``, numbered pass by pass
+    (move j of pass p is column offset[p] + j): starts (M, 2) mm, ends (M, 2) mm,
+    owning pass (M,), index of the move in its pass (M,)."""
+    B = np.column_stack([axes.v1, axes.v2])
+    a, b, own, idx = [], [], [], []
+    for k, p in enumerate(passes):
+        n = max(len(p) - 1, 0)
+        xy = (p.points - axes.origin) @ B
+        a.append(xy[:n])
+        b.append(xy[1:n + 1])
+        own.append(np.full(n, k, dtype=np.int64))
+        idx.append(np.arange(n, dtype=np.int64))
+    if not a:
+        z = np.zeros((0, 2))
+        return z, z, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.vstack(a), np.vstack(b), np.concatenate(own), np.concatenate(idx)
+
+
+def side(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(K,) z of (a − o) × (b − o), mm²: > 0 when b lies left of the line o → a."""
+    return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
+
+
+def crossing_pairs(a: np.ndarray, b: np.ndarray, own: np.ndarray, idx: np.ndarray,
+                   chunk: int = 512) -> np.ndarray:
+    """(K, 2) int64 pairs (i, j), i < j, of the 2-D moves a[i] → b[i] that properly
+    cross (module docstring), sorted; bounding boxes first, in chunks of ``chunk``
+    rows (memory ``chunk`` × M)."""
+    M = len(a)
+    if M < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    tol = 1e-9 * max(1.0, float(np.abs(np.vstack([a, b])).max()))
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    out = []
+    for s in range(0, M, chunk):
+        i = np.arange(s, min(M, s + chunk))
+        over = (lo[i, None, 0] <= hi[None, :, 0]) & (hi[i, None, 0] >= lo[None, :, 0]) & \
+               (lo[i, None, 1] <= hi[None, :, 1]) & (hi[i, None, 1] >= lo[None, :, 1])
+        over &= np.arange(M)[None, :] > i[:, None]
+        ii, jj = np.nonzero(over)
+        ii = i[ii]
+        keep = ~((own[ii] == own[jj]) & (np.abs(idx[ii] - idx[jj]) <= 1))
+        ii, jj = ii[keep], jj[keep]
+        d1, d2 = side(a[jj], b[jj], a[ii]), side(a[jj], b[jj], b[ii])
+        d3, d4 = side(a[ii], b[ii], a[jj]), side(a[ii], b[ii], b[jj])
+        proper = (((d1 > tol) & (d2 < -tol)) | ((d1 < -tol) & (d2 > tol))) & \
+                 (((d3 > tol) & (d4 < -tol)) | ((d3 < -tol) & (d4 > tol)))
+        out.append(np.column_stack([ii[proper], jj[proper]]))
+    pairs = np.vstack(out).astype(np.int64)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def crossing_moves(passes: list[Pass], axes) -> np.ndarray:
+    """(K, 2) pairs of move columns (numbered as :func:`moves_2d`) of the candidate
+    ``passes`` that cross in the scan plane of ``axes``."""
+    return crossing_pairs(*moves_2d(passes, axes))
