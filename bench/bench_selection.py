@@ -6,15 +6,15 @@ is simulated and run through the job's pipeline up to the ``refine`` stage (load
 mesh → segment → plan → refine, no robot fit). The candidate library of each
 well-posed segment is: today's refined passes (planned and supplementary, every point
 set to scan), the edge-fit planner's passes and, where the job planned one, its pass
-count with one pass fewer. The selector chooses among them on the segment's measured
-surface (coverage targets 99 % / 98 %), the chosen passes are routed
+count with one pass fewer. The selector chooses among all segments' candidates at once
+on the measured part (coverage targets 99 % / 98 %; crossings within each segment), the chosen passes are routed
 (:func:`ndi_studio.refine.route.route_plan`), and both plans are judged on the
 measured part with :func:`ndi_studio.coverage.judge` (the judge's inspection time:
 scan + transit + pass starts).
 
 Prints a table: today's and the selected plan's inspection time, coverage, edge
 coverage, redundancy and passes on the mesh; the selection's gap, atoms, columns and
-solve time (summed over segments; the gap is the largest). Usage:
+solve time. Usage:
 ``python bench/bench_selection.py [--seeds 0-4]``.
 """
 
@@ -26,6 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import open3d as o3d
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,13 +37,13 @@ from ndi_studio.coverage import judge  # noqa: E402
 from ndi_studio.job.options import PlanOptions  # noqa: E402
 from ndi_studio.job.pipeline import Pipeline  # noqa: E402
 from ndi_studio.job.steps import new_job, surface  # noqa: E402
-from ndi_studio.refine.chain import measured_surface  # noqa: E402
 from ndi_studio.refine.pass_atlas import PassAtlas  # noqa: E402
 from ndi_studio.refine.route import route_plan  # noqa: E402
 from ndi_studio.refine.selection import SelectionParams, select_passes  # noqa: E402
+from ndi_studio.refine.selection.crossings import grouped_crossing_moves  # noqa: E402
 from ndi_studio.samples.random_parts import random_part  # noqa: E402
 from ndi_studio.samples.scanner import simulate_scan  # noqa: E402
-from ndi_studio.surface.directions import ScanAxes  # noqa: E402
+from ndi_studio.surface.directions import ScanAxes, scan_axes  # noqa: E402
 from ndi_studio.types import Pass, Plan, SegmentPlan  # noqa: E402
 
 
@@ -58,27 +59,28 @@ def library(job, sid: int) -> list[Pass]:
     return out
 
 
-def selected_plan(job, params: SelectionParams) -> tuple[Plan, dict]:
-    """Today's segments with their passes selected from the library; the summed
-    certificate (the largest gap)."""
-    unmeasured = job.part.mesh_report.repair.unmeasured_centroids
-    segs, tot = [], {"gap": 0.0, "atoms": 0, "columns": 0, "solve_s": 0.0, "modes": []}
+def selected_plan(job, model, params: SelectionParams) -> tuple[Plan, dict]:
+    """Today's segments with their passes selected from the libraries, all segments
+    together on the measured part ``model`` (a footprint over a seam stands on the
+    neighbour, as in today's refinement; crossings within each segment, in its scan
+    frame); the certificate and what was chosen."""
+    cands, group, axes_of = [], [], {}
     for seg in job.refined.segments:
-        mesh = next((s.mesh for s in job.segments if int(s.id) == int(seg.id) and s.ok), None)
-        cands = library(job, int(seg.id))
-        if mesh is None or not cands:
-            segs.append(seg)
-            continue
-        model = measured_surface(mesh, unmeasured)
-        atlases = [PassAtlas(model, p, job.probe) for p in cands]
-        sel = select_passes(model, cands, atlases, job.probe, job.cell.speeds, params,
-                            axes=ScanAxes.from_dict(seg.diagnostics.get("axes") or {}))
-        c = sel.certificate
-        tot["gap"] = max(tot["gap"], c["gap"])
-        for k in ("atoms", "columns", "solve_s"):
-            tot[k] += c[k]
-        tot["modes"].append(f"{sel.mode}:{c['status']}:{len(cands)}->{len(sel.used)}")
-        segs.append(SegmentPlan(seg.id, sel.passes, seg.diagnostics))
+        sid = int(seg.id)
+        mesh = next((s.mesh for s in job.segments if int(s.id) == sid), None)
+        ax = ScanAxes.from_dict(seg.diagnostics.get("axes") or {})
+        if ax is None and mesh is not None:
+            ax = scan_axes(np.asarray(mesh.vertices), np.asarray(mesh.triangles))
+        lib = library(job, sid)
+        cands += lib
+        group += [sid] * len(lib)
+        axes_of[sid] = ax
+    atlases = [PassAtlas(model, p, job.probe) for p in cands]
+    sel = select_passes(model, cands, atlases, job.probe, job.cell.speeds, params,
+                        crossings=grouped_crossing_moves(cands, group, axes_of))
+    segs = [SegmentPlan(seg.id, [sel.passes[i] for i, k in enumerate(sel.used) if group[k] == int(seg.id)],
+                        seg.diagnostics) for seg in job.refined.segments]
+    tot = {**sel.certificate, "mode": sel.mode, "chosen": f"{len(cands)}->{len(sel.used)}"}
     return route_plan(Plan(job.refined.probe, segs, job.refined.extras)), tot
 
 
@@ -93,7 +95,7 @@ def run_seed(seed: int, tmp: Path, params: SelectionParams) -> dict:
     model = surface(job)
     today = judge(model, job.refined, job.cell.speeds)
     t = time.perf_counter()
-    plan, tot = selected_plan(job, params)
+    plan, tot = selected_plan(job, model, params)
     sel_s = time.perf_counter() - t
     new = judge(model, plan, job.cell.speeds)
     return {"seed": seed, "today": today, "new": new, "tot": tot, "select_s": sel_s}
@@ -104,7 +106,7 @@ def row(r: dict) -> str:
     return (f"| {r['seed']} | {a.inspection_time_s:.1f} | {b.inspection_time_s:.1f} | "
             f"{a.coverage:.4f} / {a.edge_coverage or 0:.4f} | {b.coverage:.4f} / {b.edge_coverage or 0:.4f} | "
             f"{a.redundant:.3f} / {b.redundant:.3f} | {a.passes} / {b.passes} | {t['gap']:.4f} | {t['atoms']} | "
-            f"{t['columns']} | {t['solve_s']:.2f} | {r['select_s']:.1f} | {' '.join(t['modes'])} |")
+            f"{t['columns']} | {t['solve_s']:.2f} | {r['select_s']:.1f} | {t['mode']} {t['status']} {t['chosen']} |")
 
 
 def seeds(text: str) -> list[int]:
@@ -121,7 +123,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     params = SelectionParams()
     print("| seed | today s | selected s | today cov / edge | selected cov / edge | redundant today / sel "
-          "| passes today / sel | gap | atoms | columns | solve s | select s (incl. atlases) | per segment |")
+          "| passes today / sel | gap | atoms | columns | solve s | select s (incl. atlases) | mode, status, candidates |")
     print("|" + " --- |" * 13)
     with tempfile.TemporaryDirectory() as tmp:
         for s in seeds(args.seeds):

@@ -18,7 +18,7 @@ from ndi_studio.coverage.pattern import count_crossings, crossings
 from ndi_studio.refine.pass_atlas import PassAtlas
 from ndi_studio.refine.selection import CERTIFICATE_KEYS, SelectionParams, SelectionProblem, select_moves, select_passes
 from ndi_studio.refine.selection.atoms import group_atoms
-from ndi_studio.refine.selection.crossings import crossing_pairs, moves_2d
+from ndi_studio.refine.selection.crossings import crossing_pairs, grouped_crossing_moves, moves_2d
 from ndi_studio.refine.selection.problem import pattern_time
 from ndi_studio.refine.selection.selector import selection_problem
 from ndi_studio.surface.directions import scan_axes
@@ -52,7 +52,8 @@ def times(X: np.ndarray, counts, length, speeds, start_s, pass_s, link_mm) -> np
         gap = before & after & ~x
         runs = x[:, 0].astype(int) + (x[:, 1:] & ~x[:, :-1]).sum(axis=1)
         used = x.any(axis=1)
-        t = t + (gap * length[o:o + c]).sum(axis=1) / speeds[1] + start_s * runs + used * (pass_s + link_mm[p] / speeds[1])
+        t = t + (gap * length[o:o + c]).sum(axis=1) / speeds[1] + start_s * runs
+        t = t + used * (pass_s + link_mm[p] / speeds[1])
         o += c
     return t
 
@@ -190,6 +191,10 @@ def test_crossing_pairs_are_the_pattern_measures_crossings():
     passes = [Pass(p, np.tile([1.0, 0, 0, 0], (len(p), 1)), np.ones(len(p), bool)) for p in x]
     ax = scan_axes(np.array([[0, 0, 0], [20, 0, 0], [0, 10, 0], [20, 10, 0.0]]))
     assert crossing_pairs(*moves_2d(passes, ax)).tolist() == [[0, 1]]   # the X crosses; touching ends do not
+    # selected together with a second segment's copy of the X: pairs within each segment only
+    both = passes + [p.copy() for p in passes[:2]]
+    pairs = grouped_crossing_moves(both, [0, 0, 0, 1, 1], {0: ax, 1: ax})
+    assert pairs.tolist() == [[0, 1], [3, 4]]
 
 
 # --- a real instance: a flat strip 2w − 2 mm wide -----------------------------------

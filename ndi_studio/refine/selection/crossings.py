@@ -76,3 +76,21 @@ def crossing_moves(passes: list[Pass], axes) -> np.ndarray:
     """(K, 2) pairs of move columns (numbered as :func:`moves_2d`) of the candidate
     ``passes`` that cross in the scan plane of ``axes``."""
     return crossing_pairs(*moves_2d(passes, axes))
+
+
+def grouped_crossing_moves(passes: list[Pass], group: list[int], axes_of: dict) -> np.ndarray:
+    """(K, 2) crossing move columns (numbered over all ``passes``, as :func:`moves_2d`)
+    of candidates of several segments selected together: only moves of one group
+    (``group[p]``: the segment of candidate p) are compared, each group in its own
+    scan frame ``axes_of[group]``."""
+    counts = np.array([max(len(p) - 1, 0) for p in passes], dtype=np.int64)
+    offs = np.concatenate([[0], np.cumsum(counts)])
+    group = np.asarray(group)
+    out = [np.zeros((0, 2), dtype=np.int64)]
+    for g in sorted(set(group.tolist())):
+        members = np.flatnonzero(group == g)
+        local = crossing_moves([passes[k] for k in members], axes_of[g])
+        cols = np.concatenate([np.arange(offs[k], offs[k + 1]) for k in members]).astype(np.int64)
+        out.append(cols[local])
+    pairs = np.vstack(out)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]

@@ -140,10 +140,13 @@ def scan_flags(x: np.ndarray, counts: np.ndarray) -> list[np.ndarray]:
 
 
 def selection_problem(surface: SurfaceModel, candidates: list[Pass], atlases: list[PassAtlas], probe: ProbeSpec,
-                      speeds: SpeedConfig, params: SelectionParams, axes=None) -> SelectionProblem:
+                      speeds: SpeedConfig, params: SelectionParams, axes=None,
+                      crossings: np.ndarray | None = None) -> SelectionProblem:
     """The problem of a segment's candidates (each of at least two points) and their
     atlases on the segment surface; ``axes``: its scan frame (None: the PCA frame of
-    the surface, as the pattern measure's :func:`~ndi_studio.coverage.pattern.segment_frame`)."""
+    the surface, as the pattern measure's :func:`~ndi_studio.coverage.pattern.segment_frame`);
+    ``crossings``: the crossing move pairs, when given (several segments selected
+    together: :func:`~ndi_studio.refine.selection.crossings.grouped_crossing_moves`)."""
     from ...surface.directions import scan_axes
 
     if len(candidates) != len(atlases):
@@ -153,12 +156,14 @@ def selection_problem(surface: SurfaceModel, candidates: list[Pass], atlases: li
     move_tris = [np.asarray(m, dtype=np.int64) for a in atlases for m in a.move_tris]
     band = surface.edge_band(float(probe.scan_width) / 2)
     atoms = group_atoms(move_tris, surface.areas, band)
-    ax = axes if axes is not None else scan_axes(surface.vertices, surface.triangles)
+    if crossings is None:
+        ax = axes if axes is not None else scan_axes(surface.vertices, surface.triangles)
+        crossings = crossing_moves(candidates, ax)
     link = link_estimates(candidates) if params.link_estimate else np.zeros(len(candidates))
     return SelectionProblem(
         move_counts=np.array([len(p) - 1 for p in candidates], dtype=np.int64),
         move_length=np.concatenate([a.move_length for a in atlases]).astype(float),
-        atoms=atoms, crossings=crossing_moves(candidates, ax), link_mm=link,
+        atoms=atoms, crossings=np.asarray(crossings, dtype=np.int64).reshape(-1, 2), link_mm=link,
         scan_mm_s=float(speeds.scan), transit_mm_s=float(speeds.transit),
         start_cost_s=float(params.start_cost_s),
         pass_cost_s=float(speeds.pass_start_s if params.pass_cost_s is None else params.pass_cost_s),
@@ -166,10 +171,12 @@ def selection_problem(surface: SurfaceModel, candidates: list[Pass], atlases: li
 
 
 def select_passes(surface: SurfaceModel, candidates: list[Pass], atlases: list[PassAtlas], probe: ProbeSpec,
-                  speeds: SpeedConfig, params: SelectionParams | None = None, axes=None) -> Selection:
-    """The selection of a segment's candidates (module docstring)."""
+                  speeds: SpeedConfig, params: SelectionParams | None = None, axes=None,
+                  crossings: np.ndarray | None = None) -> Selection:
+    """The selection of a segment's candidates (module docstring; ``axes``,
+    ``crossings``: as :func:`selection_problem`)."""
     params = params or SelectionParams()
-    pb = selection_problem(surface, candidates, atlases, probe, speeds, params, axes)
+    pb = selection_problem(surface, candidates, atlases, probe, speeds, params, axes, crossings)
     return selection_of(pb, candidates, params)
 
 
