@@ -13,7 +13,8 @@ measured part with :func:`ndi_studio.coverage.judge` (the judge's inspection tim
 scan + transit + pass starts).
 
 Prints a table: today's and the selected plan's inspection time, coverage, edge
-coverage, redundancy and passes on the mesh; the selection's gap, atoms, columns and
+coverage, redundancy and passes on the mesh (and the selector's own coverage figures,
+before the route); the selection's gap, atoms, columns and
 solve time. Usage:
 ``python bench/bench_selection.py [--seeds 0-4]``.
 """
@@ -80,7 +81,8 @@ def selected_plan(job, model, params: SelectionParams) -> tuple[Plan, dict]:
                         crossings=grouped_crossing_moves(cands, group, axes_of))
     segs = [SegmentPlan(seg.id, [sel.passes[i] for i, k in enumerate(sel.used) if group[k] == int(seg.id)],
                         seg.diagnostics) for seg in job.refined.segments]
-    tot = {**sel.certificate, "mode": sel.mode, "chosen": f"{len(cands)}->{len(sel.used)}"}
+    tot = {**sel.certificate, "mode": sel.mode, "chosen": f"{len(cands)}->{len(sel.used)}",
+           "model": f"{sel.coverage:.4f} / {sel.edge_coverage or 0:.4f}"}
     return route_plan(Plan(job.refined.probe, segs, job.refined.extras)), tot
 
 
@@ -104,7 +106,7 @@ def run_seed(seed: int, tmp: Path, params: SelectionParams) -> dict:
 def row(r: dict) -> str:
     a, b, t = r["today"], r["new"], r["tot"]
     return (f"| {r['seed']} | {a.inspection_time_s:.1f} | {b.inspection_time_s:.1f} | "
-            f"{a.coverage:.4f} / {a.edge_coverage or 0:.4f} | {b.coverage:.4f} / {b.edge_coverage or 0:.4f} | "
+            f"{a.coverage:.4f} / {a.edge_coverage or 0:.4f} | {b.coverage:.4f} / {b.edge_coverage or 0:.4f} | {t['model']} | "
             f"{a.redundant:.3f} / {b.redundant:.3f} | {a.passes} / {b.passes} | {t['gap']:.4f} | {t['atoms']} | "
             f"{t['columns']} | {t['solve_s']:.2f} | {r['select_s']:.1f} | {t['mode']} {t['status']} {t['chosen']} |")
 
@@ -122,9 +124,10 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="0-4")
     args = ap.parse_args(argv)
     params = SelectionParams()
-    print("| seed | today s | selected s | today cov / edge | selected cov / edge | redundant today / sel "
+    print("| seed | today s | selected s | today cov / edge | selected cov / edge | selector's own cov / edge "
+          "| redundant today / sel "
           "| passes today / sel | gap | atoms | columns | solve s | select s (incl. atlases) | mode, status, candidates |")
-    print("|" + " --- |" * 13)
+    print("|" + " --- |" * 14)
     with tempfile.TemporaryDirectory() as tmp:
         for s in seeds(args.seeds):
             print(row(run_seed(s, Path(tmp), params)), flush=True)
