@@ -122,15 +122,24 @@ def seeds(text: str) -> list[int]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0-4")
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" / "bench" / "selection.md"),
+                    help="the Markdown table written (default docs/bench/selection.md)")
     args = ap.parse_args(argv)
     params = SelectionParams()
-    print("| seed | today s | selected s | today cov / edge | selected cov / edge | selector's own cov / edge "
-          "| redundant today / sel "
-          "| passes today / sel | gap | atoms | columns | solve s | select s (incl. atlases) | mode, status, candidates |")
-    print("|" + " --- |" * 14)
+    lines = ["| seed | today s | selected s | today cov / edge | selected cov / edge | selector's own cov / edge "
+             "| redundant today / sel "
+             "| passes today / sel | gap | atoms | columns | solve s | select s (incl. atlases) | mode, status, candidates |",
+             "|" + " --- |" * 14]
+    print("\n".join(lines))
     with tempfile.TemporaryDirectory() as tmp:
         for s in seeds(args.seeds):
-            print(row(run_seed(s, Path(tmp), params)), flush=True)
+            lines.append(row(run_seed(s, Path(tmp), params)))
+            print(lines[-1], flush=True)
+    head = ["# The selector against today's refinement (issue 39, step 2)", "",
+            f"`python bench/bench_selection.py --seeds {args.seeds}`: generated parts, the library of today's refined "
+            "passes, the edge-fit passes and the plan with one pass fewer, selected together on the measured mesh, "
+            "routed and judged on it. Not yet in the job.", ""]
+    Path(args.out).write_text("\n".join(head + lines) + "\n", encoding="utf-8")
     return 0
 
 
