@@ -1,5 +1,6 @@
-"""Fixtures of the GUI tests: the sample plate's scan (2 mm spacing: small and fast)
-and private Xvfb screens (24-bit, and an 8-bit one the window must refuse)."""
+"""Fixtures of the GUI tests: the sample plate's scan (2 mm spacing: small and fast;
+built once per test run, read only) and private Xvfb screens (24-bit, and an 8-bit one
+the window must refuse)."""
 
 from __future__ import annotations
 
@@ -11,14 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from ndi_studio.cli import main as cli_main
+from tests.helpers.built import PLATE_SCAN
 
 
 @pytest.fixture(scope="module")
-def plate(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("plate") / "plate.ply"
-    assert cli_main(["sample", "plate", "--out", str(path), "--spacing", "2.0"]) == 0
-    return path
+def plate(built) -> Path:
+    return built(*PLATE_SCAN) / "plate.ply"
 
 
 def _xvfb(screen: str):

@@ -14,6 +14,7 @@ from ndi_studio.postproc.post import Verifier
 from ndi_studio.postproc.reachability import reachability
 from ndi_studio.surface.topology import mesh_arrays
 from ndi_studio.types import Pass, Plan, ProbeSpec, SegmentPlan
+from tests.helpers.built import PLATE_PLAN
 from tests.helpers.planner_meshes import panel, rectangle
 
 CELL = load_cell(None)
@@ -47,13 +48,12 @@ def test_a_plate_half_out_of_reach_says_how_much_and_why():
     assert offences([far_x]) and not offences([470.0])      # the plate's far rim fails, its near side passes
 
 
-def test_report_json_says_the_reachability(tmp_path):
-    scan = tmp_path / "plate.ply"
-    assert main(["sample", "plate", "--out", str(scan), "--spacing", "2.0"]) == 0
-    assert main(["plan", str(scan), "--out", str(tmp_path / "out"), "--no-picture", "--mesh-spacing", "2"]) == 0
-    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+def test_report_json_says_the_reachability(built, tmp_path):
+    planned = built(*PLATE_PLAN)          # the 2 mm plate planned (read only)
+    scan = planned / "plate.ply"
+    rep = json.loads((planned / "plan" / "report.json").read_text())
     assert rep["reachability"]["share"] == 1.0 and rep["reachability"]["samples"] > 500
-    assert "Every point of the part" in (tmp_path / "out" / "report.html").read_text()
+    assert "Every point of the part" in (planned / "plan" / "report.html").read_text()
     # the same plate 250 mm further out: a program for the part the robot reaches; the report says how much
     # that is, with a picture, what the program leaves out, and where to put the part for all of it
     import open3d as o3d
