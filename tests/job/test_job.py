@@ -23,7 +23,7 @@ def _files(out: Path) -> dict[str, bytes]:
 
 def test_the_command_and_the_window_write_the_same_bytes(tmp_path):
     scan = tmp_path / "part.ply"
-    assert main(["sample", "airfoil", "--out", str(scan), "--spacing", "1.5"]) == 0
+    assert main(["sample", "airfoil", "--out", str(scan), "--spacing", "2.0"]) == 0
     assert main(["plan", str(scan), "--out", str(tmp_path / "cli"), "--no-picture"]) == 0
     s = Session(options=PlanOptions(picture=False), out_dir=tmp_path / "gui")
     for step in ("scan", "mesh", "segment", "plan", "refine", "export"):
