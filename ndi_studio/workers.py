@@ -51,13 +51,27 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def cores_for(cores: int | None) -> int:
-    """The cores a job uses for ``cores`` (0 or None: every available one; more than
-    :func:`available_cores`: capped to it)."""
+#: the environment variable that sets the default of ``--cores`` (a machine shared with
+#: other jobs, or a test suite that already runs a job per core)
+CORES_ENV = "NDI_STUDIO_CORES"
+
+
+def default_cores() -> int:
+    """The cores a job uses when none are asked for: ``NDI_STUDIO_CORES`` when it holds a
+    whole number of 1 or more (capped to :func:`available_cores`), else every available one."""
     n = available_cores()
+    text = os.environ.get(CORES_ENV, "").strip()
+    if text.isdigit() and int(text) >= 1:
+        return min(int(text), n)
+    return n
+
+
+def cores_for(cores: int | None) -> int:
+    """The cores a job uses for ``cores`` (0 or None: :func:`default_cores`; more than
+    :func:`available_cores`: capped to it)."""
     if not cores:
-        return n
-    return max(1, min(int(cores), n))
+        return default_cores()
+    return max(1, min(int(cores), available_cores()))
 
 
 class _Records(logging.Handler):

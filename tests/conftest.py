@@ -3,9 +3,17 @@ order the files run in under ``pytest -n 2 --dist loadfile`` (``make test``)."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from tests.helpers import SHARED
+
+# One core per job: xdist already runs a test file on each core, and a job's worker
+# process (started for two segments or more) would only add its imports (~3 s of a core
+# each). The tests of the workers ask for --cores 2 (or a pool) explicitly. Set before
+# any job runs, so the commands the tests start inherit it.
+os.environ.setdefault("NDI_STUDIO_CORES", "1")
 from tests.helpers.built import build, build_root
 
 #: the heaviest files, seconds each took (setup + call + teardown of its tests, summed;

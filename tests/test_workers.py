@@ -19,7 +19,7 @@ from ndi_studio.planio import dumps_plan
 from ndi_studio.refine.chain import RefineParams, refine_plan, refine_plan_task
 from ndi_studio.surface.topology import mesh_arrays
 from ndi_studio.types import ProbeSpec
-from ndi_studio.workers import WorkerPool, available_cores, cores_for, start_workers
+from ndi_studio.workers import CORES_ENV, WorkerPool, available_cores, cores_for, start_workers
 from tests.helpers.refine_kit import grid_mesh
 
 PROBE = ProbeSpec()
@@ -78,10 +78,24 @@ def test_a_worker_error_reaches_the_job(pool):
         pool.submit(plan_segments, [], PROBE).result()
 
 
-def test_cores():
+def test_cores(monkeypatch):
+    monkeypatch.delenv(CORES_ENV, raising=False)
     n = available_cores()
     assert cores_for(1) == 1 and cores_for(3) == min(3, n) and cores_for(0) == n >= 1
     assert start_workers(1) is None
+
+
+def test_the_environment_sets_the_default_cores(monkeypatch):
+    """NDI_STUDIO_CORES is the default of --cores (the suite sets 1: xdist already runs a
+    job per core); an explicit count still wins, and a value that is no count is ignored."""
+    n = available_cores()
+    monkeypatch.setenv(CORES_ENV, "1")
+    assert cores_for(0) == cores_for(None) == 1 and cores_for(2) == min(2, n)
+    monkeypatch.setenv(CORES_ENV, "100000")
+    assert cores_for(0) == n
+    for junk in ("0", "-3", "two", ""):
+        monkeypatch.setenv(CORES_ENV, junk)
+        assert cores_for(0) == n, junk
 
 
 def test_more_cores_than_there_are_is_capped_to_them():
