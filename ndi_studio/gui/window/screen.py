@@ -60,31 +60,56 @@ def _xlib() -> ctypes.CDLL | None:
     return xl
 
 
+def probe_x11_screen() -> str:
+    """What the X server of $DISPLAY offers, as one word: ``ok`` (a 24- or 32-bit
+    TrueColor visual), ``unreachable``, ``depth N`` (no such visual; N the default
+    screen's depth) or ``no-xlib``. Run in a child process by :func:`check_x11_screen`."""
+    xl = _xlib()
+    if xl is None:
+        return "no-xlib"
+    d = xl.XOpenDisplay(None)
+    if not d:
+        return "unreachable"
+    try:
+        screen = xl.XDefaultScreen(d)
+        info = _XVisualInfo()
+        if any(xl.XMatchVisualInfo(d, screen, k, TRUE_COLOR, ctypes.byref(info)) for k in COLOUR_DEPTHS):
+            return "ok"
+        return f"depth {int(xl.XDefaultDepth(d, screen))}"
+    finally:
+        xl.XCloseDisplay(d)
+
+
 def check_x11_screen() -> None:
     """Raise :class:`NdiError` when $DISPLAY names an X server that cannot be reached, or
     whose default screen has no 24-bit TrueColor visual (an 8- or 16-bit screen: the
     window's OpenGL renderer crashes on it with a raw X error). Nothing is checked
-    without $DISPLAY (Wayland, Windows, macOS) or without libX11."""
+    without $DISPLAY (Wayland, Windows, macOS) or without libX11.
+
+    The display is opened in a short child process (:func:`probe_x11_screen`, 0.2 s), so
+    that this process's first Xlib call stays the window toolkit's own (GLFW calls
+    XInitThreads first). With the display opened in this process, scripted runs under
+    load crashed (exit -11) in 1 of 16: suspected, the child removes the doubt."""
+    import subprocess
+    import sys
+
     display = os.environ.get("DISPLAY")
-    xl = _xlib() if display else None
-    if xl is None:
+    if not display:
         return
-    d = xl.XOpenDisplay(None)
-    if not d:
+    code = "from ndi_studio.gui.window.screen import probe_x11_screen; print(probe_x11_screen())"
+    try:
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return                                  # the window's own start reports what is wrong
+    words = (r.stdout.strip().splitlines() or [""])[-1]
+    if words == "unreachable":
         raise NdiError(f"cannot open the X display {display!r} (DISPLAY): no X server answers there",
                        f"set DISPLAY to a running X server, or start a virtual one: {GOOD_SCREEN}")
-    try:
-        screen = xl.XDefaultScreen(d)
-        depth = int(xl.XDefaultDepth(d, screen))
-        info = _XVisualInfo()
-        if any(xl.XMatchVisualInfo(d, screen, k, TRUE_COLOR, ctypes.byref(info)) for k in COLOUR_DEPTHS):
-            return
-    finally:
-        xl.XCloseDisplay(d)
-    raise NdiError(f"the X screen {display} is {depth}-bit and has no 24-bit colour (TrueColor) visual: "
-                   "the window's OpenGL renderer needs 24-bit colour",
-                   f"set DISPLAY to a 24-bit display, or give Xvfb a 24-bit screen (-screen 0 WIDTHxHEIGHTx24): "
-                   f"{GOOD_SCREEN}")
+    if words.startswith("depth "):
+        raise NdiError(f"the X screen {display} is {words.split()[1]}-bit and has no 24-bit colour (TrueColor) "
+                       "visual: the window's OpenGL renderer needs 24-bit colour",
+                       f"set DISPLAY to a 24-bit display, or give Xvfb a 24-bit screen (-screen 0 WIDTHxHEIGHTx24): "
+                       f"{GOOD_SCREEN}")
 
 
 def grab_x11(x: int, y: int, width: int, height: int) -> np.ndarray | None:
