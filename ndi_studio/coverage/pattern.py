@@ -92,41 +92,45 @@ def _moves_2d(seg: SegmentPlan, ax) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     return np.vstack(a), np.vstack(b), np.concatenate(own), np.concatenate(idx)
 
 
-def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def side(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(K,) z of (a − o) × (b − o), mm²: > 0 when b lies left of the line o → a."""
     return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
 
 
-def count_crossings(a: np.ndarray, b: np.ndarray, own: np.ndarray, idx: np.ndarray, chunk: int = 512) -> int:
-    """Pairs of the 2-D moves a[i] → b[i] that properly cross (each end strictly on
-    either side of the other move's line), counted once, adjacent moves of one pass
-    excluded."""
+def crossing_pairs(a: np.ndarray, b: np.ndarray, own: np.ndarray, idx: np.ndarray,
+                   chunk: int = 512) -> np.ndarray:
+    """(K, 2) int64 pairs (i, j), i < j, of the 2-D moves a[i] → b[i] that properly
+    cross (each end strictly on either side of the other move's line; adjacent
+    moves of one pass, same ``own`` and ``idx`` one apart, excluded), sorted;
+    bounding boxes first, in chunks of ``chunk`` rows (memory ``chunk`` × M)."""
     M = len(a)
     if M < 2:
-        return 0
+        return np.zeros((0, 2), dtype=np.int64)
     tol = 1e-9 * max(1.0, float(np.abs(np.vstack([a, b])).max()))
     lo, hi = np.minimum(a, b), np.maximum(a, b)
-    total = 0
+    out = []
     for s in range(0, M, chunk):
         i = np.arange(s, min(M, s + chunk))
-        # bounding boxes first, only j > i
         over = (lo[i, None, 0] <= hi[None, :, 0]) & (hi[i, None, 0] >= lo[None, :, 0]) & \
                (lo[i, None, 1] <= hi[None, :, 1]) & (hi[i, None, 1] >= lo[None, :, 1])
         over &= np.arange(M)[None, :] > i[:, None]
         ii, jj = np.nonzero(over)
-        if len(ii) == 0:
-            continue
         ii = i[ii]
-        same = own[ii] == own[jj]
-        keep = ~(same & (np.abs(idx[ii] - idx[jj]) <= 1))
+        keep = ~((own[ii] == own[jj]) & (np.abs(idx[ii] - idx[jj]) <= 1))
         ii, jj = ii[keep], jj[keep]
-        d1 = _cross(a[jj], b[jj], a[ii])
-        d2 = _cross(a[jj], b[jj], b[ii])
-        d3 = _cross(a[ii], b[ii], a[jj])
-        d4 = _cross(a[ii], b[ii], b[jj])
+        d1, d2 = side(a[jj], b[jj], a[ii]), side(a[jj], b[jj], b[ii])
+        d3, d4 = side(a[ii], b[ii], a[jj]), side(a[ii], b[ii], b[jj])
         proper = (((d1 > tol) & (d2 < -tol)) | ((d1 < -tol) & (d2 > tol))) & \
                  (((d3 > tol) & (d4 < -tol)) | ((d3 < -tol) & (d4 > tol)))
-        total += int(proper.sum())
-    return total
+        out.append(np.column_stack([ii[proper], jj[proper]]))
+    pairs = np.vstack(out).astype(np.int64)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def count_crossings(a: np.ndarray, b: np.ndarray, own: np.ndarray, idx: np.ndarray, chunk: int = 512) -> int:
+    """Pairs of the 2-D moves a[i] → b[i] that properly cross (:func:`crossing_pairs`),
+    counted once."""
+    return len(crossing_pairs(a, b, own, idx, chunk))
 
 
 def crossings(seg: SegmentPlan, ax) -> int:

@@ -19,13 +19,12 @@ from ndi_studio.job.calibration import calibrate_captures
 from tests.helpers import SHARED
 
 DATA = SHARED / "data" / "handeye_icd"
-pytestmark = pytest.mark.skipif(not (DATA / "captures.json").is_file(), reason="shared data missing")
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
+def reference(tmp_path_factory, shared_data):
     """One calibration of the set, written as ``ndi-studio calibrate`` writes it; the
-    detected corners of every view."""
+    detected corners of every view (a missing shared/ fails, as the suite's fixture says)."""
     out = tmp_path_factory.mktemp("icd") / "hand_eye.json"
     cal, path, _ = calibrate_captures(DATA, out, mode="eye_to_hand")
     doc, cam, spec = load_captures(DATA)

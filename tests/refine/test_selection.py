@@ -18,7 +18,8 @@ from ndi_studio.coverage.pattern import count_crossings, crossings
 from ndi_studio.refine.pass_atlas import PassAtlas
 from ndi_studio.refine.selection import CERTIFICATE_KEYS, SelectionParams, SelectionProblem, select_moves, select_passes
 from ndi_studio.refine.selection.atoms import group_atoms
-from ndi_studio.refine.selection.crossings import crossing_pairs, grouped_crossing_moves, moves_2d
+from ndi_studio.coverage.pattern import crossing_pairs
+from ndi_studio.refine.selection.crossings import grouped_crossing_moves, moves_2d
 from ndi_studio.refine.selection.problem import pattern_time
 from ndi_studio.refine.selection.selector import selection_problem
 from ndi_studio.surface.directions import scan_axes
@@ -179,14 +180,23 @@ def test_atoms_group_exactly_the_triangles_with_equal_move_sets():
     assert at.edge_area.sum() + at.idle_edge_area == pytest.approx((areas * band).sum())
 
 
-def test_crossing_pairs_are_the_pattern_measures_crossings():
+def _crosses(p, q, r, t) -> bool:
+    """One pair by the textbook orientation test (strictly on both sides, both ways)."""
+    def o(u, v, w):
+        return (v[0] - u[0]) * (w[1] - u[1]) - (v[1] - u[1]) * (w[0] - u[0])
+    return o(p, q, r) * o(p, q, t) < 0 and o(r, t, p) * o(r, t, q) < 0
+
+
+def test_crossing_pairs_are_every_proper_crossing_pair():
     rng = np.random.default_rng(4)
     a, b = rng.random((60, 2)) * 100, rng.random((60, 2)) * 100
     own = np.repeat(np.arange(6), 10)
     idx = np.tile(np.arange(10), 6)
     b[:-1][own[:-1] == own[1:]] = a[1:][own[:-1] == own[1:]]        # polylines: each move starts where the last ended
     pairs = crossing_pairs(a, b, own, idx)
-    assert len(pairs) == count_crossings(a, b, own, idx) > 0
+    brute = [[i, j] for i in range(60) for j in range(i + 1, 60)
+             if not (own[i] == own[j] and abs(idx[i] - idx[j]) <= 1) and _crosses(a[i], b[i], a[j], b[j])]
+    assert pairs.tolist() == brute and len(brute) == count_crossings(a, b, own, idx) > 0
     x = [np.array([[0, 0, 0], [10, 10, 0]]), np.array([[0, 10, 0], [10, 0, 0]]), np.array([[10, 10, 0], [20, 10, 0]])]
     passes = [Pass(p, np.tile([1.0, 0, 0, 0], (len(p), 1)), np.ones(len(p), bool)) for p in x]
     ax = scan_axes(np.array([[0, 0, 0], [20, 0, 0], [0, 10, 0], [20, 10, 0.0]]))

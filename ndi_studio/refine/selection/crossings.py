@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...coverage.pattern import crossing_pairs
 from ...types import Pass
 
 
@@ -36,40 +37,6 @@ def moves_2d(passes: list[Pass], axes) -> tuple[np.ndarray, np.ndarray, np.ndarr
         z = np.zeros((0, 2))
         return z, z, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     return np.vstack(a), np.vstack(b), np.concatenate(own), np.concatenate(idx)
-
-
-def side(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(K,) z of (a − o) × (b − o), mm²: > 0 when b lies left of the line o → a."""
-    return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
-
-
-def crossing_pairs(a: np.ndarray, b: np.ndarray, own: np.ndarray, idx: np.ndarray,
-                   chunk: int = 512) -> np.ndarray:
-    """(K, 2) int64 pairs (i, j), i < j, of the 2-D moves a[i] → b[i] that properly
-    cross (module docstring), sorted; bounding boxes first, in chunks of ``chunk``
-    rows (memory ``chunk`` × M)."""
-    M = len(a)
-    if M < 2:
-        return np.zeros((0, 2), dtype=np.int64)
-    tol = 1e-9 * max(1.0, float(np.abs(np.vstack([a, b])).max()))
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    out = []
-    for s in range(0, M, chunk):
-        i = np.arange(s, min(M, s + chunk))
-        over = (lo[i, None, 0] <= hi[None, :, 0]) & (hi[i, None, 0] >= lo[None, :, 0]) & \
-               (lo[i, None, 1] <= hi[None, :, 1]) & (hi[i, None, 1] >= lo[None, :, 1])
-        over &= np.arange(M)[None, :] > i[:, None]
-        ii, jj = np.nonzero(over)
-        ii = i[ii]
-        keep = ~((own[ii] == own[jj]) & (np.abs(idx[ii] - idx[jj]) <= 1))
-        ii, jj = ii[keep], jj[keep]
-        d1, d2 = side(a[jj], b[jj], a[ii]), side(a[jj], b[jj], b[ii])
-        d3, d4 = side(a[ii], b[ii], a[jj]), side(a[ii], b[ii], b[jj])
-        proper = (((d1 > tol) & (d2 < -tol)) | ((d1 < -tol) & (d2 > tol))) & \
-                 (((d3 > tol) & (d4 < -tol)) | ((d3 < -tol) & (d4 > tol)))
-        out.append(np.column_stack([ii[proper], jj[proper]]))
-    pairs = np.vstack(out).astype(np.int64)
-    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
 def crossing_moves(passes: list[Pass], axes) -> np.ndarray:
